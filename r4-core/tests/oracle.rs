@@ -1,0 +1,120 @@
+//! Soft ranks and VJPs against the reference implementations' own numbers
+//! (fast-soft-sort for PAV, ott-jax for Sinkhorn): see `tests/data/README.md`.
+
+use r4_core::softrank::{Pav, Regularization, Sinkhorn, SinkhornConfig, SoftRanker};
+use serde_json::Value;
+
+struct Case {
+    op: String,
+    eps: f64,
+    x: Vec<f64>,
+    g: Vec<f64>,
+    ranks: Vec<f64>,
+    vjp: Vec<f64>,
+}
+
+fn cases() -> Vec<Case> {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/data/softrank_cases.json"
+    );
+    let text = std::fs::read_to_string(path).expect("read oracle file");
+    let v: Value = serde_json::from_str(&text).expect("parse oracle file");
+    let nums = |c: &Value, k: &str| -> Vec<f64> {
+        c[k].as_array()
+            .unwrap_or_else(|| panic!("field {k}"))
+            .iter()
+            .map(|x| x.as_f64().expect("number"))
+            .collect()
+    };
+    v["cases"]
+        .as_array()
+        .expect("cases")
+        .iter()
+        .map(|c| Case {
+            op: c["op"].as_str().expect("op").to_string(),
+            eps: c["eps"].as_f64().expect("eps"),
+            x: nums(c, "x"),
+            g: nums(c, "g"),
+            ranks: nums(c, "ranks"),
+            vjp: nums(c, "vjp"),
+        })
+        .collect()
+}
+
+/// Largest error, absolute or relative to the case's largest magnitude when that exceeds 1.
+fn err(got: &[f64], want: &[f64]) -> f64 {
+    assert_eq!(got.len(), want.len());
+    let scale = want.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+    got.iter()
+        .zip(want)
+        .map(|(a, b)| (a - b).abs() / scale)
+        .fold(0.0, f64::max)
+}
+
+fn run(op: &mut dyn SoftRanker, c: &Case) -> (f64, f64) {
+    let n = c.x.len();
+    let mut r = vec![0.0; n];
+    op.ranks(&c.x, &mut r).unwrap();
+    let want = &c.ranks;
+    let mut d = vec![0.0; n];
+    op.vjp(&c.g, &mut d).unwrap();
+    (err(&r, want), err(&d, &c.vjp))
+}
+
+#[test]
+fn pav_matches_fast_soft_sort() {
+    let mut worst = (0.0f64, 0.0f64);
+    let mut count = 0;
+    for c in cases().iter().filter(|c| c.op.starts_with("pav")) {
+        let reg = if c.op == "pav_l2" {
+            Regularization::L2
+        } else {
+            Regularization::Kl
+        };
+        let mut op = Pav::<64>::new(c.eps, reg).unwrap();
+        let (er, ev) = run(&mut op, c);
+        assert!(
+            er <= 1e-4,
+            "{} eps {} n {}: rank error {er}",
+            c.op,
+            c.eps,
+            c.x.len()
+        );
+        assert!(
+            ev <= 1e-4,
+            "{} eps {} n {}: vjp error {ev}",
+            c.op,
+            c.eps,
+            c.x.len()
+        );
+        worst = (worst.0.max(er), worst.1.max(ev));
+        count += 1;
+    }
+    assert!(count >= 300, "only {count} PAV cases");
+    println!(
+        "PAV: {count} cases, worst rank error {:.2e}, worst vjp error {:.2e}",
+        worst.0, worst.1
+    );
+}
+
+#[test]
+fn sinkhorn_matches_ott_jax() {
+    let mut worst = std::collections::BTreeMap::<String, (f64, f64)>::new();
+    let mut count = 0;
+    for c in cases().iter().filter(|c| c.op == "sinkhorn") {
+        let n = c.x.len();
+        let mut work = vec![0.0; Sinkhorn::work_len(n)];
+        let mut op = Sinkhorn::new(SinkhornConfig::with_eps(c.eps), &mut work).unwrap();
+        let (er, ev) = run(&mut op, c);
+        assert!(er <= 2e-3, "sinkhorn eps {} n {n}: rank error {er}", c.eps);
+        assert!(ev <= 2e-3, "sinkhorn eps {} n {n}: vjp error {ev}", c.eps);
+        let e = worst.entry(format!("{}", c.eps)).or_default();
+        *e = (e.0.max(er), e.1.max(ev));
+        count += 1;
+    }
+    assert!(count >= 100, "only {count} Sinkhorn cases");
+    for (eps, (er, ev)) in worst {
+        println!("Sinkhorn eps {eps}: worst rank error {er:.2e}, worst vjp error {ev:.2e}");
+    }
+}

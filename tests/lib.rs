@@ -1,0 +1,1 @@
+//! End-to-end tests of the r4 workspace live in this package's test targets.
