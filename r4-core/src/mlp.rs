@@ -312,8 +312,24 @@ fn check_len(what: &'static str, expected: usize, found: usize) -> Result<(), Ml
 }
 
 impl<'a> MlpView<'a> {
-    /// Checks lengths against `shape` and that every value is finite.
+    /// Checks every length against `shape` and that every value is finite:
+    /// O(parameters). Use [`Self::with_lengths_checked`] on a hot path over
+    /// parameters already validated.
     pub fn new(
+        shape: MlpShape,
+        params: &'a [f32],
+        mean: &'a [f32],
+        inv_std: &'a [f32],
+        output_scale: f32,
+    ) -> Result<Self, MlpError> {
+        let v = Self::with_lengths_checked(shape, params, mean, inv_std, output_scale)?;
+        v.check_finite()?;
+        Ok(v)
+    }
+
+    /// Checks lengths only (O(1)); non-finite values then propagate to the
+    /// output instead of being reported. [`Self::check_finite`] does the rest.
+    pub fn with_lengths_checked(
         shape: MlpShape,
         params: &'a [f32],
         mean: &'a [f32],
@@ -323,10 +339,6 @@ impl<'a> MlpView<'a> {
         check_len("parameters", shape.param_count(), params.len())?;
         check_len("input mean", shape.inputs(), mean.len())?;
         check_len("input inverse std", shape.inputs(), inv_std.len())?;
-        check_finite("parameters", params)?;
-        check_finite("input mean", mean)?;
-        check_finite("input inverse std", inv_std)?;
-        check_finite("output scale", &[output_scale])?;
         Ok(Self {
             shape,
             params,
@@ -334,6 +346,15 @@ impl<'a> MlpView<'a> {
             inv_std,
             output_scale,
         })
+    }
+
+    /// Errors on the first NaN or infinite parameter, normalisation value or
+    /// output scale.
+    pub fn check_finite(&self) -> Result<(), MlpError> {
+        check_finite("parameters", self.params)?;
+        check_finite("input mean", self.mean)?;
+        check_finite("input inverse std", self.inv_std)?;
+        check_finite("output scale", &[self.output_scale])
     }
 
     /// The shape.

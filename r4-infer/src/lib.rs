@@ -1,10 +1,67 @@
 //! # r4-infer
 //!
-//! The reward model file (`.r4`) and heap-free loading of it into an
-//! [`r4_core`] model. `#![no_std]`; the `std` feature adds encoding and file I/O.
+//! The reward model file (`.r4`) and heap-free loading of it. `#![no_std]`
+//! with no allocation; the `std` feature (default) adds encoding to a `Vec`,
+//! atomic saving and loading from a path.
 //!
 //! ```text
-//! model.r4 bytes ──> decode ──> r4_core::Mlp / runtime-shaped model ──> reward(s, a)
+//! trainer ──> ModelParts ──> encode / save ──> model.r4
+//! model.r4 bytes ──> decode ──> ModelRef ──┬─> to_fixed::<I,H,L,P>() ──> r4_core::Mlp (fixed size)
+//!                                          ├─> load_into(&mut [f32]) ──> Model (runtime shape, copied)
+//!                                          └─> borrow() ──────────────> Model (runtime shape, zero-copy)
+//! Model ──> reward(s, a), reward_ensemble(s, a) -> (mean, std), trajectory_return(..)
+//! ```
+//!
+//! ## Byte layout, format version 1
+//!
+//! | offset | size | content |
+//! |---|---|---|
+//! | 0 | 4 | magic `R4RM` |
+//! | 4 | 2 | format version, `u16` little-endian (= 1) |
+//! | 6 | 4 | payload length `N`, `u32` little-endian |
+//! | 10 | N | postcard payload (below) |
+//! | 10 + N | 4 | CRC-32/ISO-HDLC of bytes `0 .. 10 + N`, `u32` little-endian |
+//!
+//! The payload is the postcard encoding of, in order:
+//!
+//! 1. [`ModelSpec`]: `obs_dim`, `act_dim` (varint `u32`), `uses_action` (bool),
+//!    `depth` (`u8`), `hidden` (4 varint `u32`, zero past `depth`), `activation`
+//!    (varint tag, 0 = ReLU), `output_scale`, `output_shift` (`f32` LE),
+//!    `gamma` (`f64` LE), `num_classes`, `members` (varint), the soft-rank
+//!    settings (tag 0 = PAV L2, 1 = PAV KL, 2 = Sinkhorn; `eps` `f64`;
+//!    `zscore` bool) and training info (`steps`, `batch` varint, `lr`, `l2`
+//!    `f32`, `seed` varint `u64`, `trajectories` varint);
+//! 2. padding: a byte string of 0–3 zero bytes, so that the float data below
+//!    starts at a file offset divisible by 4 (which is what lets
+//!    [`ModelRef::borrow`] read it in place);
+//! 3. the floats: a byte string (varint length, then raw bytes) of
+//!    little-endian `f32`: the input mean (`d` values, `d` = `obs_dim` +
+//!    `act_dim` if actions are inputs), the input inverse std (`d`), then each
+//!    member's parameters in r4-core's flat order ([`r4_core::mlp`]).
+//!
+//! Bytes after the CRC are ignored. A committed golden file
+//! (`tests/data/golden.r4`) and its test keep this layout from drifting: any
+//! change to it must bump [`FORMAT_VERSION`].
+//!
+//! ## Example
+//!
+//! ```
+//! use r4_infer::{ModelParts, ModelSpec, decode, encode_into, encoded_len};
+//!
+//! // A linear reward on 2 observations + 1 action: r = s0 - s1 + 0.5 a0.
+//! let spec = ModelSpec::new(2, 1, true, &[]).unwrap();
+//! let parts = ModelParts {
+//!     spec,
+//!     input_mean: &[0.0; 3],
+//!     input_inv_std: &[1.0; 3],
+//!     params: &[1.0, -1.0, 0.5, 0.0],
+//! };
+//! let mut buf = [0u8; 256];
+//! let n = encode_into(&parts, &mut buf).unwrap();
+//! assert_eq!(n, encoded_len(&parts).unwrap());
+//! let mut storage = [0.0f32; 16];
+//! let model = decode(&buf[..n]).unwrap().load_into(&mut storage).unwrap();
+//! assert_eq!(model.reward(&[3.0, 1.0], &[2.0]).unwrap(), 3.0);
 //! ```
 #![no_std]
 #![deny(missing_docs)]
@@ -13,4 +70,17 @@
 #[cfg(feature = "std")]
 extern crate std;
 
+pub mod error;
+#[cfg(feature = "std")]
+pub mod file;
+pub mod format;
+pub mod model;
+pub mod spec;
+
+pub use error::{InferError, ShapeDesc};
+#[cfg(feature = "std")]
+pub use file::{LoadError, OwnedModel, SaveError, encode, load, save, write_atomic};
+pub use format::{FORMAT_VERSION, MAGIC, ModelParts, ModelRef, decode, encode_into, encoded_len};
+pub use model::Model;
 pub use r4_core;
+pub use spec::{Activation, MAX_MEMBERS, ModelSpec, SoftRankKind, SoftRankSpec, TrainInfo};

@@ -1,0 +1,264 @@
+//! A loaded, runtime-shaped model over borrowed floats: rewards, ensemble
+//! statistics and returns, with stack scratch only.
+
+use r4_core::MlpShape;
+use r4_core::mlp::MlpView;
+
+use crate::error::InferError;
+use crate::spec::ModelSpec;
+
+/// A validated model over `floats` (mean, inverse std, member parameters).
+///
+/// Every method is allocation-free, lock-free and uses bounded stack scratch;
+/// `Model` is `Copy + Send + Sync`, so one model can serve many threads.
+#[derive(Debug, Clone, Copy)]
+pub struct Model<'s> {
+    spec: ModelSpec,
+    shape: MlpShape,
+    params_per_member: usize,
+    floats: &'s [f32],
+}
+
+fn check_input(what: &'static str, expected: usize, x: &[f32]) -> Result<(), InferError> {
+    if x.len() != expected {
+        return Err(InferError::InputLength {
+            what,
+            expected,
+            found: x.len(),
+        });
+    }
+    match x.iter().position(|v| !v.is_finite()) {
+        Some(index) => Err(InferError::NonFiniteInput { what, index }),
+        None => Ok(()),
+    }
+}
+
+impl<'s> Model<'s> {
+    /// `floats` must already be validated against `spec` (decode does this).
+    pub(crate) fn from_validated(spec: ModelSpec, shape: MlpShape, floats: &'s [f32]) -> Self {
+        Self {
+            spec,
+            shape,
+            params_per_member: shape.param_count(),
+            floats,
+        }
+    }
+
+    /// The spec.
+    pub const fn spec(&self) -> &ModelSpec {
+        &self.spec
+    }
+
+    /// The network shape.
+    pub const fn shape(&self) -> &MlpShape {
+        &self.shape
+    }
+
+    /// Observation size.
+    pub const fn obs_dim(&self) -> usize {
+        self.spec.obs_dim as usize
+    }
+
+    /// Action size the calls expect (0 when actions are not inputs).
+    pub const fn act_dim(&self) -> usize {
+        if self.spec.uses_action {
+            self.spec.act_dim as usize
+        } else {
+            0
+        }
+    }
+
+    /// Ensemble members.
+    pub const fn members(&self) -> usize {
+        self.spec.members as usize
+    }
+
+    /// Per-input mean and inverse standard deviation.
+    pub fn normalization(&self) -> (&'s [f32], &'s [f32]) {
+        let d = self.shape.inputs();
+        (&self.floats[..d], &self.floats[d..2 * d])
+    }
+
+    /// The flat parameters of member `k`.
+    pub fn member_params(&self, k: usize) -> Result<&'s [f32], InferError> {
+        if k >= self.members() {
+            return Err(InferError::NoSuchMember {
+                member: k,
+                members: self.members(),
+            });
+        }
+        let start = 2 * self.shape.inputs() + k * self.params_per_member;
+        Ok(&self.floats[start..start + self.params_per_member])
+    }
+
+    /// Member `k` as an r4-core network (output scale included, shift not).
+    pub fn member(&self, k: usize) -> Result<MlpView<'s>, InferError> {
+        let (mean, inv_std) = self.normalization();
+        Ok(MlpView::with_lengths_checked(
+            self.shape,
+            self.member_params(k)?,
+            mean,
+            inv_std,
+            self.spec.output_scale,
+        )?)
+    }
+
+    /// Checks (obs, act) and calls `f` with the network input `[obs, act]`.
+    fn with_input<R>(
+        &self,
+        obs: &[f32],
+        act: &[f32],
+        f: impl FnOnce(&[f32]) -> Result<R, InferError>,
+    ) -> Result<R, InferError> {
+        check_input("observation", self.obs_dim(), obs)?;
+        check_input("action", self.act_dim(), act)?;
+        if act.is_empty() {
+            return f(obs);
+        }
+        let d = obs.len() + act.len();
+        match d {
+            0..=32 => concat::<32, R>(obs, act, f),
+            33..=128 => concat::<128, R>(obs, act, f),
+            _ => concat::<{ r4_core::mlp::MAX_WIDTH }, R>(obs, act, f),
+        }
+    }
+
+    fn finish(&self, raw_mean: f32) -> Result<f32, InferError> {
+        let r = raw_mean + self.spec.output_shift;
+        if r.is_finite() {
+            Ok(r)
+        } else {
+            Err(InferError::NonFiniteInput {
+                what: "reward (overflow)",
+                index: 0,
+            })
+        }
+    }
+
+    /// Reward of member `k` for one (s, a), shift included.
+    pub fn member_reward(&self, k: usize, obs: &[f32], act: &[f32]) -> Result<f32, InferError> {
+        let net = self.member(k)?;
+        self.with_input(obs, act, |x| self.finish(net.forward(x)?))
+    }
+
+    /// The reward for one (s, a): the ensemble mean (summed over members in
+    /// order, in `f32`, divided by the count) plus the output shift. With one
+    /// member it is that member's output, bit for bit.
+    ///
+    /// Errors on wrong lengths and NaN/∞ inputs (and on an overflowing result);
+    /// `act` must be empty for a state-only model.
+    ///
+    /// ```
+    /// let bytes = include_bytes!("../tests/data/golden.r4");
+    /// let mut storage = [0.0f32; 64];
+    /// let model = r4_infer::decode(bytes).unwrap().load_into(&mut storage).unwrap();
+    /// let r = model.reward(&[0.1, 0.2], &[0.3]).unwrap();
+    /// assert!(r.is_finite());
+    /// assert!(model.reward(&[0.1], &[0.3]).is_err());          // wrong length
+    /// assert!(model.reward(&[f32::NAN, 0.2], &[0.3]).is_err()); // NaN input
+    /// ```
+    pub fn reward(&self, obs: &[f32], act: &[f32]) -> Result<f32, InferError> {
+        self.with_input(obs, act, |x| {
+            let mut sum = 0.0f32;
+            for k in 0..self.members() {
+                sum += self.member(k)?.forward(x)?;
+            }
+            self.finish(if self.members() == 1 {
+                sum
+            } else {
+                sum / self.members() as f32
+            })
+        })
+    }
+
+    /// Ensemble mean and population standard deviation of the members'
+    /// rewards (the std is the epistemic uncertainty; 0 for one member).
+    pub fn reward_ensemble(&self, obs: &[f32], act: &[f32]) -> Result<(f32, f32), InferError> {
+        self.with_input(obs, act, |x| {
+            let k = self.members();
+            let mut vals = [0.0f32; crate::spec::MAX_MEMBERS as usize];
+            let mut sum = 0.0f32;
+            for (m, v) in vals[..k].iter_mut().enumerate() {
+                *v = self.member(m)?.forward(x)?;
+                sum += *v;
+            }
+            let mean = if k == 1 { sum } else { sum / k as f32 };
+            let var = vals[..k]
+                .iter()
+                .map(|v| (v - mean) * (v - mean))
+                .sum::<f32>()
+                / k as f32;
+            Ok((self.finish(mean)?, libm::sqrtf(var)))
+        })
+    }
+
+    /// Writes each member's reward into `out` (length [`Self::members`]).
+    pub fn member_rewards(
+        &self,
+        obs: &[f32],
+        act: &[f32],
+        out: &mut [f32],
+    ) -> Result<(), InferError> {
+        if out.len() != self.members() {
+            return Err(InferError::InputLength {
+                what: "member output",
+                expected: self.members(),
+                found: out.len(),
+            });
+        }
+        self.with_input(obs, act, |x| {
+            for (k, o) in out.iter_mut().enumerate() {
+                *o = self.finish(self.member(k)?.forward(x)?)?;
+            }
+            Ok(())
+        })
+    }
+
+    /// Predicted return `Σ_t γ^t r(s_t, a_t)` of a trajectory of `len` steps
+    /// given row-major `obs` (`len × obs_dim`) and `act` (`len × act_dim`,
+    /// empty for state-only models), accumulated in `f64` with the model's γ.
+    pub fn trajectory_return(
+        &self,
+        obs: &[f32],
+        act: &[f32],
+        len: usize,
+    ) -> Result<f64, InferError> {
+        let (od, ad) = (self.obs_dim(), self.act_dim());
+        let check = |what, per: usize, x: &[f32]| match per.checked_mul(len) {
+            Some(n) if n == x.len() => Ok(()),
+            _ => Err(InferError::InputLength {
+                what,
+                expected: per.saturating_mul(len),
+                found: x.len(),
+            }),
+        };
+        check("trajectory observations", od, obs)?;
+        check("trajectory actions", ad, act)?;
+        let gamma = self.spec.gamma;
+        let mut g = 0.0f64;
+        for t in (0..len).rev() {
+            let r = self.reward(&obs[t * od..(t + 1) * od], &act[t * ad..(t + 1) * ad])?;
+            g = r as f64 + gamma * g;
+        }
+        Ok(g)
+    }
+}
+
+fn concat<const W: usize, R>(
+    obs: &[f32],
+    act: &[f32],
+    f: impl FnOnce(&[f32]) -> Result<R, InferError>,
+) -> Result<R, InferError> {
+    let mut buf = [0.0f32; W];
+    let d = obs.len() + act.len();
+    if d > W {
+        return Err(InferError::InputLength {
+            what: "input",
+            expected: W,
+            found: d,
+        });
+    }
+    buf[..obs.len()].copy_from_slice(obs);
+    buf[obs.len()..d].copy_from_slice(act);
+    f(&buf[..d])
+}
