@@ -1,14 +1,31 @@
 //! # r4-train
 //!
 //! The host-side trainer of r4: datasets of rated trajectories, class-stratified
-//! sampling, rMSE training, ensembles, metrics, the linear-reward certificate
-//! and the `r4` command line.
+//! sampling, rMSE training, ensembles, metrics and the `r4` command line.
 //!
 //! ```text
-//! ratings.npz / .csv ─> data ─> sampler ─> trainer (r4-core math) ─> r4-infer encode ─> model.r4
+//! ratings.npz / .csv ─> data::Dataset ─> sampler::Sampler ─> train::train (net: faer; r4-core: soft ranks, rMSE)
+//!                                                               └─> train::Trained ─> r4_infer::save ─> model.r4
+//! ```
+//!
+//! ```no_run
+//! use r4_train::data::Dataset;
+//! use r4_train::train::{TrainConfig, train};
+//!
+//! let data = Dataset::load("ratings.npz")?;
+//! let model = train(&TrainConfig::default(), &data, None, &|_, _, _| {})?;
+//! r4_infer::save("model.r4", &model.parts())?;
+//! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 #![deny(missing_docs)]
 #![forbid(unsafe_code)]
+
+pub mod adam;
+pub mod data;
+pub mod metrics;
+pub mod net;
+pub mod sampler;
+pub mod train;
 
 pub use r4_core;
 pub use r4_infer;
