@@ -83,6 +83,10 @@ impl fmt::Display for DataError {
 
 impl std::error::Error for DataError {}
 
+/// One trajectory before validation: `len × obs_dim` observations, `len ×
+/// act_dim` actions, the rating, and the true return if known.
+pub type RawTrajectory = (Vec<f32>, Vec<f32>, i64, Option<f64>);
+
 /// Rated trajectories in a flat layout: all steps of all trajectories, one
 /// after the other.
 #[derive(Debug, Clone, PartialEq)]
@@ -143,7 +147,7 @@ impl Dataset {
         file: &Path,
         obs_dim: usize,
         act_dim: usize,
-        trajectories: Vec<(Vec<f32>, Vec<f32>, i64, Option<f64>)>,
+        trajectories: Vec<RawTrajectory>,
     ) -> Result<Self, DataError> {
         let mut ds = Self {
             obs_dim,
@@ -554,7 +558,7 @@ pub fn load_csv(path: &Path) -> Result<Dataset, DataError> {
     }
     let mut order: Vec<String> = Vec::new();
     let mut index: HashMap<String, usize> = HashMap::new();
-    let mut trajs: Vec<(Vec<f32>, Vec<f32>, i64, Option<f64>)> = Vec::new();
+    let mut trajs: Vec<RawTrajectory> = Vec::new();
     for (row, rec) in rdr.records().enumerate() {
         let line = row + 2;
         let rec = rec.map_err(|e| DataError::new(path, format!("line {line}: {e}")))?;

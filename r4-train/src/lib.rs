@@ -21,9 +21,13 @@
 #![forbid(unsafe_code)]
 
 pub mod adam;
+pub mod arm;
 pub mod data;
+pub mod eval;
 pub mod metrics;
 pub mod net;
+pub mod npy;
+pub mod plot;
 pub mod sampler;
 pub mod train;
 
