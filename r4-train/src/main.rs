@@ -155,12 +155,13 @@ struct TrainArgs {
     /// Do not normalise inputs.
     #[arg(long)]
     no_normalize: bool,
-    /// Ensemble members (bootstrap-resampled, trained in parallel).
-    #[arg(long, default_value_t = 1)]
+    /// Ensemble members, trained in parallel; the reward is their mean, the
+    /// std their disagreement. Use 1 for the paper's single network.
+    #[arg(long, default_value_t = 5)]
     ensemble: usize,
-    /// Train every member on all the data (no bootstrap).
+    /// Train each member on a class-stratified bootstrap resample (bagging).
     #[arg(long)]
-    no_bootstrap: bool,
+    bootstrap: bool,
     /// Seed.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -268,7 +269,7 @@ fn config(a: &TrainArgs) -> TrainConfig {
         state_only: a.state_only,
         normalize: !a.no_normalize,
         ensemble: a.ensemble,
-        bootstrap: !a.no_bootstrap,
+        bootstrap: a.bootstrap,
         seed: a.seed,
         threads: a.threads,
         val_frac: a.val_frac,
@@ -546,7 +547,8 @@ fn cmd_demo(dir: &Path, seed: u64, steps: usize, quiet: bool) -> Res<()> {
     };
     let trained = run_training(&cfg, &train_ds, Some(&test_ds), quiet)?;
     println!(
-        "2. training R4 (PAV L2 soft rank, eps 1, 64 groups/step, MLP 12-100-100-1): {} steps in {:.1} s ({:.2} ms/step, {} threads)",
+        "2. training R4 (PAV L2 soft rank, eps 1, 64 groups/step, MLP 12-100-100-1, {} members):\n             {} steps each in {:.1} s ({:.2} ms/step, {} threads)",
+        cfg.ensemble,
         steps,
         trained.seconds,
         trained.seconds_per_step * 1e3,
@@ -560,19 +562,25 @@ fn cmd_demo(dir: &Path, seed: u64, steps: usize, quiet: bool) -> Res<()> {
     let mut storage = vec![0.0f32; file.float_count()];
     let model = file.load_into(&mut storage).map_err(|e| e.to_string())?;
     type Reacher = r4_core::Mlp<12, 100, 2, { r4_core::param_count(12, 100, 2) }>;
-    let fixed: Box<Reacher> = Box::new(file.to_fixed(0).map_err(|e| e.to_string())?);
+    let members = trained.spec.members as usize;
+    let fixed: Vec<Box<Reacher>> = (0..members)
+        .map(|k| file.to_fixed(k).map(Box::new))
+        .collect::<Result<_, _>>()
+        .map_err(|e| e.to_string())?;
     let mut identical = 0usize;
     let mut max_batched_diff = 0.0f32;
     let shape = trained.shape();
     let x = r4_train::train::inputs(&test_ds, false, &trained.input_mean, &trained.input_inv_std);
     let mut batched = vec![0.0f32; test_ds.total_steps()];
-    r4_train::net::predict(
-        &shape,
-        &trained.params,
-        &x,
-        test_ds.total_steps(),
-        &mut batched,
-    );
+    let mut one = vec![0.0f32; test_ds.total_steps()];
+    let p = shape.param_count();
+    for k in 0..members {
+        let params = &trained.params[k * p..(k + 1) * p];
+        r4_train::net::predict(&shape, params, &x, test_ds.total_steps(), &mut one);
+        for (b, o) in batched.iter_mut().zip(&one) {
+            *b += o / members as f32;
+        }
+    }
     for (t, &b) in batched.iter().enumerate() {
         let (o, a) = (
             &test_ds.obs[t * 10..(t + 1) * 10],
@@ -582,7 +590,14 @@ fn cmd_demo(dir: &Path, seed: u64, steps: usize, quiet: bool) -> Res<()> {
         let mut xin = [0.0f32; 12];
         xin[..10].copy_from_slice(o);
         xin[10..].copy_from_slice(a);
-        if fixed.forward(&xin).to_bits() == r.to_bits() {
+        // The ensemble mean, summed in member order as r4-infer does.
+        let sum: f32 = fixed.iter().map(|m| m.forward(&xin)).sum();
+        let mean = if members == 1 {
+            sum
+        } else {
+            sum / members as f32
+        };
+        if mean.to_bits() == r.to_bits() {
             identical += 1;
         }
         let scaled = b * trained.spec.output_scale;
