@@ -4,7 +4,8 @@
 //!
 //! * Dynamics: two rigid links (lengths 0.1 and 0.11, masses 0.04, 0.036 at
 //!   the link centres) with the full Lagrangian mass matrix and Coriolis
-//!   terms, joint damping, torques `gear · a` with `a ∈ [-1, 1]²`; semi-implicit
+//!   terms, MuJoCo Reacher's joint armature 1, damping 1 and motor gear 200
+//!   (torques `200 · a`, `a ∈ [-1, 1]²`); semi-implicit
 //!   Euler, two 0.01 s substeps per control step, 50 steps.
 //! * Observation (10): `cos θ1, cos θ2, sin θ1, sin θ2, target x, target y,
 //!   θ̇1, θ̇2, fingertip − target (x, y)` — Reacher-v5's layout.
@@ -30,8 +31,9 @@ const L1: f64 = 0.1;
 const L2: f64 = 0.11;
 const M1: f64 = 0.04;
 const M2: f64 = 0.036;
-const GEAR: f64 = 0.2;
-const DAMPING: f64 = 0.02;
+const GEAR: f64 = 200.0;
+const DAMPING: f64 = 1.0;
+const ARMATURE: f64 = 1.0;
 const DT: f64 = 0.01;
 const SUBSTEPS: usize = 2;
 
@@ -100,9 +102,13 @@ impl Arm {
         for _ in 0..SUBSTEPS {
             let c2 = self.q[1].cos();
             let s2 = self.q[1].sin();
-            let m11 = i1 + i2 + M1 * lc1 * lc1 + M2 * (L1 * L1 + lc2 * lc2 + 2.0 * L1 * lc2 * c2);
+            let m11 = ARMATURE
+                + i1
+                + i2
+                + M1 * lc1 * lc1
+                + M2 * (L1 * L1 + lc2 * lc2 + 2.0 * L1 * lc2 * c2);
             let m12 = i2 + M2 * (lc2 * lc2 + L1 * lc2 * c2);
-            let m22 = i2 + M2 * lc2 * lc2;
+            let m22 = ARMATURE + i2 + M2 * lc2 * lc2;
             let h = M2 * L1 * lc2 * s2;
             let (w1, w2) = (self.qd[0], self.qd[1]);
             let c = [-h * w2 * (2.0 * w1 + w2), h * w1 * w1];
@@ -148,7 +154,7 @@ impl Controller {
         }
         Self {
             gain: 10f64.powf(rng.random_range(0.3..2.2)),
-            damping: rng.random_range(0.0..0.6),
+            damping: rng.random_range(0.0..0.3),
             noise: rng.random_range(0.0..0.6),
         }
     }
@@ -248,7 +254,7 @@ mod tests {
         arm.target = [0.1, 0.1];
         let ctl = Controller {
             gain: 60.0,
-            damping: 0.3,
+            damping: 0.05,
             noise: 0.0,
         };
         for _ in 0..200 {

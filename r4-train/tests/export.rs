@@ -31,7 +31,7 @@ fn exported_members_match_the_trainer() {
             ds.total_steps(),
             &mut y,
         );
-        for s in 0..ds.total_steps() {
+        for (s, &ys) in y.iter().enumerate() {
             let r = model
                 .member_reward(
                     k,
@@ -39,7 +39,7 @@ fn exported_members_match_the_trainer() {
                     &ds.act[s * 2..(s + 1) * 2],
                 )
                 .unwrap();
-            let b = y[s] * t.spec.output_scale;
+            let b = ys * t.spec.output_scale;
             assert!(
                 (r - b).abs() <= 1e-5 * (1.0 + r.abs()),
                 "member {k} step {s}: file {r}, trainer {b}"

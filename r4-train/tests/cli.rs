@@ -1,0 +1,199 @@
+//! The `r4` command end to end: gen, train, inspect, eval, relabel, demo.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn r4(args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_r4"))
+        .args(args)
+        .output()
+        .expect("run r4");
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("r4-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn gen_train_inspect_eval_relabel() {
+    let d = dir("flow");
+    let s = |p: &str| d.join(p).to_string_lossy().into_owned();
+    let (ok, out, err) = r4(&[
+        "gen",
+        "--env",
+        "reacher",
+        "--n",
+        "40",
+        "--seed",
+        "3",
+        "--out",
+        &s("data.npz"),
+    ]);
+    assert!(ok, "{out}{err}");
+    let (ok, out, err) = r4(&[
+        "train",
+        "--data",
+        &s("data.npz"),
+        "--test",
+        &s("data.npz"),
+        "--out",
+        &s("m.r4"),
+        "--steps",
+        "20",
+        "--batch",
+        "4",
+        "--hidden",
+        "8,8",
+        "--ensemble",
+        "2",
+        "--threads",
+        "2",
+        "--quiet",
+    ]);
+    assert!(ok, "{out}{err}");
+    assert!(out.contains("test:") && out.contains("wrote"), "{out}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(s("m.r4.report.json")).unwrap()).unwrap();
+    assert_eq!(report["train"]["config"]["steps"], 20);
+    assert!(report["final"]["test"]["pairwise_accuracy"].is_number());
+
+    let (ok, out, _) = r4(&["inspect", &s("m.r4")]);
+    assert!(
+        ok && out.contains("12-8-8-1") && out.contains("2 member(s)"),
+        "{out}"
+    );
+    let (ok, out, _) = r4(&["inspect", &s("m.r4"), "--json"]);
+    let j: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert!(ok);
+    assert_eq!(j["members"], 2);
+    assert_eq!(j["train"]["steps"], 20);
+
+    let (ok, out, err) = r4(&[
+        "eval",
+        "--model",
+        &s("m.r4"),
+        "--data",
+        &s("data.npz"),
+        "--json",
+        "--plot",
+        &s("p.svg"),
+    ]);
+    assert!(ok, "{err}");
+    let j: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(j["trajectories"], 40);
+    assert!(
+        std::fs::read_to_string(s("p.svg"))
+            .unwrap()
+            .contains("<svg")
+    );
+
+    let (ok, _, err) = r4(&[
+        "relabel",
+        "--model",
+        &s("m.r4"),
+        "--data",
+        &s("data.npz"),
+        "--out",
+        &s("r.npy"),
+    ]);
+    assert!(ok, "{err}");
+    let bytes = std::fs::read(s("r.npy")).unwrap();
+    let npy = npyz::NpyFile::new(&bytes[..]).unwrap();
+    assert_eq!(npy.shape(), &[40, 50]);
+    let v: Vec<f32> = npy.into_vec().unwrap();
+    assert!(v.iter().all(|x| x.is_finite()) && v.iter().any(|&x| x != 0.0));
+
+    // Clear errors for bad input.
+    let (ok, _, err) = r4(&["train", "--data", &s("missing.npz"), "--out", &s("x.r4")]);
+    assert!(!ok && err.contains("missing.npz"), "{err}");
+    let (ok, _, err) = r4(&["inspect", &s("data.npz")]);
+    assert!(!ok && err.contains("bad magic"), "{err}");
+    let (ok, _, err) = r4(&[
+        "train",
+        "--data",
+        &s("data.npz"),
+        "--out",
+        &s("x.r4"),
+        "--gamma",
+        "2",
+        "--quiet",
+    ]);
+    assert!(!ok && err.contains("gamma"), "{err}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn relabel_pads_with_zeros_past_each_length() {
+    let d = dir("pad");
+    let s = |p: &str| d.join(p).to_string_lossy().into_owned();
+    let csv = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/example.csv");
+    let (ok, out, err) = r4(&[
+        "train",
+        "--data",
+        csv,
+        "--out",
+        &s("m.r4"),
+        "--steps",
+        "5",
+        "--batch",
+        "2",
+        "--hidden",
+        "4",
+        "--ensemble",
+        "1",
+        "--quiet",
+    ]);
+    assert!(ok, "{out}{err}");
+    let (ok, _, err) = r4(&[
+        "relabel",
+        "--model",
+        &s("m.r4"),
+        "--data",
+        csv,
+        "--out",
+        &s("r.npy"),
+    ]);
+    assert!(ok, "{err}");
+    let bytes = std::fs::read(s("r.npy")).unwrap();
+    let npy = npyz::NpyFile::new(&bytes[..]).unwrap();
+    assert_eq!(npy.shape(), &[3, 3]);
+    let v: Vec<f32> = npy.into_vec().unwrap();
+    // lengths 2, 3, 1
+    assert_eq!(v[2], 0.0);
+    assert!(v[..2].iter().all(|&x| x != 0.0));
+    assert_eq!(&v[7..9], &[0.0, 0.0]);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn demo_runs_end_to_end() {
+    let d = dir("demo");
+    let (ok, out, err) = r4(&[
+        "demo",
+        "--out",
+        &d.to_string_lossy(),
+        "--steps",
+        "20",
+        "--quiet",
+    ]);
+    assert!(ok, "{out}{err}");
+    assert!(out.contains("agree bit for bit"), "{out}");
+    for f in [
+        "train.npz",
+        "test.npz",
+        "model.r4",
+        "eval.svg",
+        "report.json",
+    ] {
+        assert!(d.join(f).exists(), "{f} missing");
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}

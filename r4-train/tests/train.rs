@@ -1,0 +1,257 @@
+//! The trainer: gradient of the whole batched step, determinism, and a
+//! learnable task.
+
+use r4_core::MlpShape;
+use r4_infer::SoftRankKind;
+use r4_train::data::Dataset;
+use r4_train::metrics::kendall_tau_b;
+use r4_train::sampler::Sampler;
+use r4_train::train::{StepEngine, TrainConfig, inputs, normalization, predict_returns, train};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// Trajectories whose true reward is `w · [s, a]` (in the linear class) or a
+/// fixed nonlinear function, rated into `classes` by return quantiles.
+fn synthetic(n: usize, classes: usize, seed: u64, nonlinear: bool) -> Dataset {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let (od, ad) = (5, 2);
+    let w = [0.8f32, -0.5, 0.3, 0.0, 1.0, -0.7, 0.2];
+    let mut trajs = Vec::new();
+    let mut returns = Vec::new();
+    for i in 0..n {
+        let len = 5 + (i % 11);
+        let bias: f32 = rng.random_range(-1.0..1.0);
+        let mut o = Vec::new();
+        let mut a = Vec::new();
+        let mut g = 0.0f64;
+        for _ in 0..len {
+            let s: Vec<f32> = (0..od)
+                .map(|_| rng.random_range(-1.0f32..1.0) + bias)
+                .collect();
+            let u: Vec<f32> = (0..ad).map(|_| rng.random_range(-1.0f32..1.0)).collect();
+            let x: Vec<f32> = s.iter().chain(&u).copied().collect();
+            let lin: f32 = x.iter().zip(&w).map(|(a, b)| a * b).sum();
+            g += if nonlinear {
+                (lin.abs() - 0.5 * x[0] * x[1]) as f64
+            } else {
+                lin as f64
+            };
+            o.extend(s);
+            a.extend(u);
+        }
+        returns.push(g);
+        trajs.push((o, a, 0, Some(g)));
+    }
+    let mut sorted = returns.clone();
+    sorted.sort_by(f64::total_cmp);
+    let th: Vec<f64> = (1..classes).map(|k| sorted[k * n / classes]).collect();
+    for (t, g) in trajs.iter_mut().zip(&returns) {
+        t.2 = th.iter().filter(|&&x| *g >= x).count() as i64;
+    }
+    Dataset::from_trajectories(std::path::Path::new("synthetic"), od, ad, trajs).unwrap()
+}
+
+#[test]
+fn batched_step_gradient_matches_finite_differences() {
+    let ds = synthetic(24, 4, 1, true);
+    for (kind, zscore, gamma, threads) in [
+        (SoftRankKind::PavL2, false, 1.0, 1),
+        (SoftRankKind::PavKl, true, 0.9, 2),
+        (SoftRankKind::Sinkhorn, false, 0.95, 2),
+    ] {
+        let cfg = TrainConfig {
+            soft_rank: kind,
+            eps: if kind == SoftRankKind::Sinkhorn {
+                0.3
+            } else {
+                3.0
+            },
+            zscore,
+            gamma,
+            hidden: vec![6, 5],
+            ..TrainConfig::default()
+        };
+        let (mean, inv) = normalization(&ds, false);
+        let x = inputs(&ds, false, &mean, &inv);
+        let shape = MlpShape::new(7, &[6, 5]).unwrap();
+        let sampler = Sampler::new(&ds.ratings, 4, 1);
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut picks = Vec::new();
+        sampler.sample(&mut rng, 5, &mut picks);
+        let params = r4_train::net::init_params(&shape, &mut rng);
+        let mut engine = StepEngine::new(shape, &ds, &x, &cfg, sampler.targets(), threads).unwrap();
+        let (loss, g) = engine.loss_grad(&params, &picks);
+        assert!(loss.is_finite() && loss > 0.0);
+        let grad = g.to_vec();
+        // Directional derivatives along random directions (robust to f32 noise).
+        for trial in 0..4 {
+            let v: Vec<f32> = (0..params.len())
+                .map(|_| rng.random_range(-1.0f32..1.0))
+                .collect();
+            // ReLU kinks and PAV block changes make the loss piecewise smooth:
+            // take the best of a few step sizes.
+            let fds: Vec<f64> = [1e-3f32, 3e-4, 1e-4]
+                .iter()
+                .map(|&h| {
+                    let shifted = |sign: f32| -> Vec<f32> {
+                        params
+                            .iter()
+                            .zip(&v)
+                            .map(|(p, d)| p + sign * h * d)
+                            .collect()
+                    };
+                    let lp = engine.loss_grad(&shifted(1.0), &picks).0;
+                    let lm = engine.loss_grad(&shifted(-1.0), &picks).0;
+                    (lp - lm) / (2.0 * h as f64)
+                })
+                .collect();
+            let an: f64 = grad
+                .iter()
+                .zip(&v)
+                .map(|(g, d)| (*g as f64) * (*d as f64))
+                .sum();
+            let fd = fds
+                .iter()
+                .copied()
+                .min_by(|a, b| (a - an).abs().total_cmp(&(b - an).abs()))
+                .unwrap();
+            assert!(
+                (fd - an).abs() <= 2e-2 * an.abs().max(1e-2),
+                "{kind:?} trial {trial}: finite difference {fd}, gradient {an}"
+            );
+        }
+    }
+}
+
+fn tiny(threads: usize, seed: u64) -> TrainConfig {
+    TrainConfig {
+        steps: 30,
+        batch: 8,
+        hidden: vec![12, 12],
+        ensemble: 2,
+        threads,
+        seed,
+        val_frac: 0.2,
+        eval_every: 10,
+        ..TrainConfig::default()
+    }
+}
+
+#[test]
+fn same_seed_same_data_same_threads_give_the_same_model() {
+    let ds = synthetic(60, 4, 2, true);
+    for threads in [1, 2] {
+        let a = train(&tiny(threads, 7), &ds, None, &|_, _, _| {}).unwrap();
+        let b = train(&tiny(threads, 7), &ds, None, &|_, _, _| {}).unwrap();
+        assert_eq!(
+            r4_infer::encode(&a.parts()).unwrap(),
+            r4_infer::encode(&b.parts()).unwrap(),
+            "threads {threads}"
+        );
+        let c = train(&tiny(threads, 8), &ds, None, &|_, _, _| {}).unwrap();
+        assert_ne!(
+            a.params, c.params,
+            "a different seed gives a different model"
+        );
+    }
+    // Single-member training with one thread per row chunk count is also stable.
+    let cfg = TrainConfig {
+        ensemble: 1,
+        ..tiny(2, 1)
+    };
+    let a = train(&cfg, &ds, None, &|_, _, _| {}).unwrap();
+    let b = train(&cfg, &ds, None, &|_, _, _| {}).unwrap();
+    assert_eq!(a.params, b.params);
+}
+
+#[test]
+fn bad_configurations_are_refused() {
+    let ds = synthetic(20, 4, 3, false);
+    let bad = [
+        TrainConfig {
+            steps: 0,
+            ..TrainConfig::default()
+        },
+        TrainConfig {
+            batch: 0,
+            ..TrainConfig::default()
+        },
+        TrainConfig {
+            lr: f32::NAN,
+            ..TrainConfig::default()
+        },
+        TrainConfig {
+            eps: 0.0,
+            ..TrainConfig::default()
+        },
+        TrainConfig {
+            gamma: 1.5,
+            ..TrainConfig::default()
+        },
+        TrainConfig {
+            hidden: vec![10; 5],
+            ..TrainConfig::default()
+        },
+        TrainConfig {
+            hidden: vec![0],
+            ..TrainConfig::default()
+        },
+        TrainConfig {
+            ensemble: 0,
+            ..TrainConfig::default()
+        },
+        TrainConfig {
+            per_class: 100,
+            ..TrainConfig::default()
+        },
+        TrainConfig {
+            val_frac: 1.0,
+            ..TrainConfig::default()
+        },
+    ];
+    for cfg in bad {
+        assert!(train(&cfg, &ds, None, &|_, _, _| {}).is_err(), "{cfg:?}");
+    }
+    let other = synthetic(20, 4, 3, false).subset(&[0, 1, 2, 3]);
+    let mut wrong = other.clone();
+    wrong.obs_dim = 4;
+    wrong.obs.truncate(wrong.total_steps() * 4);
+    assert!(train(&tiny(1, 0), &ds, Some(&wrong), &|_, _, _| {}).is_err());
+}
+
+#[test]
+#[ignore = "statistical: run in release (scripts/test.sh)"]
+fn learns_a_realizable_reward_and_orders_held_out_trajectories() {
+    let train_ds = synthetic(400, 4, 10, false);
+    let test_ds = synthetic(300, 4, 11, false);
+    // Linear reward: in the model class.
+    let cfg = TrainConfig {
+        hidden: vec![],
+        ensemble: 1,
+        steps: 1500,
+        lr: 3e-3,
+        ..TrainConfig::default()
+    };
+    let t = train(&cfg, &train_ds, Some(&test_ds), &|_, _, _| {}).unwrap();
+    let x = inputs(&test_ds, false, &t.input_mean, &t.input_inv_std);
+    let pred = predict_returns(&t.shape(), &t.params, &test_ds, &x, 1.0);
+    let tau = kendall_tau_b(&pred, test_ds.true_return.as_ref().unwrap()).unwrap();
+    assert!(tau > 0.95, "linear: held-out tau-b {tau}");
+    // A nonlinear reward with the default MLP ensemble.
+    let train_ds = synthetic(400, 4, 12, true);
+    let test_ds = synthetic(300, 4, 13, true);
+    let cfg = TrainConfig {
+        steps: 1500,
+        ..TrainConfig::default()
+    };
+    let t = train(&cfg, &train_ds, None, &|_, _, _| {}).unwrap();
+    let x = inputs(&test_ds, false, &t.input_mean, &t.input_inv_std);
+    let p = t.shape().param_count();
+    let mut pred = vec![0.0; test_ds.len()];
+    for k in 0..5 {
+        let r = predict_returns(&t.shape(), &t.params[k * p..(k + 1) * p], &test_ds, &x, 1.0);
+        pred.iter_mut().zip(r).for_each(|(a, b)| *a += b);
+    }
+    let tau = kendall_tau_b(&pred, test_ds.true_return.as_ref().unwrap()).unwrap();
+    assert!(tau > 0.85, "nonlinear: held-out tau-b {tau}");
+}
