@@ -81,7 +81,8 @@ pub fn kendall_tau_b(x: &[f64], y: &[f64]) -> Option<f64> {
         return None;
     }
     let con_minus_dis = tot - xtie - ytie + ntie - 2 * dis;
-    Some(con_minus_dis as f64 / ((tot - xtie) as f64).sqrt() / ((tot - ytie) as f64).sqrt())
+    let tau = con_minus_dis as f64 / ((tot - xtie) as f64).sqrt() / ((tot - ytie) as f64).sqrt();
+    Some(tau.clamp(-1.0, 1.0))
 }
 
 /// Fraction of pairs of trajectories from different classes whose predicted
