@@ -9,7 +9,12 @@
 use r4_infer::{InferError, Model};
 
 #[inline(always)]
-fn rewards_generic(m: &Model<'_>, obs: &[f32], act: &[f32], out: &mut [f32]) -> Result<(), InferError> {
+fn rewards_generic(
+    m: &Model<'_>,
+    obs: &[f32],
+    act: &[f32],
+    out: &mut [f32],
+) -> Result<(), InferError> {
     let (od, ad) = (m.obs_dim(), m.act_dim());
     for (r, o) in out.iter_mut().enumerate() {
         *o = m.reward(&obs[r * od..(r + 1) * od], &act[r * ad..(r + 1) * ad])?;
@@ -19,13 +24,23 @@ fn rewards_generic(m: &Model<'_>, obs: &[f32], act: &[f32], out: &mut [f32]) -> 
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn rewards_avx2(m: &Model<'_>, obs: &[f32], act: &[f32], out: &mut [f32]) -> Result<(), InferError> {
+fn rewards_avx2(
+    m: &Model<'_>,
+    obs: &[f32],
+    act: &[f32],
+    out: &mut [f32],
+) -> Result<(), InferError> {
     rewards_generic(m, obs, act, out)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-fn rewards_avx512(m: &Model<'_>, obs: &[f32], act: &[f32], out: &mut [f32]) -> Result<(), InferError> {
+fn rewards_avx512(
+    m: &Model<'_>,
+    obs: &[f32],
+    act: &[f32],
+    out: &mut [f32],
+) -> Result<(), InferError> {
     rewards_generic(m, obs, act, out)
 }
 
@@ -60,6 +75,11 @@ pub fn rewards(m: &Model<'_>, obs: &[f32], act: &[f32], out: &mut [f32]) -> Resu
 }
 
 /// The baseline build, for comparison in tests and benchmarks.
-pub fn rewards_baseline(m: &Model<'_>, obs: &[f32], act: &[f32], out: &mut [f32]) -> Result<(), InferError> {
+pub fn rewards_baseline(
+    m: &Model<'_>,
+    obs: &[f32],
+    act: &[f32],
+    out: &mut [f32],
+) -> Result<(), InferError> {
     rewards_generic(m, obs, act, out)
 }

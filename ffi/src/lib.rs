@@ -138,10 +138,11 @@ pub struct r4_model_info {
 /// The library version, a static NUL-terminated string such as "0.1.0".
 #[unsafe(no_mangle)]
 pub extern "C" fn r4_version() -> *const c_char {
-    const V: &CStr = match CStr::from_bytes_with_nul(concat!(env!("CARGO_PKG_VERSION"), "\0").as_bytes()) {
-        Ok(v) => v,
-        Err(_) => c"unknown",
-    };
+    const V: &CStr =
+        match CStr::from_bytes_with_nul(concat!(env!("CARGO_PKG_VERSION"), "\0").as_bytes()) {
+            Ok(v) => v,
+            Err(_) => c"unknown",
+        };
     V.as_ptr()
 }
 
@@ -190,7 +191,9 @@ unsafe fn floats<'a>(ptr: *const f32, len: usize) -> Result<&'a [f32], r4_status
 /// not yet freed.
 unsafe fn model_ref<'a>(model: *const r4_model) -> Result<&'a Model<'static>, r4_status> {
     // SAFETY: the caller passes NULL or a live model from a constructor.
-    unsafe { model.as_ref() }.map(|m| &m.model).ok_or(R4_NULL_POINTER)
+    unsafe { model.as_ref() }
+        .map(|m| &m.model)
+        .ok_or(R4_NULL_POINTER)
 }
 
 fn heap_model(file: &ModelRef<'_>) -> Result<Box<r4_model>, r4_status> {
@@ -214,7 +217,11 @@ fn heap_model(file: &ModelRef<'_>) -> Result<Box<r4_model>, r4_status> {
 /// # Safety
 /// `bytes` must point to `len` readable bytes; `out` must be a valid pointer.
 #[unsafe(no_mangle)]
-pub unsafe extern "C" fn r4_model_from_bytes(bytes: *const u8, len: usize, out: *mut *mut r4_model) -> r4_status {
+pub unsafe extern "C" fn r4_model_from_bytes(
+    bytes: *const u8,
+    len: usize,
+    out: *mut *mut r4_model,
+) -> r4_status {
     guard(|| {
         if out.is_null() {
             return R4_NULL_POINTER;
@@ -245,7 +252,10 @@ pub unsafe extern "C" fn r4_model_from_bytes(bytes: *const u8, len: usize, out: 
 /// # Safety
 /// `path` must be a NUL-terminated string; `out` must be a valid pointer.
 #[unsafe(no_mangle)]
-pub unsafe extern "C" fn r4_model_from_file(path: *const c_char, out: *mut *mut r4_model) -> r4_status {
+pub unsafe extern "C" fn r4_model_from_file(
+    path: *const c_char,
+    out: *mut *mut r4_model,
+) -> r4_status {
     guard(|| {
         if path.is_null() || out.is_null() {
             return R4_NULL_POINTER;
@@ -278,7 +288,11 @@ fn in_place_layout(float_count: usize) -> Option<usize> {
 /// # Safety
 /// `bytes` must point to `len` readable bytes; `out_size` must be valid.
 #[unsafe(no_mangle)]
-pub unsafe extern "C" fn r4_model_required_size(bytes: *const u8, len: usize, out_size: *mut usize) -> r4_status {
+pub unsafe extern "C" fn r4_model_required_size(
+    bytes: *const u8,
+    len: usize,
+    out_size: *mut usize,
+) -> r4_status {
     guard(|| {
         if out_size.is_null() {
             return R4_NULL_POINTER;
@@ -344,7 +358,8 @@ pub unsafe extern "C" fn r4_model_init(
         let floats_at = (start + std::mem::size_of::<r4_model>()).next_multiple_of(4);
         // SAFETY: `floats_at + 4 n <= base + mem_len` by the layout check; the
         // region is writable, 4-aligned and exclusively ours per the contract.
-        let storage: &'static mut [f32] = unsafe { std::slice::from_raw_parts_mut(floats_at as *mut f32, n) };
+        let storage: &'static mut [f32] =
+            unsafe { std::slice::from_raw_parts_mut(floats_at as *mut f32, n) };
         let model = match file.load_into(storage) {
             Ok(m) => m,
             Err(e) => return status_of(&e),
@@ -389,7 +404,10 @@ pub unsafe extern "C" fn r4_model_free(model: *mut r4_model) {
 /// # Safety
 /// `model` must be a live model; `out` must be a valid pointer.
 #[unsafe(no_mangle)]
-pub unsafe extern "C" fn r4_model_get_info(model: *const r4_model, out: *mut r4_model_info) -> r4_status {
+pub unsafe extern "C" fn r4_model_get_info(
+    model: *const r4_model,
+    out: *mut r4_model_info,
+) -> r4_status {
     guard(|| {
         // SAFETY: per the contract.
         let m = match unsafe { model_ref(model) } {
@@ -436,10 +454,11 @@ pub unsafe extern "C" fn r4_reward(
 ) -> r4_status {
     guard(|| {
         // SAFETY: all per the contract above.
-        let (m, o, a) = match unsafe { (model_ref(model), floats(obs, obs_len), floats(act, act_len)) } {
-            (Ok(m), Ok(o), Ok(a)) => (m, o, a),
-            _ => return R4_NULL_POINTER,
-        };
+        let (m, o, a) =
+            match unsafe { (model_ref(model), floats(obs, obs_len), floats(act, act_len)) } {
+                (Ok(m), Ok(o), Ok(a)) => (m, o, a),
+                _ => return R4_NULL_POINTER,
+            };
         if out.is_null() {
             return R4_NULL_POINTER;
         }
@@ -471,10 +490,11 @@ pub unsafe extern "C" fn r4_reward_ensemble(
 ) -> r4_status {
     guard(|| {
         // SAFETY: all per the contract above.
-        let (m, o, a) = match unsafe { (model_ref(model), floats(obs, obs_len), floats(act, act_len)) } {
-            (Ok(m), Ok(o), Ok(a)) => (m, o, a),
-            _ => return R4_NULL_POINTER,
-        };
+        let (m, o, a) =
+            match unsafe { (model_ref(model), floats(obs, obs_len), floats(act, act_len)) } {
+                (Ok(m), Ok(o), Ok(a)) => (m, o, a),
+                _ => return R4_NULL_POINTER,
+            };
         if mean.is_null() || std.is_null() {
             return R4_NULL_POINTER;
         }
@@ -519,7 +539,8 @@ pub unsafe extern "C" fn r4_reward_batch(
             Ok(m) => m,
             Err(s) => return s,
         };
-        let (Some(no), Some(na)) = (rows.checked_mul(m.obs_dim()), rows.checked_mul(m.act_dim())) else {
+        let (Some(no), Some(na)) = (rows.checked_mul(m.obs_dim()), rows.checked_mul(m.act_dim()))
+        else {
             return R4_LENGTH_MISMATCH;
         };
         if out.is_null() && rows > 0 {
@@ -566,7 +587,10 @@ pub unsafe extern "C" fn r4_return(
             Ok(m) => m,
             Err(s) => return s,
         };
-        let (Some(no), Some(na)) = (steps.checked_mul(m.obs_dim()), steps.checked_mul(m.act_dim())) else {
+        let (Some(no), Some(na)) = (
+            steps.checked_mul(m.obs_dim()),
+            steps.checked_mul(m.act_dim()),
+        ) else {
             return R4_LENGTH_MISMATCH;
         };
         if out.is_null() {

@@ -18,7 +18,9 @@ use rand_chacha::ChaCha8Rng;
 fn datasets() -> Vec<(String, Dataset)> {
     let dir = std::env::var_os("R4_DATA_DIR")
         .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data")));
+        .unwrap_or_else(|| {
+            PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data"))
+        });
     let mut out = Vec::new();
     for task in ["reacher", "hopper"] {
         if let Ok(ds) = Dataset::load(dir.join(format!("{task}_train.npz"))) {
@@ -26,7 +28,10 @@ fn datasets() -> Vec<(String, Dataset)> {
         }
     }
     if out.is_empty() {
-        out.push(("builtin-arm".to_string(), r4_train::arm::generate(400, 4, 0).0));
+        out.push((
+            "builtin-arm".to_string(),
+            r4_train::arm::generate(400, 4, 0).0,
+        ));
     }
     out
 }
@@ -44,7 +49,8 @@ fn bench(c: &mut Criterion) {
             let mut rng = ChaCha8Rng::seed_from_u64(0);
             let mut params = r4_train::net::init_params(&shape, &mut rng);
             let mut adam = Adam::new(params.len(), cfg.lr, 0.0);
-            let mut engine = StepEngine::new(shape, &ds, &x, &cfg, sampler.targets(), threads).unwrap();
+            let mut engine =
+                StepEngine::new(shape, &ds, &x, &cfg, sampler.targets(), threads).unwrap();
             let mut picks = Vec::new();
             g.bench_function(format!("{name}/{threads}-thread"), |b| {
                 b.iter(|| {

@@ -1,0 +1,213 @@
+//! The reward path through the C ABI allocates nothing, and the vectorised
+//! batch path gives exactly the scalar path's bits.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use r4::*;
+
+struct Counting;
+static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+
+// SAFETY: forwards to the system allocator, only counting calls.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        // SAFETY: same contract as the caller's.
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        // SAFETY: same contract as the caller's.
+        unsafe { System.dealloc(p, l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        // SAFETY: same contract as the caller's.
+        unsafe { System.realloc(p, l, n) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn model_bytes(members: u32) -> Vec<u8> {
+    let mut spec = r4_infer::ModelSpec::new(10, 2, true, &[100, 100]).unwrap();
+    spec.members = members;
+    let d = spec.input_dim();
+    let p = spec.params_per_member().unwrap() * members as usize;
+    let mut s = 7u32;
+    let params: Vec<f32> = (0..p)
+        .map(|_| {
+            s = s.wrapping_mul(1664525).wrapping_add(1013904223);
+            ((s >> 8) as f32 / (1u32 << 24) as f32 - 0.5) * 0.3
+        })
+        .collect();
+    let mean = vec![0.1f32; d];
+    let inv = vec![2.0f32; d];
+    r4_infer::encode(&r4_infer::ModelParts {
+        spec,
+        input_mean: &mean,
+        input_inv_std: &inv,
+        params: &params,
+    })
+    .unwrap()
+}
+
+fn inputs(rows: usize) -> (Vec<f32>, Vec<f32>) {
+    let mut s = 3u32;
+    let mut next = || {
+        s = s.wrapping_mul(1664525).wrapping_add(1013904223);
+        (s >> 8) as f32 / (1u32 << 24) as f32 * 4.0 - 2.0
+    };
+    (
+        (0..rows * 10).map(|_| next()).collect(),
+        (0..rows * 2).map(|_| next()).collect(),
+    )
+}
+
+#[test]
+fn reward_calls_allocate_nothing() {
+    let bytes = model_bytes(3);
+    let mut m: *mut r4_model = std::ptr::null_mut();
+    // SAFETY: valid bytes and out-pointer.
+    assert_eq!(
+        unsafe { r4_model_from_bytes(bytes.as_ptr(), bytes.len(), &mut m) },
+        r4_status::R4_OK
+    );
+    let (obs, act) = inputs(64);
+    let mut out = vec![0.0f32; 64];
+    let (mut r, mut mean, mut sd, mut g) = (0.0f32, 0.0f32, 0.0f32, 0.0f64);
+    // Warm up once (CPU feature detection caches its answer in a static).
+    // SAFETY: all pointers valid with the stated sizes.
+    unsafe { r4_reward_batch(m, obs.as_ptr(), act.as_ptr(), 64, out.as_mut_ptr()) };
+    let before = ALLOCS.load(Ordering::SeqCst);
+    for i in 0..64 {
+        // SAFETY: all pointers valid with the stated sizes.
+        unsafe {
+            assert_eq!(
+                r4_reward(
+                    m,
+                    obs[i * 10..].as_ptr(),
+                    10,
+                    act[i * 2..].as_ptr(),
+                    2,
+                    &mut r
+                ),
+                r4_status::R4_OK
+            );
+            assert_eq!(
+                r4_reward_ensemble(
+                    m,
+                    obs[i * 10..].as_ptr(),
+                    10,
+                    act[i * 2..].as_ptr(),
+                    2,
+                    &mut mean,
+                    &mut sd
+                ),
+                r4_status::R4_OK
+            );
+            // error paths too
+            assert_eq!(
+                r4_reward(m, obs.as_ptr(), 9, act.as_ptr(), 2, &mut r),
+                r4_status::R4_LENGTH_MISMATCH
+            );
+        }
+    }
+    // SAFETY: all pointers valid with the stated sizes.
+    unsafe {
+        assert_eq!(
+            r4_reward_batch(m, obs.as_ptr(), act.as_ptr(), 64, out.as_mut_ptr()),
+            r4_status::R4_OK
+        );
+        assert_eq!(
+            r4_return(m, obs.as_ptr(), act.as_ptr(), 64, &mut g),
+            r4_status::R4_OK
+        );
+    }
+    let after = ALLOCS.load(Ordering::SeqCst);
+    assert_eq!(
+        after - before,
+        0,
+        "reward calls allocated {} times",
+        after - before
+    );
+    // SAFETY: model from r4_model_from_bytes.
+    unsafe { r4_model_free(m) };
+}
+
+#[test]
+fn vectorised_batch_equals_scalar_bit_for_bit() {
+    for members in [1u32, 4] {
+        let bytes = model_bytes(members);
+        let owned = r4_infer::OwnedModel::from_bytes(&bytes).unwrap();
+        let model = owned.model();
+        let rows = 2000;
+        let (obs, act) = inputs(rows);
+        let mut fast = vec![0.0f32; rows];
+        let mut base = vec![0.0f32; rows];
+        r4::batch::rewards(&model, &obs, &act, &mut fast).unwrap();
+        r4::batch::rewards_baseline(&model, &obs, &act, &mut base).unwrap();
+        let worst = fast
+            .iter()
+            .zip(&base)
+            .map(|(a, b)| (a - b).abs() / b.abs().max(1e-30))
+            .fold(0.0f32, f32::max);
+        assert_eq!(
+            worst,
+            0.0,
+            "{} path differs from baseline by {worst}",
+            r4::batch::isa()
+        );
+        for (r, &v) in fast.iter().enumerate() {
+            let one = model
+                .reward(&obs[r * 10..(r + 1) * 10], &act[r * 2..(r + 1) * 2])
+                .unwrap();
+            assert_eq!(one.to_bits(), v.to_bits());
+        }
+    }
+}
+
+#[test]
+fn concurrent_rewards_on_one_model() {
+    let bytes = model_bytes(2);
+    let mut m: *mut r4_model = std::ptr::null_mut();
+    // SAFETY: valid bytes and out-pointer.
+    assert_eq!(
+        unsafe { r4_model_from_bytes(bytes.as_ptr(), bytes.len(), &mut m) },
+        r4_status::R4_OK
+    );
+    let (obs, act) = inputs(32);
+    let addr = m as usize;
+    let results: Vec<Vec<u32>> = std::thread::scope(|s| {
+        let hs: Vec<_> = (0..4)
+            .map(|_| {
+                let (obs, act) = (&obs, &act);
+                s.spawn(move || {
+                    (0..32)
+                        .map(|i| {
+                            let mut r = 0.0f32;
+                            // SAFETY: the model is live for the whole scope; reward calls are thread-safe.
+                            let st = unsafe {
+                                r4_reward(
+                                    addr as *const r4_model,
+                                    obs[i * 10..].as_ptr(),
+                                    10,
+                                    act[i * 2..].as_ptr(),
+                                    2,
+                                    &mut r,
+                                )
+                            };
+                            assert_eq!(st, r4_status::R4_OK);
+                            r.to_bits()
+                        })
+                        .collect()
+                })
+            })
+            .collect();
+        hs.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    assert!(results.windows(2).all(|w| w[0] == w[1]));
+    // SAFETY: model from r4_model_from_bytes.
+    unsafe { r4_model_free(m) };
+}
