@@ -1,8 +1,12 @@
 #!/usr/bin/env bash
-# The whole r4 test suite: unit, integration and doc tests of every crate (debug),
-# then the long statistical checks (release, marked #[ignore] in debug runs).
+# The whole r4 test suite:
+#  1. unit, integration and doc tests of every crate (debug), including the C
+#     and C++ programs of tests/c against the static and shared libraries;
+#  2. the long statistical checks (release; marked #[ignore] in debug runs);
+#  3. the C and C++ programs under valgrind, and the pkg-config/CMake packaging.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 cargo test --workspace
 cargo test --workspace --release -- --ignored
+bash scripts/c-tests.sh

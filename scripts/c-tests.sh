@@ -1,0 +1,48 @@
+#!/usr/bin/env bash
+# Builds the C and C++ tests (tests/c) against the release static and shared
+# libraries and runs them under valgrind:
+#   valgrind --error-exitcode=1 --leak-check=full
+# The same programs also run, without valgrind, in `cargo test` (tests/end_to_end.rs).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+if ! command -v valgrind >/dev/null; then
+  echo "installing valgrind"
+  (apt-get update -qq && apt-get install -y -qq valgrind) >/dev/null
+fi
+
+cargo build -q --release -p r4-ffi
+lib="$PWD/target/release"
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+model=r4-infer/tests/data/golden.r4   # 2 obs + 1 act, 2 members
+printf '0 0 0\n0.5 -1 2\n-3 1.5 0.25\n1e-3 7 -2\n' > "$tmp/inputs.txt"
+libs="-lgcc_s -lutil -lrt -lpthread -lm -ldl"
+flags="-Wall -Wextra -Werror -pedantic -O1 -g -Iinclude"
+
+cc -std=c99 $flags tests/c/r4_test.c "$lib/libr4.a" $libs -o "$tmp/c_static"
+cc -std=c99 $flags tests/c/r4_test.c -L"$lib" -lr4 -Wl,-rpath,"$lib" $libs -o "$tmp/c_shared"
+c++ -std=c++17 $flags tests/c/r4_test.cpp "$lib/libr4.a" $libs -o "$tmp/cpp_static"
+c++ -std=c++17 $flags tests/c/r4_test.cpp -L"$lib" -lr4 -Wl,-rpath,"$lib" $libs -o "$tmp/cpp_shared"
+
+for exe in c_static c_shared cpp_static cpp_shared; do
+  echo "valgrind $exe"
+  valgrind -q --error-exitcode=1 --leak-check=full "$tmp/$exe" "$model" "$tmp/inputs.txt" > "$tmp/$exe.out"
+  # every variant prints the same rewards
+  cmp "$tmp/c_static.out" "$tmp/$exe.out"
+done
+echo "C/C++ tests under valgrind: 4 passed, 0 failed"
+
+# The packaging: pkg-config and CMake find the installed library, and the
+# example controller builds and runs against it.
+bash scripts/install.sh "$tmp/prefix" >/dev/null 2>&1
+c++ -std=c++17 -Wall -Wextra -Werror examples/cpp_controller/main.cpp \
+  $(PKG_CONFIG_PATH="$tmp/prefix/lib/pkgconfig" pkg-config --cflags --libs r4) -Wl,-rpath,"$tmp/prefix/lib" -o "$tmp/controller"
+"$tmp/controller" "$model" 50 > /dev/null
+echo "pkg-config build of examples/cpp_controller: ok"
+if command -v cmake >/dev/null; then
+  cmake -S examples/cpp_controller -B "$tmp/cmake-build" -Dr4_DIR="$tmp/prefix/lib/cmake/r4" >/dev/null
+  cmake --build "$tmp/cmake-build" >/dev/null
+  "$tmp/cmake-build/cpp_controller" "$model" 50 > /dev/null
+  echo "CMake build of examples/cpp_controller: ok"
+fi
