@@ -15,11 +15,7 @@ fn rewards_generic(
     act: &[f32],
     out: &mut [f32],
 ) -> Result<(), InferError> {
-    let (od, ad) = (m.obs_dim(), m.act_dim());
-    for (r, o) in out.iter_mut().enumerate() {
-        *o = m.reward(&obs[r * od..(r + 1) * od], &act[r * ad..(r + 1) * ad])?;
-    }
-    Ok(())
+    m.reward_batch(obs, act, out)
 }
 
 #[cfg(target_arch = "x86_64")]

@@ -17,8 +17,9 @@ pub const HEADER_LEN: usize = 10;
 /// Bytes of the trailing CRC-32.
 pub const CRC_LEN: usize = 4;
 
-/// CRC-32/ISO-HDLC (the zlib / PNG / Ethernet CRC).
-pub const CRC32: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
+/// CRC-32/ISO-HDLC (the zlib / PNG / Ethernet CRC), slice-by-16 tables.
+pub const CRC32: crc::Crc<u32, crc::Table<16>> =
+    crc::Crc::<u32, crc::Table<16>>::new(&crc::CRC_32_ISO_HDLC);
 
 /// The pieces of a model to encode.
 #[derive(Debug, Clone, Copy)]

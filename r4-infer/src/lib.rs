@@ -28,7 +28,7 @@
 //!    `depth` (`u8`), `hidden` (4 varint `u32`, zero past `depth`), `activation`
 //!    (varint tag, 0 = ReLU), `output_scale`, `output_shift` (`f32` LE),
 //!    `gamma` (`f64` LE), `num_classes`, `members` (varint), the soft-rank
-//!    settings (tag 0 = PAV L2, 1 = PAV KL, 2 = Sinkhorn; `eps` `f64`;
+//!    settings (tag 0 = PAV L2, 1 = PAV KL, 2 = Sinkhorn; `eps` `f32`;
 //!    `zscore` bool) and training info (`steps`, `batch` varint, `lr`, `l2`
 //!    `f32`, `seed` varint `u64`, `trajectories` varint);
 //! 2. padding: a byte string of 0–3 zero bytes, so that the float data below

@@ -214,6 +214,43 @@ impl<'s> Model<'s> {
         })
     }
 
+    /// Rewards of `out.len()` rows of row-major `obs` (`rows × obs_dim`) and
+    /// `act` (`rows × act_dim`): the same bits as [`Self::reward`] row by row.
+    /// All inputs are checked before anything is written; only an overflowing
+    /// reward can stop it part-way.
+    #[inline]
+    pub fn reward_batch(
+        &self,
+        obs: &[f32],
+        act: &[f32],
+        out: &mut [f32],
+    ) -> Result<(), InferError> {
+        let rows = out.len();
+        let (od, ad) = (self.obs_dim(), self.act_dim());
+        let check = |what, per: usize, x: &[f32]| -> Result<(), InferError> {
+            match per.checked_mul(rows) {
+                Some(n) if n == x.len() => {}
+                _ => {
+                    return Err(InferError::InputLength {
+                        what,
+                        expected: per.saturating_mul(rows),
+                        found: x.len(),
+                    });
+                }
+            }
+            match x.iter().position(|v| !v.is_finite()) {
+                Some(index) => Err(InferError::NonFiniteInput { what, index }),
+                None => Ok(()),
+            }
+        };
+        check("batch observations", od, obs)?;
+        check("batch actions", ad, act)?;
+        for (r, o) in out.iter_mut().enumerate() {
+            *o = self.reward(&obs[r * od..(r + 1) * od], &act[r * ad..(r + 1) * ad])?;
+        }
+        Ok(())
+    }
+
     /// Predicted return `Σ_t γ^t r(s_t, a_t)` of a trajectory of `len` steps
     /// given row-major `obs` (`len × obs_dim`) and `act` (`len × act_dim`,
     /// empty for state-only models), accumulated in `f64` with the model's γ.

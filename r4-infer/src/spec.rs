@@ -35,8 +35,9 @@ pub enum SoftRankKind {
 pub struct SoftRankSpec {
     /// Operator.
     pub kind: SoftRankKind,
-    /// Regularisation strength ε.
-    pub eps: f64,
+    /// Regularisation strength ε (stored as `f32`: it is a record, and this
+    /// keeps the file's overhead under 256 bytes).
+    pub eps: f32,
     /// Whether each group's returns were z-scored before ranking.
     pub zscore: bool,
 }

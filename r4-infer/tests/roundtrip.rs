@@ -64,6 +64,38 @@ fn fixed_runtime_and_borrowed_paths_agree_bit_for_bit() {
 }
 
 #[test]
+fn batch_rewards_equal_row_rewards_bit_for_bit() {
+    for (seed, hidden, members) in [
+        (21u64, vec![100u32, 100], 1u32),
+        (22, vec![300, 7], 3),
+        (23, vec![], 2),
+        (24, vec![600], 1),
+    ] {
+        let m = random_model(seed, 10, 2, true, &hidden, members);
+        let owned = r4_infer::OwnedModel::from_bytes(&encode(&m.parts()).unwrap()).unwrap();
+        let model = owned.model();
+        let mut rng = Rng(seed);
+        let rows = 37;
+        let obs: Vec<f32> = (0..rows * 10).map(|_| rng.f32() * 3.0).collect();
+        let act: Vec<f32> = (0..rows * 2).map(|_| rng.f32()).collect();
+        let mut out = vec![0.0f32; rows];
+        model.reward_batch(&obs, &act, &mut out).unwrap();
+        for r in 0..rows {
+            let one = model
+                .reward(&obs[r * 10..(r + 1) * 10], &act[r * 2..(r + 1) * 2])
+                .unwrap();
+            assert_eq!(one.to_bits(), out[r].to_bits(), "hidden {hidden:?} row {r}");
+        }
+        let mut bad = obs.clone();
+        bad[15] = f32::NAN;
+        out.fill(7.0);
+        assert!(model.reward_batch(&bad, &act, &mut out).is_err());
+        assert!(out.iter().all(|&v| v == 7.0), "out untouched on bad input");
+        assert!(model.reward_batch(&obs[1..], &act, &mut out).is_err());
+    }
+}
+
+#[test]
 fn fixed_size_model_matches_file() {
     let m = random_model(9, 10, 2, true, &[16, 16], 1);
     let bytes = encode(&m.parts()).unwrap();

@@ -942,7 +942,7 @@ pub fn train(
     spec.members = cfg.ensemble as u32;
     spec.soft_rank = SoftRankSpec {
         kind: cfg.soft_rank,
-        eps: cfg.eps,
+        eps: cfg.eps as f32,
         zscore: cfg.zscore,
     };
     spec.train = TrainInfo {
