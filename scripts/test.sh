@@ -8,5 +8,5 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 cargo test --workspace
-cargo test --workspace --release -- --ignored
+cargo test --workspace --release --tests -- --ignored
 bash scripts/c-tests.sh
