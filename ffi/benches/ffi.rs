@@ -80,6 +80,9 @@ fn bench(c: &mut Criterion) {
         // SAFETY: live model, arrays of the stated sizes.
         b.iter(|| unsafe { r4_reward_batch(m, obs.as_ptr(), act.as_ptr(), rows, out.as_mut_ptr()) })
     });
+    g.bench_function("avx512 build", |b| {
+        b.iter(|| r4::batch::rewards_avx512_build(&model, &obs, &act, &mut out).unwrap())
+    });
     g.bench_function("baseline build", |b| {
         b.iter(|| r4::batch::rewards_baseline(&model, &obs, &act, &mut out).unwrap())
     });

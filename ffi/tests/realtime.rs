@@ -144,21 +144,29 @@ fn vectorised_batch_equals_scalar_bit_for_bit() {
         let model = owned.model();
         let rows = 2000;
         let (obs, act) = inputs(rows);
-        let mut fast = vec![0.0f32; rows];
         let mut base = vec![0.0f32; rows];
-        r4::batch::rewards(&model, &obs, &act, &mut fast).unwrap();
         r4::batch::rewards_baseline(&model, &obs, &act, &mut base).unwrap();
-        let worst = fast
-            .iter()
-            .zip(&base)
-            .map(|(a, b)| (a - b).abs() / b.abs().max(1e-30))
-            .fold(0.0f32, f32::max);
-        assert_eq!(
-            worst,
-            0.0,
-            "{} path differs from baseline by {worst}",
-            r4::batch::isa()
-        );
+        let mut fast = vec![0.0f32; rows];
+        type Build = fn(
+            &r4_infer::Model<'_>,
+            &[f32],
+            &[f32],
+            &mut [f32],
+        ) -> Result<(), r4_infer::InferError>;
+        let builds: [(&str, Build); 3] = [
+            ("dispatched", r4::batch::rewards),
+            ("avx2", r4::batch::rewards_avx2_build),
+            ("avx512", r4::batch::rewards_avx512_build),
+        ];
+        for (name, build) in builds {
+            build(&model, &obs, &act, &mut fast).unwrap();
+            let worst = fast
+                .iter()
+                .zip(&base)
+                .map(|(a, b)| (a - b).abs() / b.abs().max(1e-30))
+                .fold(0.0f32, f32::max);
+            assert_eq!(worst, 0.0, "{name} build differs from baseline by {worst}");
+        }
         for (r, &v) in fast.iter().enumerate() {
             let one = model
                 .reward(&obs[r * 10..(r + 1) * 10], &act[r * 2..(r + 1) * 2])

@@ -376,6 +376,7 @@ impl<'a> MlpView<'a> {
     ///
     /// Scratch lives on the stack, sized to the widest layer (at most two
     /// buffers of [`MAX_WIDTH`] `f32`).
+    #[inline(always)]
     pub fn forward(&self, x: &[f32]) -> Result<f32, MlpError> {
         check_len("input", self.shape.inputs(), x.len())?;
         let widest = self
@@ -392,6 +393,7 @@ impl<'a> MlpView<'a> {
         })
     }
 
+    #[inline(always)]
     fn forward_in<const W: usize>(&self, x: &[f32]) -> f32 {
         let mut a = [0.0f32; W];
         let mut b = [0.0f32; W];

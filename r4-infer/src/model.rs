@@ -92,6 +92,7 @@ impl<'s> Model<'s> {
     }
 
     /// Member `k` as an r4-core network (output scale included, shift not).
+    #[inline(always)]
     pub fn member(&self, k: usize) -> Result<MlpView<'s>, InferError> {
         let (mean, inv_std) = self.normalization();
         Ok(MlpView::with_lengths_checked(
@@ -104,6 +105,7 @@ impl<'s> Model<'s> {
     }
 
     /// Checks (obs, act) and calls `f` with the network input `[obs, act]`.
+    #[inline(always)]
     fn with_input<R>(
         &self,
         obs: &[f32],
@@ -123,6 +125,7 @@ impl<'s> Model<'s> {
         }
     }
 
+    #[inline(always)]
     fn finish(&self, raw_mean: f32) -> Result<f32, InferError> {
         let r = raw_mean + self.spec.output_shift;
         if r.is_finite() {
@@ -157,6 +160,7 @@ impl<'s> Model<'s> {
     /// assert!(model.reward(&[0.1], &[0.3]).is_err());          // wrong length
     /// assert!(model.reward(&[f32::NAN, 0.2], &[0.3]).is_err()); // NaN input
     /// ```
+    #[inline(always)]
     pub fn reward(&self, obs: &[f32], act: &[f32]) -> Result<f32, InferError> {
         self.with_input(obs, act, |x| {
             let mut sum = 0.0f32;
@@ -218,7 +222,7 @@ impl<'s> Model<'s> {
     /// `act` (`rows × act_dim`): the same bits as [`Self::reward`] row by row.
     /// All inputs are checked before anything is written; only an overflowing
     /// reward can stop it part-way.
-    #[inline]
+    #[inline(always)]
     pub fn reward_batch(
         &self,
         obs: &[f32],
@@ -245,8 +249,20 @@ impl<'s> Model<'s> {
         };
         check("batch observations", od, obs)?;
         check("batch actions", ad, act)?;
+        // The same arithmetic as `reward`, written without closures so that it
+        // inlines completely into the C ABI's vector-width-specific builds.
+        let d = od + ad;
+        let k = self.members();
+        let mut buf = [0.0f32; r4_core::mlp::MAX_WIDTH];
         for (r, o) in out.iter_mut().enumerate() {
-            *o = self.reward(&obs[r * od..(r + 1) * od], &act[r * ad..(r + 1) * ad])?;
+            buf[..od].copy_from_slice(&obs[r * od..(r + 1) * od]);
+            buf[od..d].copy_from_slice(&act[r * ad..(r + 1) * ad]);
+            let x = &buf[..d];
+            let mut sum = 0.0f32;
+            for m in 0..k {
+                sum += self.member(m)?.forward(x)?;
+            }
+            *o = self.finish(if k == 1 { sum } else { sum / k as f32 })?;
         }
         Ok(())
     }
@@ -281,6 +297,7 @@ impl<'s> Model<'s> {
     }
 }
 
+#[inline(always)]
 fn concat<const W: usize, R>(
     obs: &[f32],
     act: &[f32],
