@@ -208,6 +208,9 @@ pub struct Trained {
     pub seconds_per_step: f64,
     /// Threads used.
     pub threads: usize,
+    /// Network shape.
+    #[serde(skip)]
+    shape: MlpShape,
 }
 
 impl Trained {
@@ -223,14 +226,8 @@ impl Trained {
 
     /// Network shape.
     pub fn shape(&self) -> MlpShape {
-        shape_of(&self.spec)
+        self.shape
     }
-}
-
-fn shape_of(spec: &ModelSpec) -> MlpShape {
-    let h: Vec<usize> = spec.hidden_widths().iter().map(|&w| w as usize).collect();
-    MlpShape::new(spec.input_dim(), &h)
-        .unwrap_or_else(|_| MlpShape::new(1, &[]).expect("1-input linear shape"))
 }
 
 /// Network inputs of every step of `ds`: `[obs, act]` (or `obs`), normalised.
@@ -966,5 +963,6 @@ pub fn train(
         seconds,
         seconds_per_step: seconds / total_steps.max(1) as f64,
         threads,
+        shape,
     })
 }

@@ -255,3 +255,38 @@ fn learns_a_realizable_reward_and_orders_held_out_trajectories() {
     let tau = kendall_tau_b(&pred, test_ds.true_return.as_ref().unwrap()).unwrap();
     assert!(tau > 0.85, "nonlinear: held-out tau-b {tau}");
 }
+
+#[test]
+fn held_out_split_keeps_the_best_checkpoint_and_stops_early() {
+    let ds = synthetic(80, 4, 5, true);
+    let cfg = TrainConfig {
+        steps: 200,
+        batch: 8,
+        hidden: vec![8],
+        ensemble: 1,
+        val_frac: 0.25,
+        eval_every: 10,
+        patience: Some(3),
+        lr: 1e-2,
+        ..TrainConfig::default()
+    };
+    let t = train(&cfg, &ds, Some(&ds), &|_, _, _| {}).unwrap();
+    assert_eq!(t.val_trajectories, 20);
+    assert_eq!(t.train_trajectories, 60);
+    let best = t.best_step[0];
+    let evals: Vec<_> = t.history.iter().filter(|e| e.val.is_some()).collect();
+    assert!(!evals.is_empty() && evals.iter().all(|e| e.test.is_some()));
+    // The kept step has the best validation accuracy seen (first one on ties).
+    let top = evals
+        .iter()
+        .map(|e| e.val.unwrap().pairwise_accuracy.unwrap())
+        .fold(f64::NEG_INFINITY, f64::max);
+    let kept = evals
+        .iter()
+        .find(|e| e.step == best)
+        .expect("kept step was evaluated");
+    assert_eq!(kept.val.unwrap().pairwise_accuracy.unwrap(), top);
+    // Patience: training stopped at most 3 evaluations after the best one.
+    let last = evals.last().unwrap().step;
+    assert!(last <= best + 3 * 10, "stopped at {last}, best {best}");
+}
