@@ -157,7 +157,7 @@ struct TrainArgs {
     no_normalize: bool,
     /// Ensemble members, trained in parallel; the reward is their mean, the
     /// std their disagreement. Use 1 for the paper's single network.
-    #[arg(long, default_value_t = 5)]
+    #[arg(long, default_value_t = 4)]
     ensemble: usize,
     /// Train each member on a class-stratified bootstrap resample (bagging).
     #[arg(long)]

@@ -39,14 +39,19 @@ pub const MAX_GROUP: usize = 256;
 /// `Default` is the R4 paper's recipe (PAV L2 soft rank with ε = 1, 64 groups
 /// of one trajectory per class, 100-100 ReLU MLP, Adam 3e-4, 1500 steps,
 /// undiscounted returns) with one change measured on the MuJoCo Reacher and
-/// Hopper data: an ensemble of 5 members that differ in seed (initialisation
-/// and sampling) but all see every trajectory. Test tau-b over 3 seeds:
+/// Hopper data: an ensemble of 4 members that differ in seed (initialisation
+/// and sampling) but all see every trajectory. Test tau-b over seeds 0–2, and
+/// wall-clock on 2 cores:
 ///
 /// | | Reacher | Hopper |
 /// |---|---|---|
-/// | paper recipe (1 member), r4 | 0.882–0.895 | 0.929–0.936 |
+/// | paper recipe (1 member), r4 | 0.888–0.895, 8 s | 0.929–0.936, 3 s |
 /// | 5 members, class-stratified bootstrap | — | 0.939–0.941 |
-/// | **5 members, all data (default)** | **0.907–0.908** | **0.945–0.947** |
+/// | 5 members, all data | 0.907–0.908, 33 s | 0.945–0.947, 13 s |
+/// | **4 members, all data (default)** | **0.908–0.911, 23 s** | **0.943–0.946, 9 s** |
+///
+/// Four members keep two cores evenly busy (members train in parallel, one
+/// thread each).
 ///
 /// [`TrainConfig::paper`] is the single-member recipe.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -108,7 +113,7 @@ impl Default for TrainConfig {
             gamma: 1.0,
             state_only: false,
             normalize: true,
-            ensemble: 5,
+            ensemble: 4,
             bootstrap: false,
             seed: 0,
             threads: 0,

@@ -248,7 +248,7 @@ fn learns_a_realizable_reward_and_orders_held_out_trajectories() {
     let x = inputs(&test_ds, false, &t.input_mean, &t.input_inv_std);
     let p = t.shape().param_count();
     let mut pred = vec![0.0; test_ds.len()];
-    for k in 0..5 {
+    for k in 0..t.spec.members as usize {
         let r = predict_returns(&t.shape(), &t.params[k * p..(k + 1) * p], &test_ds, &x, 1.0);
         pred.iter_mut().zip(r).for_each(|(a, b)| *a += b);
     }
