@@ -104,16 +104,12 @@ pub fn relabel(model: &Model<'_>, ds: &Dataset, threads: usize) -> Result<Vec<f3
     let mut out = vec![0.0f32; ds.len() * h];
     par_trajectories(ds.len(), h, &mut out, threads, |i, o| {
         let (a, b) = (ds.offsets[i], ds.offsets[i + 1]);
-        for (t, r) in o.iter_mut().enumerate().take(b - a) {
-            let s = a + t;
-            let act = if model.act_dim() == 0 {
-                &[][..]
-            } else {
-                &ds.act[s * ds.act_dim..(s + 1) * ds.act_dim]
-            };
-            *r = model.reward(&ds.obs[s * ds.obs_dim..(s + 1) * ds.obs_dim], act)?;
-        }
-        Ok(())
+        // One batch call per trajectory: the same bits as the C ABI's r4_reward.
+        model.reward_batch(
+            &ds.obs[a * ds.obs_dim..b * ds.obs_dim],
+            traj_act(model, ds, a, b),
+            &mut o[..b - a],
+        )
     })
     .map_err(|e| e.to_string())?;
     Ok(out)
