@@ -76,16 +76,20 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("batch_1M_rows_12-100-100-1");
     g.sample_size(10);
     g.throughput(Throughput::Elements(rows as u64));
-    g.bench_function(format!("r4_reward_batch ({})", r4::batch::isa()), |b| {
-        // SAFETY: live model, arrays of the stated sizes.
-        b.iter(|| unsafe { r4_reward_batch(m, obs.as_ptr(), act.as_ptr(), rows, out.as_mut_ptr()) })
-    });
-    g.bench_function("avx512 build", |b| {
-        b.iter(|| r4::batch::rewards_avx512_build(&model, &obs, &act, &mut out).unwrap())
-    });
-    g.bench_function("baseline build", |b| {
-        b.iter(|| r4::batch::rewards_baseline(&model, &obs, &act, &mut out).unwrap())
-    });
+    g.bench_function(
+        format!("r4_reward_batch ({:?})", r4::batch::Isa::best()),
+        |b| {
+            // SAFETY: live model, arrays of the stated sizes.
+            b.iter(|| unsafe {
+                r4_reward_batch(m, obs.as_ptr(), act.as_ptr(), rows, out.as_mut_ptr())
+            })
+        },
+    );
+    for isa in [r4::batch::Isa::Avx512, r4::batch::Isa::Baseline] {
+        g.bench_function(format!("{isa:?} build"), |b| {
+            b.iter(|| r4::batch::rewards_with(isa, &model, &obs, &act, &mut out).unwrap())
+        });
+    }
     g.finish();
     // SAFETY: model from r4_model_from_bytes.
     unsafe { r4_model_free(m) };

@@ -9,10 +9,25 @@ use r4::*;
 struct Counting;
 static ALLOCS: AtomicUsize = AtomicUsize::new(0);
 
+thread_local! {
+    // Allocations made by this thread: tests run concurrently, so only the
+    // measuring thread's own allocations count.
+    static MINE: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
+}
+
+fn count() {
+    ALLOCS.fetch_add(1, Ordering::SeqCst);
+    let _ = MINE.try_with(|c| c.set(c.get() + 1));
+}
+
+fn mine() -> usize {
+    MINE.with(|c| c.get())
+}
+
 // SAFETY: forwards to the system allocator, only counting calls.
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        count();
         // SAFETY: same contract as the caller's.
         unsafe { System.alloc(l) }
     }
@@ -21,7 +36,7 @@ unsafe impl GlobalAlloc for Counting {
         unsafe { System.dealloc(p, l) }
     }
     unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::SeqCst);
+        count();
         // SAFETY: same contract as the caller's.
         unsafe { System.realloc(p, l, n) }
     }
@@ -80,7 +95,11 @@ fn reward_calls_allocate_nothing() {
     // Warm up once (CPU feature detection caches its answer in a static).
     // SAFETY: all pointers valid with the stated sizes.
     unsafe { r4_reward_batch(m, obs.as_ptr(), act.as_ptr(), 64, out.as_mut_ptr()) };
-    let before = ALLOCS.load(Ordering::SeqCst);
+    // The counter works: an allocation on this thread is seen.
+    let probe = mine();
+    drop(std::hint::black_box(vec![1u8; 10]));
+    assert!(mine() > probe);
+    let before = mine();
     for i in 0..64 {
         // SAFETY: all pointers valid with the stated sizes.
         unsafe {
@@ -125,7 +144,11 @@ fn reward_calls_allocate_nothing() {
             r4_status::R4_OK
         );
     }
-    let after = ALLOCS.load(Ordering::SeqCst);
+    let after = mine();
+    assert!(
+        ALLOCS.load(Ordering::SeqCst) >= after,
+        "the global counter sees every thread"
+    );
     assert_eq!(
         after - before,
         0,
@@ -145,27 +168,25 @@ fn vectorised_batch_equals_scalar_bit_for_bit() {
         let rows = 2000;
         let (obs, act) = inputs(rows);
         let mut base = vec![0.0f32; rows];
-        r4::batch::rewards_baseline(&model, &obs, &act, &mut base).unwrap();
+        r4::batch::rewards_with(r4::batch::Isa::Baseline, &model, &obs, &act, &mut base).unwrap();
         let mut fast = vec![0.0f32; rows];
-        type Build = fn(
-            &r4_infer::Model<'_>,
-            &[f32],
-            &[f32],
-            &mut [f32],
-        ) -> Result<(), r4_infer::InferError>;
-        let builds: [(&str, Build); 3] = [
-            ("dispatched", r4::batch::rewards),
-            ("avx2", r4::batch::rewards_avx2_build),
-            ("avx512", r4::batch::rewards_avx512_build),
-        ];
-        for (name, build) in builds {
-            build(&model, &obs, &act, &mut fast).unwrap();
+        for isa in [
+            r4::batch::Isa::Avx512,
+            r4::batch::Isa::Avx2,
+            r4::batch::Isa::best(),
+        ] {
+            r4::batch::rewards_with(isa, &model, &obs, &act, &mut fast).unwrap();
             let worst = fast
                 .iter()
                 .zip(&base)
                 .map(|(a, b)| (a - b).abs() / b.abs().max(1e-30))
                 .fold(0.0f32, f32::max);
-            assert_eq!(worst, 0.0, "{name} build differs from baseline by {worst}");
+            assert_eq!(
+                worst,
+                0.0,
+                "{isa:?} build (available: {}) differs from baseline by {worst}",
+                isa.available()
+            );
         }
         for (r, &v) in fast.iter().enumerate() {
             let one = model
