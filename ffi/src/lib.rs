@@ -20,7 +20,7 @@
 //!   placed in caller memory by [`r4_model_init`]).
 //!
 //! The reward calls are real-time safe: no allocation, lock or system call,
-//! bounded stack scratch (at most 12 KiB), and safe to call concurrently on
+//! bounded stack scratch (at most 13 KiB), and safe to call concurrently on
 //! one model from several threads.
 #![deny(missing_docs)]
 #![allow(non_camel_case_types)]
