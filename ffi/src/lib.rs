@@ -186,6 +186,16 @@ unsafe fn floats<'a>(ptr: *const f32, len: usize) -> Result<&'a [f32], r4_status
     Ok(unsafe { std::slice::from_raw_parts(ptr, len) })
 }
 
+/// Borrows and decodes the `len` model bytes at `ptr`.
+///
+/// # Safety
+/// As [`bytes`].
+unsafe fn decode_arg<'a>(ptr: *const u8, len: usize) -> Result<ModelRef<'a>, r4_status> {
+    // SAFETY: forwarded contract.
+    let data = unsafe { bytes(ptr, len) }?;
+    r4_infer::decode(data).map_err(|e| status_of(&e))
+}
+
 /// # Safety
 /// `model` must be NULL or a pointer returned by one of the constructors and
 /// not yet freed.
@@ -227,13 +237,9 @@ pub unsafe extern "C" fn r4_model_from_bytes(
             return R4_NULL_POINTER;
         }
         // SAFETY: the caller guarantees `len` readable bytes at `bytes`.
-        let data = match unsafe { self::bytes(bytes, len) } {
-            Ok(d) => d,
-            Err(s) => return s,
-        };
-        let file = match r4_infer::decode(data) {
+        let file = match unsafe { decode_arg(bytes, len) } {
             Ok(f) => f,
-            Err(e) => return status_of(&e),
+            Err(s) => return s,
         };
         match heap_model(&file) {
             Ok(m) => {
@@ -298,20 +304,14 @@ pub unsafe extern "C" fn r4_model_required_size(
             return R4_NULL_POINTER;
         }
         // SAFETY: the caller guarantees `len` readable bytes at `bytes`.
-        let data = match unsafe { self::bytes(bytes, len) } {
-            Ok(d) => d,
-            Err(s) => return s,
-        };
-        match r4_infer::decode(data) {
-            Ok(f) => match in_place_layout(f.float_count()) {
-                Some(n) => {
-                    // SAFETY: checked non-null above.
-                    unsafe { *out_size = n };
-                    R4_OK
-                }
-                None => R4_LENGTH_MISMATCH,
-            },
-            Err(e) => status_of(&e),
+        match unsafe { decode_arg(bytes, len) }.map(|f| in_place_layout(f.float_count())) {
+            Ok(Some(n)) => {
+                // SAFETY: checked non-null above.
+                unsafe { *out_size = n };
+                R4_OK
+            }
+            Ok(None) => R4_LENGTH_MISMATCH,
+            Err(s) => s,
         }
     })
 }
@@ -338,13 +338,9 @@ pub unsafe extern "C" fn r4_model_init(
             return R4_NULL_POINTER;
         }
         // SAFETY: the caller guarantees `len` readable bytes at `bytes`.
-        let data = match unsafe { self::bytes(bytes, len) } {
-            Ok(d) => d,
-            Err(s) => return s,
-        };
-        let file = match r4_infer::decode(data) {
+        let file = match unsafe { decode_arg(bytes, len) } {
             Ok(f) => f,
-            Err(e) => return status_of(&e),
+            Err(s) => return s,
         };
         let n = file.float_count();
         match in_place_layout(n) {
