@@ -156,43 +156,28 @@ pub extern "C" fn r4_status_message(status: c_int) -> *const c_char {
         .map_or(c"unknown status".as_ptr(), |m| m.as_ptr())
 }
 
-/// Borrows `len` bytes at `ptr` (NULL allowed only when `len == 0`).
+/// Borrows `len` values at `ptr` (NULL allowed only when `len == 0`).
 ///
 /// # Safety
-/// `ptr` must point to `len` readable bytes that stay valid for `'a`.
-unsafe fn bytes<'a>(ptr: *const u8, len: usize) -> Result<&'a [u8], r4_status> {
+/// `ptr` must point to `len` readable, aligned values that stay valid for `'a`.
+unsafe fn slice<'a, T>(ptr: *const T, len: usize) -> Result<&'a [T], r4_status> {
     if len == 0 {
         return Ok(&[]);
     }
     if ptr.is_null() {
         return Err(R4_NULL_POINTER);
     }
-    // SAFETY: non-null, and the caller guarantees `len` readable bytes.
-    Ok(unsafe { std::slice::from_raw_parts(ptr, len) })
-}
-
-/// Borrows `len` floats at `ptr` (NULL allowed only when `len == 0`).
-///
-/// # Safety
-/// `ptr` must point to `len` readable, aligned floats valid for `'a`.
-unsafe fn floats<'a>(ptr: *const f32, len: usize) -> Result<&'a [f32], r4_status> {
-    if len == 0 {
-        return Ok(&[]);
-    }
-    if ptr.is_null() {
-        return Err(R4_NULL_POINTER);
-    }
-    // SAFETY: non-null, and the caller guarantees `len` readable floats.
+    // SAFETY: non-null, and the caller guarantees `len` readable values.
     Ok(unsafe { std::slice::from_raw_parts(ptr, len) })
 }
 
 /// Borrows and decodes the `len` model bytes at `ptr`.
 ///
 /// # Safety
-/// As [`bytes`].
+/// As [`slice`].
 unsafe fn decode_arg<'a>(ptr: *const u8, len: usize) -> Result<ModelRef<'a>, r4_status> {
     // SAFETY: forwarded contract.
-    let data = unsafe { bytes(ptr, len) }?;
+    let data = unsafe { slice(ptr, len) }?;
     r4_infer::decode(data).map_err(|e| status_of(&e))
 }
 
@@ -451,7 +436,7 @@ pub unsafe extern "C" fn r4_reward(
     guard(|| {
         // SAFETY: all per the contract above.
         let (m, o, a) =
-            match unsafe { (model_ref(model), floats(obs, obs_len), floats(act, act_len)) } {
+            match unsafe { (model_ref(model), slice(obs, obs_len), slice(act, act_len)) } {
                 (Ok(m), Ok(o), Ok(a)) => (m, o, a),
                 _ => return R4_NULL_POINTER,
             };
@@ -487,7 +472,7 @@ pub unsafe extern "C" fn r4_reward_ensemble(
     guard(|| {
         // SAFETY: all per the contract above.
         let (m, o, a) =
-            match unsafe { (model_ref(model), floats(obs, obs_len), floats(act, act_len)) } {
+            match unsafe { (model_ref(model), slice(obs, obs_len), slice(act, act_len)) } {
                 (Ok(m), Ok(o), Ok(a)) => (m, o, a),
                 _ => return R4_NULL_POINTER,
             };
@@ -543,7 +528,7 @@ pub unsafe extern "C" fn r4_reward_batch(
             return R4_NULL_POINTER;
         }
         // SAFETY: the caller guarantees the stated sizes.
-        let (o, a) = match unsafe { (floats(obs, no), floats(act, na)) } {
+        let (o, a) = match unsafe { (slice(obs, no), slice(act, na)) } {
             (Ok(o), Ok(a)) => (o, a),
             _ => return R4_NULL_POINTER,
         };
@@ -593,7 +578,7 @@ pub unsafe extern "C" fn r4_return(
             return R4_NULL_POINTER;
         }
         // SAFETY: the caller guarantees the stated sizes.
-        let (o, a) = match unsafe { (floats(obs, no), floats(act, na)) } {
+        let (o, a) = match unsafe { (slice(obs, no), slice(act, na)) } {
             (Ok(o), Ok(a)) => (o, a),
             _ => return R4_NULL_POINTER,
         };
