@@ -22,6 +22,7 @@
 
 pub mod adam;
 pub mod arm;
+pub mod certify;
 pub mod data;
 pub mod eval;
 pub mod metrics;

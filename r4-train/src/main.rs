@@ -11,6 +11,8 @@ use r4_train::data::Dataset;
 use r4_train::train::{Metrics, TrainConfig, Trained, stratified_split, train};
 use r4_train::{arm, eval, npy, plot};
 
+mod cmd_certify;
+
 #[derive(Parser)]
 #[command(
     name = "r4",
@@ -28,6 +30,10 @@ enum Command {
     Train(TrainArgs),
     /// Evaluate a model on rated trajectories (metrics and a picture).
     Eval(EvalArgs),
+    /// Can a linear reward respect the ratings? The LP certificate: a
+    /// separating w with its margin, or the ratings that contradict each
+    /// other; with --model, whether a linear model is inside the feasible set.
+    Certify(cmd_certify::CertifyArgs),
     /// Show a model file's spec, sizes and training settings.
     Inspect {
         /// The model file.
@@ -208,6 +214,7 @@ fn main() -> ExitCode {
     let r = match cli.command {
         Command::Train(a) => cmd_train(a),
         Command::Eval(a) => cmd_eval(a),
+        Command::Certify(a) => cmd_certify::cmd_certify(a),
         Command::Inspect { model, json } => cmd_inspect(&model, json),
         Command::Relabel {
             model,

@@ -1,0 +1,224 @@
+//! `r4 certify`: the feasible-set certificate for linear rewards.
+
+use std::path::PathBuf;
+
+use clap::Args;
+use r4_train::certify::{
+    CertifyConfig, FeatureConfig, Features, SoftConfig, certify, linear_model_weights, membership,
+    soft,
+};
+
+use crate::{Res, load_data, load_model};
+
+#[derive(Args)]
+pub struct CertifyArgs {
+    /// Rated trajectories (.npz or .csv).
+    data: PathBuf,
+    /// Features from the state only (φ = s instead of [s, a]).
+    #[arg(long)]
+    state_only: bool,
+    /// Append a constant feature (its return is Σγ^t; matters when lengths differ).
+    #[arg(long)]
+    constant: bool,
+    /// Discount γ of the returns Φ = Σ γ^t φ.
+    #[arg(long, default_value_t = 1.0)]
+    gamma: f64,
+    /// A linear model file (trained with --linear) to check for membership.
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
+    /// Skip the soft certificate when infeasible.
+    #[arg(long)]
+    no_soft: bool,
+    /// Fixed margin of the soft certificate (units of the class-mean score gap).
+    #[arg(long, default_value_t = 1e-3)]
+    soft_margin: f64,
+    /// Margins below this fraction of max |Φ − mean Φ| count as zero.
+    #[arg(long, default_value_t = 1e-6)]
+    tolerance: f64,
+    /// Conflicts and flagged ratings listed in the text output.
+    #[arg(long, default_value_t = 20)]
+    show: usize,
+}
+
+pub fn cmd_certify(a: CertifyArgs) -> Res<()> {
+    let data = load_data(&a.data)?;
+    let fc = FeatureConfig {
+        state_only: a.state_only,
+        constant: a.constant,
+        gamma: a.gamma,
+    };
+    let f = Features::from_dataset(&data, fc).map_err(|e| format!("{}: {e}", a.data.display()))?;
+    let cfg = CertifyConfig {
+        tolerance: a.tolerance,
+        ..CertifyConfig::default()
+    };
+    let cert = certify(&f, &cfg).map_err(|e| format!("{}: {e}", a.data.display()))?;
+    let soft_result = if cert.feasible || a.no_soft {
+        None
+    } else {
+        let sc = SoftConfig {
+            margin: a.soft_margin,
+            ..SoftConfig::default()
+        };
+        Some(soft(&f, &cfg, &sc).map_err(|e| e.to_string()))
+    };
+    let member = match &a.model {
+        None => None,
+        Some(p) => {
+            let m = load_model(p)?;
+            let w = linear_model_weights(&m.model(), &f, data.obs_dim, data.act_dim)
+                .map_err(|e| format!("{}: {e}", p.display()))?;
+            let mem = membership(&f, &w, Some(&cert)).map_err(|e| format!("{}: {e}", p.display()))?;
+            Some((p.clone(), w, mem))
+        }
+    };
+
+    if a.json {
+        let soft_json = match &soft_result {
+            None => serde_json::Value::Null,
+            Some(Ok(s)) => serde_json::to_value(s).map_err(|e| e.to_string())?,
+            Some(Err(e)) => serde_json::json!({ "error": e }),
+        };
+        let member_json = match &member {
+            None => serde_json::Value::Null,
+            Some((p, w, m)) => {
+                let mut v = serde_json::to_value(m).map_err(|e| e.to_string())?;
+                v["model"] = serde_json::json!(p);
+                v["w"] = serde_json::json!(w);
+                v
+            }
+        };
+        let j = serde_json::json!({
+            "data": a.data,
+            "trajectories": f.n,
+            "features": { "names": f.names, "state_only": a.state_only, "constant": a.constant, "gamma": a.gamma },
+            "feasible": cert.feasible,
+            "margin": cert.margin,
+            "smallest_gap": cert.smallest_gap,
+            "margin_bound": cert.margin_bound,
+            "w": cert.w,
+            "thresholds": cert.thresholds,
+            "classes": cert.classes,
+            "conflicts": cert.conflicts,
+            "solver": cert.stats,
+            "soft": soft_json,
+            "membership": member_json,
+        });
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&j).map_err(|e| e.to_string())?
+        );
+        return Ok(());
+    }
+
+    println!(
+        "{}: {} trajectories, {} features ({}), gamma {}, classes {:?}",
+        a.data.display(),
+        f.n,
+        f.d,
+        names_summary(&f.names),
+        a.gamma,
+        cert.classes
+    );
+    if cert.feasible {
+        println!("FEASIBLE: a linear reward over these features respects every rating.");
+        println!(
+            "  margin {:.6e} (with ‖w‖∞ ≤ 1), smallest gap {:.6e}, re-checked in f64 on every trajectory",
+            cert.margin, cert.smallest_gap
+        );
+        let th: Vec<String> = cert.thresholds.iter().map(|t| format!("{t:.6e}")).collect();
+        println!("  thresholds  {}", th.join(", "));
+        println!("  w           {}", weights_summary(&f.names, &cert.w, a.show));
+    } else {
+        println!(
+            "INFEASIBLE: no linear reward over these features respects every rating (the dual bounds the margin by {:.3e}).",
+            cert.margin_bound
+        );
+        println!(
+            "  {} trajectories in the dual's support (ratings that contradict each other); largest weight first:",
+            cert.conflicts.len()
+        );
+        println!("    trajectory  class  weight");
+        for c in cert.conflicts.iter().take(a.show) {
+            println!("    {:>10}  {:>5}  {:.4}", c.trajectory, c.class, c.weight);
+        }
+        if cert.conflicts.len() > a.show {
+            println!("    ... {} more (--show, --json)", cert.conflicts.len() - a.show);
+        }
+        if cert.stats.working_rows < cert.stats.total_rows {
+            println!(
+                "  (found within a working set of {} of {} rows: a proof of infeasibility, not every conflict)",
+                cert.stats.working_rows, cert.stats.total_rows
+            );
+        }
+    }
+    match &soft_result {
+        None => {}
+        Some(Err(e)) => println!("soft certificate: not available: {e}"),
+        Some(Ok(s)) => {
+            println!(
+                "soft certificate: change these {} rating(s) and the rest is {}:",
+                s.flagged.len(),
+                if s.rest_feasible {
+                    format!("consistent (margin {:.3e})", s.rest_margin)
+                } else {
+                    "still inconsistent (repair rounds exhausted)".to_string()
+                }
+            );
+            println!("    trajectory  class  violation");
+            for g in s.flagged.iter().take(a.show) {
+                println!("    {:>10}  {:>5}  {:.4e}", g.trajectory, g.class, g.violation);
+            }
+            if s.flagged.len() > a.show {
+                println!("    ... {} more (--show, --json)", s.flagged.len() - a.show);
+            }
+        }
+    }
+    if let Some((p, _, m)) = &member {
+        println!(
+            "model {}: {} inside the feasible set; {} of {} cross-class pairs misordered, normalised margin {:.6e}{}",
+            p.display(),
+            if m.inside { "IS" } else { "is NOT" },
+            m.violating_pairs,
+            m.total_pairs,
+            m.normalized_margin,
+            m.ratio_to_optimum
+                .map(|r| format!(", {:.3} of the optimum", r))
+                .unwrap_or_default()
+        );
+    }
+    println!(
+        "solver: clarabel, {} round(s), {} of {} rows, {} iterations, {:.3} s, status {}",
+        cert.stats.rounds,
+        cert.stats.working_rows,
+        cert.stats.total_rows,
+        cert.stats.iterations,
+        cert.stats.seconds,
+        cert.stats.status
+    );
+    Ok(())
+}
+
+fn names_summary(names: &[String]) -> String {
+    match names {
+        [] => String::new(),
+        [one] => one.clone(),
+        [first, .., last] => format!("{first}..{last}"),
+    }
+}
+
+fn weights_summary(names: &[String], w: &[f64], show: usize) -> String {
+    let mut parts: Vec<String> = names
+        .iter()
+        .zip(w)
+        .take(show)
+        .map(|(n, v)| format!("{n} {v:+.4}"))
+        .collect();
+    if w.len() > show {
+        parts.push(format!("... {} more (--json)", w.len() - show));
+    }
+    parts.join(", ")
+}
