@@ -1,11 +1,12 @@
 //! Time and peak memory of the certificate LP on synthetic realizable data.
 //!
 //! ```text
-//! cargo run --release -p r4-train --example certify_scaling -- N D [CLASSES] [NOISE]
+//! cargo run --release -p r4-train --example certify_scaling -- N D [CLASSES] [NOISE] [direct]
 //! ```
 //!
 //! `NOISE` is the fraction of ratings moved to a neighbouring class (0 keeps
-//! the data realizable). Prints one CSV line: n, d, classes, noise, feasible,
+//! the data realizable); `direct` solves the whole LP at once (no constraint
+//! generation), the baseline. Prints one CSV line: n, d, classes, noise, feasible,
 //! margin, rounds, working rows, total rows, iterations, seconds, peak RSS MiB.
 //! Run one configuration per process: the peak RSS is the process's.
 
@@ -34,7 +35,11 @@ fn main() {
         // Move every ⌈1/noise⌉-th rating up or down one class.
         let step = (1.0 / noise).round().max(1.0) as usize;
         let mut classes = f.classes.clone();
-        for (i, c) in classes.iter_mut().enumerate().filter(|(i, _)| i % step == 0) {
+        for (i, c) in classes
+            .iter_mut()
+            .enumerate()
+            .filter(|(i, _)| i % step == 0)
+        {
             *c = if *c == 0 || (i / step) % 2 == 0 && *c + 1 < k {
                 *c + 1
             } else {
@@ -45,7 +50,11 @@ fn main() {
     } else {
         f
     };
-    let c = certify(&f, &CertifyConfig::default()).unwrap_or_else(|e| {
+    let mut cfg = CertifyConfig::default();
+    if arg(4, "") == "direct" {
+        cfg.direct_rows = usize::MAX;
+    }
+    let c = certify(&f, &cfg).unwrap_or_else(|e| {
         eprintln!("error: {e}");
         std::process::exit(1)
     });

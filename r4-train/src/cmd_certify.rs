@@ -71,7 +71,8 @@ pub fn cmd_certify(a: CertifyArgs) -> Res<()> {
             let m = load_model(p)?;
             let w = linear_model_weights(&m.model(), &f, data.obs_dim, data.act_dim)
                 .map_err(|e| format!("{}: {e}", p.display()))?;
-            let mem = membership(&f, &w, Some(&cert)).map_err(|e| format!("{}: {e}", p.display()))?;
+            let mem =
+                membership(&f, &w, Some(&cert)).map_err(|e| format!("{}: {e}", p.display()))?;
             Some((p.clone(), w, mem))
         }
     };
@@ -131,7 +132,10 @@ pub fn cmd_certify(a: CertifyArgs) -> Res<()> {
         );
         let th: Vec<String> = cert.thresholds.iter().map(|t| format!("{t:.6e}")).collect();
         println!("  thresholds  {}", th.join(", "));
-        println!("  w           {}", weights_summary(&f.names, &cert.w, a.show));
+        println!(
+            "  w           {}",
+            weights_summary(&f.names, &cert.w, a.show)
+        );
     } else {
         println!(
             "INFEASIBLE: no linear reward over these features respects every rating (the dual bounds the margin by {:.3e}).",
@@ -146,7 +150,10 @@ pub fn cmd_certify(a: CertifyArgs) -> Res<()> {
             println!("    {:>10}  {:>5}  {:.4}", c.trajectory, c.class, c.weight);
         }
         if cert.conflicts.len() > a.show {
-            println!("    ... {} more (--show, --json)", cert.conflicts.len() - a.show);
+            println!(
+                "    ... {} more (--show, --json)",
+                cert.conflicts.len() - a.show
+            );
         }
         if cert.stats.working_rows < cert.stats.total_rows {
             println!(
@@ -168,9 +175,12 @@ pub fn cmd_certify(a: CertifyArgs) -> Res<()> {
                     "still inconsistent (repair rounds exhausted)".to_string()
                 }
             );
-            println!("    trajectory  class  violation");
+            println!("    trajectory  class  suggested  return under w");
             for g in s.flagged.iter().take(a.show) {
-                println!("    {:>10}  {:>5}  {:.4e}", g.trajectory, g.class, g.violation);
+                println!(
+                    "    {:>10}  {:>5}  {:>9}  {:.4e}",
+                    g.trajectory, g.class, g.suggested_class, g.score
+                );
             }
             if s.flagged.len() > a.show {
                 println!("    ... {} more (--show, --json)", s.flagged.len() - a.show);

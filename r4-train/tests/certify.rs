@@ -40,7 +40,9 @@ fn threshold_lp_matches_pairwise_lp() {
             .chunks_exact(d)
             .map(|r| {
                 let s: f64 = r.iter().zip(&w).map(|(a, b)| a * b).sum::<f64>() + noise * rng.next();
-                (((s + 3.0) / 6.0 * k as f64).floor().clamp(0.0, k as f64 - 1.0)) as u32
+                (((s + 3.0) / 6.0 * k as f64)
+                    .floor()
+                    .clamp(0.0, k as f64 - 1.0)) as u32
             })
             .collect();
         let f = match Features::from_rows(phi, d, classes) {
@@ -61,12 +63,18 @@ fn threshold_lp_matches_pairwise_lp() {
             );
         } else {
             infeasible += 1;
-            assert!(pw <= 1e-6, "seed {seed}: infeasible but pairwise margin {pw}");
+            assert!(
+                pw <= 1e-6,
+                "seed {seed}: infeasible but pairwise margin {pw}"
+            );
             assert!(c.margin_bound <= 1e-5 * 4.0 * 3.0);
             assert!(!c.conflicts.is_empty());
         }
     }
-    assert!(feasible >= 5 && infeasible >= 5, "{feasible} feasible, {infeasible} infeasible");
+    assert!(
+        feasible >= 5 && infeasible >= 5,
+        "{feasible} feasible, {infeasible} infeasible"
+    );
 }
 
 #[test]
@@ -104,7 +112,10 @@ fn realizable_data_is_certified_and_swaps_are_found() {
     assert_eq!(c.margin, 0.0);
     let listed: Vec<usize> = c.conflicts.iter().map(|k| k.trajectory).collect();
     for s in swapped {
-        assert!(listed.contains(&s), "swapped {s} not among conflicts {listed:?}");
+        assert!(
+            listed.contains(&s),
+            "swapped {s} not among conflicts {listed:?}"
+        );
     }
     let total: f64 = c.conflicts.iter().map(|k| k.weight).sum();
     assert!((total - 1.0).abs() < 1e-3);
@@ -208,7 +219,10 @@ fn degenerate_input_gives_errors_or_verdicts() {
     let f = Features::from_rows(vec![1.0, 2.0, 3.0], 1, vec![2, 2, 2]).unwrap();
     assert!(matches!(
         certify(&f, &cfg()),
-        Err(CertifyError::OneClass { class: 2, trajectories: 3 })
+        Err(CertifyError::OneClass {
+            class: 2,
+            trajectories: 3
+        })
     ));
     // Identical trajectories in different classes: infeasible, both listed.
     let f = Features::from_rows(vec![1.0, 2.0, 1.0, 2.0], 2, vec![0, 1]).unwrap();
@@ -232,7 +246,10 @@ fn degenerate_input_gives_errors_or_verdicts() {
     );
     assert!(matches!(
         Features::from_rows(vec![0.0, f64::INFINITY], 1, vec![0, 1]),
-        Err(CertifyError::NonFinite { trajectory: 1, feature: 0 })
+        Err(CertifyError::NonFinite {
+            trajectory: 1,
+            feature: 0
+        })
     ));
     assert!(matches!(
         Features::from_rows(vec![0.0], 1, vec![0, 1]),
@@ -270,7 +287,12 @@ fn features_from_a_dataset() {
         2,
         1,
         vec![
-            (vec![1.0, 0.0, 1.0, 0.0, 1.0, 0.0], vec![1.0, 2.0, 3.0], 0, None),
+            (
+                vec![1.0, 0.0, 1.0, 0.0, 1.0, 0.0],
+                vec![1.0, 2.0, 3.0],
+                0,
+                None,
+            ),
             (vec![0.0, 5.0], vec![7.0], 1, None),
         ],
     )

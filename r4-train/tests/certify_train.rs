@@ -4,8 +4,7 @@
 
 use r4_infer::OwnedModel;
 use r4_train::certify::{
-    CertifyConfig, CertifyError, FeatureConfig, Features, certify, linear_model_weights,
-    membership,
+    CertifyConfig, CertifyError, FeatureConfig, Features, certify, linear_model_weights, membership,
 };
 use r4_train::data::Dataset;
 use r4_train::train::{TrainConfig, train};
@@ -37,7 +36,11 @@ fn linear_data(n: usize, len: usize, seed: u64) -> Dataset {
     let mut rets: Vec<f64> = trajs.iter().map(|t| t.2).collect();
     rets.sort_by(f64::total_cmp);
     let cuts = [rets[m / 3], rets[2 * m / 3]];
-    let near = |r: f64| cuts.iter().map(|c| (r - c).abs()).fold(f64::INFINITY, f64::min);
+    let near = |r: f64| {
+        cuts.iter()
+            .map(|c| (r - c).abs())
+            .fold(f64::INFINITY, f64::min)
+    };
     trajs.sort_by(|a, b| near(b.2).total_cmp(&near(a.2)));
     trajs.truncate(n);
     let raw = trajs
@@ -75,7 +78,10 @@ fn trained_linear_model_is_inside_the_certified_set() {
     assert!(ratio > 0.0 && ratio <= 1.0 + 1e-6, "ratio {ratio}");
     // The effective weights reproduce the model's own returns.
     let mut storage = vec![0.0f32; model.floats().len()];
-    let loaded = r4_infer::decode(&bytes).unwrap().load_into(&mut storage).unwrap();
+    let loaded = r4_infer::decode(&bytes)
+        .unwrap()
+        .load_into(&mut storage)
+        .unwrap();
     let i = 7;
     let mut r = 0.0f64;
     for step in data.offsets[i]..data.offsets[i + 1] {
@@ -123,7 +129,12 @@ fn model_weights_need_a_linear_model_and_matching_features() {
     };
     let t = train(&cfg, &data, None, &|_, _, _| {}).unwrap();
     let model = OwnedModel::from_bytes(&r4_infer::encode(&t.parts()).unwrap()).unwrap();
-    assert_eq!(linear_model_weights(&model.model(), &f, 3, 1).unwrap().len(), 4);
+    assert_eq!(
+        linear_model_weights(&model.model(), &f, 3, 1)
+            .unwrap()
+            .len(),
+        4
+    );
     assert!(linear_model_weights(&model.model(), &f, 2, 1).is_err());
     // State-only features cannot express a model that uses actions.
     let g = Features::from_dataset(
@@ -147,5 +158,10 @@ fn model_weights_need_a_linear_model_and_matching_features() {
         },
     )
     .unwrap();
-    assert_eq!(linear_model_weights(&model.model(), &h, 3, 1).unwrap().len(), 5);
+    assert_eq!(
+        linear_model_weights(&model.model(), &h, 3, 1)
+            .unwrap()
+            .len(),
+        5
+    );
 }

@@ -197,3 +197,92 @@ fn demo_runs_end_to_end() {
     }
     let _ = std::fs::remove_dir_all(&d);
 }
+
+#[test]
+fn certify_text_json_and_model_membership() {
+    let d = dir("certify");
+    let s = |p: &str| d.join(p).to_string_lossy().into_owned();
+    // Built-in arm data: the arm's reward is not linear in [s, a].
+    let (ok, out, err) = r4(&["gen", "--n", "60", "--seed", "2", "--out", &s("arm.npz")]);
+    assert!(ok, "{out}{err}");
+    let (ok, out, err) = r4(&["certify", &s("arm.npz"), "--json"]);
+    assert!(ok, "{out}{err}");
+    let j: serde_json::Value = serde_json::from_str(&out).unwrap();
+    for key in ["feasible", "margin", "w", "thresholds", "conflicts"] {
+        assert!(j.get(key).is_some(), "missing {key}: {out}");
+    }
+    let feasible = j["feasible"].as_bool().unwrap();
+    if !feasible {
+        assert_eq!(j["margin"].as_f64().unwrap(), 0.0);
+        let c = j["conflicts"].as_array().unwrap();
+        assert!(!c.is_empty());
+        for k in c {
+            assert!(k["trajectory"].as_u64().unwrap() < 60);
+            assert!(k["class"].is_u64() && k["weight"].is_f64());
+        }
+        assert!(j["soft"]["rest_feasible"].as_bool().unwrap());
+    } else {
+        assert!(j["margin"].as_f64().unwrap() > 0.0);
+    }
+    // A linear model trained on the same data, checked for membership.
+    let (ok, out, err) = r4(&[
+        "train",
+        "--data",
+        &s("arm.npz"),
+        "--out",
+        &s("lin.r4"),
+        "--linear",
+        "--steps",
+        "30",
+        "--batch",
+        "8",
+        "--ensemble",
+        "1",
+        "--quiet",
+    ]);
+    assert!(ok, "{out}{err}");
+    let (ok, out, err) = r4(&["certify", &s("arm.npz"), "--model", &s("lin.r4"), "--json"]);
+    assert!(ok, "{out}{err}");
+    let j: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let m = &j["membership"];
+    assert!(m["violating_pairs"].as_u64().unwrap() <= m["total_pairs"].as_u64().unwrap());
+    assert_eq!(
+        m["w"].as_array().unwrap().len(),
+        j["w"].as_array().unwrap().len()
+    );
+    // Text output names the verdict.
+    let (ok, out, err) = r4(&["certify", &s("arm.npz"), "--state-only", "--constant"]);
+    assert!(ok, "{out}{err}");
+    assert!(
+        out.contains("FEASIBLE") || out.contains("INFEASIBLE"),
+        "{out}"
+    );
+    assert!(out.contains("const"), "{out}");
+    // An MLP model is refused with a clear message.
+    let (ok, _, err) = r4(&[
+        "train",
+        "--data",
+        &s("arm.npz"),
+        "--out",
+        &s("mlp.r4"),
+        "--steps",
+        "2",
+        "--batch",
+        "8",
+        "--hidden",
+        "4",
+        "--ensemble",
+        "1",
+        "--quiet",
+    ]);
+    assert!(ok, "{err}");
+    let (ok, _, err) = r4(&["certify", &s("arm.npz"), "--model", &s("mlp.r4")]);
+    assert!(!ok && err.contains("hidden layer"), "{err}");
+    // Bad input: one class, bad gamma.
+    let one = d.join("one.csv");
+    std::fs::write(&one, "trajectory,rating,obs_0\na,0,0.5\nb,0,0.7\n").unwrap();
+    let (ok, _, err) = r4(&["certify", &one.to_string_lossy()]);
+    assert!(!ok && err.contains("at least 2 classes"), "{err}");
+    let (ok, _, err) = r4(&["certify", &s("arm.npz"), "--gamma", "0"]);
+    assert!(!ok && err.contains("gamma"), "{err}");
+}

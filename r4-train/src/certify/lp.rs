@@ -277,7 +277,14 @@ pub(crate) fn solve_threshold(
 }
 
 /// How far row `(i, upper)` is violated by `(w·x_i = score, b, t)`.
-pub(crate) fn row_violation(p: &Prepared, score: f64, b: &[f64], t: f64, i: usize, upper: bool) -> f64 {
+pub(crate) fn row_violation(
+    p: &Prepared,
+    score: f64,
+    b: &[f64],
+    t: f64,
+    i: usize,
+    upper: bool,
+) -> f64 {
     let c = p.cls[i];
     if upper {
         score - b[c] + t

@@ -88,7 +88,11 @@ pub fn membership(
     }
     let mut smallest = f64::INFINITY;
     let mut lo = f64::NEG_INFINITY;
-    for (b, &c) in present.iter().enumerate().take(present.len().saturating_sub(1)) {
+    for (b, &c) in present
+        .iter()
+        .enumerate()
+        .take(present.len().saturating_sub(1))
+    {
         lo = lo.max(cmax[c]);
         let hi = present[b + 1..]
             .iter()
@@ -136,9 +140,9 @@ pub fn linear_model_weights(
     obs_dim: usize,
     act_dim: usize,
 ) -> Result<Vec<f64>, CertifyError> {
-    let cfg = f.config.ok_or_else(|| {
-        CertifyError::Model("the features were not built from a dataset".into())
-    })?;
+    let cfg = f
+        .config
+        .ok_or_else(|| CertifyError::Model("the features were not built from a dataset".into()))?;
     let spec = model.spec();
     if spec.depth != 0 {
         return Err(CertifyError::Model(format!(
@@ -197,7 +201,9 @@ pub fn linear_model_weights(
         let (lo, hi) = f
             .discount_sums
             .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &g| (a.min(g), b.max(g)));
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &g| {
+                (a.min(g), b.max(g))
+            });
         if hi - lo > 1e-12 * hi.abs().max(1.0) {
             return Err(CertifyError::Model(
                 "the model's bias makes its returns depend on trajectory length, which these features cannot express (add --constant)".into(),

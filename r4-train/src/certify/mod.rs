@@ -435,7 +435,12 @@ fn conflicts(p: &Prepared, rows: &[(usize, bool)], z: &[f64], classes: &[u32]) -
 
 /// A class-stratified random sample plus, per class, the extremes along the
 /// direction from the lowest to the highest class mean.
-fn initial_working_set(p: &Prepared, all: &[(usize, bool)], cfg: &CertifyConfig, in_ws: &mut [bool]) {
+fn initial_working_set(
+    p: &Prepared,
+    all: &[(usize, bool)],
+    cfg: &CertifyConfig,
+    in_ws: &mut [bool],
+) {
     let mut members: Vec<Vec<usize>> = vec![Vec::new(); p.k];
     for i in 0..p.n {
         members[p.cls[i]].push(i);

@@ -1,8 +1,8 @@
 //! The O(N²) pairwise LP, the reference the threshold LP is tested against.
 
+use super::features::Features;
 use super::lp::{self, Prepared};
 use super::{CertifyConfig, CertifyError};
-use super::features::Features;
 
 /// Largest pairwise rows accepted (the LP has one row per pair of
 /// trajectories from different classes).

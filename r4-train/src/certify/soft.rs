@@ -1,16 +1,23 @@
 //! The soft certificate: which ratings would have to change.
 //!
-//! Minimise the total hinge violation `Σ ξ_i` with a fixed margin `δ`:
-//! `w·Φ_i + δ − b_k ≤ ξ_i` (upper rows), `−w·Φ_i + δ + b_{k−1} ≤ ξ_i` (lower
-//! rows), `ξ ≥ 0`, with the scale of `w` fixed by the *anchor* `w·(μ_top −
-//! μ_bottom) = 1` (the mean features of the highest and lowest classes).
-//! Every separating `w` meets the anchor after positive scaling, so a zero
-//! optimum means feasible; unlike a box on `w`, the anchor stops the LP from
-//! shrinking `w` to spread small violations over every trajectory. Its support is the L1 relaxation of the
-//! smallest set of ratings to change (the exact problem is combinatorial);
-//! the flagged set is then *verified*: the hard certificate must find the
-//! remaining ratings consistent, and trajectories of its conflicts are added
-//! greedily until it does.
+//! Finding the fewest ratings to change is combinatorial; this finds a small
+//! set and *verifies* it:
+//!
+//! 1. **Relaxation.** Minimise the total hinge violation `Σ ξ_i` with a fixed
+//!    margin `δ`: `w·Φ_i + δ − b_k ≤ ξ_i` (upper rows), `−w·Φ_i + δ + b_{k−1}
+//!    ≤ ξ_i` (lower rows), `ξ ≥ 0`, with the scale of `w` fixed by the
+//!    *anchor* `w·(μ_top − μ_bottom) = 1` (mean features of the highest and
+//!    lowest classes). Every separating `w` meets the anchor after positive
+//!    scaling, so a zero optimum means feasible; unlike a box on `w`, the
+//!    anchor stops the LP from shrinking `w` to spread small violations over
+//!    every trajectory.
+//! 2. **Exact repair along a direction.** For a fixed `w`, the fewest changes
+//!    is a longest subsequence of trajectories, in `w`'s order, whose classes
+//!    never decrease (`O(N K)`). Alternating this with the hard certificate
+//!    of the kept ratings (which gives a better `w`) shrinks the set.
+//! 3. **Verification.** The hard certificate must find the kept ratings
+//!    consistent; if ties leave them only weakly ordered, trajectories of its
+//!    conflicts are removed greedily until it does.
 
 use serde::Serialize;
 
@@ -27,7 +34,10 @@ pub struct SoftConfig {
     /// Most trajectories (the LP has one variable per trajectory). Default
     /// 50 000.
     pub max_trajectories: usize,
-    /// Greedy repair rounds after the relaxation. Default 50.
+    /// Alternations between the exact fixed-direction repair and the hard
+    /// certificate of the kept ratings. Default 5.
+    pub refinements: usize,
+    /// Greedy repair rounds if what is kept is still inconsistent. Default 50.
     pub max_repairs: usize,
 }
 
@@ -36,6 +46,7 @@ impl Default for SoftConfig {
         Self {
             margin: 1e-3,
             max_trajectories: 50_000,
+            refinements: 5,
             max_repairs: 50,
         }
     }
@@ -48,9 +59,11 @@ pub struct Flagged {
     pub trajectory: usize,
     /// Its current rating.
     pub class: u32,
-    /// Its hinge violation in the relaxation, in anchor units (0 for ones
-    /// added in repair).
-    pub violation: f64,
+    /// A rating consistent with the kept ones: the class of the nearest kept
+    /// trajectory below it in `w`'s order.
+    pub suggested_class: u32,
+    /// Its return under `w` (original units).
+    pub score: f64,
 }
 
 /// The soft verdict.
@@ -58,10 +71,14 @@ pub struct Flagged {
 pub struct SoftResult {
     /// `δ` (anchor units).
     pub margin_used: f64,
-    /// `Σ ξ` (anchor units).
+    /// `Σ ξ` of the relaxation (anchor units).
     pub total_violation: f64,
-    /// Ratings to change, largest violation first.
+    /// Trajectories with a positive violation in the relaxation.
+    pub relaxation_support: usize,
+    /// Ratings to change, by trajectory index.
     pub flagged: Vec<Flagged>,
+    /// The direction whose order the kept ratings follow.
+    pub w: Vec<f64>,
     /// Whether the ratings left after removing `flagged` are certified
     /// consistent.
     pub rest_feasible: bool,
@@ -173,65 +190,201 @@ pub fn soft(
     q[d + k - 1..].fill(1.0);
     let sol = lp::solve("soft certificate LP", &q, cols, &rhs, 1, cfg.opts())?;
     let xi = &sol.x[d + k - 1..];
-    let mut flagged: Vec<Flagged> = xi
-        .iter()
-        .enumerate()
-        .filter(|(_, v)| **v > 1e-3 * delta)
-        .map(|(i, v)| Flagged {
-            trajectory: i,
-            class: f.classes[i],
-            violation: *v,
-        })
-        .collect();
-    flagged.sort_by(|a, b| {
-        b.violation
-            .total_cmp(&a.violation)
-            .then(a.trajectory.cmp(&b.trajectory))
-    });
     let total_violation = xi.iter().map(|v| v.max(0.0)).sum::<f64>();
+    let relaxation_support = xi.iter().filter(|v| **v > 1e-3 * delta).count();
 
-    // Verify, repairing greedily with the hard certificate's conflicts.
-    let mut removed = vec![false; n];
-    for g in &flagged {
-        removed[g.trajectory] = true;
+    // For a fixed w the fewest changes is exact: keep a longest subsequence
+    // whose classes never decrease in w's score order. Alternate with the
+    // hard certificate of what is kept.
+    let mut w = sol.x[..d].to_vec();
+    let mut best_keep = keep_along(&p.scores(&w), &p.cls, k);
+    let mut best_w = w.clone();
+    for _ in 0..sc.refinements {
+        let idx: Vec<usize> = (0..n).filter(|&i| best_keep[i]).collect();
+        let c = match certify_rest(f, &idx, cfg)? {
+            Some(c) if c.feasible => c,
+            _ => break,
+        };
+        w = c.w;
+        let keep = keep_along(&p.scores(&w), &p.cls, k);
+        if count(&keep) <= count(&best_keep) {
+            break;
+        }
+        best_keep = keep;
+        best_w = w.clone();
     }
+
+    // Verify, repairing greedily with the hard certificate's conflicts (ties
+    // in score can leave the kept ratings only weakly ordered).
     let mut rest_margin = 0.0;
     let mut rest_feasible = false;
     for _ in 0..=sc.max_repairs {
-        let keep: Vec<usize> = (0..n).filter(|&i| !removed[i]).collect();
-        let sub = f.subset(&keep);
-        let classes = {
-            let mut c = sub.classes.clone();
-            c.sort_unstable();
-            c.dedup();
-            c.len()
-        };
-        if classes < 2 {
-            rest_feasible = true;
-            break;
-        }
-        let c = certify(&sub, cfg)?;
-        if c.feasible {
-            rest_feasible = true;
-            rest_margin = c.margin;
-            break;
-        }
-        let top = c.conflicts.first().map_or(0.0, |k| k.weight);
-        for k in c.conflicts.iter().filter(|k| k.weight >= 0.5 * top) {
-            let i = keep[k.trajectory];
-            removed[i] = true;
-            flagged.push(Flagged {
-                trajectory: i,
-                class: f.classes[i],
-                violation: 0.0,
-            });
+        let idx: Vec<usize> = (0..n).filter(|&i| best_keep[i]).collect();
+        match certify_rest(f, &idx, cfg)? {
+            None => {
+                rest_feasible = true;
+                break;
+            }
+            Some(c) if c.feasible => {
+                rest_feasible = true;
+                rest_margin = c.margin;
+                break;
+            }
+            Some(c) => {
+                let top = c.conflicts.first().map_or(0.0, |k| k.weight);
+                for k in c.conflicts.iter().filter(|k| k.weight >= 0.5 * top) {
+                    best_keep[idx[k.trajectory]] = false;
+                }
+            }
         }
     }
+    let scores = p.scores(&best_w);
+    let shift = lp::dot(&best_w, &p.mean);
+    let suggested = suggest(&scores, &p.cls, &best_keep);
+    let flagged = (0..n)
+        .filter(|&i| !best_keep[i])
+        .map(|i| Flagged {
+            trajectory: i,
+            class: f.classes[i],
+            suggested_class: p.present[suggested[i]],
+            score: scores[i] * p.scale + shift,
+        })
+        .collect();
     Ok(SoftResult {
         margin_used: delta,
         total_violation,
+        relaxation_support,
         flagged,
+        w: best_w,
         rest_feasible,
         rest_margin,
     })
+}
+
+fn count(keep: &[bool]) -> usize {
+    keep.iter().filter(|k| **k).count()
+}
+
+/// The hard certificate of the rows `idx` (`None` when fewer than two
+/// classes remain: trivially consistent).
+fn certify_rest(
+    f: &Features,
+    idx: &[usize],
+    cfg: &CertifyConfig,
+) -> Result<Option<super::Certificate>, CertifyError> {
+    let sub = f.subset(idx);
+    let first = sub.classes.first().copied();
+    if sub.classes.iter().all(|&c| Some(c) == first) {
+        return Ok(None);
+    }
+    certify(&sub, cfg).map(Some)
+}
+
+/// Rows in score order (ties: higher class first, so that equal scores of
+/// different classes are never both kept).
+fn score_order(scores: &[f64], cls: &[usize]) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..scores.len()).collect();
+    order.sort_by(|&a, &b| {
+        scores[a]
+            .total_cmp(&scores[b])
+            .then(cls[b].cmp(&cls[a]))
+            .then(a.cmp(&b))
+    });
+    order
+}
+
+/// A longest subsequence of rows, in score order, whose classes never
+/// decrease: `O(n k)` dynamic programming with back-pointers.
+pub(crate) fn keep_along(scores: &[f64], cls: &[usize], k: usize) -> Vec<bool> {
+    let order = score_order(scores, cls);
+    let n = scores.len();
+    let mut len = vec![0usize; n];
+    let mut pred = vec![usize::MAX; n];
+    // Best (length, row) of a subsequence ending in class exactly c.
+    let mut end: Vec<(usize, usize)> = vec![(0, usize::MAX); k];
+    for &i in &order {
+        let c = cls[i];
+        let (l, j) = end[..=c]
+            .iter()
+            .copied()
+            .fold((0, usize::MAX), |a, b| if b.0 > a.0 { b } else { a });
+        len[i] = l + 1;
+        pred[i] = j;
+        if len[i] > end[c].0 {
+            end[c] = (len[i], i);
+        }
+    }
+    let mut keep = vec![false; n];
+    let mut at = end
+        .iter()
+        .copied()
+        .fold((0, usize::MAX), |a, b| if b.0 > a.0 { b } else { a })
+        .1;
+    while at != usize::MAX {
+        keep[at] = true;
+        at = pred[at];
+    }
+    keep
+}
+
+/// For each row not kept, the class of the nearest kept row below it in
+/// score order (above it when none is below); kept rows keep their class.
+fn suggest(scores: &[f64], cls: &[usize], keep: &[bool]) -> Vec<usize> {
+    let order = score_order(scores, cls);
+    let mut out: Vec<usize> = cls.to_vec();
+    let first_kept = order.iter().find(|&&i| keep[i]).map_or(0, |&i| cls[i]);
+    let mut last = first_kept;
+    for &i in &order {
+        if keep[i] {
+            last = cls[i];
+        } else {
+            out[i] = last;
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::keep_along;
+
+    /// Longest non-decreasing subsequence length by brute force.
+    fn brute(cls: &[usize]) -> usize {
+        let n = cls.len();
+        (0u32..1 << n)
+            .filter(|mask| {
+                let picked: Vec<usize> = (0..n)
+                    .filter(|i| mask & (1 << i) != 0)
+                    .map(|i| cls[i])
+                    .collect();
+                picked.windows(2).all(|w| w[0] <= w[1])
+            })
+            .map(|m| m.count_ones() as usize)
+            .max()
+            .unwrap_or(0)
+    }
+
+    #[test]
+    fn keep_along_is_a_longest_non_decreasing_subsequence() {
+        let mut state = 0x1234_5678_9abc_def1u64;
+        for _ in 0..200 {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            let n = 1 + (state % 12) as usize;
+            let k = 2 + (state >> 8) as usize % 3;
+            let cls: Vec<usize> = (0..n)
+                .map(|i| (state >> (16 + 2 * i)) as usize % k)
+                .collect();
+            // Scores in index order, so the order is the index order.
+            let scores: Vec<f64> = (0..n).map(|i| i as f64).collect();
+            let keep = keep_along(&scores, &cls, k);
+            let kept: Vec<usize> = (0..n).filter(|&i| keep[i]).map(|i| cls[i]).collect();
+            assert!(kept.windows(2).all(|w| w[0] <= w[1]), "{cls:?} -> {kept:?}");
+            assert_eq!(kept.len(), brute(&cls), "{cls:?}");
+        }
+        // Equal scores of different classes are never both kept.
+        let keep = keep_along(&[0.0, 0.0], &[0, 1], 2);
+        assert_eq!(keep.iter().filter(|k| **k).count(), 1);
+    }
 }

@@ -25,7 +25,10 @@ fn normal(rng: &mut ChaCha8Rng) -> f64 {
 pub fn realizable(n: usize, d: usize, classes: u32, gap: f64, seed: u64) -> (Features, Vec<f64>) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut w: Vec<f64> = (0..d).map(|_| normal(&mut rng)).collect();
-    let norm = w.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(f64::MIN_POSITIVE);
+    let norm = w
+        .iter()
+        .fold(0.0f64, |m, v| m.max(v.abs()))
+        .max(f64::MIN_POSITIVE);
     w.iter_mut().for_each(|v| *v /= norm);
     let classes = classes.max(1);
     // Oversample, then drop the rows nearest the thresholds.
@@ -45,7 +48,10 @@ pub fn realizable(n: usize, d: usize, classes: u32, gap: f64, seed: u64) -> (Fea
         .iter()
         .enumerate()
         .map(|(i, &r)| {
-            let near = cuts.iter().map(|c| (r - c).abs()).fold(f64::INFINITY, f64::min);
+            let near = cuts
+                .iter()
+                .map(|c| (r - c).abs())
+                .fold(f64::INFINITY, f64::min);
             (near, i)
         })
         .collect();
