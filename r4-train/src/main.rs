@@ -99,6 +99,26 @@ enum Env {
 }
 
 #[derive(Clone, Copy, ValueEnum, PartialEq, Eq, Debug)]
+enum LossArg {
+    /// R4: ranking MSE over soft ranks.
+    Rmse,
+    /// Rating-based RL (White et al. 2024), k = 30.
+    Rbrl,
+    /// Bradley–Terry on preferences derived from the ratings.
+    Bt,
+}
+
+impl LossArg {
+    fn loss(self) -> r4_train::train::Loss {
+        match self {
+            Self::Rmse => r4_train::train::Loss::Rmse,
+            Self::Rbrl => r4_train::train::Loss::Rbrl,
+            Self::Bt => r4_train::train::Loss::BradleyTerry,
+        }
+    }
+}
+
+#[derive(Clone, Copy, ValueEnum, PartialEq, Eq, Debug)]
 enum SoftRank {
     /// Permutahedron projection, L2 (the paper's).
     PavL2,
@@ -122,6 +142,9 @@ struct TrainArgs {
     /// JSON report of the run [default: OUT with extension .report.json].
     #[arg(long)]
     report: Option<PathBuf>,
+    /// Loss: R4's rMSE, or the RbRL or Bradley–Terry baseline.
+    #[arg(long, value_enum, default_value = "rmse")]
+    loss: LossArg,
     /// Optimiser steps (per ensemble member).
     #[arg(long, default_value_t = 1500)]
     steps: usize,
@@ -255,6 +278,7 @@ fn load_model(p: &Path) -> Res<OwnedModel> {
 
 fn config(a: &TrainArgs) -> TrainConfig {
     TrainConfig {
+        loss: a.loss.loss(),
         steps: a.steps,
         batch: a.batch,
         lr: a.lr,

@@ -56,6 +56,8 @@ pub const MAX_GROUP: usize = 256;
 /// [`TrainConfig::paper`] is the single-member recipe.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct TrainConfig {
+    /// The loss: R4's rMSE over soft ranks, or a baseline.
+    pub loss: Loss,
     /// Optimiser steps per member.
     pub steps: usize,
     /// Groups per step.
@@ -101,6 +103,7 @@ pub struct TrainConfig {
 impl Default for TrainConfig {
     fn default() -> Self {
         Self {
+            loss: Loss::Rmse,
             steps: 1500,
             batch: 64,
             lr: 3e-4,
@@ -122,6 +125,22 @@ impl Default for TrainConfig {
             patience: None,
         }
     }
+}
+
+/// The training loss.
+///
+/// Every loss sees the same labels per step: `batch` groups of `per_class`
+/// trajectories of every class (RbRL draws the same number uniformly instead,
+/// as its paper does, so class shares vary from batch to batch).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum Loss {
+    /// R4: ranking mean squared error over differentiable soft ranks.
+    Rmse,
+    /// Rating-based RL (White et al., AAAI 2024): see [`crate::losses::rbrl`].
+    Rbrl,
+    /// Bradley–Terry on preferences derived from the ratings (every
+    /// cross-class pair in a group): see [`crate::losses::bradley_terry`].
+    BradleyTerry,
 }
 
 impl TrainConfig {
@@ -215,7 +234,7 @@ pub struct Trained {
     pub threads: usize,
     /// Network shape.
     #[serde(skip)]
-    shape: MlpShape,
+    pub(crate) shape: MlpShape,
 }
 
 impl Trained {
@@ -401,6 +420,7 @@ pub type Progress<'a> = &'a (dyn Fn(usize, usize, &str) + Sync);
 /// One batched loss-and-gradient evaluation: the heart of a training step,
 /// reusable (and finite-difference tested) on its own.
 pub struct StepEngine<'a> {
+    loss: Loss,
     shape: MlpShape,
     ds: &'a Dataset,
     x: &'a [f32],
@@ -441,6 +461,7 @@ impl<'a> StepEngine<'a> {
         }
         let threads = threads.max(1);
         Ok(Self {
+            loss: cfg.loss,
             shape,
             ds,
             x,
@@ -465,9 +486,10 @@ impl<'a> StepEngine<'a> {
         })
     }
 
-    /// Mean rMSE over the groups in `picks` (trajectory indices, group after
-    /// group, in class order) and its gradient w.r.t. `params` (the L2
-    /// penalty is not included; the optimiser adds it).
+    /// The mean loss over the groups in `picks` (trajectory indices, group
+    /// after group, in class order) and its gradient w.r.t. `params` (the L2
+    /// penalty is not included; the optimiser adds it). For [`Loss::Rbrl`]
+    /// `picks` is one batch of any length.
     pub fn loss_grad(&mut self, params: &[f32], picks: &[usize]) -> (f64, &mut [f32]) {
         let d = self.shape.inputs();
         let n = self.group;
@@ -502,22 +524,40 @@ impl<'a> StepEngine<'a> {
             .collect();
         let mut d_ret = vec![0.0f64; self.unique.len()];
         let mut loss = 0.0;
-        for g in picks.chunks_exact(n) {
-            for (x, &t) in self.xr.iter_mut().zip(g) {
-                *x = returns[self.slot[t]];
+        if self.loss == Loss::Rbrl {
+            let r: Vec<f64> = picks.iter().map(|&t| returns[self.slot[t]]).collect();
+            let c: Vec<u32> = picks.iter().map(|&t| self.ds.ratings[t]).collect();
+            let mut g = vec![0.0; picks.len()];
+            loss = crate::losses::rbrl(&r, &c, self.ds.num_classes, crate::losses::RBRL_K, &mut g);
+            for (&t, &gv) in picks.iter().zip(&g) {
+                d_ret[self.slot[t]] += gv;
             }
-            loss += self.ranker.rmse(
-                &self.xr,
-                &self.targets,
-                self.zscore,
-                &mut self.scratch,
-                &mut self.gbuf,
-            );
-            for (&t, &gv) in g.iter().zip(&self.gbuf) {
-                d_ret[self.slot[t]] += gv / groups as f64;
+        } else {
+            let mut cls = vec![0u32; n];
+            for g in picks.chunks_exact(n) {
+                for (x, &t) in self.xr.iter_mut().zip(g) {
+                    *x = returns[self.slot[t]];
+                }
+                loss += if self.loss == Loss::Rmse {
+                    self.ranker.rmse(
+                        &self.xr,
+                        &self.targets,
+                        self.zscore,
+                        &mut self.scratch,
+                        &mut self.gbuf,
+                    )
+                } else {
+                    for (c, &t) in cls.iter_mut().zip(g) {
+                        *c = self.ds.ratings[t];
+                    }
+                    crate::losses::bradley_terry(&self.xr, &cls, &mut self.gbuf)
+                };
+                for (&t, &gv) in g.iter().zip(&self.gbuf) {
+                    d_ret[self.slot[t]] += gv / groups as f64;
+                }
             }
+            loss /= groups.max(1) as f64;
         }
-        loss /= groups.max(1) as f64;
         self.dy.resize(rows, 0.0);
         for (k, &dr) in d_ret.iter().enumerate() {
             let mut w = dr;
@@ -583,7 +623,7 @@ fn train_member(
     let mut loss_acc = (0.0f64, 0usize);
     let mut steps_taken = 0;
     for step in 1..=cfg.steps {
-        sampler.sample(&mut rng, cfg.batch, &mut picks);
+        sample_picks(cfg, &sampler, indices.len(), &mut rng, &mut picks);
         for p in picks.iter_mut() {
             *p = indices[*p];
         }
@@ -655,6 +695,25 @@ fn train_member(
         history,
         steps_taken,
     })
+}
+
+/// One step's trajectory picks (positions in the sampler's ratings): class-
+/// stratified groups, or for RbRL the same number drawn uniformly.
+pub(crate) fn sample_picks(
+    cfg: &TrainConfig,
+    sampler: &Sampler,
+    n: usize,
+    rng: &mut impl Rng,
+    picks: &mut Vec<usize>,
+) {
+    if cfg.loss == Loss::Rbrl {
+        picks.clear();
+        for _ in 0..cfg.batch * sampler.group_size() {
+            picks.push(rng.random_range(0..n));
+        }
+    } else {
+        sampler.sample(rng, cfg.batch, picks);
+    }
 }
 
 fn chunk_cuts(seg: &[usize], threads: usize) -> Vec<(usize, usize)> {
@@ -902,20 +961,54 @@ pub fn train(
         best_step.push(o.best_step);
         total_steps += o.steps_taken;
     }
-    // Output scale: unit std of the ensemble-mean per-step reward on the training data.
+    let spec = model_spec(
+        cfg,
+        data,
+        &shape,
+        &params,
+        &x_train,
+        train_ds.total_steps(),
+        best_step.iter().copied().max().unwrap_or(0),
+        train_ds.len(),
+    )?;
+    Ok(Trained {
+        spec,
+        input_mean: mean,
+        input_inv_std: inv_std,
+        params,
+        config: cfg.clone(),
+        history,
+        best_step,
+        train_trajectories: train_ds.len(),
+        val_trajectories: val_idx.len(),
+        seconds,
+        seconds_per_step: seconds / total_steps.max(1) as f64,
+        threads,
+        shape,
+    })
+}
+
+/// The model file's spec for trained `params`: the output scale makes the
+/// ensemble-mean per-step reward on the training inputs `x` unit-std.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn model_spec(
+    cfg: &TrainConfig,
+    data: &Dataset,
+    shape: &MlpShape,
+    params: &[f32],
+    x: &[f32],
+    rows: usize,
+    steps: usize,
+    trajectories: usize,
+) -> Result<ModelSpec, TrainError> {
     let p = shape.param_count();
-    let mut mean_reward = vec![0.0f64; train_ds.total_steps()];
-    let mut y = vec![0.0f32; train_ds.total_steps()];
-    for m in 0..cfg.ensemble {
-        net::predict(
-            &shape,
-            &params[m * p..(m + 1) * p],
-            &x_train,
-            train_ds.total_steps(),
-            &mut y,
-        );
+    let members = params.len() / p.max(1);
+    let mut mean_reward = vec![0.0f64; rows];
+    let mut y = vec![0.0f32; rows];
+    for m in 0..members {
+        net::predict(shape, &params[m * p..(m + 1) * p], x, rows, &mut y);
         for (a, &b) in mean_reward.iter_mut().zip(&y) {
-            *a += b as f64 / cfg.ensemble as f64;
+            *a += b as f64 / members as f64;
         }
     }
     let nf = mean_reward.len().max(1) as f64;
@@ -941,33 +1034,19 @@ pub fn train(
     };
     spec.gamma = cfg.gamma;
     spec.num_classes = data.num_classes as u32;
-    spec.members = cfg.ensemble as u32;
+    spec.members = members as u32;
     spec.soft_rank = SoftRankSpec {
         kind: cfg.soft_rank,
         eps: cfg.eps as f32,
         zscore: cfg.zscore,
     };
     spec.train = TrainInfo {
-        steps: best_step.iter().copied().max().unwrap_or(0) as u32,
+        steps: steps as u32,
         batch: cfg.batch as u32,
         lr: cfg.lr,
         l2: cfg.l2,
         seed: cfg.seed,
-        trajectories: train_ds.len() as u32,
+        trajectories: trajectories as u32,
     };
-    Ok(Trained {
-        spec,
-        input_mean: mean,
-        input_inv_std: inv_std,
-        params,
-        config: cfg.clone(),
-        history,
-        best_step,
-        train_trajectories: train_ds.len(),
-        val_trajectories: val_idx.len(),
-        seconds,
-        seconds_per_step: seconds / total_steps.max(1) as f64,
-        threads,
-        shape,
-    })
+    Ok(spec)
 }

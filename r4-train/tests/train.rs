@@ -6,7 +6,9 @@ use r4_infer::SoftRankKind;
 use r4_train::data::Dataset;
 use r4_train::metrics::kendall_tau_b;
 use r4_train::sampler::Sampler;
-use r4_train::train::{StepEngine, TrainConfig, inputs, normalization, predict_returns, train};
+use r4_train::train::{
+    Loss, StepEngine, TrainConfig, inputs, normalization, predict_returns, train,
+};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -54,12 +56,16 @@ fn synthetic(n: usize, classes: usize, seed: u64, nonlinear: bool) -> Dataset {
 #[test]
 fn batched_step_gradient_matches_finite_differences() {
     let ds = synthetic(24, 4, 1, true);
-    for (kind, zscore, gamma, threads) in [
-        (SoftRankKind::PavL2, false, 1.0, 1),
-        (SoftRankKind::PavKl, true, 0.9, 2),
-        (SoftRankKind::Sinkhorn, false, 0.95, 2),
+    for (loss, kind, zscore, gamma, threads) in [
+        (Loss::Rmse, SoftRankKind::PavL2, false, 1.0, 1),
+        (Loss::Rmse, SoftRankKind::PavKl, true, 0.9, 2),
+        (Loss::Rmse, SoftRankKind::Sinkhorn, false, 0.95, 2),
+        (Loss::BradleyTerry, SoftRankKind::PavL2, false, 0.9, 2),
+        (Loss::Rbrl, SoftRankKind::PavL2, false, 1.0, 1),
+        (Loss::Rbrl, SoftRankKind::PavL2, false, 0.95, 2),
     ] {
         let cfg = TrainConfig {
+            loss,
             soft_rank: kind,
             eps: if kind == SoftRankKind::Sinkhorn {
                 0.3
@@ -77,7 +83,12 @@ fn batched_step_gradient_matches_finite_differences() {
         let sampler = Sampler::new(&ds.ratings, 4, 1);
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         let mut picks = Vec::new();
-        sampler.sample(&mut rng, 5, &mut picks);
+        if loss == Loss::Rbrl {
+            // A uniform batch, with repeats and (seeded) class shares that vary.
+            picks = (0..20).map(|_| rng.random_range(0..ds.len())).collect();
+        } else {
+            sampler.sample(&mut rng, 5, &mut picks);
+        }
         let params = r4_train::net::init_params(&shape, &mut rng);
         let mut engine = StepEngine::new(shape, &ds, &x, &cfg, sampler.targets(), threads).unwrap();
         let (loss, g) = engine.loss_grad(&params, &picks);
@@ -117,7 +128,7 @@ fn batched_step_gradient_matches_finite_differences() {
                 .unwrap();
             assert!(
                 (fd - an).abs() <= 2e-2 * an.abs().max(1e-2),
-                "{kind:?} trial {trial}: finite difference {fd}, gradient {an}"
+                "{loss:?} {kind:?} trial {trial}: finite difference {fd}, gradient {an}"
             );
         }
     }
