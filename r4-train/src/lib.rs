@@ -25,6 +25,7 @@ pub mod arm;
 pub mod certify;
 pub mod data;
 pub mod eval;
+pub mod experiment;
 pub mod losses;
 pub mod metrics;
 pub mod net;

@@ -12,6 +12,7 @@ use r4_train::train::{Metrics, TrainConfig, Trained, stratified_split, train};
 use r4_train::{arm, eval, npy, plot};
 
 mod cmd_certify;
+mod cmd_experiment;
 
 #[derive(Parser)]
 #[command(
@@ -34,6 +35,8 @@ enum Command {
     /// separating w with its margin, or the ratings that contradict each
     /// other; with --model, whether a linear model is inside the feasible set.
     Certify(cmd_certify::CertifyArgs),
+    /// The paper's claims: label noise, number of classes, baselines (CSV + SVG).
+    Experiment(cmd_experiment::ExperimentArgs),
     /// Show a model file's spec, sizes and training settings.
     Inspect {
         /// The model file.
@@ -238,6 +241,7 @@ fn main() -> ExitCode {
         Command::Train(a) => cmd_train(a),
         Command::Eval(a) => cmd_eval(a),
         Command::Certify(a) => cmd_certify::cmd_certify(a),
+        Command::Experiment(a) => cmd_experiment::cmd_experiment(a),
         Command::Inspect { model, json } => cmd_inspect(&model, json),
         Command::Relabel {
             model,

@@ -288,7 +288,7 @@ impl OnlineLearner {
                 return Err(OnlineError::Config(format!("{name} {v} is not in [0, 1]")));
             }
         }
-        if t.batch == 0 || t.ensemble == 0 || t.per_class == 0 || !(t.lr > 0.0) {
+        if t.batch == 0 || t.ensemble == 0 || t.per_class == 0 || !t.lr.is_finite() || t.lr <= 0.0 {
             return Err(OnlineError::Config(
                 "batch, ensemble, per-class and learning rate must be positive".into(),
             ));

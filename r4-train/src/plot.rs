@@ -99,3 +99,124 @@ pub fn write_svg(path: &Path, ds: &Dataset, pred: &[f64], title: &str) -> Result
     root.present().map_err(|e| fail(&e))?;
     Ok(())
 }
+
+const PALETTE: [RGBColor; 6] = [
+    BLUE,
+    RED,
+    RGBColor(0, 150, 0),
+    RGBColor(230, 140, 0),
+    MAGENTA,
+    BLACK,
+];
+
+/// Writes an experiment picture: one panel per task, TAC (mean, with a bar
+/// from the lowest to the highest run) against the swept value for each
+/// method. With `x_desc = None` the methods themselves are the x axis.
+pub fn write_experiment_svg(
+    path: &Path,
+    title: &str,
+    x_desc: Option<&str>,
+    sums: &[crate::experiment::Summary],
+) -> Result<(), String> {
+    let fail = |e: &dyn std::fmt::Display| format!("cannot draw {}: {e}", path.display());
+    let mut tasks: Vec<&str> = Vec::new();
+    let mut methods: Vec<&str> = Vec::new();
+    for s in sums {
+        if !tasks.contains(&s.task.as_str()) {
+            tasks.push(&s.task);
+        }
+        if !methods.contains(&s.method.as_str()) {
+            methods.push(&s.method);
+        }
+    }
+    if tasks.is_empty() {
+        return Err(format!("cannot draw {}: no results", path.display()));
+    }
+    let root = SVGBackend::new(path, (460 * tasks.len() as u32, 400)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| fail(&e))?;
+    let root = root
+        .titled(title, ("sans-serif", 18))
+        .map_err(|e| fail(&e))?;
+    let areas = root.split_evenly((1, tasks.len()));
+    for (area, task) in areas.iter().zip(&tasks) {
+        let rows: Vec<_> = sums.iter().filter(|s| s.task == *task).collect();
+        let (ylo, yhi) = range(rows.iter().flat_map(|s| [s.min, s.max]));
+        let xpos = |s: &crate::experiment::Summary| -> f64 {
+            match x_desc {
+                Some(_) => s.x,
+                None => methods.iter().position(|m| *m == s.method).unwrap_or(0) as f64,
+            }
+        };
+        let (xlo, xhi) = match x_desc {
+            Some(_) => range(rows.iter().map(|s| s.x)),
+            None => (-0.5, methods.len() as f64 - 0.5),
+        };
+        let mut chart = ChartBuilder::on(area)
+            .margin(12)
+            .x_label_area_size(36)
+            .y_label_area_size(56)
+            .caption(*task, ("sans-serif", 14))
+            .build_cartesian_2d(xlo..xhi, ylo..yhi)
+            .map_err(|e| fail(&e))?;
+        let names = methods.clone();
+        let fmt = move |x: &f64| -> String {
+            match x_desc {
+                Some(_) => format!("{x}"),
+                None => {
+                    let i = x.round();
+                    if (x - i).abs() < 1e-6 && i >= 0.0 {
+                        names
+                            .get(i as usize)
+                            .map_or(String::new(), |s| s.to_string())
+                    } else {
+                        String::new()
+                    }
+                }
+            }
+        };
+        let mut mesh = chart.configure_mesh();
+        mesh.x_desc(x_desc.unwrap_or("method"))
+            .y_desc("test TAC (tau-b)")
+            .x_label_formatter(&fmt);
+        if x_desc.is_none() {
+            mesh.x_labels(methods.len() * 2 + 1);
+        }
+        mesh.draw().map_err(|e| fail(&e))?;
+        for (mi, m) in methods.iter().enumerate() {
+            let color = PALETTE[mi % PALETTE.len()];
+            let mut pts: Vec<_> = rows.iter().filter(|s| s.method == *m).collect();
+            pts.sort_by(|a, b| a.x.total_cmp(&b.x));
+            if x_desc.is_some() {
+                chart
+                    .draw_series(LineSeries::new(
+                        pts.iter().map(|s| (xpos(s), s.mean)),
+                        color,
+                    ))
+                    .map_err(|e| fail(&e))?
+                    .label(*m)
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], color));
+            }
+            chart
+                .draw_series(pts.iter().map(|s| {
+                    ErrorBar::new_vertical(xpos(s), s.min, s.mean, s.max, color.filled(), 6)
+                }))
+                .map_err(|e| fail(&e))?;
+            chart
+                .draw_series(
+                    pts.iter()
+                        .map(|s| Circle::new((xpos(s), s.mean), 3, color.filled())),
+                )
+                .map_err(|e| fail(&e))?;
+        }
+        if x_desc.is_some() {
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .draw()
+                .map_err(|e| fail(&e))?;
+        }
+    }
+    root.present().map_err(|e| fail(&e))?;
+    Ok(())
+}

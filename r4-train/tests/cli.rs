@@ -286,3 +286,68 @@ fn certify_text_json_and_model_membership() {
     let (ok, _, err) = r4(&["certify", &s("arm.npz"), "--gamma", "0"]);
     assert!(!ok && err.contains("gamma"), "{err}");
 }
+
+#[test]
+fn baseline_losses_and_experiment_command() {
+    let d = dir("experiment");
+    let s = |p: &str| d.join(p).to_string_lossy().into_owned();
+    let (ok, out, err) = r4(&["gen", "--n", "40", "--seed", "4", "--out", &s("arm.npz")]);
+    assert!(ok, "{out}{err}");
+    for loss in ["rbrl", "bt"] {
+        let (ok, out, err) = r4(&[
+            "train",
+            "--data",
+            &s("arm.npz"),
+            "--out",
+            &s("m.r4"),
+            "--loss",
+            loss,
+            "--steps",
+            "5",
+            "--batch",
+            "4",
+            "--hidden",
+            "8",
+            "--ensemble",
+            "1",
+            "--quiet",
+        ]);
+        assert!(ok, "{loss}: {out}{err}");
+    }
+    let (ok, _, err) = r4(&[
+        "train",
+        "--data",
+        &s("arm.npz"),
+        "--out",
+        &s("m.r4"),
+        "--loss",
+        "hinge",
+    ]);
+    assert!(!ok && err.contains("hinge"), "{err}");
+    let (ok, out, err) = r4(&[
+        "experiment",
+        "noise",
+        "--arm-trajectories",
+        "40",
+        "--steps",
+        "5",
+        "--batch",
+        "4",
+        "--seeds",
+        "1",
+        "--values",
+        "0,0.5",
+        "--out",
+        &s("exp"),
+        "--quiet",
+    ]);
+    assert!(ok, "{out}{err}");
+    assert!(out.contains("r4-pav") && out.contains("rbrl"), "{out}");
+    for f in ["noise.csv", "noise_summary.csv", "noise.svg"] {
+        assert!(d.join("exp").join(f).exists(), "{f} missing");
+    }
+    let (ok, _, err) = r4(&["experiment", "noise", "--values", "1.5", "--out", &s("exp")]);
+    assert!(!ok && err.contains("[0, 1]"), "{err}");
+    let (ok, _, err) = r4(&["experiment", "baselines", "--no-arm", "--out", &s("exp")]);
+    assert!(!ok && err.contains("no tasks"), "{err}");
+}

@@ -1,0 +1,154 @@
+//! `r4 experiment`: the paper's claims, each in one command.
+
+use std::path::PathBuf;
+
+use clap::{Args, ValueEnum};
+use r4_train::experiment::{self, Method, Row, Task, summarize, write_csv, write_summary_csv};
+use r4_train::plot;
+use r4_train::train::TrainConfig;
+
+use crate::Res;
+
+#[derive(Clone, Copy, ValueEnum, PartialEq, Eq, Debug)]
+pub enum Which {
+    /// TAC of R4 and RbRL against the fraction of ratings moved to a neighbouring class.
+    Noise,
+    /// TAC of R4 and RbRL against the number of rating classes (re-rated from the same returns).
+    Classes,
+    /// R4 (PAV, Sinkhorn) against RbRL and Bradley–Terry.
+    Baselines,
+}
+
+#[derive(Args)]
+pub struct ExperimentArgs {
+    /// Which experiment.
+    #[arg(value_enum)]
+    which: Which,
+    /// A folder of NAME_train.npz / NAME_test.npz pairs (with true returns), e.g. the MuJoCo data.
+    #[arg(long)]
+    data: Option<PathBuf>,
+    /// Leave out the built-in arm task.
+    #[arg(long)]
+    no_arm: bool,
+    /// Training rollouts of the arm task (test: 3/4 as many).
+    #[arg(long, default_value_t = 400)]
+    arm_trajectories: usize,
+    /// Seeds per point [default: 3 for noise and classes, 5 for baselines].
+    #[arg(long)]
+    seeds: Option<usize>,
+    /// Optimiser steps per run.
+    #[arg(long, default_value_t = 1500)]
+    steps: usize,
+    /// Groups per step.
+    #[arg(long, default_value_t = 64)]
+    batch: usize,
+    /// Swept values [default: η 0,0.1,0.3,0.5,0.8; n 2,3,4,6,8].
+    #[arg(long, value_delimiter = ',')]
+    values: Option<Vec<f64>>,
+    /// Output folder (CSV of runs, CSV summary, SVG).
+    #[arg(long, default_value = "r4-experiments")]
+    out: PathBuf,
+    /// Runs in parallel (0: all cores); each run uses one thread.
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// No per-run progress lines.
+    #[arg(long)]
+    quiet: bool,
+}
+
+pub fn cmd_experiment(a: ExperimentArgs) -> Res<()> {
+    let mut tasks = Vec::new();
+    if !a.no_arm {
+        let n = a.arm_trajectories.max(8);
+        tasks.push(Task::arm_sized(n, (n * 3 / 4).max(8), 0));
+    }
+    if let Some(dir) = &a.data {
+        tasks.extend(Task::from_dir(dir)?);
+    }
+    if tasks.is_empty() {
+        return Err("no tasks: give --data or drop --no-arm".into());
+    }
+    let base = TrainConfig {
+        steps: a.steps,
+        batch: a.batch,
+        ..TrainConfig::paper()
+    };
+    let seeds: Vec<u64> = (0..a
+        .seeds
+        .unwrap_or(if a.which == Which::Baselines { 5 } else { 3 })
+        as u64)
+        .collect();
+    if seeds.is_empty() {
+        return Err("--seeds must be at least 1".into());
+    }
+    std::fs::create_dir_all(&a.out)
+        .map_err(|e| format!("cannot create {}: {e}", a.out.display()))?;
+    let quiet = a.quiet;
+    let progress = move |done: usize, total: usize, r: &Row| {
+        if !quiet {
+            eprintln!(
+                "[{done}/{total}] {} {} x={} seed {}: TAC {:.4} ({:.1} s)",
+                r.task, r.method, r.x, r.seed, r.tac, r.seconds
+            );
+        }
+    };
+    let (name, x_desc, rows) = match a.which {
+        Which::Noise => {
+            let etas = a.values.clone().unwrap_or(vec![0.0, 0.1, 0.3, 0.5, 0.8]);
+            if etas.iter().any(|e| !(0.0..=1.0).contains(e)) {
+                return Err("noise fractions must be in [0, 1]".into());
+            }
+            let methods = [Method::r4_pav(&base), Method::rbrl(&base)];
+            let rows = experiment::noise(&tasks, &methods, &etas, &seeds, a.threads, &progress)?;
+            ("noise", Some("fraction of ratings moved (η)"), rows)
+        }
+        Which::Classes => {
+            let ns: Vec<usize> = a
+                .values
+                .clone()
+                .unwrap_or(vec![2.0, 3.0, 4.0, 6.0, 8.0])
+                .into_iter()
+                .map(|v| v as usize)
+                .collect();
+            let methods = [Method::r4_pav(&base), Method::rbrl(&base)];
+            let rows = experiment::classes(&tasks, &methods, &ns, &seeds, a.threads, &progress)?;
+            ("classes", Some("number of rating classes"), rows)
+        }
+        Which::Baselines => {
+            let methods = [
+                Method::r4_pav(&base),
+                Method::r4_sinkhorn(&base),
+                Method::rbrl(&base),
+                Method::bt(&base),
+            ];
+            let rows = experiment::baselines(&tasks, &methods, &seeds, a.threads, &progress)?;
+            ("baselines", None, rows)
+        }
+    };
+    let sums = summarize(&rows);
+    let csv = a.out.join(format!("{name}.csv"));
+    let sum_csv = a.out.join(format!("{name}_summary.csv"));
+    let svg = a.out.join(format!("{name}.svg"));
+    write_csv(&csv, &rows)?;
+    write_summary_csv(&sum_csv, &sums)?;
+    let title = match a.which {
+        Which::Noise => "Label noise: test TAC against η",
+        Which::Classes => "Number of classes: test TAC against n",
+        Which::Baselines => "R4 against rating and preference baselines",
+    };
+    plot::write_experiment_svg(&svg, title, x_desc, &sums)?;
+    println!("task        method        x      runs  mean TAC  std     min     max");
+    for s in &sums {
+        println!(
+            "{:<10}  {:<12}  {:<5}  {:>4}  {:.4}    {:.4}  {:.4}  {:.4}",
+            s.task, s.method, s.x, s.runs, s.mean, s.std, s.min, s.max
+        );
+    }
+    println!(
+        "wrote {}, {}, {}",
+        csv.display(),
+        sum_csv.display(),
+        svg.display()
+    );
+    Ok(())
+}

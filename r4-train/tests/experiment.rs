@@ -1,0 +1,117 @@
+//! Experiments: noise and re-rating invariants, and deterministic tiny runs
+//! that write their CSV and SVG.
+
+use r4_train::experiment::{
+    self, Method, Task, add_noise, rerate, summarize, write_csv, write_summary_csv,
+};
+use r4_train::plot::write_experiment_svg;
+use r4_train::train::TrainConfig;
+
+fn tiny() -> TrainConfig {
+    TrainConfig {
+        steps: 6,
+        batch: 4,
+        hidden: vec![8],
+        ..TrainConfig::paper()
+    }
+}
+
+#[test]
+fn noise_moves_the_stated_fraction_to_neighbouring_classes() {
+    let (ds, _) = r4_train::arm::generate(101, 4, 3);
+    for eta in [0.0, 0.1, 0.5, 0.8, 1.0] {
+        let noisy = add_noise(&ds, eta, 9);
+        let moved: Vec<(u32, u32)> = ds
+            .ratings
+            .iter()
+            .zip(&noisy.ratings)
+            .filter(|(a, b)| a != b)
+            .map(|(&a, &b)| (a, b))
+            .collect();
+        assert_eq!(moved.len(), (eta * 101.0_f64).round() as usize, "η {eta}");
+        for (a, b) in moved {
+            assert_eq!(a.abs_diff(b), 1);
+            assert!(b < 4);
+        }
+        assert_eq!(noisy.obs, ds.obs);
+        assert_eq!(noisy.true_return, ds.true_return);
+    }
+    assert_eq!(add_noise(&ds, 0.3, 1), add_noise(&ds, 0.3, 1));
+    assert_ne!(
+        add_noise(&ds, 0.3, 1).ratings,
+        add_noise(&ds, 0.3, 2).ratings
+    );
+}
+
+#[test]
+fn rerating_fills_classes_by_return_quantiles() {
+    let (ds, _) = r4_train::arm::generate(96, 4, 5);
+    let tr = ds.true_return.clone().unwrap();
+    for n in [2, 3, 6, 8] {
+        let r = rerate(&ds, n).unwrap();
+        assert_eq!(r.num_classes, n);
+        let mut counts = vec![0usize; n];
+        for &c in &r.ratings {
+            counts[c as usize] += 1;
+        }
+        assert!(counts.iter().all(|&c| c == 96 / n), "{counts:?}");
+        // Ordered by the true return.
+        for i in 0..96 {
+            for j in 0..96 {
+                if tr[i] < tr[j] {
+                    assert!(r.ratings[i] <= r.ratings[j]);
+                }
+            }
+        }
+    }
+    assert!(rerate(&ds, 1).is_err());
+    let mut no_truth = ds.clone();
+    no_truth.true_return = None;
+    assert!(rerate(&no_truth, 3).is_err());
+}
+
+#[test]
+fn tiny_experiments_are_deterministic_and_write_files() {
+    let tasks = [Task::arm_sized(40, 30, 1)];
+    let base = tiny();
+    let methods = [
+        Method::r4_pav(&base),
+        Method::r4_sinkhorn(&base),
+        Method::rbrl(&base),
+        Method::bt(&base),
+    ];
+    let quiet = |_: usize, _: usize, _: &experiment::Row| {};
+    let a = experiment::baselines(&tasks, &methods, &[0, 1], 2, &quiet).unwrap();
+    let b = experiment::baselines(&tasks, &methods, &[0, 1], 1, &quiet).unwrap();
+    assert_eq!(a.len(), 8);
+    let tacs = |r: &[experiment::Row]| r.iter().map(|x| x.tac.to_bits()).collect::<Vec<_>>();
+    assert_eq!(tacs(&a), tacs(&b), "thread count changed the results");
+    assert!(a.iter().all(|r| (-1.0..=1.0).contains(&r.tac)));
+    let noise = experiment::noise(&tasks, &methods[..1], &[0.0, 0.5], &[0], 2, &quiet).unwrap();
+    assert_eq!(
+        noise.iter().map(|r| r.x).collect::<Vec<_>>(),
+        vec![0.0, 0.5]
+    );
+    let classes = experiment::classes(&tasks, &methods[2..3], &[2, 3], &[0], 2, &quiet).unwrap();
+    assert_eq!(classes.len(), 2);
+    let sums = summarize(&a);
+    assert_eq!(sums.len(), 4);
+    assert!(
+        sums.iter()
+            .all(|s| s.runs == 2 && s.min <= s.mean && s.mean <= s.max)
+    );
+    let dir = std::env::temp_dir().join(format!("r4-exp-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    write_csv(&dir.join("runs.csv"), &a).unwrap();
+    write_summary_csv(&dir.join("sum.csv"), &sums).unwrap();
+    write_experiment_svg(&dir.join("b.svg"), "baselines", None, &sums).unwrap();
+    write_experiment_svg(&dir.join("n.svg"), "noise", Some("η"), &summarize(&noise)).unwrap();
+    let csv = std::fs::read_to_string(dir.join("runs.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 9);
+    assert!(csv.starts_with("experiment,task,method,x,seed,tac,seconds"));
+    for f in ["b.svg", "n.svg"] {
+        let svg = std::fs::read_to_string(dir.join(f)).unwrap();
+        assert!(svg.starts_with("<svg") && svg.contains("test TAC"));
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
