@@ -141,9 +141,15 @@ pub fn write_experiment_svg(
     for (area, task) in areas.iter().zip(&tasks) {
         let rows: Vec<_> = sums.iter().filter(|s| s.task == *task).collect();
         let (ylo, yhi) = range(rows.iter().flat_map(|s| [s.min, s.max]));
+        // Methods side by side so that their bars do not overlap.
+        let (x0, x1) = range(rows.iter().map(|s| s.x));
+        let nudge = |s: &crate::experiment::Summary| -> f64 {
+            let mi = methods.iter().position(|m| *m == s.method).unwrap_or(0) as f64;
+            (mi - (methods.len() as f64 - 1.0) / 2.0) * 0.012 * (x1 - x0)
+        };
         let xpos = |s: &crate::experiment::Summary| -> f64 {
             match x_desc {
-                Some(_) => s.x,
+                Some(_) => s.x + nudge(s),
                 None => methods.iter().position(|m| *m == s.method).unwrap_or(0) as f64,
             }
         };
@@ -161,7 +167,7 @@ pub fn write_experiment_svg(
         let names = methods.clone();
         let fmt = move |x: &f64| -> String {
             match x_desc {
-                Some(_) => format!("{x}"),
+                Some(_) => format!("{}", (x * 1000.0).round() / 1000.0),
                 None => {
                     let i = x.round();
                     if (x - i).abs() < 1e-6 && i >= 0.0 {
