@@ -35,7 +35,7 @@ use serde::Serialize;
 
 use crate::data::Dataset;
 use crate::metrics::kendall_tau_b;
-use crate::train::{Loss, TrainConfig, inputs, predict_returns, train};
+use crate::train::{Loss, SINKHORN_EPS, TrainConfig, inputs, predict_returns, train};
 
 /// A train/test pair.
 #[derive(Debug, Clone)]
@@ -121,15 +121,14 @@ impl Method {
         }
     }
 
-    /// R4 with the Sinkhorn soft rank on z-scored returns, ε = 0.1.
+    /// R4 with the Sinkhorn soft rank, ε = [`SINKHORN_EPS`].
     pub fn r4_sinkhorn(base: &TrainConfig) -> Self {
         Self {
             name: "r4-sinkhorn".into(),
             cfg: TrainConfig {
                 loss: Loss::Rmse,
                 soft_rank: SoftRankKind::Sinkhorn,
-                eps: 0.1,
-                zscore: true,
+                eps: SINKHORN_EPS,
                 ..base.clone()
             },
         }

@@ -169,9 +169,10 @@ struct TrainArgs {
     /// Soft-rank operator.
     #[arg(long, value_enum, default_value_t = SoftRank::PavL2)]
     soft_rank: SoftRank,
-    /// Soft-rank strength ε.
-    #[arg(long, default_value_t = 1.0)]
-    eps: f64,
+    /// Soft-rank strength ε [default: 1 for PAV (in return units), 0.01 for
+    /// Sinkhorn (on its squashed [0, 1] scale)].
+    #[arg(long)]
+    eps: Option<f64>,
     /// Z-score each group's returns before ranking (scale-free loss).
     #[arg(long)]
     zscore: bool,
@@ -297,7 +298,11 @@ fn config(a: &TrainArgs) -> TrainConfig {
             SoftRank::PavKl => SoftRankKind::PavKl,
             SoftRank::Sinkhorn => SoftRankKind::Sinkhorn,
         },
-        eps: a.eps,
+        eps: a.eps.unwrap_or(if a.soft_rank == SoftRank::Sinkhorn {
+            r4_train::train::SINKHORN_EPS
+        } else {
+            1.0
+        }),
         zscore: a.zscore,
         per_class: a.per_class,
         gamma: a.gamma,

@@ -217,6 +217,7 @@ pub fn write_experiment_svg(
         if x_desc.is_some() {
             chart
                 .configure_series_labels()
+                .position(SeriesLabelPosition::UpperRight)
                 .background_style(WHITE.mix(0.8))
                 .border_style(BLACK)
                 .draw()

@@ -268,6 +268,26 @@ fn degenerate_input_gives_errors_or_verdicts() {
     assert_eq!(c.classes, vec![0, 3]);
     assert_eq!(c.thresholds.len(), 1);
     assert!((c.thresholds[0] - 0.5).abs() < 1e-9);
+    // A solver that stops early is an error naming clarabel's status, never a verdict.
+    let (g, _) = realizable(200, 4, 3, 0.05, 2);
+    let early = CertifyConfig {
+        max_iter: 2,
+        ..cfg()
+    };
+    match certify(&g, &early) {
+        Err(CertifyError::Solver { status, .. }) => {
+            assert!(status.contains("MaxIterations"), "{status}")
+        }
+        other => panic!("expected a solver error, got {other:?}"),
+    }
+    assert!(
+        CertifyError::Solver {
+            stage: "certificate LP",
+            status: "MaxIterations".into()
+        }
+        .to_string()
+        .contains("MaxIterations")
+    );
     // Bad settings.
     for bad in [0.0, 1.0, f64::NAN] {
         let c = CertifyConfig {
