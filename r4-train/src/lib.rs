@@ -4,8 +4,12 @@
 //! sampling, rMSE training, ensembles, metrics and the `r4` command line.
 //!
 //! ```text
-//! ratings.npz / .csv ─> data::Dataset ─> sampler::Sampler ─> train::train (net: faer; r4-core: soft ranks, rMSE)
-//!                                                               └─> train::Trained ─> r4_infer::save ─> model.r4
+//! ratings.npz / .csv ─> data::Dataset ─> sampler::Sampler ─> train::train (net: faer; r4-core: soft ranks, rMSE;
+//!        │                                                  │              losses: RbRL, Bradley–Terry baselines)
+//!        │                                                  └─> train::Trained ─> r4_infer::save ─> model.r4
+//!        ├─> certify::Features ─> certify::certify (clarabel LP) ─> feasible w / conflicting ratings
+//!        └─> experiment (noise, classes, baselines) ─> CSV + plot::write_experiment_svg
+//! policy episodes ─> online::OnlineLearner (queries, incremental training, relabel) <─ teacher ratings
 //! ```
 //!
 //! ```no_run
