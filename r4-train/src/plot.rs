@@ -143,6 +143,8 @@ pub fn write_experiment_svg(
         let (ylo, yhi) = range(rows.iter().flat_map(|s| [s.min, s.max]));
         // Methods side by side so that their bars do not overlap.
         let (x0, x1) = range(rows.iter().map(|s| s.x));
+        let x0_raw = rows.iter().map(|s| s.x).fold(f64::INFINITY, f64::min);
+        let x1_raw = rows.iter().map(|s| s.x).fold(f64::NEG_INFINITY, f64::max);
         let nudge = |s: &crate::experiment::Summary| -> f64 {
             let mi = methods.iter().position(|m| *m == s.method).unwrap_or(0) as f64;
             (mi - (methods.len() as f64 - 1.0) / 2.0) * 0.012 * (x1 - x0)
@@ -215,9 +217,19 @@ pub fn write_experiment_svg(
                 .map_err(|e| fail(&e))?;
         }
         if x_desc.is_some() {
+            // The legend goes in the corner the curves leave empty.
+            let mean_at = |x: f64| {
+                let v: Vec<f64> = rows.iter().filter(|s| s.x == x).map(|s| s.mean).collect();
+                v.iter().sum::<f64>() / v.len().max(1) as f64
+            };
+            let rising = mean_at(x1_raw) > mean_at(x0_raw);
             chart
                 .configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
+                .position(if rising {
+                    SeriesLabelPosition::LowerRight
+                } else {
+                    SeriesLabelPosition::UpperRight
+                })
                 .background_style(WHITE.mix(0.8))
                 .border_style(BLACK)
                 .draw()
