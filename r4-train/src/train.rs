@@ -563,8 +563,13 @@ impl<'a> StepEngine<'a> {
             loss /= groups.max(1) as f64;
         }
         self.dy.resize(rows, 0.0);
+        // Contributions 1e-10 below the largest are far below f32 precision of
+        // the parameter gradients they are summed into; dropping them keeps
+        // the backward pass out of subnormal arithmetic (which saturated
+        // losses such as Bradley–Terry's otherwise reach).
+        let floor = 1e-10 * d_ret.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         for (k, &dr) in d_ret.iter().enumerate() {
-            let mut w = dr;
+            let mut w = if dr.abs() < floor { 0.0 } else { dr };
             for v in &mut self.dy[self.seg[k]..self.seg[k + 1]] {
                 *v = w as f32;
                 w *= self.gamma;
