@@ -292,6 +292,26 @@ struct Job {
     seed: u64,
 }
 
+/// Every (task, x, method, seed), in that nesting order.
+fn grid(tasks: usize, xs: &[f64], methods: usize, seeds: &[u64]) -> Vec<Job> {
+    let mut jobs = Vec::with_capacity(tasks * xs.len() * methods * seeds.len());
+    for task in 0..tasks {
+        for &x in xs {
+            for method in 0..methods {
+                for &seed in seeds {
+                    jobs.push(Job {
+                        task,
+                        method,
+                        x,
+                        seed,
+                    });
+                }
+            }
+        }
+    }
+    jobs
+}
+
 /// Runs `jobs` on `threads` workers; `data(job)` gives its training set.
 fn run_jobs(
     experiment: &str,
@@ -370,21 +390,7 @@ pub fn noise(
     threads: usize,
     progress: &(dyn Fn(usize, usize, &Row) + Sync),
 ) -> Result<Vec<Row>, String> {
-    let mut jobs = Vec::new();
-    for t in 0..tasks.len() {
-        for &x in etas {
-            for m in 0..methods.len() {
-                for &seed in seeds {
-                    jobs.push(Job {
-                        task: t,
-                        method: m,
-                        x,
-                        seed,
-                    });
-                }
-            }
-        }
-    }
+    let jobs = grid(tasks.len(), etas, methods.len(), seeds);
     run_jobs(
         "noise",
         tasks,
@@ -405,21 +411,8 @@ pub fn classes(
     threads: usize,
     progress: &(dyn Fn(usize, usize, &Row) + Sync),
 ) -> Result<Vec<Row>, String> {
-    let mut jobs = Vec::new();
-    for t in 0..tasks.len() {
-        for &n in ns {
-            for m in 0..methods.len() {
-                for &seed in seeds {
-                    jobs.push(Job {
-                        task: t,
-                        method: m,
-                        x: n as f64,
-                        seed,
-                    });
-                }
-            }
-        }
-    }
+    let xs: Vec<f64> = ns.iter().map(|&n| n as f64).collect();
+    let jobs = grid(tasks.len(), &xs, methods.len(), seeds);
     run_jobs(
         "classes",
         tasks,
@@ -439,19 +432,7 @@ pub fn baselines(
     threads: usize,
     progress: &(dyn Fn(usize, usize, &Row) + Sync),
 ) -> Result<Vec<Row>, String> {
-    let mut jobs = Vec::new();
-    for t in 0..tasks.len() {
-        for m in 0..methods.len() {
-            for &seed in seeds {
-                jobs.push(Job {
-                    task: t,
-                    method: m,
-                    x: 0.0,
-                    seed,
-                });
-            }
-        }
-    }
+    let jobs = grid(tasks.len(), &[0.0], methods.len(), seeds);
     run_jobs(
         "baselines",
         tasks,

@@ -67,6 +67,7 @@ use crate::net;
 use crate::sampler::Sampler;
 use crate::train::{
     StepEngine, TrainConfig, TrainError, Trained, inputs, model_spec, normalization, sample_picks,
+    step_inputs,
 };
 
 /// How queries are chosen.
@@ -490,32 +491,13 @@ impl OnlineLearner {
         Ok(Some(sum / self.members.len() as f64))
     }
 
-    /// Normalised network inputs for `rows` steps.
+    /// Normalised network inputs for `rows` steps (raw before the first
+    /// training call fixes the normalisation).
     fn net_inputs(&self, obs: &[f32], act: &[f32], rows: usize) -> Vec<f32> {
-        let ad = self.act_dim_in();
-        let d = self.obs_dim + ad;
-        let (mean, inv) = match &self.norm {
-            Some((m, i)) => (m.as_slice(), i.as_slice()),
-            None => (&[][..], &[][..]),
-        };
-        let mut x = Vec::with_capacity(rows * d);
-        for t in 0..rows {
-            let row = obs[t * self.obs_dim..(t + 1) * self.obs_dim]
-                .iter()
-                .chain(if ad > 0 {
-                    &act[t * ad..(t + 1) * ad]
-                } else {
-                    &[][..]
-                });
-            for (j, &v) in row.enumerate() {
-                x.push(if mean.is_empty() {
-                    v
-                } else {
-                    (v - mean[j]) * inv[j]
-                });
-            }
-        }
-        x
+        let d = self.shape.inputs();
+        let identity = (vec![0.0; d], vec![1.0; d]);
+        let (mean, inv) = self.norm.as_ref().unwrap_or(&identity);
+        step_inputs(obs, act, self.obs_dim, self.act_dim_in(), rows, mean, inv)
     }
 
     /// Per-step rewards of every member: `members × rows`.
@@ -611,12 +593,11 @@ impl OnlineLearner {
         };
         let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
         let best_start = |k: usize, len: usize, rows: usize| -> usize {
-            (0..=rows - len)
-                .max_by(|&a, &b| {
-                    mean(&window_returns(k, a, len))
-                        .total_cmp(&mean(&window_returns(k, b, len)))
-                        .then(b.cmp(&a))
-                })
+            let score: Vec<f64> = (0..=rows - len)
+                .map(|a| mean(&window_returns(k, a, len)))
+                .collect();
+            (0..score.len())
+                .max_by(|&a, &b| score[a].total_cmp(&score[b]).then(b.cmp(&a)))
                 .unwrap_or(0)
         };
         let trained = self.steps_done > 0;

@@ -260,15 +260,35 @@ impl Trained {
 
 /// Network inputs of every step of `ds`: `[obs, act]` (or `obs`), normalised.
 pub fn inputs(ds: &Dataset, state_only: bool, mean: &[f32], inv_std: &[f32]) -> Vec<f32> {
+    let act_dim = if state_only { 0 } else { ds.act_dim };
+    step_inputs(
+        &ds.obs,
+        &ds.act,
+        ds.obs_dim,
+        act_dim,
+        ds.total_steps(),
+        mean,
+        inv_std,
+    )
+}
+
+/// Normalised network inputs `[s, a]` of `rows` steps from row-major
+/// observations (`obs_dim` each) and actions (`act_dim` each; 0: state
+/// only).
+pub fn step_inputs(
+    obs: &[f32],
+    act: &[f32],
+    obs_dim: usize,
+    act_dim: usize,
+    rows: usize,
+    mean: &[f32],
+    inv_std: &[f32],
+) -> Vec<f32> {
     let d = mean.len();
-    let steps = ds.total_steps();
-    let mut x = Vec::with_capacity(steps * d);
-    for t in 0..steps {
-        let o = &ds.obs[t * ds.obs_dim..(t + 1) * ds.obs_dim];
-        x.extend_from_slice(o);
-        if !state_only {
-            x.extend_from_slice(&ds.act[t * ds.act_dim..(t + 1) * ds.act_dim]);
-        }
+    let mut x = Vec::with_capacity(rows * d);
+    for t in 0..rows {
+        x.extend_from_slice(&obs[t * obs_dim..(t + 1) * obs_dim]);
+        x.extend_from_slice(&act[t * act_dim..(t + 1) * act_dim]);
     }
     for row in x.chunks_exact_mut(d.max(1)) {
         for ((v, &m), &s) in row.iter_mut().zip(mean).zip(inv_std) {

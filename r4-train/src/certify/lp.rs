@@ -131,21 +131,46 @@ impl Prepared {
 
     /// Per boundary `k`: (max score over classes `≤ k`, min over `> k`).
     pub fn boundary_extremes(&self, scores: &[f64]) -> Vec<(f64, f64)> {
-        let mut cmax = vec![f64::NEG_INFINITY; self.k];
-        let mut cmin = vec![f64::INFINITY; self.k];
-        for (&s, &c) in scores.iter().zip(&self.cls) {
-            cmax[c] = cmax[c].max(s);
-            cmin[c] = cmin[c].min(s);
-        }
-        let mut out = Vec::with_capacity(self.k - 1);
-        let mut lo = f64::NEG_INFINITY;
-        for b in 0..self.k - 1 {
-            lo = lo.max(cmax[b]);
-            let hi = cmin[b + 1..].iter().copied().fold(f64::INFINITY, f64::min);
-            out.push((lo, hi));
-        }
-        out
+        boundary_extremes(scores, |i| self.cls[i], self.k)
     }
+}
+
+/// Per boundary `b` of classes `0..k` (`class(i)` of row `i`): (max score
+/// over classes `≤ b`, min over `> b`). Empty classes contribute nothing, so
+/// a boundary next to them repeats a neighbour's extremes or is unbounded.
+pub(crate) fn boundary_extremes(
+    scores: &[f64],
+    class: impl Fn(usize) -> usize,
+    k: usize,
+) -> Vec<(f64, f64)> {
+    let mut cmax = vec![f64::NEG_INFINITY; k];
+    let mut cmin = vec![f64::INFINITY; k];
+    for (i, &s) in scores.iter().enumerate() {
+        let c = class(i);
+        cmax[c] = cmax[c].max(s);
+        cmin[c] = cmin[c].min(s);
+    }
+    let mut out = Vec::with_capacity(k.saturating_sub(1));
+    let mut lo = f64::NEG_INFINITY;
+    for b in 0..k.saturating_sub(1) {
+        lo = lo.max(cmax[b]);
+        let hi = cmin[b + 1..].iter().copied().fold(f64::INFINITY, f64::min);
+        out.push((lo, hi));
+    }
+    out
+}
+
+/// Rows in score order (ties: higher class first, so that equal scores of
+/// different classes are never adjacent in a non-decreasing run).
+pub(crate) fn score_order(scores: &[f64], cls: &[usize]) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..scores.len()).collect();
+    order.sort_by(|&a, &b| {
+        scores[a]
+            .total_cmp(&scores[b])
+            .then(cls[b].cmp(&cls[a]))
+            .then(a.cmp(&b))
+    });
+    order
 }
 
 pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
@@ -237,18 +262,18 @@ pub(crate) fn solve(
     }
 }
 
-/// The threshold LP over `rows` of `p`: returns the solution with `x =
-/// [w, b, t]` and one dual per row (box duals dropped).
-pub(crate) fn solve_threshold(
+/// The `w` (columns `0..d`) and `b` (columns `d..d+k-1`) entries of the
+/// threshold rows `rows`, as rows `row0..row0 + rows.len()` of `A`: `±x_i`
+/// and `∓1` on the row's threshold.
+pub(crate) fn push_threshold_rows(
     p: &Prepared,
     rows: &[(usize, bool)],
-    opts: SolveOpts,
-) -> Result<LpSolution, CertifyError> {
-    let (d, k) = (p.d, p.k);
-    let m_c = rows.len();
-    let nv = d + k;
-    let mut cols: Vec<Vec<(usize, f64)>> = (0..nv).map(|_| Vec::new()).collect();
+    row0: usize,
+    cols: &mut [Vec<(usize, f64)>],
+) {
+    let d = p.d;
     for (r, &(i, upper)) in rows.iter().enumerate() {
+        let r = row0 + r;
         let sign = if upper { 1.0 } else { -1.0 };
         for (j, &v) in p.row(i).iter().enumerate() {
             if v != 0.0 {
@@ -261,12 +286,32 @@ pub(crate) fn solve_threshold(
         } else {
             cols[d + c - 1].push((r, 1.0));
         }
-        cols[d + k - 1].push((r, 1.0));
     }
+}
+
+/// The box `w_j ≤ B`, `−w_j ≤ B` as rows `row0..row0 + 2d` (columns `0..d`);
+/// the bound `B` goes in the right-hand side.
+pub(crate) fn push_box(cols: &mut [Vec<(usize, f64)>], d: usize, row0: usize) {
     for (j, col) in cols.iter_mut().take(d).enumerate() {
-        col.push((m_c + j, 1.0));
-        col.push((m_c + d + j, -1.0));
+        col.push((row0 + j, 1.0));
+        col.push((row0 + d + j, -1.0));
     }
+}
+
+/// The threshold LP over `rows` of `p`: returns the solution with `x =
+/// [w, b, t]` and one dual per row (box duals dropped).
+pub(crate) fn solve_threshold(
+    p: &Prepared,
+    rows: &[(usize, bool)],
+    opts: SolveOpts,
+) -> Result<LpSolution, CertifyError> {
+    let (d, k) = (p.d, p.k);
+    let m_c = rows.len();
+    let nv = d + k;
+    let mut cols: Vec<Vec<(usize, f64)>> = (0..nv).map(|_| Vec::new()).collect();
+    push_threshold_rows(p, rows, 0, &mut cols);
+    cols[d + k - 1].extend((0..m_c).map(|r| (r, 1.0)));
+    push_box(&mut cols, d, m_c);
     let mut rhs = vec![0.0; m_c + 2 * d];
     rhs[m_c..].fill(1.0);
     let mut q = vec![0.0; nv];

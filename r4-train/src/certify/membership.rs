@@ -4,7 +4,7 @@ use r4_infer::Model;
 use serde::Serialize;
 
 use super::features::Features;
-use super::lp::dot;
+use super::lp::{boundary_extremes, dot, score_order};
 use super::{Certificate, CertifyError};
 
 /// How a linear `w` orders the rated trajectories.
@@ -57,20 +57,14 @@ pub fn membership(
     if scores.iter().any(|s| !s.is_finite()) {
         return Err(CertifyError::Overflow);
     }
-    // Sort by (score ascending, class descending); a violating pair is an
+    // In score order (ties: higher class first) a violating pair is an
     // earlier element of a higher class.
-    let mut order: Vec<usize> = (0..f.n).collect();
-    order.sort_by(|&a, &b| {
-        scores[a]
-            .total_cmp(&scores[b])
-            .then(f.classes[b].cmp(&f.classes[a]))
-    });
+    let cls: Vec<usize> = f.classes.iter().map(|&c| c as usize).collect();
     let mut seen = vec![0u64; k];
     let mut violating = 0u64;
-    for &i in &order {
-        let c = f.classes[i] as usize;
-        violating += seen[c + 1..].iter().sum::<u64>();
-        seen[c] += 1;
+    for i in score_order(&scores, &cls) {
+        violating += seen[cls[i] + 1..].iter().sum::<u64>();
+        seen[cls[i]] += 1;
     }
     let mut total = 0u64;
     let mut below = 0u64;
@@ -78,28 +72,13 @@ pub fn membership(
         total += n * below;
         below += n;
     }
-    // Boundaries between present classes.
     let present: Vec<usize> = (0..k).filter(|&c| seen[c] > 0).collect();
-    let mut cmax = vec![f64::NEG_INFINITY; k];
-    let mut cmin = vec![f64::INFINITY; k];
-    for (&s, &c) in scores.iter().zip(&f.classes) {
-        cmax[c as usize] = cmax[c as usize].max(s);
-        cmin[c as usize] = cmin[c as usize].min(s);
-    }
-    let mut smallest = f64::INFINITY;
-    let mut lo = f64::NEG_INFINITY;
-    for (b, &c) in present
+    // Boundaries next to empty classes repeat a present boundary's gap or
+    // are unbounded, so the minimum is over present boundaries.
+    let smallest = boundary_extremes(&scores, |i| cls[i], k)
         .iter()
-        .enumerate()
-        .take(present.len().saturating_sub(1))
-    {
-        lo = lo.max(cmax[c]);
-        let hi = present[b + 1..]
-            .iter()
-            .map(|&h| cmin[h])
-            .fold(f64::INFINITY, f64::min);
-        smallest = smallest.min(hi - lo);
-    }
+        .map(|(lo, hi)| hi - lo)
+        .fold(f64::INFINITY, f64::min);
     if present.len() < 2 {
         return Err(CertifyError::OneClass {
             class: present[0] as u32,

@@ -50,10 +50,7 @@ pub fn pairwise_margin(f: &Features, cfg: &CertifyConfig) -> Result<f64, Certify
             }
         }
     }
-    for (j, col) in cols.iter_mut().take(d).enumerate() {
-        col.push((r + j, 1.0));
-        col.push((r + d + j, -1.0));
-    }
+    lp::push_box(&mut cols, d, r);
     let mut rhs = vec![0.0; r + 2 * d];
     rhs[r..].fill(1.0);
     let mut q = vec![0.0; d + 1];

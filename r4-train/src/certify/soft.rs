@@ -22,7 +22,7 @@
 use serde::Serialize;
 
 use super::features::Features;
-use super::lp::{self, Prepared};
+use super::lp::{self, Prepared, score_order};
 use super::{CertifyConfig, CertifyError, certify};
 
 /// Soft-certificate settings.
@@ -159,29 +159,14 @@ pub fn soft(
             cols[j].push((0, a));
         }
     }
-    for (r0, &(i, upper)) in rows.iter().enumerate() {
-        let r = r0 + 1;
-        let sign = if upper { 1.0 } else { -1.0 };
-        for (j, &v) in p.row(i).iter().enumerate() {
-            if v != 0.0 {
-                cols[j].push((r, sign * v));
-            }
-        }
-        let c = p.cls[i];
-        if upper {
-            cols[d + c].push((r, -1.0));
-        } else {
-            cols[d + c - 1].push((r, 1.0));
-        }
-        cols[d + k - 1 + i].push((r, -1.0));
+    lp::push_threshold_rows(&p, &rows, 1, &mut cols);
+    for (r, &(i, _)) in rows.iter().enumerate() {
+        cols[d + k - 1 + i].push((1 + r, -1.0));
     }
     for i in 0..n {
         cols[d + k - 1 + i].push((1 + m_c + i, -1.0));
     }
-    for (j, col) in cols.iter_mut().take(d).enumerate() {
-        col.push((1 + m_c + n + j, 1.0));
-        col.push((1 + m_c + n + d + j, -1.0));
-    }
+    lp::push_box(&mut cols, d, 1 + m_c + n);
     let mut rhs = vec![0.0; 1 + m_c + n + 2 * d];
     rhs[0] = 1.0;
     rhs[1..=m_c].fill(-delta);
@@ -278,19 +263,6 @@ fn certify_rest(
         return Ok(None);
     }
     certify(&sub, cfg).map(Some)
-}
-
-/// Rows in score order (ties: higher class first, so that equal scores of
-/// different classes are never both kept).
-fn score_order(scores: &[f64], cls: &[usize]) -> Vec<usize> {
-    let mut order: Vec<usize> = (0..scores.len()).collect();
-    order.sort_by(|&a, &b| {
-        scores[a]
-            .total_cmp(&scores[b])
-            .then(cls[b].cmp(&cls[a]))
-            .then(a.cmp(&b))
-    });
-    order
 }
 
 /// A longest subsequence of rows, in score order, whose classes never
