@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use r4_train::arm;
+use r4_train::sim::arm;
 use r4_train::train::{TrainConfig, train};
 
 fn workspace() -> PathBuf {

@@ -8,9 +8,9 @@ use std::path::PathBuf;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use r4_core::MlpShape;
-use r4_train::adam::Adam;
 use r4_train::data::Dataset;
 use r4_train::sampler::Sampler;
+use r4_train::train::adam::Adam;
 use r4_train::train::{StepEngine, TrainConfig, inputs, normalization};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -30,7 +30,7 @@ fn datasets() -> Vec<(String, Dataset)> {
     if out.is_empty() {
         out.push((
             "builtin-arm".to_string(),
-            r4_train::arm::generate(400, 4, 0).0,
+            r4_train::sim::arm::generate(400, 4, 0).0,
         ));
     }
     out
@@ -47,7 +47,7 @@ fn bench(c: &mut Criterion) {
         let sampler = Sampler::new(&ds.ratings, ds.num_classes, 1);
         for threads in [1usize, 2] {
             let mut rng = ChaCha8Rng::seed_from_u64(0);
-            let mut params = r4_train::net::init_params(&shape, &mut rng);
+            let mut params = r4_train::train::net::init_params(&shape, &mut rng);
             let mut adam = Adam::new(params.len(), cfg.lr, 0.0);
             let mut engine =
                 StepEngine::new(shape, &ds, &x, &cfg, sampler.targets(), threads).unwrap();

@@ -13,9 +13,9 @@
 //! returns, on a fixed held-out set of windows.
 //! At the end the replay buffer is relabeled with the ensemble mean.
 
-use r4_train::arm::{ACT_DIM, Arm, Controller, OBS_DIM};
 use r4_train::metrics::kendall_tau_b;
 use r4_train::online::{Episode, FeedbackSchedule, OnlineConfig, OnlineLearner, QueryStrategy};
+use r4_train::sim::arm::{ACT_DIM, Arm, Controller, OBS_DIM};
 use r4_train::train::TrainConfig;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;

@@ -1,73 +1,91 @@
 //! Evaluating a saved model on a dataset through the deployment path
 //! (r4-infer's heap-free [`Model`]), in parallel over trajectories.
+//!
+//! ```
+//! use r4_train::train::{TrainConfig, train};
+//! let (ds, _) = r4_train::sim::arm::generate(24, 3, 0);
+//! let cfg = TrainConfig { steps: 5, hidden: vec![4], ensemble: 1, ..TrainConfig::default() };
+//! let bytes = r4_infer::encode(&train(&cfg, &ds, None, &|_, _, _| {})?.parts())?;
+//! let model = r4_infer::OwnedModel::from_bytes(&bytes)?;
+//! let (metrics, returns) = r4_train::eval::evaluate(&model.model(), &ds, 2)?;
+//! assert_eq!(returns.len(), 24);
+//! assert!(metrics.pairwise_accuracy.is_some());
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
 use r4_infer::{InferError, Model};
 
 use crate::data::Dataset;
-use crate::train::Metrics;
+use crate::metrics::Metrics;
 
-/// Why a model and a dataset do not fit together.
-fn check_dims(model: &Model<'_>, ds: &Dataset) -> Result<(), String> {
+/// Why a model could not be evaluated on a dataset.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum EvalError {
+    /// The model and the data disagree on a step's size.
+    #[error("model expects {expected} {what} values per step, data has {found}")]
+    Dims {
+        /// `observation` or `action`.
+        what: &'static str,
+        /// The model's size.
+        expected: usize,
+        /// The data's size.
+        found: usize,
+    },
+    /// The model refused an input (or a reward overflowed).
+    #[error("trajectory {trajectory}: {source}")]
+    Infer {
+        /// The trajectory.
+        trajectory: usize,
+        /// What the model said.
+        source: InferError,
+    },
+}
+
+fn check_dims(model: &Model<'_>, ds: &Dataset) -> Result<(), EvalError> {
     if model.obs_dim() != ds.obs_dim {
-        return Err(format!(
-            "model expects {} observation values, data has {}",
-            model.obs_dim(),
-            ds.obs_dim
-        ));
+        return Err(EvalError::Dims {
+            what: "observation",
+            expected: model.obs_dim(),
+            found: ds.obs_dim,
+        });
     }
     if model.act_dim() > 0 && model.act_dim() != ds.act_dim {
-        return Err(format!(
-            "model expects {} action values, data has {}",
-            model.act_dim(),
-            ds.act_dim
-        ));
+        return Err(EvalError::Dims {
+            what: "action",
+            expected: model.act_dim(),
+            found: ds.act_dim,
+        });
     }
     Ok(())
 }
 
-fn threads_or_all(threads: usize) -> usize {
-    if threads == 0 {
-        std::thread::available_parallelism().map_or(1, |n| n.get())
-    } else {
-        threads
-    }
-}
-
 /// Runs `f(i, out_i)` for every trajectory on `threads` threads, `out` split
-/// into per-trajectory chunks of `per` values.
+/// into per-trajectory chunks of `per` values; the first error in trajectory
+/// order wins.
 fn par_trajectories<T: Send>(
     n: usize,
     per: usize,
     out: &mut [T],
     threads: usize,
     f: impl Fn(usize, &mut [T]) -> Result<(), InferError> + Sync,
-) -> Result<(), InferError> {
-    let threads = threads_or_all(threads).clamp(1, n.max(1));
+) -> Result<(), EvalError> {
+    let threads = crate::par::threads_or_all(threads).clamp(1, n.max(1));
     let chunk = n.div_ceil(threads).max(1);
-    let mut result = Ok(());
-    std::thread::scope(|s| {
-        let handles: Vec<_> = out
-            .chunks_mut(chunk * per.max(1))
-            .enumerate()
-            .map(|(c, part)| {
-                let f = &f;
-                s.spawn(move || {
-                    for (k, o) in part.chunks_mut(per.max(1)).enumerate() {
-                        f(c * chunk + k, o)?;
-                    }
-                    Ok::<(), InferError>(())
-                })
-            })
-            .collect();
-        for h in handles {
-            match h.join() {
-                Ok(Ok(())) => {}
-                Ok(Err(e)) => result = Err(e),
-                Err(_) => result = Err(InferError::Malformed("evaluation thread panicked")),
+    let mut parts: Vec<(&mut [T], Result<(), EvalError>)> = out
+        .chunks_mut(chunk * per.max(1))
+        .map(|p| (p, Ok(())))
+        .collect();
+    crate::par::for_each_mut(&mut parts, threads, |c, (part, result)| {
+        for (k, o) in part.chunks_mut(per.max(1)).enumerate() {
+            let trajectory = c * chunk + k;
+            if let Err(source) = f(trajectory, o) {
+                *result = Err(EvalError::Infer { trajectory, source });
+                return;
             }
         }
     });
-    result
+    parts.into_iter().try_for_each(|(_, r)| r)
 }
 
 fn traj_act<'d>(model: &Model<'_>, ds: &'d Dataset, a: usize, b: usize) -> &'d [f32] {
@@ -80,7 +98,7 @@ fn traj_act<'d>(model: &Model<'_>, ds: &'d Dataset, a: usize, b: usize) -> &'d [
 
 /// Predicted return of every trajectory (the model's γ), exactly as the C ABI
 /// and the `no_std` path compute it.
-pub fn returns(model: &Model<'_>, ds: &Dataset, threads: usize) -> Result<Vec<f64>, String> {
+pub fn returns(model: &Model<'_>, ds: &Dataset, threads: usize) -> Result<Vec<f64>, EvalError> {
     check_dims(model, ds)?;
     let mut out = vec![0.0f64; ds.len()];
     par_trajectories(ds.len(), 1, &mut out, threads, |i, o| {
@@ -91,14 +109,13 @@ pub fn returns(model: &Model<'_>, ds: &Dataset, threads: usize) -> Result<Vec<f6
             b - a,
         )?;
         Ok(())
-    })
-    .map_err(|e| e.to_string())?;
+    })?;
     Ok(out)
 }
 
 /// Per-step rewards as an `[N, H]` row-major array (`H` = the data's
 /// horizon), zeros past each trajectory's length.
-pub fn relabel(model: &Model<'_>, ds: &Dataset, threads: usize) -> Result<Vec<f32>, String> {
+pub fn relabel(model: &Model<'_>, ds: &Dataset, threads: usize) -> Result<Vec<f32>, EvalError> {
     check_dims(model, ds)?;
     let h = ds.horizon.max(1);
     let mut out = vec![0.0f32; ds.len() * h];
@@ -110,8 +127,7 @@ pub fn relabel(model: &Model<'_>, ds: &Dataset, threads: usize) -> Result<Vec<f3
             traj_act(model, ds, a, b),
             &mut o[..b - a],
         )
-    })
-    .map_err(|e| e.to_string())?;
+    })?;
     Ok(out)
 }
 
@@ -120,7 +136,7 @@ pub fn evaluate(
     model: &Model<'_>,
     ds: &Dataset,
     threads: usize,
-) -> Result<(Metrics, Vec<f64>), String> {
+) -> Result<(Metrics, Vec<f64>), EvalError> {
     let r = returns(model, ds, threads)?;
     Ok((Metrics::of(&r, ds), r))
 }

@@ -1,16 +1,39 @@
 //! # r4-train
 //!
-//! The host-side trainer of r4: datasets of rated trajectories, class-stratified
-//! sampling, rMSE training, ensembles, metrics and the `r4` command line.
+//! The host-side trainer of r4, as a library: datasets of rated
+//! trajectories, class-stratified sampling, rMSE training, ensembles,
+//! metrics, the feasible-set certificate, online feedback and experiments.
+//! The `r4` command line (`src/bin/r4/`) is a thin layer over it.
 //!
 //! ```text
-//! ratings.npz / .csv ─> data::Dataset ─> sampler::Sampler ─> train::train (net: faer; r4-core: soft ranks, rMSE;
-//!        │                                                  │              losses: RbRL, Bradley–Terry baselines)
-//!        │                                                  └─> train::Trained ─> r4_infer::save ─> model.r4
-//!        ├─> certify::Features ─> certify::certify (clarabel LP) ─> feasible w / conflicting ratings
-//!        └─> experiment (noise, classes, baselines) ─> CSV + plot::write_experiment_svg
+//! ratings.npz / .csv ─> data::Dataset ─> sampler::Sampler ─> train::train ─> train::Trained ─> r4_infer::save ─> model.r4
+//!                           │              (train/engine: net (faer) ─> returns ─> r4-core soft ranks + rMSE
+//!                           │                             or losses::{rbrl, bradley_terry})
+//!                           ├─> eval (r4-infer's deployment path) ─> metrics::Metrics
+//!                           ├─> certify::Features ─> certify::certify (clarabel LP) ─> feasible w / conflicting ratings
+//!                           └─> experiment (noise, classes, baselines) ─> CSV (+ plot, SVG)
 //! policy episodes ─> online::OnlineLearner (queries, incremental training, relabel) <─ teacher ratings
+//! sim::arm ─> rated rollouts of a built-in two-link arm
 //! ```
+//!
+//! | module | holds |
+//! |---|---|
+//! | [`data`] | `Dataset`, NPZ and CSV readers, validation, NPZ/NPY writers |
+//! | [`sampler`] | class-stratified groups and their target ranks |
+//! | [`train`] | settings, the step engine, members, ensembles, export |
+//! | [`losses`] | the baselines' losses (RbRL, Bradley–Terry) |
+//! | [`metrics`] | tau-b, pairwise accuracy |
+//! | [`eval`] | a saved model on a dataset, through r4-infer |
+//! | [`online`] | the incremental learner, query selection, feedback schedule |
+//! | `certify` | the LP certificate (feature `certify`) |
+//! | [`experiment`] | the paper's sweeps |
+//! | [`sim`] | built-in simulators |
+//! | [`par`] | deterministic parallel loops |
+//! | `plot` | SVG pictures (feature `plot`) |
+//!
+//! Features: `cli` (the `r4` binary: clap, indicatif, anyhow; implies `plot`
+//! and `certify`), `certify` (clarabel), `plot` (plotters); all default. As a
+//! library dependency, `default-features = false` builds without any of them.
 //!
 //! ```no_run
 //! use r4_train::data::Dataset;
@@ -24,19 +47,20 @@
 #![deny(missing_docs)]
 #![forbid(unsafe_code)]
 
-pub mod adam;
-pub mod arm;
+#[cfg(feature = "certify")]
 pub mod certify;
 pub mod data;
 pub mod eval;
 pub mod experiment;
 pub mod losses;
 pub mod metrics;
-pub mod net;
-pub mod npy;
 pub mod online;
+pub mod par;
+#[cfg(feature = "plot")]
 pub mod plot;
+mod rng;
 pub mod sampler;
+pub mod sim;
 pub mod train;
 
 pub use r4_core;

@@ -139,6 +139,34 @@ pub fn pairwise_accuracy(pred: &[f64], class: &[u32]) -> Option<f64> {
     }
 }
 
+/// Metrics of predicted returns on one dataset.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, Default)]
+pub struct Metrics {
+    /// Pairwise accuracy across classes.
+    pub pairwise_accuracy: Option<f64>,
+    /// Kendall's tau-b against the true return (when the data has it).
+    pub tau_b: Option<f64>,
+}
+
+impl Metrics {
+    /// Metrics of `pred` (one predicted return per trajectory) on `ds`.
+    ///
+    /// ```
+    /// use r4_train::metrics::Metrics;
+    /// let (ds, _) = r4_train::sim::arm::generate(8, 2, 0);
+    /// let truth = ds.true_return.clone().unwrap();
+    /// let m = Metrics::of(&truth, &ds);
+    /// assert_eq!(m.pairwise_accuracy, Some(1.0));
+    /// assert!((m.tau_b.unwrap() - 1.0).abs() < 1e-12);
+    /// ```
+    pub fn of(pred: &[f64], ds: &crate::data::Dataset) -> Self {
+        Self {
+            pairwise_accuracy: pairwise_accuracy(pred, &ds.ratings),
+            tau_b: ds.true_return.as_ref().and_then(|t| kendall_tau_b(pred, t)),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -7,6 +7,38 @@ use plotters::prelude::*;
 
 use crate::data::Dataset;
 
+/// Why a picture could not be made or written.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum PlotError {
+    /// The drawing library failed.
+    #[error("cannot draw: {0}")]
+    Draw(String),
+    /// The file could not be written.
+    #[error("cannot write {}: {source}", path.display())]
+    Io {
+        /// The picture's path.
+        path: std::path::PathBuf,
+        /// What the system said.
+        source: std::io::Error,
+    },
+}
+
+fn fail(e: impl std::fmt::Display) -> PlotError {
+    PlotError::Draw(e.to_string())
+}
+
+/// Writes the SVG text atomically (a full disk leaves the old file, not a
+/// truncated one).
+fn save(path: &Path, svg: &str) -> Result<(), PlotError> {
+    r4_infer::write_atomic(path, |f| std::io::Write::write_all(f, svg.as_bytes())).map_err(
+        |source| PlotError::Io {
+            path: path.to_path_buf(),
+            source,
+        },
+    )
+}
+
 fn range(v: impl Iterator<Item = f64>) -> (f64, f64) {
     let (lo, hi) = v.fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), x| {
         (l.min(x), h.max(x))
@@ -20,14 +52,17 @@ fn range(v: impl Iterator<Item = f64>) -> (f64, f64) {
 
 /// Writes the picture of `pred` (one predicted return per trajectory of `ds`)
 /// to `path` (SVG).
-pub fn write_svg(path: &Path, ds: &Dataset, pred: &[f64], title: &str) -> Result<(), String> {
-    let fail = |e: &dyn std::fmt::Display| format!("cannot draw {}: {e}", path.display());
+pub fn write_svg(path: &Path, ds: &Dataset, pred: &[f64], title: &str) -> Result<(), PlotError> {
+    let mut svg = String::new();
+    draw_eval(&mut svg, ds, pred, title)?;
+    save(path, &svg)
+}
+
+fn draw_eval(svg: &mut String, ds: &Dataset, pred: &[f64], title: &str) -> Result<(), PlotError> {
     let panels = if ds.true_return.is_some() { 2 } else { 1 };
-    let root = SVGBackend::new(path, (520 * panels as u32, 420)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| fail(&e))?;
-    let root = root
-        .titled(title, ("sans-serif", 18))
-        .map_err(|e| fail(&e))?;
+    let root = SVGBackend::with_string(svg, (520 * panels as u32, 420)).into_drawing_area();
+    root.fill(&WHITE).map_err(fail)?;
+    let root = root.titled(title, ("sans-serif", 18)).map_err(fail)?;
     let areas = root.split_evenly((1, panels));
     let (ylo, yhi) = range(pred.iter().copied());
     let k = ds.num_classes as f64;
@@ -38,7 +73,7 @@ pub fn write_svg(path: &Path, ds: &Dataset, pred: &[f64], title: &str) -> Result
             .y_label_area_size(60)
             .caption("predicted return by rating class", ("sans-serif", 14))
             .build_cartesian_2d(-0.5..k - 0.5, ylo..yhi)
-            .map_err(|e| fail(&e))?;
+            .map_err(fail)?;
         chart
             .configure_mesh()
             .x_desc("rating class")
@@ -46,7 +81,7 @@ pub fn write_svg(path: &Path, ds: &Dataset, pred: &[f64], title: &str) -> Result
             .x_labels(ds.num_classes.max(2))
             .x_label_formatter(&|x| format!("{:.0}", x))
             .draw()
-            .map_err(|e| fail(&e))?;
+            .map_err(fail)?;
         // Deterministic jitter so points of one class do not overlap.
         let pts = pred
             .iter()
@@ -59,7 +94,7 @@ pub fn write_svg(path: &Path, ds: &Dataset, pred: &[f64], title: &str) -> Result
             });
         chart
             .draw_series(pts.map(|(x, y)| Circle::new((x, y), 2, BLUE.mix(0.5).filled())))
-            .map_err(|e| fail(&e))?;
+            .map_err(fail)?;
     }
     if let Some(tr) = &ds.true_return {
         let (xlo, xhi) = range(tr.iter().copied());
@@ -69,13 +104,13 @@ pub fn write_svg(path: &Path, ds: &Dataset, pred: &[f64], title: &str) -> Result
             .y_label_area_size(60)
             .caption("predicted against true return", ("sans-serif", 14))
             .build_cartesian_2d(xlo..xhi, ylo..yhi)
-            .map_err(|e| fail(&e))?;
+            .map_err(fail)?;
         chart
             .configure_mesh()
             .x_desc("true return")
             .y_desc("predicted return")
             .draw()
-            .map_err(|e| fail(&e))?;
+            .map_err(fail)?;
         let palette = [
             BLUE,
             GREEN,
@@ -94,9 +129,9 @@ pub fn write_svg(path: &Path, ds: &Dataset, pred: &[f64], title: &str) -> Result
                     palette[c as usize % palette.len()].mix(0.6).filled(),
                 )
             }))
-            .map_err(|e| fail(&e))?;
+            .map_err(fail)?;
     }
-    root.present().map_err(|e| fail(&e))?;
+    root.present().map_err(fail)?;
     Ok(())
 }
 
@@ -117,8 +152,18 @@ pub fn write_experiment_svg(
     title: &str,
     x_desc: Option<&str>,
     sums: &[crate::experiment::Summary],
-) -> Result<(), String> {
-    let fail = |e: &dyn std::fmt::Display| format!("cannot draw {}: {e}", path.display());
+) -> Result<(), PlotError> {
+    let mut svg = String::new();
+    draw_experiment(&mut svg, title, x_desc, sums)?;
+    save(path, &svg)
+}
+
+fn draw_experiment(
+    svg: &mut String,
+    title: &str,
+    x_desc: Option<&str>,
+    sums: &[crate::experiment::Summary],
+) -> Result<(), PlotError> {
     let mut tasks: Vec<&str> = Vec::new();
     let mut methods: Vec<&str> = Vec::new();
     for s in sums {
@@ -130,13 +175,11 @@ pub fn write_experiment_svg(
         }
     }
     if tasks.is_empty() {
-        return Err(format!("cannot draw {}: no results", path.display()));
+        return Err(PlotError::Draw("no results to plot".into()));
     }
-    let root = SVGBackend::new(path, (460 * tasks.len() as u32, 400)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| fail(&e))?;
-    let root = root
-        .titled(title, ("sans-serif", 18))
-        .map_err(|e| fail(&e))?;
+    let root = SVGBackend::with_string(svg, (460 * tasks.len() as u32, 400)).into_drawing_area();
+    root.fill(&WHITE).map_err(fail)?;
+    let root = root.titled(title, ("sans-serif", 18)).map_err(fail)?;
     let areas = root.split_evenly((1, tasks.len()));
     for (area, task) in areas.iter().zip(&tasks) {
         let rows: Vec<_> = sums.iter().filter(|s| s.task == *task).collect();
@@ -165,7 +208,7 @@ pub fn write_experiment_svg(
             .y_label_area_size(56)
             .caption(*task, ("sans-serif", 14))
             .build_cartesian_2d(xlo..xhi, ylo..yhi)
-            .map_err(|e| fail(&e))?;
+            .map_err(fail)?;
         let names = methods.clone();
         let fmt = move |x: &f64| -> String {
             match x_desc {
@@ -189,7 +232,7 @@ pub fn write_experiment_svg(
         if x_desc.is_none() {
             mesh.x_labels(methods.len() * 2 + 1);
         }
-        mesh.draw().map_err(|e| fail(&e))?;
+        mesh.draw().map_err(fail)?;
         for (mi, m) in methods.iter().enumerate() {
             let color = PALETTE[mi % PALETTE.len()];
             let mut pts: Vec<_> = rows.iter().filter(|s| s.method == *m).collect();
@@ -200,7 +243,7 @@ pub fn write_experiment_svg(
                         pts.iter().map(|s| (xpos(s), s.mean)),
                         color,
                     ))
-                    .map_err(|e| fail(&e))?
+                    .map_err(fail)?
                     .label(*m)
                     .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], color));
             }
@@ -208,13 +251,13 @@ pub fn write_experiment_svg(
                 .draw_series(pts.iter().map(|s| {
                     ErrorBar::new_vertical(xpos(s), s.min, s.mean, s.max, color.filled(), 6)
                 }))
-                .map_err(|e| fail(&e))?;
+                .map_err(fail)?;
             chart
                 .draw_series(
                     pts.iter()
                         .map(|s| Circle::new((xpos(s), s.mean), 3, color.filled())),
                 )
-                .map_err(|e| fail(&e))?;
+                .map_err(fail)?;
         }
         if x_desc.is_some() {
             // The legend goes in the corner the curves leave empty.
@@ -233,9 +276,9 @@ pub fn write_experiment_svg(
                 .background_style(WHITE.mix(0.8))
                 .border_style(BLACK)
                 .draw()
-                .map_err(|e| fail(&e))?;
+                .map_err(fail)?;
         }
     }
-    root.present().map_err(|e| fail(&e))?;
+    root.present().map_err(fail)?;
     Ok(())
 }

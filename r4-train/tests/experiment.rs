@@ -18,7 +18,7 @@ fn tiny() -> TrainConfig {
 
 #[test]
 fn noise_moves_the_stated_fraction_to_neighbouring_classes() {
-    let (ds, _) = r4_train::arm::generate(101, 4, 3);
+    let (ds, _) = r4_train::sim::arm::generate(101, 4, 3);
     for eta in [0.0, 0.1, 0.5, 0.8, 1.0] {
         let noisy = add_noise(&ds, eta, 9);
         let moved: Vec<(u32, u32)> = ds
@@ -45,7 +45,7 @@ fn noise_moves_the_stated_fraction_to_neighbouring_classes() {
 
 #[test]
 fn rerating_fills_classes_by_return_quantiles() {
-    let (ds, _) = r4_train::arm::generate(96, 4, 5);
+    let (ds, _) = r4_train::sim::arm::generate(96, 4, 5);
     let tr = ds.true_return.clone().unwrap();
     for n in [2, 3, 6, 8] {
         let r = rerate(&ds, n).unwrap();

@@ -1,7 +1,7 @@
 //! The trainer's batched network and the exported file compute the same
 //! rewards (to float rounding), member by member.
 
-use r4_train::arm;
+use r4_train::sim::arm;
 use r4_train::train::{TrainConfig, inputs, train};
 
 #[test]
@@ -24,7 +24,7 @@ fn exported_members_match_the_trainer() {
     let x = inputs(&ds, false, &t.input_mean, &t.input_inv_std);
     let mut y = vec![0.0f32; ds.total_steps()];
     for k in 0..3 {
-        r4_train::net::predict(
+        r4_train::train::net::predict(
             &shape,
             &t.params[k * p..(k + 1) * p],
             &x,

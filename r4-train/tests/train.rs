@@ -89,7 +89,7 @@ fn batched_step_gradient_matches_finite_differences() {
         } else {
             sampler.sample(&mut rng, 5, &mut picks);
         }
-        let params = r4_train::net::init_params(&shape, &mut rng);
+        let params = r4_train::train::net::init_params(&shape, &mut rng);
         let mut engine = StepEngine::new(shape, &ds, &x, &cfg, sampler.targets(), threads).unwrap();
         let (loss, g) = engine.loss_grad(&params, &picks);
         assert!(loss.is_finite() && loss > 0.0);

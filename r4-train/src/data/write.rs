@@ -5,7 +5,7 @@ use std::path::Path;
 
 use npyz::WriterBuilder;
 
-use crate::data::Dataset;
+use super::Dataset;
 
 fn write_array<T: npyz::Serialize + npyz::AutoSerialize + Copy, W: Write + io::Seek>(
     npz: &mut npyz::npz::NpzWriter<W>,

@@ -2,12 +2,12 @@
 
 use std::path::PathBuf;
 
+use anyhow::{Context, Result, bail};
+
 use clap::{Args, ValueEnum};
 use r4_train::experiment::{self, Method, Row, Task, summarize, write_csv, write_summary_csv};
 use r4_train::plot;
 use r4_train::train::TrainConfig;
-
-use crate::Res;
 
 #[derive(Clone, Copy, ValueEnum, PartialEq, Eq, Debug)]
 pub enum Which {
@@ -56,7 +56,8 @@ pub struct ExperimentArgs {
     quiet: bool,
 }
 
-pub fn cmd_experiment(a: ExperimentArgs) -> Res<()> {
+/// `r4 experiment`.
+pub fn run(a: ExperimentArgs) -> Result<()> {
     let mut tasks = Vec::new();
     if !a.no_arm {
         let n = a.arm_trajectories.max(8);
@@ -66,7 +67,7 @@ pub fn cmd_experiment(a: ExperimentArgs) -> Res<()> {
         tasks.extend(Task::from_dir(dir)?);
     }
     if tasks.is_empty() {
-        return Err("no tasks: give --data or drop --no-arm".into());
+        bail!("no tasks: give --data or drop --no-arm");
     }
     let base = TrainConfig {
         steps: a.steps,
@@ -79,10 +80,10 @@ pub fn cmd_experiment(a: ExperimentArgs) -> Res<()> {
         as u64)
         .collect();
     if seeds.is_empty() {
-        return Err("--seeds must be at least 1".into());
+        bail!("--seeds must be at least 1");
     }
     std::fs::create_dir_all(&a.out)
-        .map_err(|e| format!("cannot create {}: {e}", a.out.display()))?;
+        .with_context(|| format!("cannot create {}", a.out.display()))?;
     let quiet = a.quiet;
     let progress = move |done: usize, total: usize, r: &Row| {
         if !quiet {
@@ -96,7 +97,7 @@ pub fn cmd_experiment(a: ExperimentArgs) -> Res<()> {
         Which::Noise => {
             let etas = a.values.clone().unwrap_or(vec![0.0, 0.1, 0.3, 0.5, 0.8]);
             if etas.iter().any(|e| !(0.0..=1.0).contains(e)) {
-                return Err("noise fractions must be in [0, 1]".into());
+                bail!("noise fractions must be in [0, 1]");
             }
             let methods = [Method::r4_pav(&base), Method::rbrl(&base)];
             let rows = experiment::noise(&tasks, &methods, &etas, &seeds, a.threads, &progress)?;

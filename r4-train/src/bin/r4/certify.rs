@@ -2,13 +2,15 @@
 
 use std::path::PathBuf;
 
+use anyhow::{Context, Result};
+
 use clap::Args;
 use r4_train::certify::{
     CertifyConfig, FeatureConfig, Features, SoftConfig, certify, linear_model_weights, membership,
     soft,
 };
 
-use crate::{Res, load_data, load_model};
+use crate::common::{load_data, load_model};
 
 #[derive(Args)]
 pub struct CertifyArgs {
@@ -43,19 +45,20 @@ pub struct CertifyArgs {
     show: usize,
 }
 
-pub fn cmd_certify(a: CertifyArgs) -> Res<()> {
+/// `r4 certify`.
+pub fn run(a: CertifyArgs) -> Result<()> {
     let data = load_data(&a.data)?;
     let fc = FeatureConfig {
         state_only: a.state_only,
         constant: a.constant,
         gamma: a.gamma,
     };
-    let f = Features::from_dataset(&data, fc).map_err(|e| format!("{}: {e}", a.data.display()))?;
+    let f = Features::from_dataset(&data, fc).with_context(|| a.data.display().to_string())?;
     let cfg = CertifyConfig {
         tolerance: a.tolerance,
         ..CertifyConfig::default()
     };
-    let cert = certify(&f, &cfg).map_err(|e| format!("{}: {e}", a.data.display()))?;
+    let cert = certify(&f, &cfg).with_context(|| a.data.display().to_string())?;
     let soft_result = if cert.feasible || a.no_soft {
         None
     } else {
@@ -63,16 +66,15 @@ pub fn cmd_certify(a: CertifyArgs) -> Res<()> {
             margin: a.soft_margin,
             ..SoftConfig::default()
         };
-        Some(soft(&f, &cfg, &sc).map_err(|e| e.to_string()))
+        Some(soft(&f, &cfg, &sc))
     };
     let member = match &a.model {
         None => None,
         Some(p) => {
             let m = load_model(p)?;
             let w = linear_model_weights(&m.model(), &f, data.obs_dim, data.act_dim)
-                .map_err(|e| format!("{}: {e}", p.display()))?;
-            let mem =
-                membership(&f, &w, Some(&cert)).map_err(|e| format!("{}: {e}", p.display()))?;
+                .with_context(|| p.display().to_string())?;
+            let mem = membership(&f, &w, Some(&cert)).with_context(|| p.display().to_string())?;
             Some((p.clone(), w, mem))
         }
     };
@@ -80,13 +82,13 @@ pub fn cmd_certify(a: CertifyArgs) -> Res<()> {
     if a.json {
         let soft_json = match &soft_result {
             None => serde_json::Value::Null,
-            Some(Ok(s)) => serde_json::to_value(s).map_err(|e| e.to_string())?,
-            Some(Err(e)) => serde_json::json!({ "error": e }),
+            Some(Ok(s)) => serde_json::to_value(s)?,
+            Some(Err(e)) => serde_json::json!({ "error": e.to_string() }),
         };
         let member_json = match &member {
             None => serde_json::Value::Null,
             Some((p, w, m)) => {
-                let mut v = serde_json::to_value(m).map_err(|e| e.to_string())?;
+                let mut v = serde_json::to_value(m)?;
                 v["model"] = serde_json::json!(p);
                 v["w"] = serde_json::json!(w);
                 v
@@ -108,10 +110,7 @@ pub fn cmd_certify(a: CertifyArgs) -> Res<()> {
             "soft": soft_json,
             "membership": member_json,
         });
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&j).map_err(|e| e.to_string())?
-        );
+        println!("{}", serde_json::to_string_pretty(&j)?);
         return Ok(());
     }
 

@@ -1,0 +1,156 @@
+//! `r4 demo`: the main job on built-in data, end to end.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use r4_train::data::write_dataset_npz;
+use r4_train::sim::arm;
+use r4_train::train::{TrainConfig, inputs, net, stratified_split};
+use r4_train::{eval, plot};
+
+use crate::common::{fmt_metrics, run_training, write_text};
+
+/// The main job on built-in data: generate, train, evaluate, export, reload.
+#[derive(Args)]
+pub struct DemoArgs {
+    /// Folder for the data, model, picture and report.
+    #[arg(long, default_value = "r4-demo")]
+    out: PathBuf,
+    /// Seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Training steps.
+    #[arg(long, default_value_t = 1500)]
+    steps: usize,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// `r4 demo`.
+pub fn run(a: DemoArgs) -> Result<()> {
+    let (dir, seed, steps, quiet) = (&a.out, a.seed, a.steps, a.quiet);
+    let t0 = std::time::Instant::now();
+    let cfg = TrainConfig {
+        steps,
+        seed,
+        ..TrainConfig::default()
+    };
+    // Refuse bad settings before anything is written.
+    cfg.validate()?;
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    println!("r4 demo: learning a reward for a two-link reaching arm from 4-level ratings\n");
+    // 1. data
+    let (all, th) = arm::generate(400, 4, seed);
+    let (train_idx, test_idx) = stratified_split(&all, 0.25, seed);
+    let (train_ds, test_ds) = (all.subset(&train_idx), all.subset(&test_idx));
+    let (train_path, test_path) = (dir.join("train.npz"), dir.join("test.npz"));
+    write_dataset_npz(&train_path, &train_ds, &th)
+        .with_context(|| format!("cannot write {}", train_path.display()))?;
+    write_dataset_npz(&test_path, &test_ds, &th)
+        .with_context(|| format!("cannot write {}", test_path.display()))?;
+    println!(
+        "1. data     400 rollouts × {} steps of scripted controllers, rated into 4 classes by return quantiles\n             (thresholds {th:.2?}); {} train / {} test -> {}",
+        arm::HORIZON,
+        train_ds.len(),
+        test_ds.len(),
+        dir.display()
+    );
+    // 2. training
+    let trained = run_training(&cfg, &train_ds, Some(&test_ds), quiet)?;
+    println!(
+        "2. training R4 (PAV L2 soft rank, eps 1, 64 groups/step, MLP 12-100-100-1, {} members):\n             {} steps each in {:.1} s ({:.2} ms/step, {} threads)",
+        cfg.ensemble,
+        steps,
+        trained.seconds,
+        trained.seconds_per_step * 1e3,
+        trained.threads
+    );
+    // 3. export and re-load through the no_std path
+    let model_path = dir.join("model.r4");
+    r4_infer::save(&model_path, &trained.parts())?;
+    let bytes = std::fs::read(&model_path)
+        .with_context(|| format!("cannot read {}", model_path.display()))?;
+    let file = r4_infer::decode(&bytes)?;
+    let mut storage = vec![0.0f32; file.float_count()];
+    let model = file.load_into(&mut storage)?;
+    type Reacher = r4_core::Mlp<12, 100, 2, { r4_core::param_count(12, 100, 2) }>;
+    let members = trained.spec.members as usize;
+    let fixed: Vec<Box<Reacher>> = (0..members)
+        .map(|k| file.to_fixed(k).map(Box::new))
+        .collect::<Result<_, _>>()?;
+    let mut identical = 0usize;
+    let mut max_batched_diff = 0.0f32;
+    let shape = trained.shape();
+    let x = inputs(&test_ds, false, &trained.input_mean, &trained.input_inv_std);
+    let mut batched = vec![0.0f32; test_ds.total_steps()];
+    let mut one = vec![0.0f32; test_ds.total_steps()];
+    for k in 0..members {
+        let params = trained.member_params(k);
+        net::predict(&shape, params, &x, test_ds.total_steps(), &mut one);
+        for (b, o) in batched.iter_mut().zip(&one) {
+            *b += o / members as f32;
+        }
+    }
+    for (t, &b) in batched.iter().enumerate() {
+        let (o, a) = (
+            &test_ds.obs[t * 10..(t + 1) * 10],
+            &test_ds.act[t * 2..(t + 1) * 2],
+        );
+        let r = model.reward(o, a)?;
+        let mut xin = [0.0f32; 12];
+        xin[..10].copy_from_slice(o);
+        xin[10..].copy_from_slice(a);
+        // The ensemble mean, summed in member order as r4-infer does.
+        let sum: f32 = fixed.iter().map(|m| m.forward(&xin)).sum();
+        let mean = if members == 1 {
+            sum
+        } else {
+            sum / members as f32
+        };
+        if mean.to_bits() == r.to_bits() {
+            identical += 1;
+        }
+        let scaled = b * trained.spec.output_scale;
+        max_batched_diff = max_batched_diff.max((scaled - r).abs() / r.abs().max(1.0));
+    }
+    if identical != test_ds.total_steps() {
+        bail!(
+            "re-loaded fixed-size and runtime-shaped models disagree on {} of {} steps",
+            test_ds.total_steps() - identical,
+            test_ds.total_steps()
+        );
+    }
+    println!(
+        "3. export   {} ({} bytes); re-loaded through the no_std path: fixed-size and runtime-shaped\n             models agree bit for bit on all {} test steps (trainer's batched pass within {:.1e})",
+        model_path.display(),
+        bytes.len(),
+        test_ds.total_steps(),
+        max_batched_diff
+    );
+    // 4. evaluation through the deployment path
+    let (m_test, pred) = eval::evaluate(&model, &test_ds, 0)?;
+    let (m_train, _) = eval::evaluate(&model, &train_ds, 0)?;
+    let plot_path = dir.join("eval.svg");
+    plot::write_svg(&plot_path, &test_ds, &pred, "r4 demo: held-out rollouts")?;
+    println!("4. eval     train: {}", fmt_metrics(&m_train));
+    println!("             test:  {}", fmt_metrics(&m_test));
+    println!("             picture: {}", plot_path.display());
+    let report = serde_json::json!({
+        "seed": seed, "steps": steps, "train_trajectories": train_ds.len(), "test_trajectories": test_ds.len(),
+        "thresholds": th, "seconds_total": t0.elapsed().as_secs_f64(), "training": trained,
+        "train": m_train, "test": m_test, "model": model_path, "model_bytes": bytes.len(),
+        "bit_identical_steps": identical, "max_rel_diff_batched_trainer": max_batched_diff,
+    });
+    let report_path = dir.join("report.json");
+    write_text(&report_path, &serde_json::to_string_pretty(&report)?)?;
+    println!(
+        "\ndone in {:.1} s. report: {}. Next: `r4 eval --model {} --data {}`",
+        t0.elapsed().as_secs_f64(),
+        report_path.display(),
+        model_path.display(),
+        test_path.display()
+    );
+    Ok(())
+}

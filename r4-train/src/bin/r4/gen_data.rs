@@ -1,0 +1,56 @@
+//! `r4 gen`: rated rollouts of a built-in environment as `.npz`.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, ValueEnum};
+use r4_train::data::write_dataset_npz;
+use r4_train::sim::arm;
+
+/// Generate rated rollouts of a built-in environment as .npz.
+#[derive(Args)]
+pub struct GenArgs {
+    /// Environment.
+    #[arg(long, value_enum, default_value_t = Env::Reacher)]
+    env: Env,
+    /// Number of rollouts.
+    #[arg(long, default_value_t = 400)]
+    n: usize,
+    /// Rating classes (equally filled, by return quantiles).
+    #[arg(long, default_value_t = 4)]
+    classes: usize,
+    /// Seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Output .npz.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Env {
+    /// Planar two-link reaching arm (like MuJoCo Reacher).
+    Reacher,
+}
+
+/// `r4 gen`.
+pub fn run(a: GenArgs) -> Result<()> {
+    let GenArgs {
+        env: Env::Reacher,
+        n,
+        classes,
+        seed,
+        out,
+    } = a;
+    if n < classes || classes < 2 {
+        bail!("need at least 2 classes and one rollout per class (n {n}, classes {classes})");
+    }
+    let (ds, th) = arm::generate(n, classes, seed);
+    write_dataset_npz(&out, &ds, &th).with_context(|| format!("cannot write {}", out.display()))?;
+    println!(
+        "wrote {} ({n} rollouts of {} steps, {classes} classes, thresholds {th:.3?})",
+        out.display(),
+        arm::HORIZON
+    );
+    Ok(())
+}

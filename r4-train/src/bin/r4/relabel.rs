@@ -1,0 +1,44 @@
+//! `r4 relabel`: per-step rewards of every trajectory as `.npy`.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::Args;
+use r4_train::data::write_npy_f32;
+use r4_train::eval;
+
+use crate::common::{load_data, load_model};
+
+/// Write per-step rewards of every trajectory as float32 .npy [N, H].
+#[derive(Args)]
+pub struct RelabelArgs {
+    /// The model file.
+    #[arg(long)]
+    model: PathBuf,
+    /// Trajectories (.npz or .csv).
+    #[arg(long)]
+    data: PathBuf,
+    /// Output .npy.
+    #[arg(long)]
+    out: PathBuf,
+    /// Worker threads (0: all cores).
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+}
+
+/// `r4 relabel`.
+pub fn run(a: RelabelArgs) -> Result<()> {
+    let (model, data, out, threads) = (&a.model, &a.data, &a.out, a.threads);
+    let model = load_model(model)?;
+    let ds = load_data(data)?;
+    let r = eval::relabel(&model.model(), &ds, threads)?;
+    write_npy_f32(out, &[ds.len() as u64, ds.horizon.max(1) as u64], &r)
+        .with_context(|| format!("cannot write {}", out.display()))?;
+    println!(
+        "wrote {} ({} × {} float32 rewards)",
+        out.display(),
+        ds.len(),
+        ds.horizon.max(1)
+    );
+    Ok(())
+}

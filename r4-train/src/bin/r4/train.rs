@@ -1,0 +1,226 @@
+//! `r4 train`: fit a reward model to rated trajectories.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use clap::{Args, ValueEnum};
+use r4_infer::SoftRankKind;
+use r4_train::eval;
+use r4_train::train::{Loss, SINKHORN_EPS, TrainConfig};
+
+use crate::common::{fmt_metrics, load_data, load_model, run_training, with_ext, write_text};
+
+#[derive(Clone, Copy, ValueEnum, PartialEq, Eq, Debug)]
+enum LossArg {
+    /// R4: ranking MSE over soft ranks.
+    Rmse,
+    /// Rating-based RL (White et al. 2024), k = 30.
+    Rbrl,
+    /// Bradley–Terry on preferences derived from the ratings.
+    Bt,
+}
+
+impl LossArg {
+    fn loss(self) -> r4_train::train::Loss {
+        match self {
+            Self::Rmse => Loss::Rmse,
+            Self::Rbrl => Loss::Rbrl,
+            Self::Bt => Loss::BradleyTerry,
+        }
+    }
+}
+
+#[derive(Clone, Copy, ValueEnum, PartialEq, Eq, Debug)]
+enum SoftRank {
+    /// Permutahedron projection, L2 (the paper's).
+    PavL2,
+    /// Permutahedron projection, KL.
+    PavKl,
+    /// Entropic optimal transport.
+    Sinkhorn,
+}
+
+#[derive(Args)]
+pub struct TrainArgs {
+    /// Training trajectories (.npz or .csv).
+    #[arg(long)]
+    data: PathBuf,
+    /// Test trajectories: evaluated and reported, never used for selection.
+    #[arg(long)]
+    test: Option<PathBuf>,
+    /// Output model file.
+    #[arg(long)]
+    out: PathBuf,
+    /// JSON report of the run [default: OUT with extension .report.json].
+    #[arg(long)]
+    report: Option<PathBuf>,
+    /// Loss: R4's rMSE, or the RbRL or Bradley–Terry baseline.
+    #[arg(long, value_enum, default_value = "rmse")]
+    loss: LossArg,
+    /// Optimiser steps (per ensemble member).
+    #[arg(long, default_value_t = 1500)]
+    steps: usize,
+    /// Groups per step.
+    #[arg(long, default_value_t = 64)]
+    batch: usize,
+    /// Adam learning rate.
+    #[arg(long, default_value_t = 3e-4)]
+    lr: f32,
+    /// Hidden widths, comma separated.
+    #[arg(long, value_delimiter = ',', default_value = "100,100")]
+    hidden: Vec<usize>,
+    /// Linear reward (no hidden layer): the certificate's model class.
+    #[arg(long)]
+    linear: bool,
+    /// L2 penalty λ on all parameters.
+    #[arg(long, default_value_t = 0.0)]
+    l2: f32,
+    /// Soft-rank operator.
+    #[arg(long, value_enum, default_value_t = SoftRank::PavL2)]
+    soft_rank: SoftRank,
+    /// Soft-rank strength ε [default: 1 for PAV (in return units), 0.01 for
+    /// Sinkhorn (on its squashed [0, 1] scale)].
+    #[arg(long)]
+    eps: Option<f64>,
+    /// Z-score each group's returns before ranking (scale-free loss).
+    #[arg(long)]
+    zscore: bool,
+    /// Trajectories per class in each group (targets are mid-ranks).
+    #[arg(long, default_value_t = 1)]
+    per_class: usize,
+    /// Discount of predicted returns.
+    #[arg(long, default_value_t = 1.0)]
+    gamma: f64,
+    /// Reward of the state only.
+    #[arg(long)]
+    state_only: bool,
+    /// Do not normalise inputs.
+    #[arg(long)]
+    no_normalize: bool,
+    /// Ensemble members, trained in parallel; the reward is their mean, the
+    /// std their disagreement. Use 1 for the paper's single network.
+    #[arg(long, default_value_t = 4)]
+    ensemble: usize,
+    /// Train each member on a class-stratified bootstrap resample (bagging).
+    #[arg(long)]
+    bootstrap: bool,
+    /// Seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Worker threads (0: all cores). Results are bit-identical for a given count.
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// Hold out this fraction of --data (stratified) to keep the best checkpoint.
+    #[arg(long, default_value_t = 0.0)]
+    val_frac: f64,
+    /// Evaluate every this many steps.
+    #[arg(long, default_value_t = 100)]
+    eval_every: usize,
+    /// Stop after this many evaluations without improvement (needs --val-frac).
+    #[arg(long)]
+    patience: Option<usize>,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+fn config(a: &TrainArgs) -> TrainConfig {
+    TrainConfig {
+        loss: a.loss.loss(),
+        steps: a.steps,
+        batch: a.batch,
+        lr: a.lr,
+        hidden: if a.linear {
+            Vec::new()
+        } else {
+            a.hidden.clone()
+        },
+        l2: a.l2,
+        soft_rank: match a.soft_rank {
+            SoftRank::PavL2 => SoftRankKind::PavL2,
+            SoftRank::PavKl => SoftRankKind::PavKl,
+            SoftRank::Sinkhorn => SoftRankKind::Sinkhorn,
+        },
+        eps: a.eps.unwrap_or(if a.soft_rank == SoftRank::Sinkhorn {
+            SINKHORN_EPS
+        } else {
+            1.0
+        }),
+        zscore: a.zscore,
+        per_class: a.per_class,
+        gamma: a.gamma,
+        state_only: a.state_only,
+        normalize: !a.no_normalize,
+        ensemble: a.ensemble,
+        bootstrap: a.bootstrap,
+        seed: a.seed,
+        threads: a.threads,
+        val_frac: a.val_frac,
+        eval_every: a.eval_every,
+        patience: a.patience,
+    }
+}
+
+/// `r4 train`.
+pub fn run(a: TrainArgs) -> Result<()> {
+    let cfg = config(&a);
+    let data = load_data(&a.data)?;
+    let test = a.test.as_deref().map(load_data).transpose()?;
+    if !a.quiet {
+        eprintln!(
+            "r4: {} trajectories ({} steps, {} classes: {:?}) from {}",
+            data.len(),
+            data.total_steps(),
+            data.num_classes,
+            data.class_counts(),
+            a.data.display()
+        );
+    }
+    let trained = run_training(&cfg, &data, test.as_ref(), a.quiet)?;
+    r4_infer::save(&a.out, &trained.parts())?;
+    let model = load_model(&a.out)?;
+    let m = model.model();
+    let train_metrics = eval::evaluate(&m, &data, cfg.threads)?.0;
+    let test_metrics = test
+        .as_ref()
+        .map(|t| eval::evaluate(&m, t, cfg.threads))
+        .transpose()?
+        .map(|x| x.0);
+    let size = std::fs::metadata(&a.out).map(|m| m.len()).unwrap_or(0);
+    println!(
+        "trained {} member(s) × {} steps in {:.1} s ({:.2} ms/step, {} threads); kept step(s) {:?}",
+        cfg.ensemble,
+        cfg.steps,
+        trained.seconds,
+        trained.seconds_per_step * 1e3,
+        trained.threads,
+        trained.best_step
+    );
+    println!("train: {}", fmt_metrics(&train_metrics));
+    if let Some(t) = &test_metrics {
+        println!("test:  {}", fmt_metrics(t));
+    }
+    println!(
+        "wrote {} ({size} bytes, output scale {:.4})",
+        a.out.display(),
+        trained.spec.output_scale
+    );
+    let report_path = a
+        .report
+        .clone()
+        .unwrap_or_else(|| with_ext(&a.out, ".report.json"));
+    let report = serde_json::json!({
+        "data": a.data,
+        "test": a.test,
+        "model": a.out,
+        "model_bytes": size,
+        "output_scale": trained.spec.output_scale,
+        "train": trained,
+        "final": { "train": train_metrics, "test": test_metrics },
+    });
+    write_text(&report_path, &serde_json::to_string_pretty(&report)?)?;
+    if !a.quiet {
+        eprintln!("r4: report in {}", report_path.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,348 @@
+//! Datasets of rated trajectories: loading (NPZ, CSV), validation, and the
+//! flat layout the trainer uses.
+//!
+//! # NPZ layout
+//!
+//! | key | dtype | shape | meaning |
+//! |---|---|---|---|
+//! | `obs` | float32/float64 | `[N, H, obs_dim]` | observation `s_t`; rows `t >= len[i]` are padding |
+//! | `act` | float32/float64 (optional) | `[N, H, act_dim]` | action `a_t` |
+//! | `len` | any integer (optional: all `H`) | `[N]` | valid steps of trajectory `i`, `1..=H` |
+//! | `rating` | any integer | `[N]` | class `0` (worst) .. `n-1` (best) |
+//! | `true_return` | float (optional) | `[N]` | ground-truth return, for evaluation only |
+//!
+//! Both `np.savez` and `np.savez_compressed` files are read.
+//!
+//! # CSV layout
+//!
+//! One row per time step, a header naming the columns: `trajectory` (any
+//! label; rows of one trajectory appear in step order), `rating`, `obs_0 ..
+//! obs_{k-1}`, optionally `act_0 .. act_{m-1}` and `true_return` (constant
+//! within a trajectory). Column order does not matter.
+//!
+//! ```text
+//! trajectory,rating,obs_0,obs_1,act_0
+//! ep0,2,0.10,0.00,0.5
+//! ep0,2,0.12,0.01,0.4
+//! ep1,0,0.90,0.30,-1.0
+//! ```
+//!
+//! # Checks
+//!
+//! Every loader rejects, naming the file, the trajectory and the step: NaN or
+//! infinite values in valid steps, ragged shapes, lengths out of range,
+//! negative ratings, a class in `0..n-1` with no trajectory, fewer than two
+//! classes, and empty data.
+
+use std::path::Path;
+
+mod csv;
+mod error;
+mod npz;
+mod write;
+
+pub use self::csv::load_csv;
+pub use error::DataError;
+pub use npz::load_npz;
+pub use write::{write_dataset_npz, write_npy_f32};
+
+/// One trajectory before validation: `len × obs_dim` observations, `len ×
+/// act_dim` actions, the rating, and the true return if known.
+pub type RawTrajectory = (Vec<f32>, Vec<f32>, i64, Option<f64>);
+
+/// Rated trajectories in a flat layout: all steps of all trajectories, one
+/// after the other.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Dataset {
+    /// Observation size.
+    pub obs_dim: usize,
+    /// Action size (0 when the data has no actions).
+    pub act_dim: usize,
+    /// `total_steps × obs_dim`, row-major.
+    pub obs: Vec<f32>,
+    /// `total_steps × act_dim`, row-major.
+    pub act: Vec<f32>,
+    /// Step offsets: trajectory `i` holds steps `offsets[i]..offsets[i+1]`.
+    pub offsets: Vec<usize>,
+    /// Rating class of each trajectory.
+    pub ratings: Vec<u32>,
+    /// Number of classes `n` (ratings are `0..n`).
+    pub num_classes: usize,
+    /// Ground-truth returns, for evaluation only.
+    pub true_return: Option<Vec<f64>>,
+    /// Longest trajectory (the `H` of `[N, H]` outputs).
+    pub horizon: usize,
+}
+
+impl Dataset {
+    /// Number of trajectories.
+    pub fn len(&self) -> usize {
+        self.ratings.len()
+    }
+
+    /// Whether there are no trajectories.
+    pub fn is_empty(&self) -> bool {
+        self.ratings.is_empty()
+    }
+
+    /// Steps of trajectory `i`.
+    pub fn traj_len(&self, i: usize) -> usize {
+        self.offsets[i + 1] - self.offsets[i]
+    }
+
+    /// Total steps.
+    pub fn total_steps(&self) -> usize {
+        *self.offsets.last().unwrap_or(&0)
+    }
+
+    /// Trajectories per class.
+    pub fn class_counts(&self) -> Vec<usize> {
+        let mut c = vec![0; self.num_classes];
+        for &r in &self.ratings {
+            c[r as usize] += 1;
+        }
+        c
+    }
+
+    /// A dataset from per-trajectory parts, validated. `obs[i]` holds
+    /// `len_i × obs_dim` values, `act[i]` `len_i × act_dim`.
+    pub fn from_trajectories(
+        file: &Path,
+        obs_dim: usize,
+        act_dim: usize,
+        trajectories: Vec<RawTrajectory>,
+    ) -> Result<Self, DataError> {
+        let mut ds = Self {
+            obs_dim,
+            act_dim,
+            obs: Vec::new(),
+            act: Vec::new(),
+            offsets: vec![0],
+            ratings: Vec::new(),
+            num_classes: 0,
+            true_return: None,
+            horizon: 0,
+        };
+        let mut tr = Vec::new();
+        let have_tr = trajectories.iter().all(|t| t.3.is_some());
+        for (i, (o, a, rating, ret)) in trajectories.into_iter().enumerate() {
+            if obs_dim == 0 || o.len() % obs_dim != 0 {
+                return Err(DataError::new(
+                    file,
+                    "observation values are not a whole number of steps",
+                )
+                .at(i, None));
+            }
+            let len = o.len() / obs_dim;
+            if a.len() != len * act_dim {
+                return Err(DataError::new(
+                    file,
+                    format!("{} action values for {len} steps of {act_dim}", a.len()),
+                )
+                .at(i, None));
+            }
+            ds.obs.extend_from_slice(&o);
+            ds.act.extend_from_slice(&a);
+            ds.offsets.push(ds.obs.len() / obs_dim);
+            if rating < 0 || rating > u32::MAX as i64 {
+                return Err(DataError::new(
+                    file,
+                    format!("rating {rating} is not a class index 0..n-1"),
+                )
+                .at(i, None));
+            }
+            ds.ratings.push(rating as u32);
+            if let Some(r) = ret {
+                tr.push(r);
+            }
+        }
+        if have_tr && !ds.ratings.is_empty() {
+            ds.true_return = Some(tr);
+        }
+        ds.num_classes = ds.ratings.iter().max().map_or(0, |&m| m as usize + 1);
+        ds.horizon = (0..ds.len()).map(|i| ds.traj_len(i)).max().unwrap_or(0);
+        ds.validate(file)?;
+        Ok(ds)
+    }
+
+    /// A dataset from the flat layout, validated: `offsets` (starting at 0,
+    /// non-decreasing) cut `obs` (`obs_dim` per step) and `act` (`act_dim`
+    /// per step) into trajectories; `file` names the source in errors.
+    ///
+    /// ```
+    /// use r4_train::data::Dataset;
+    /// let ds = Dataset::from_flat(
+    ///     "windows".as_ref(), 1, 0, vec![0.0, 1.0, 2.0], vec![], vec![0, 1, 3], vec![0, 1], None,
+    /// )?;
+    /// assert_eq!((ds.len(), ds.horizon, ds.num_classes), (2, 2, 2));
+    /// # Ok::<(), r4_train::data::DataError>(())
+    /// ```
+    #[allow(clippy::too_many_arguments)]
+    pub fn from_flat(
+        file: &Path,
+        obs_dim: usize,
+        act_dim: usize,
+        obs: Vec<f32>,
+        act: Vec<f32>,
+        offsets: Vec<usize>,
+        ratings: Vec<u32>,
+        true_return: Option<Vec<f64>>,
+    ) -> Result<Self, DataError> {
+        let steps = offsets.last().copied().unwrap_or(0);
+        if offsets.first() != Some(&0)
+            || offsets.windows(2).any(|w| w[1] < w[0])
+            || offsets.len() != ratings.len() + 1
+        {
+            return Err(DataError::new(
+                file,
+                "trajectory offsets must start at 0, never decrease and hold one entry per trajectory plus one",
+            ));
+        }
+        if obs_dim == 0
+            || Some(obs.len()) != steps.checked_mul(obs_dim)
+            || Some(act.len()) != steps.checked_mul(act_dim)
+        {
+            return Err(DataError::new(
+                file,
+                format!(
+                    "{} observation and {} action values for {steps} steps of {obs_dim} and {act_dim}",
+                    obs.len(),
+                    act.len()
+                ),
+            ));
+        }
+        if true_return
+            .as_ref()
+            .is_some_and(|t| t.len() != ratings.len())
+        {
+            return Err(DataError::new(
+                file,
+                "one true return per trajectory is needed",
+            ));
+        }
+        let num_classes = ratings.iter().max().map_or(0, |&m| m as usize + 1);
+        let horizon = offsets.windows(2).map(|w| w[1] - w[0]).max().unwrap_or(0);
+        let ds = Self {
+            obs_dim,
+            act_dim,
+            obs,
+            act,
+            offsets,
+            ratings,
+            num_classes,
+            true_return,
+            horizon,
+        };
+        ds.validate(file)?;
+        Ok(ds)
+    }
+
+    /// Checks the invariants listed in [the module docs](self).
+    pub fn validate(&self, file: &Path) -> Result<(), DataError> {
+        if self.is_empty() {
+            return Err(DataError::new(file, "no trajectories"));
+        }
+        for i in 0..self.len() {
+            let len = self.traj_len(i);
+            if len == 0 {
+                return Err(DataError::new(
+                    file,
+                    "trajectory has no steps (length must be at least 1)",
+                )
+                .at(i, None));
+            }
+            let s0 = self.offsets[i];
+            for t in 0..len {
+                let row = &self.obs[(s0 + t) * self.obs_dim..(s0 + t + 1) * self.obs_dim];
+                if let Some(k) = row.iter().position(|v| !v.is_finite()) {
+                    return Err(
+                        DataError::new(file, format!("obs[{k}] is {}", row[k])).at(i, Some(t))
+                    );
+                }
+                let row = &self.act[(s0 + t) * self.act_dim..(s0 + t + 1) * self.act_dim];
+                if let Some(k) = row.iter().position(|v| !v.is_finite()) {
+                    return Err(
+                        DataError::new(file, format!("act[{k}] is {}", row[k])).at(i, Some(t))
+                    );
+                }
+            }
+            if let Some(tr) = &self.true_return {
+                if !tr[i].is_finite() {
+                    return Err(
+                        DataError::new(file, format!("true_return is {}", tr[i])).at(i, None)
+                    );
+                }
+            }
+        }
+        let counts = self.class_counts();
+        if self.num_classes < 2 {
+            return Err(DataError::new(
+                file,
+                format!(
+                    "ratings need at least 2 classes, found {}",
+                    self.num_classes
+                ),
+            ));
+        }
+        if let Some(k) = counts.iter().position(|&c| c == 0) {
+            return Err(DataError::new(
+                file,
+                format!(
+                    "class {k} has no trajectory (ratings must cover 0..{}; counts per class: {counts:?})",
+                    self.num_classes - 1
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The trajectories at `idx` (in that order; repeats allowed).
+    pub fn subset(&self, idx: &[usize]) -> Self {
+        let mut ds = Self {
+            obs_dim: self.obs_dim,
+            act_dim: self.act_dim,
+            obs: Vec::new(),
+            act: Vec::new(),
+            offsets: vec![0],
+            ratings: Vec::with_capacity(idx.len()),
+            num_classes: self.num_classes,
+            true_return: self
+                .true_return
+                .as_ref()
+                .map(|_| Vec::with_capacity(idx.len())),
+            horizon: 0,
+        };
+        for &i in idx {
+            let (a, b) = (self.offsets[i], self.offsets[i + 1]);
+            ds.obs
+                .extend_from_slice(&self.obs[a * self.obs_dim..b * self.obs_dim]);
+            ds.act
+                .extend_from_slice(&self.act[a * self.act_dim..b * self.act_dim]);
+            ds.offsets
+                .push(ds.offsets.last().copied().unwrap_or(0) + b - a);
+            ds.ratings.push(self.ratings[i]);
+            if let (Some(dst), Some(src)) = (ds.true_return.as_mut(), self.true_return.as_ref()) {
+                dst.push(src[i]);
+            }
+            ds.horizon = ds.horizon.max(b - a);
+        }
+        ds
+    }
+
+    /// Loads `.npz` or `.csv` by extension.
+    pub fn load(path: impl AsRef<Path>) -> Result<Self, DataError> {
+        let path = path.as_ref();
+        match path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(|e| e.to_ascii_lowercase())
+        {
+            Some(e) if e == "npz" => load_npz(path),
+            Some(e) if e == "csv" => load_csv(path),
+            _ => Err(DataError::new(
+                path,
+                "unknown data format: expected a .npz or .csv file",
+            )),
+        }
+    }
+}

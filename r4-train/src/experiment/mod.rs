@@ -1,0 +1,99 @@
+//! The R4 paper's claims, checkable with one command each (`r4 experiment
+//! noise|classes|baselines`).
+//!
+//! * **Label noise.** A fraction `η` of the training ratings is moved to a
+//!   neighbouring class. The test TAC of R4 and of RbRL is measured against
+//!   `η`.
+//! * **Number of classes.** The same training returns are re-rated into `n`
+//!   equally filled classes, and the test TAC is measured against `n`.
+//! * **Baselines.** R4 with PAV and with Sinkhorn soft ranks, RbRL and
+//!   Bradley–Terry, over seeds.
+//!
+//! TAC (the Trajectory Alignment Coefficient) is the Kendall tau-b between
+//! predicted and true returns on the test set. Every run is a single-member
+//! model trained on one thread, so results do not depend on how many runs go
+//! in parallel. The same settings give the same numbers bit for bit.
+//!
+//! ```
+//! use r4_train::experiment::{add_noise, rerate};
+//! let (ds, _) = r4_train::sim::arm::generate(40, 4, 1);
+//! let noisy = add_noise(&ds, 0.25, 7);
+//! let moved = ds.ratings.iter().zip(&noisy.ratings).filter(|(a, b)| a != b).count();
+//! assert_eq!(moved, 10);
+//! assert_eq!(rerate(&ds, 2).unwrap().num_classes, 2);
+//! ```
+
+use std::path::{Path, PathBuf};
+
+use crate::data::DataError;
+use crate::train::TrainError;
+
+mod output;
+mod perturb;
+mod runs;
+mod tasks;
+
+pub use output::{write_csv, write_summary_csv};
+pub use perturb::{add_noise, rerate};
+pub use runs::{Row, Summary, baselines, classes, noise, run_one, summarize};
+pub use tasks::{Method, Task};
+
+/// Why an experiment could not run.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ExperimentError {
+    /// A file or folder could not be read or written.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The path.
+        path: PathBuf,
+        /// What the system said.
+        source: std::io::Error,
+    },
+    /// A folder holds no `NAME_train.npz` / `NAME_test.npz` pair.
+    #[error("{}: no NAME_train.npz / NAME_test.npz pairs", dir.display())]
+    NoPairs {
+        /// The folder.
+        dir: PathBuf,
+    },
+    /// A dataset was refused.
+    #[error(transparent)]
+    Data(#[from] DataError),
+    /// Training failed.
+    #[error(transparent)]
+    Train(#[from] TrainError),
+    /// The data has no true returns, which `what` needs.
+    #[error("{what} needs true returns in the data")]
+    NoTrueReturns {
+        /// What needed them.
+        what: &'static str,
+    },
+    /// A number of classes outside `2..=trajectories`.
+    #[error("{classes} classes for {trajectories} trajectories")]
+    Classes {
+        /// Classes asked for.
+        classes: usize,
+        /// Trajectories available.
+        trajectories: usize,
+    },
+    /// Ties in the true returns leave a class empty.
+    #[error("the true returns have too many ties for {classes} classes (counts {counts:?})")]
+    Ties {
+        /// Classes asked for.
+        classes: usize,
+        /// Trajectories per class.
+        counts: Vec<usize>,
+    },
+    /// The model's predictions are constant: tau-b is undefined.
+    #[error("TAC undefined (constant predictions)")]
+    UndefinedTac,
+}
+
+impl ExperimentError {
+    pub(crate) fn io(path: &Path, source: std::io::Error) -> Self {
+        Self::Io {
+            path: path.to_path_buf(),
+            source,
+        }
+    }
+}

@@ -1,0 +1,251 @@
+//! Planning and running the grid of (task, x, method, seed), in parallel and
+//! deterministically; summaries of the results.
+
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
+
+use serde::Serialize;
+
+use super::perturb::{add_noise, rerate};
+use super::{ExperimentError, Method, Task};
+use crate::data::Dataset;
+use crate::metrics::kendall_tau_b;
+use crate::train::{TrainConfig, inputs, predict_returns, train};
+
+/// One finished run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Row {
+    /// `noise`, `classes` or `baselines`.
+    pub experiment: String,
+    /// Task name.
+    pub task: String,
+    /// Method name.
+    pub method: String,
+    /// The swept value (`η`, `n`; 0 for baselines).
+    pub x: f64,
+    /// Seed.
+    pub seed: u64,
+    /// Test TAC.
+    pub tac: f64,
+    /// Training seconds.
+    pub seconds: f64,
+}
+
+/// Mean and spread of the runs of one (task, method, x).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Summary {
+    /// Task.
+    pub task: String,
+    /// Method.
+    pub method: String,
+    /// Swept value.
+    pub x: f64,
+    /// Runs.
+    pub runs: usize,
+    /// Mean TAC.
+    pub mean: f64,
+    /// Sample standard deviation of TAC.
+    pub std: f64,
+    /// Lowest TAC.
+    pub min: f64,
+    /// Highest TAC.
+    pub max: f64,
+}
+
+/// Mean and spread per (task, method, x), in first-seen order.
+pub fn summarize(rows: &[Row]) -> Vec<Summary> {
+    let mut keys: Vec<(String, String, f64)> = Vec::new();
+    for r in rows {
+        let k = (r.task.clone(), r.method.clone(), r.x);
+        if !keys.contains(&k) {
+            keys.push(k);
+        }
+    }
+    keys.into_iter()
+        .map(|(task, method, x)| {
+            let v: Vec<f64> = rows
+                .iter()
+                .filter(|r| r.task == task && r.method == method && r.x == x)
+                .map(|r| r.tac)
+                .collect();
+            let n = v.len() as f64;
+            let mean = v.iter().sum::<f64>() / n;
+            let std = if v.len() > 1 {
+                (v.iter().map(|a| (a - mean) * (a - mean)).sum::<f64>() / (n - 1.0)).sqrt()
+            } else {
+                0.0
+            };
+            Summary {
+                task,
+                method,
+                x,
+                runs: v.len(),
+                mean,
+                std,
+                min: v.iter().copied().fold(f64::INFINITY, f64::min),
+                max: v.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+            }
+        })
+        .collect()
+}
+
+/// Test TAC of a single-member model trained with `cfg` on `train`.
+pub fn run_one(
+    cfg: &TrainConfig,
+    train_ds: &Dataset,
+    test: &Dataset,
+) -> Result<(f64, f64), ExperimentError> {
+    let start = Instant::now();
+    let t = train(cfg, train_ds, None, &|_, _, _| {})?;
+    let seconds = start.elapsed().as_secs_f64();
+    let x = inputs(test, cfg.state_only, &t.input_mean, &t.input_inv_std);
+    let p = t.shape().param_count();
+    let mut pred = vec![0.0f64; test.len()];
+    for k in 0..t.spec.members as usize {
+        let r = predict_returns(
+            &t.shape(),
+            &t.params[k * p..(k + 1) * p],
+            test,
+            &x,
+            cfg.gamma,
+        );
+        pred.iter_mut().zip(r).for_each(|(a, b)| *a += b);
+    }
+    let truth = test
+        .true_return
+        .as_ref()
+        .ok_or(ExperimentError::NoTrueReturns { what: "TAC" })?;
+    let tac = kendall_tau_b(&pred, truth).ok_or(ExperimentError::UndefinedTac)?;
+    Ok((tac, seconds))
+}
+
+/// One planned run.
+struct Job {
+    task: usize,
+    method: usize,
+    x: f64,
+    seed: u64,
+}
+
+/// Every (task, x, method, seed), in that nesting order.
+fn grid(tasks: usize, xs: &[f64], methods: usize, seeds: &[u64]) -> Vec<Job> {
+    let mut jobs = Vec::with_capacity(tasks * xs.len() * methods * seeds.len());
+    for task in 0..tasks {
+        for &x in xs {
+            for method in 0..methods {
+                for &seed in seeds {
+                    jobs.push(Job {
+                        task,
+                        method,
+                        x,
+                        seed,
+                    });
+                }
+            }
+        }
+    }
+    jobs
+}
+
+/// Runs `jobs` on `threads` workers (0: all cores), each run on one thread;
+/// `data(job)` gives its training set. Rows come back in job order.
+fn run_jobs(
+    experiment: &str,
+    tasks: &[Task],
+    methods: &[Method],
+    jobs: Vec<Job>,
+    threads: usize,
+    data: &(dyn Fn(&Job) -> Result<Dataset, ExperimentError> + Sync),
+    progress: &(dyn Fn(usize, usize, &Row) + Sync),
+) -> Result<Vec<Row>, ExperimentError> {
+    let total = jobs.len();
+    let done = AtomicUsize::new(0);
+    crate::par::map(total, threads, |i| {
+        let j = &jobs[i];
+        let m = &methods[j.method];
+        let cfg = TrainConfig {
+            seed: j.seed,
+            threads: 1,
+            ensemble: 1,
+            ..m.cfg.clone()
+        };
+        let ds = data(j)?;
+        let (tac, seconds) = run_one(&cfg, &ds, &tasks[j.task].test)?;
+        let row = Row {
+            experiment: experiment.into(),
+            task: tasks[j.task].name.clone(),
+            method: m.name.clone(),
+            x: j.x,
+            seed: j.seed,
+            tac,
+            seconds,
+        };
+        progress(done.fetch_add(1, Ordering::Relaxed) + 1, total, &row);
+        Ok(row)
+    })
+    .into_iter()
+    .collect()
+}
+
+/// The label-noise sweep.
+pub fn noise(
+    tasks: &[Task],
+    methods: &[Method],
+    etas: &[f64],
+    seeds: &[u64],
+    threads: usize,
+    progress: &(dyn Fn(usize, usize, &Row) + Sync),
+) -> Result<Vec<Row>, ExperimentError> {
+    let jobs = grid(tasks.len(), etas, methods.len(), seeds);
+    run_jobs(
+        "noise",
+        tasks,
+        methods,
+        jobs,
+        threads,
+        &|j| Ok(add_noise(&tasks[j.task].train, j.x, j.seed)),
+        progress,
+    )
+}
+
+/// The number-of-classes sweep.
+pub fn classes(
+    tasks: &[Task],
+    methods: &[Method],
+    ns: &[usize],
+    seeds: &[u64],
+    threads: usize,
+    progress: &(dyn Fn(usize, usize, &Row) + Sync),
+) -> Result<Vec<Row>, ExperimentError> {
+    let xs: Vec<f64> = ns.iter().map(|&n| n as f64).collect();
+    let jobs = grid(tasks.len(), &xs, methods.len(), seeds);
+    run_jobs(
+        "classes",
+        tasks,
+        methods,
+        jobs,
+        threads,
+        &|j| rerate(&tasks[j.task].train, j.x as usize),
+        progress,
+    )
+}
+
+/// Every method on every task over seeds.
+pub fn baselines(
+    tasks: &[Task],
+    methods: &[Method],
+    seeds: &[u64],
+    threads: usize,
+    progress: &(dyn Fn(usize, usize, &Row) + Sync),
+) -> Result<Vec<Row>, ExperimentError> {
+    let jobs = grid(tasks.len(), &[0.0], methods.len(), seeds);
+    run_jobs(
+        "baselines",
+        tasks,
+        methods,
+        jobs,
+        threads,
+        &|j| Ok(tasks[j.task].train.clone()),
+        progress,
+    )
+}

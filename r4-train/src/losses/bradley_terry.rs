@@ -1,0 +1,58 @@
+//! Bradley–Terry on preferences derived from ratings.
+
+/// `log(1 + e^x)` without overflow.
+fn softplus(x: f64) -> f64 {
+    if x > 30.0 {
+        x
+    } else if x < -30.0 {
+        x.exp()
+    } else {
+        x.exp().ln_1p()
+    }
+}
+
+fn sigmoid(x: f64) -> f64 {
+    if x >= 0.0 {
+        1.0 / (1.0 + (-x).exp())
+    } else {
+        let e = x.exp();
+        e / (1.0 + e)
+    }
+}
+
+/// Mean Bradley–Terry loss over the pairs of `returns` with different
+/// `classes`; `grad` receives `∂loss/∂returns`. Returns 0 (and a zero
+/// gradient) when every class is the same.
+///
+/// ```
+/// use r4_train::losses::bradley_terry;
+/// let mut g = [0.0; 2];
+/// let l = bradley_terry(&[0.0, 0.0], &[0, 1], &mut g);
+/// assert!((l - std::f64::consts::LN_2).abs() < 1e-12);
+/// assert!(g[0] > 0.0 && g[1] < 0.0); // push the better one up
+/// ```
+pub fn bradley_terry(returns: &[f64], classes: &[u32], grad: &mut [f64]) -> f64 {
+    grad.iter_mut().for_each(|g| *g = 0.0);
+    let n = returns.len();
+    let mut pairs = 0usize;
+    let mut loss = 0.0;
+    for i in 0..n {
+        for j in 0..n {
+            if classes[i] < classes[j] {
+                // j preferred: −log σ(R_j − R_i) = softplus(R_i − R_j).
+                let z = returns[i] - returns[j];
+                loss += softplus(z);
+                let s = sigmoid(z);
+                grad[i] += s;
+                grad[j] -= s;
+                pairs += 1;
+            }
+        }
+    }
+    if pairs == 0 {
+        return 0.0;
+    }
+    let inv = 1.0 / pairs as f64;
+    grad.iter_mut().for_each(|g| *g *= inv);
+    loss * inv
+}

@@ -1,0 +1,3 @@
+//! Built-in simulators that make rated data with nothing but this crate.
+
+pub mod arm;

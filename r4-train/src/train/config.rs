@@ -1,0 +1,308 @@
+//! Training settings, validated in one place.
+
+use serde::Serialize;
+
+use r4_infer::SoftRankKind;
+
+/// Largest group (classes × trajectories per class) the PAV workspace holds.
+pub const MAX_GROUP: usize = 256;
+
+/// The default Sinkhorn strength: best of 0.003–0.3 on the built-in arm
+/// (test TAC 0.888 at 0.01 against 0.83 at 0.1 and 0.81 at 0.3).
+pub const SINKHORN_EPS: f64 = 0.01;
+
+/// Training settings.
+///
+/// `Default` is the R4 paper's recipe (PAV L2 soft rank with ε = 1, 64 groups
+/// of one trajectory per class, 100-100 ReLU MLP, Adam 3e-4, 1500 steps,
+/// undiscounted returns) with one change measured on the MuJoCo Reacher and
+/// Hopper data: an ensemble of 4 members that differ in seed (initialisation
+/// and sampling) but all see every trajectory. Test tau-b over seeds 0–2, and
+/// wall-clock on 2 cores:
+///
+/// | | Reacher | Hopper |
+/// |---|---|---|
+/// | paper recipe (1 member), r4 | 0.888–0.895, 8 s | 0.929–0.936, 3 s |
+/// | 5 members, class-stratified bootstrap | — | 0.939–0.941 |
+/// | 5 members, all data | 0.907–0.908, 33 s | 0.945–0.947, 13 s |
+/// | **4 members, all data (default)** | **0.908–0.911, 23 s** | **0.943–0.946, 9 s** |
+///
+/// Four members keep two cores evenly busy (members train in parallel, one
+/// thread each).
+///
+/// [`TrainConfig::paper`] is the single-member recipe. [`TrainConfig::validate`]
+/// checks every field; [`train`](crate::train::train) and
+/// [`OnlineLearner::new`](crate::online::OnlineLearner::new) call it.
+///
+/// ```
+/// use r4_train::train::{ConfigError, TrainConfig};
+/// assert!(TrainConfig::default().validate().is_ok());
+/// let bad = TrainConfig { steps: 0, ..TrainConfig::default() };
+/// assert_eq!(bad.validate().unwrap_err().field(), "steps");
+/// ```
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TrainConfig {
+    /// The loss: R4's rMSE over soft ranks, or a baseline.
+    pub loss: Loss,
+    /// Optimiser steps per member.
+    pub steps: usize,
+    /// Groups per step.
+    pub batch: usize,
+    /// Adam learning rate.
+    pub lr: f32,
+    /// Hidden widths (empty: linear reward).
+    pub hidden: Vec<usize>,
+    /// L2 penalty λ on all parameters.
+    pub l2: f32,
+    /// Soft-rank operator.
+    pub soft_rank: SoftRankKind,
+    /// Soft-rank strength ε.
+    pub eps: f64,
+    /// Z-score each group's returns before ranking.
+    pub zscore: bool,
+    /// Trajectories per class in a group (targets are mid-ranks).
+    pub per_class: usize,
+    /// Discount of predicted returns.
+    pub gamma: f64,
+    /// Use only the state as input.
+    pub state_only: bool,
+    /// Normalise inputs with the training data's mean and std.
+    pub normalize: bool,
+    /// Ensemble members.
+    pub ensemble: usize,
+    /// Train each member on a class-stratified bootstrap resample (bagging;
+    /// only with more than one member). Off by default: on 400 trajectories it
+    /// measured worse than giving every member all the data.
+    pub bootstrap: bool,
+    /// Base seed.
+    pub seed: u64,
+    /// Worker threads (0: all cores).
+    pub threads: usize,
+    /// Fraction of the data held out (stratified) for checkpoint selection.
+    pub val_frac: f64,
+    /// Evaluate every this many steps.
+    pub eval_every: usize,
+    /// Stop a member after this many evaluations without improvement (needs
+    /// `val_frac > 0`).
+    pub patience: Option<usize>,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        Self {
+            loss: Loss::Rmse,
+            steps: 1500,
+            batch: 64,
+            lr: 3e-4,
+            hidden: vec![100, 100],
+            l2: 0.0,
+            soft_rank: SoftRankKind::PavL2,
+            eps: 1.0,
+            zscore: false,
+            per_class: 1,
+            gamma: 1.0,
+            state_only: false,
+            normalize: true,
+            ensemble: 4,
+            bootstrap: false,
+            seed: 0,
+            threads: 0,
+            val_frac: 0.0,
+            eval_every: 100,
+            patience: None,
+        }
+    }
+}
+
+/// The training loss.
+///
+/// Every loss sees the same labels per step: `batch` groups of `per_class`
+/// trajectories of every class (RbRL draws the same number uniformly instead,
+/// as its paper does, so class shares vary from batch to batch).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum Loss {
+    /// R4: ranking mean squared error over differentiable soft ranks.
+    Rmse,
+    /// Rating-based RL (White et al., AAAI 2024): see [`crate::losses::rbrl`].
+    Rbrl,
+    /// Bradley–Terry on preferences derived from the ratings (every
+    /// cross-class pair in a group): see [`crate::losses::bradley_terry`].
+    BradleyTerry,
+}
+
+/// A setting that is out of range or contradicts another. Messages name the
+/// [`TrainConfig`] field; front ends map [`ConfigError::field`] to their own
+/// names (the `r4` command prints `--steps` for `steps`).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum ConfigError {
+    /// A number outside its range.
+    #[error("`{field}` is {value}, but must be {expected}")]
+    OutOfRange {
+        /// The field.
+        field: &'static str,
+        /// Its value.
+        value: f64,
+        /// The allowed range, in words.
+        expected: &'static str,
+    },
+    /// More hidden layers than a model file holds.
+    #[error("`hidden` has {layers} layers, at most {max} are supported")]
+    TooManyLayers {
+        /// Layers asked for.
+        layers: usize,
+        /// The limit.
+        max: usize,
+    },
+    /// A hidden width of 0 or above the limit.
+    #[error("`hidden` layer {layer} has width {width}, which must be in 1..={max}")]
+    HiddenWidth {
+        /// 1-based layer.
+        layer: usize,
+        /// Its width.
+        width: usize,
+        /// The limit.
+        max: usize,
+    },
+    /// A setting that only takes effect with another one.
+    #[error("`{field}` has no effect without {needs}")]
+    Requires {
+        /// The setting given.
+        field: &'static str,
+        /// What it needs, in words.
+        needs: &'static str,
+    },
+}
+
+impl ConfigError {
+    /// The [`TrainConfig`] field (or online setting) at fault.
+    pub fn field(&self) -> &'static str {
+        match self {
+            Self::OutOfRange { field, .. } | Self::Requires { field, .. } => field,
+            Self::TooManyLayers { .. } | Self::HiddenWidth { .. } => "hidden",
+        }
+    }
+}
+
+/// `Err(OutOfRange)` unless `ok`.
+pub(crate) fn check(
+    ok: bool,
+    field: &'static str,
+    value: f64,
+    expected: &'static str,
+) -> Result<(), ConfigError> {
+    if ok {
+        Ok(())
+    } else {
+        Err(ConfigError::OutOfRange {
+            field,
+            value,
+            expected,
+        })
+    }
+}
+
+impl TrainConfig {
+    /// The R4 paper's recipe exactly: one member.
+    pub fn paper() -> Self {
+        Self {
+            ensemble: 1,
+            ..Self::default()
+        }
+    }
+
+    /// Checks every field against its range and against what the model file
+    /// can store (ε, learning rate and L2 are stored as `f32`).
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let f32_ok = |v: f64| (v as f32).is_finite();
+        check(self.steps >= 1, "steps", self.steps as f64, "at least 1")?;
+        check(self.batch >= 1, "batch", self.batch as f64, "at least 1")?;
+        check(
+            self.lr.is_finite() && self.lr > 0.0,
+            "lr",
+            self.lr as f64,
+            "a positive number",
+        )?;
+        check(
+            self.l2.is_finite() && self.l2 >= 0.0,
+            "l2",
+            self.l2 as f64,
+            "a non-negative number",
+        )?;
+        check(
+            self.eps.is_finite() && f32_ok(self.eps) && self.eps as f32 > 0.0,
+            "eps",
+            self.eps,
+            "a positive number that fits in f32 (about 1.2e-38 to 3.4e38)",
+        )?;
+        check(
+            self.gamma.is_finite() && (0.0..=1.0).contains(&self.gamma),
+            "gamma",
+            self.gamma,
+            "in [0, 1]",
+        )?;
+        if self.hidden.len() > r4_core::mlp::MAX_HIDDEN_LAYERS {
+            return Err(ConfigError::TooManyLayers {
+                layers: self.hidden.len(),
+                max: r4_core::mlp::MAX_HIDDEN_LAYERS,
+            });
+        }
+        if let Some(l) = self
+            .hidden
+            .iter()
+            .position(|&h| h == 0 || h > r4_core::mlp::MAX_WIDTH)
+        {
+            return Err(ConfigError::HiddenWidth {
+                layer: l + 1,
+                width: self.hidden[l],
+                max: r4_core::mlp::MAX_WIDTH,
+            });
+        }
+        check(
+            (1..=r4_infer::MAX_MEMBERS as usize).contains(&self.ensemble),
+            "ensemble",
+            self.ensemble as f64,
+            "in 1..=256",
+        )?;
+        check(
+            (1..=MAX_GROUP).contains(&self.per_class),
+            "per_class",
+            self.per_class as f64,
+            "in 1..=256",
+        )?;
+        check(
+            (0.0..0.95).contains(&self.val_frac),
+            "val_frac",
+            self.val_frac,
+            "in [0, 0.95)",
+        )?;
+        check(
+            self.eval_every >= 1,
+            "eval_every",
+            self.eval_every as f64,
+            "at least 1",
+        )?;
+        if let Some(p) = self.patience {
+            check(p >= 1, "patience", p as f64, "at least 1")?;
+            if self.val_frac <= 0.0 {
+                return Err(ConfigError::Requires {
+                    field: "patience",
+                    needs: "a validation split (`val_frac` > 0)",
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The seed of ensemble member `member`: one derivation for every trainer
+/// (batch and online), so member `k` starts the same everywhere.
+///
+/// ```
+/// use r4_train::train::member_seed;
+/// assert_eq!(member_seed(7, 0), 7);
+/// assert_ne!(member_seed(7, 1), member_seed(7, 2));
+/// ```
+pub fn member_seed(seed: u64, member: usize) -> u64 {
+    seed.wrapping_add((member as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15))
+}

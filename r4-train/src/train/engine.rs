@@ -1,0 +1,297 @@
+//! One batched loss-and-gradient evaluation: the heart of a training step.
+//!
+//! Given the trajectories of one step (group after group), the engine gathers
+//! the steps of each *unique* trajectory once (no padding), runs the network
+//! over them with faer matrix products split across threads by trajectory,
+//! forms the returns `G(T) = Σ_t γ^t f(s_t, a_t)` (f64), applies the loss per
+//! group, and back-propagates `∂L/∂G · γ^t`, summing the threads' gradients
+//! in a fixed order (so the result depends on the thread count, never on
+//! timing).
+
+use r4_core::MlpShape;
+use r4_core::loss::{rmse, rmse_scratch_len};
+use r4_core::softrank::{Pav, Regularization, Sinkhorn, SinkhornConfig, SoftRanker};
+use r4_infer::SoftRankKind;
+
+use super::config::{Loss, MAX_GROUP, TrainConfig};
+use super::error::TrainError;
+use super::net::{self, Tape};
+use crate::data::Dataset;
+
+enum Ranker {
+    Pav(Box<Pav<MAX_GROUP>>),
+    Sinkhorn(Vec<f64>, SinkhornConfig),
+}
+
+impl Ranker {
+    fn new(kind: SoftRankKind, eps: f64, n: usize) -> Result<Self, TrainError> {
+        Ok(match kind {
+            SoftRankKind::PavL2 => Self::Pav(Box::new(Pav::new(eps, Regularization::L2)?)),
+            SoftRankKind::PavKl => Self::Pav(Box::new(Pav::new(eps, Regularization::Kl)?)),
+            _ => {
+                let cfg = SinkhornConfig::with_eps(eps);
+                let mut w = vec![0.0; Sinkhorn::work_len(n)];
+                Sinkhorn::new(cfg, &mut w)?;
+                Self::Sinkhorn(w, cfg)
+            }
+        })
+    }
+
+    fn rmse(
+        &mut self,
+        x: &[f64],
+        t: &[f64],
+        zscore: bool,
+        scratch: &mut [f64],
+        g: &mut [f64],
+    ) -> f64 {
+        let r = match self {
+            Self::Pav(p) => rmse(&mut **p, x, t, zscore, scratch, g),
+            Self::Sinkhorn(w, cfg) => match Sinkhorn::new(*cfg, w) {
+                Ok(mut s) => rmse(&mut s as &mut dyn SoftRanker, x, t, zscore, scratch, g),
+                Err(e) => Err(e),
+            },
+        };
+        // Returns are finite (finite inputs and weights); a failure means the
+        // network diverged: contribute no gradient rather than NaN.
+        r.unwrap_or_else(|_| {
+            g.iter_mut().for_each(|v| *v = 0.0);
+            f64::NAN
+        })
+    }
+}
+
+/// One batched loss-and-gradient evaluation: the heart of a training step,
+/// reusable (and finite-difference tested) on its own.
+pub struct StepEngine<'a> {
+    loss: Loss,
+    shape: MlpShape,
+    ds: &'a Dataset,
+    x: &'a [f32],
+    gamma: f64,
+    zscore: bool,
+    group: usize,
+    targets: Vec<f64>,
+    ranker: Ranker,
+    scratch: Vec<f64>,
+    gbuf: Vec<f64>,
+    xr: Vec<f64>,
+    slot: Vec<usize>,
+    unique: Vec<usize>,
+    seg: Vec<usize>,
+    xb: Vec<f32>,
+    y: Vec<f32>,
+    dy: Vec<f32>,
+    tapes: Vec<Tape>,
+    grads: Vec<Vec<f32>>,
+}
+
+impl<'a> StepEngine<'a> {
+    /// An engine over `ds` (with `x` its normalised inputs) for groups of
+    /// `targets.len()` trajectories, using `threads` threads.
+    pub fn new(
+        shape: MlpShape,
+        ds: &'a Dataset,
+        x: &'a [f32],
+        cfg: &TrainConfig,
+        targets: Vec<f64>,
+        threads: usize,
+    ) -> Result<Self, TrainError> {
+        let n = targets.len();
+        if n > MAX_GROUP {
+            return Err(TrainError::GroupTooLarge {
+                classes: ds.num_classes,
+                per_class: cfg.per_class,
+                max: MAX_GROUP,
+            });
+        }
+        let threads = threads.max(1);
+        Ok(Self {
+            loss: cfg.loss,
+            shape,
+            ds,
+            x,
+            gamma: cfg.gamma,
+            zscore: cfg.zscore,
+            group: n,
+            targets,
+            ranker: Ranker::new(cfg.soft_rank, cfg.eps, n)?,
+            scratch: vec![0.0; rmse_scratch_len(n)],
+            gbuf: vec![0.0; n],
+            xr: vec![0.0; n],
+            slot: vec![usize::MAX; ds.len()],
+            unique: Vec::new(),
+            seg: Vec::new(),
+            xb: Vec::new(),
+            y: Vec::new(),
+            dy: Vec::new(),
+            tapes: (0..threads).map(|_| Tape::default()).collect(),
+            grads: (0..threads)
+                .map(|_| vec![0.0; shape.param_count()])
+                .collect(),
+        })
+    }
+
+    /// The mean loss over the groups in `picks` (trajectory indices, group
+    /// after group, in class order) and its gradient w.r.t. `params` (the L2
+    /// penalty is not included; the optimiser adds it). For [`Loss::Rbrl`]
+    /// `picks` is one batch of any length.
+    pub fn loss_grad(&mut self, params: &[f32], picks: &[usize]) -> (f64, &mut [f32]) {
+        let d = self.shape.inputs();
+        self.gather(picks);
+        let rows = *self.seg.last().unwrap_or(&0);
+        self.y.resize(rows, 0.0);
+        let cuts = chunk_cuts(&self.seg, self.tapes.len());
+        let shape = self.shape;
+        let shape = &shape;
+        let xb = &self.xb;
+        // Forward, each thread over its own rows.
+        let mut parts = Vec::with_capacity(cuts.len());
+        let mut rest = &mut self.y[..];
+        for (&c, tape) in cuts.iter().zip(self.tapes.iter_mut()) {
+            let (head, tail) = rest.split_at_mut(c.1 - c.0);
+            parts.push((c, tape, head));
+            rest = tail;
+        }
+        crate::par::for_each_mut(&mut parts, cuts.len(), |_, ((r0, r1), tape, yc)| {
+            net::forward(shape, params, &xb[*r0 * d..*r1 * d], *r1 - *r0, yc, tape)
+        });
+        drop(parts);
+        let returns: Vec<f64> = (0..self.unique.len())
+            .map(|k| {
+                r4_core::returns::discounted_return(
+                    &self.y[self.seg[k]..self.seg[k + 1]],
+                    self.gamma,
+                )
+            })
+            .collect();
+        let (loss, d_ret) = self.return_gradient(picks, &returns);
+        self.dy.resize(rows, 0.0);
+        // Contributions 1e-10 below the largest are far below f32 precision of
+        // the parameter gradients they are summed into; dropping them keeps
+        // the backward pass out of subnormal arithmetic (which saturated
+        // losses such as Bradley–Terry's otherwise reach).
+        let floor = 1e-10 * d_ret.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        for (k, &dr) in d_ret.iter().enumerate() {
+            let mut w = if dr.abs() < floor { 0.0 } else { dr };
+            for v in &mut self.dy[self.seg[k]..self.seg[k + 1]] {
+                *v = w as f32;
+                w *= self.gamma;
+            }
+        }
+        // Backward, each thread into its own gradient buffer.
+        let (xb, dy) = (&self.xb, &self.dy);
+        let mut parts: Vec<_> = cuts
+            .iter()
+            .zip(self.tapes.iter_mut())
+            .zip(self.grads.iter_mut())
+            .map(|((&c, tape), grad)| (c, tape, grad))
+            .collect();
+        crate::par::for_each_mut(&mut parts, cuts.len(), |_, ((r0, r1), tape, grad)| {
+            grad.iter_mut().for_each(|v| *v = 0.0);
+            net::backward(
+                shape,
+                params,
+                &xb[*r0 * d..*r1 * d],
+                &dy[*r0..*r1],
+                tape,
+                grad,
+            )
+        });
+        drop(parts);
+        let (first, rest) = self.grads.split_at_mut(1);
+        for g in rest.iter() {
+            for (a, b) in first[0].iter_mut().zip(g) {
+                *a += b;
+            }
+        }
+        for &u in &self.unique {
+            self.slot[u] = usize::MAX;
+        }
+        (loss, &mut first[0])
+    }
+
+    /// Collects the inputs of each distinct trajectory of `picks` once.
+    fn gather(&mut self, picks: &[usize]) {
+        let d = self.shape.inputs();
+        self.unique.clear();
+        self.unique.extend_from_slice(picks);
+        self.unique.sort_unstable();
+        self.unique.dedup();
+        self.seg.clear();
+        self.seg.push(0);
+        self.xb.clear();
+        for (k, &u) in self.unique.iter().enumerate() {
+            self.slot[u] = k;
+            let (a, b) = (self.ds.offsets[u], self.ds.offsets[u + 1]);
+            self.xb.extend_from_slice(&self.x[a * d..b * d]);
+            self.seg.push(self.seg[k] + b - a);
+        }
+    }
+
+    /// The loss of `picks` given the unique trajectories' `returns`, and its
+    /// gradient with respect to each unique return.
+    fn return_gradient(&mut self, picks: &[usize], returns: &[f64]) -> (f64, Vec<f64>) {
+        let n = self.group;
+        let groups = picks.len() / n.max(1);
+        let mut d_ret = vec![0.0f64; self.unique.len()];
+        let mut loss = 0.0;
+        if self.loss == Loss::Rbrl {
+            let r: Vec<f64> = picks.iter().map(|&t| returns[self.slot[t]]).collect();
+            let c: Vec<u32> = picks.iter().map(|&t| self.ds.ratings[t]).collect();
+            let mut g = vec![0.0; picks.len()];
+            loss = crate::losses::rbrl(&r, &c, self.ds.num_classes, crate::losses::RBRL_K, &mut g);
+            for (&t, &gv) in picks.iter().zip(&g) {
+                d_ret[self.slot[t]] += gv;
+            }
+            return (loss, d_ret);
+        }
+        let mut cls = vec![0u32; n];
+        for g in picks.chunks_exact(n) {
+            for (x, &t) in self.xr.iter_mut().zip(g) {
+                *x = returns[self.slot[t]];
+            }
+            loss += if self.loss == Loss::Rmse {
+                self.ranker.rmse(
+                    &self.xr,
+                    &self.targets,
+                    self.zscore,
+                    &mut self.scratch,
+                    &mut self.gbuf,
+                )
+            } else {
+                for (c, &t) in cls.iter_mut().zip(g) {
+                    *c = self.ds.ratings[t];
+                }
+                crate::losses::bradley_terry(&self.xr, &cls, &mut self.gbuf)
+            };
+            for (&t, &gv) in g.iter().zip(&self.gbuf) {
+                d_ret[self.slot[t]] += gv / groups as f64;
+            }
+        }
+        (loss / groups.max(1) as f64, d_ret)
+    }
+}
+
+/// Row ranges of `threads` chunks that cut only between trajectories
+/// (`seg` holds the trajectories' first rows and the total).
+fn chunk_cuts(seg: &[usize], threads: usize) -> Vec<(usize, usize)> {
+    let rows = *seg.last().unwrap_or(&0);
+    let mut cuts = Vec::with_capacity(threads);
+    let mut start = 0;
+    let mut k = 0;
+    for t in 1..=threads {
+        let target = rows * t / threads;
+        while k + 1 < seg.len() && seg[k] < target {
+            k += 1;
+        }
+        let end = if t == threads {
+            rows
+        } else {
+            seg[k].max(start)
+        };
+        cuts.push((start, end));
+        start = end;
+    }
+    cuts
+}

@@ -1,0 +1,52 @@
+//! Why training could not run.
+
+use super::config::ConfigError;
+
+/// Why training could not run.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum TrainError {
+    /// A setting is out of range.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// Test data whose step sizes differ from the training data's.
+    #[error("test data has {found} {what} values per step, training data {expected}")]
+    TestDims {
+        /// `observation` or `action`.
+        what: &'static str,
+        /// The training data's size.
+        expected: usize,
+        /// The test data's size.
+        found: usize,
+    },
+    /// Actions are inputs but the data has none.
+    #[error("the data has no actions: train on the state only (`state_only`)")]
+    NoActions,
+    /// More network inputs than a layer may have.
+    #[error("{inputs} network inputs exceed the maximum of {max}")]
+    TooManyInputs {
+        /// Inputs per step.
+        inputs: usize,
+        /// The limit.
+        max: usize,
+    },
+    /// Classes × trajectories per class exceed the soft-rank workspace.
+    #[error("a group of {classes} classes × {per_class} per class exceeds {max} trajectories")]
+    GroupTooLarge {
+        /// Rating classes.
+        classes: usize,
+        /// `per_class`.
+        per_class: usize,
+        /// The limit.
+        max: usize,
+    },
+    /// The network shape is invalid.
+    #[error("network shape: {0}")]
+    Shape(#[from] r4_core::MlpError),
+    /// The soft-rank operator rejected its settings.
+    #[error("soft rank: {0}")]
+    SoftRank(#[from] r4_core::SoftRankError),
+    /// The trained model cannot be described by a model file.
+    #[error("model spec: {0}")]
+    Spec(#[from] r4_infer::InferError),
+}

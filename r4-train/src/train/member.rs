@@ -1,0 +1,211 @@
+//! One ensemble member's optimisation: sampling, steps, periodic evaluation,
+//! best-checkpoint keeping and early stopping.
+
+use r4_core::MlpShape;
+use rand::{Rng, RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use super::adam::Adam;
+use super::config::{Loss, TrainConfig, member_seed};
+use super::engine::StepEngine;
+use super::error::TrainError;
+use super::export::EvalPoint;
+use super::inputs::predict_returns;
+use super::net;
+use crate::data::Dataset;
+use crate::metrics::Metrics;
+use crate::sampler::Sampler;
+
+/// Progress reporting hook: called with (member, steps done, message).
+pub type Progress<'a> = &'a (dyn Fn(usize, usize, &str) + Sync);
+
+/// Everything the members share.
+pub(crate) struct Shared<'a> {
+    pub cfg: &'a TrainConfig,
+    pub shape: MlpShape,
+    pub train: &'a Dataset,
+    pub x_train: &'a [f32],
+    pub val: Option<(&'a Dataset, &'a [f32])>,
+    pub test: Option<(&'a Dataset, &'a [f32])>,
+}
+
+/// What one member's training produced.
+pub(crate) struct MemberOut {
+    pub params: Vec<f32>,
+    pub best_step: usize,
+    pub history: Vec<EvalPoint>,
+    pub steps_taken: usize,
+}
+
+/// The state a member carries from step to step: parameters, optimiser and
+/// sampling stream. The batch trainer and the online learner both start
+/// members here, so member `k` of a seed starts identically in both.
+#[derive(Debug, Clone)]
+pub(crate) struct MemberState {
+    pub params: Vec<f32>,
+    pub adam: Adam,
+    pub rng: ChaCha8Rng,
+}
+
+impl MemberState {
+    pub fn new(cfg: &TrainConfig, shape: &MlpShape, member: usize) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(member_seed(cfg.seed, member));
+        let params = net::init_params(shape, &mut rng);
+        Self {
+            adam: Adam::new(params.len(), cfg.lr, cfg.l2),
+            params,
+            rng,
+        }
+    }
+
+    /// One optimiser step on the trajectories `indices` (positions in the
+    /// engine's dataset) drawn by `sampler`; returns the step's loss.
+    pub fn step(
+        &mut self,
+        cfg: &TrainConfig,
+        sampler: &Sampler,
+        indices: Option<&[usize]>,
+        n: usize,
+        engine: &mut StepEngine<'_>,
+        picks: &mut Vec<usize>,
+    ) -> f64 {
+        sample_picks(cfg, sampler, n, &mut self.rng, picks);
+        if let Some(idx) = indices {
+            for p in picks.iter_mut() {
+                *p = idx[*p];
+            }
+        }
+        let (loss, grad) = engine.loss_grad(&self.params, picks);
+        self.adam.step(&mut self.params, grad);
+        loss
+    }
+}
+
+/// Trains member `member` on the trajectories `indices` of the shared
+/// training set with `threads` threads.
+pub(crate) fn train_member(
+    sh: &Shared<'_>,
+    member: usize,
+    indices: &[usize],
+    threads: usize,
+    progress: Progress<'_>,
+) -> Result<MemberOut, TrainError> {
+    let cfg = sh.cfg;
+    let mut state = MemberState::new(cfg, &sh.shape, member);
+    let ratings: Vec<u32> = indices.iter().map(|&i| sh.train.ratings[i]).collect();
+    let sampler = Sampler::new(&ratings, sh.train.num_classes, cfg.per_class);
+    let mut engine = StepEngine::new(
+        sh.shape,
+        sh.train,
+        sh.x_train,
+        cfg,
+        sampler.targets(),
+        threads,
+    )?;
+    let gamma = cfg.gamma;
+    let mut picks = Vec::new();
+    let mut history = Vec::new();
+    let mut best = (f64::NEG_INFINITY, 0usize, state.params.clone());
+    let mut since_best = 0usize;
+    let mut loss_acc = (0.0f64, 0usize);
+    let mut steps_taken = 0;
+    for step in 1..=cfg.steps {
+        let loss = state.step(
+            cfg,
+            &sampler,
+            Some(indices),
+            indices.len(),
+            &mut engine,
+            &mut picks,
+        );
+        if loss.is_finite() {
+            loss_acc.0 += loss;
+            loss_acc.1 += 1;
+        }
+        steps_taken = step;
+
+        if step % cfg.eval_every.max(1) == 0 || step == cfg.steps {
+            let params = &state.params;
+            let eval = |set: Option<(&Dataset, &[f32])>| {
+                set.map(|(ds, x)| {
+                    Metrics::of(&predict_returns(&sh.shape, params, ds, x, gamma), ds)
+                })
+            };
+            let val = eval(sh.val);
+            let test = eval(sh.test);
+            let mean_loss = if loss_acc.1 > 0 {
+                loss_acc.0 / loss_acc.1 as f64
+            } else {
+                f64::NAN
+            };
+            loss_acc = (0.0, 0);
+            progress(member, step, &progress_message(mean_loss, val, test));
+            history.push(EvalPoint {
+                member,
+                step,
+                loss: mean_loss,
+                val,
+                test,
+            });
+            if let Some(score) = val.and_then(|m| m.pairwise_accuracy) {
+                if score > best.0 {
+                    best = (score, step, state.params.clone());
+                    since_best = 0;
+                } else {
+                    since_best += 1;
+                    if cfg.patience.is_some_and(|p| since_best >= p) {
+                        break;
+                    }
+                }
+            }
+        } else {
+            progress(member, step, "");
+        }
+    }
+    let (params, best_step) = if sh.val.is_some() && best.0.is_finite() {
+        (best.2, best.1)
+    } else {
+        (state.params, steps_taken)
+    };
+    Ok(MemberOut {
+        params,
+        best_step,
+        history,
+        steps_taken,
+    })
+}
+
+fn progress_message(loss: f64, val: Option<Metrics>, test: Option<Metrics>) -> String {
+    let mut msg = format!("loss {loss:.4}");
+    if let Some(v) = val.and_then(|m| m.pairwise_accuracy) {
+        msg += &format!(" val-acc {v:.4}");
+    }
+    if let Some(t) = test {
+        if let Some(a) = t.pairwise_accuracy {
+            msg += &format!(" test-acc {a:.4}");
+        }
+        if let Some(tau) = t.tau_b {
+            msg += &format!(" test-tau {tau:.4}");
+        }
+    }
+    msg
+}
+
+/// One step's trajectory picks (positions in the sampler's ratings): class-
+/// stratified groups, or for RbRL the same number drawn uniformly.
+fn sample_picks(
+    cfg: &TrainConfig,
+    sampler: &Sampler,
+    n: usize,
+    rng: &mut impl Rng,
+    picks: &mut Vec<usize>,
+) {
+    if cfg.loss == Loss::Rbrl {
+        picks.clear();
+        for _ in 0..cfg.batch * sampler.group_size() {
+            picks.push(rng.random_range(0..n));
+        }
+    } else {
+        sampler.sample(rng, cfg.batch, picks);
+    }
+}

@@ -1,0 +1,48 @@
+//! The R4 trainer: class-stratified groups, predicted returns, rMSE through a
+//! soft rank, Adam; ensembles; validation-based checkpointing.
+//!
+//! ```text
+//! TrainConfig ─validate─> train (ensemble.rs)
+//!   ├─ split.rs     held-out split, bootstrap resamples
+//!   ├─ inputs.rs    [s, a] rows, normalisation (frozen into the model)
+//!   ├─ member.rs    per member: Sampler ─> StepEngine ─> Adam, evaluation, best checkpoint
+//!   │    └─ engine.rs  one step: unique trajectories ─> net.rs (faer) ─> returns ─> loss ─> gradient
+//!   └─ export.rs    Trained: spec (output scale), parameters, history ─> r4_infer::save
+//! ```
+//!
+//! One step of one member:
+//!
+//! 1. draw `batch` groups (one trajectory per class per group by default);
+//! 2. gather the steps of each *unique* trajectory once (no padding) and run
+//!    the network over all of them with faer matrix products, split across
+//!    threads by trajectory;
+//! 3. returns `G(T) = Σ_t γ^t f(s_t, a_t)` (f64), per group the rMSE of the
+//!    soft ranks of its returns against the class targets (r4-core);
+//! 4. back-propagate `∂L/∂G · γ^t` through the network, sum the threads'
+//!    gradients in a fixed order, take an Adam step.
+//!
+//! The same seed, data, settings and thread count give the same model, bit
+//! for bit.
+
+pub mod adam;
+mod config;
+mod engine;
+mod ensemble;
+mod error;
+mod export;
+mod inputs;
+mod member;
+pub mod net;
+mod split;
+
+pub(crate) use config::check;
+pub use config::{ConfigError, Loss, MAX_GROUP, SINKHORN_EPS, TrainConfig, member_seed};
+pub use engine::StepEngine;
+pub use ensemble::train;
+pub use error::TrainError;
+pub use export::{EvalPoint, Trained};
+pub(crate) use export::{SpecInputs, model_spec};
+pub use inputs::{inputs, normalization, predict_returns, step_inputs};
+pub(crate) use member::MemberState;
+pub use member::Progress;
+pub use split::{bootstrap, stratified_split};
