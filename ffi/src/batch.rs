@@ -10,6 +10,10 @@
 
 use r4_infer::{InferError, Model};
 
+use crate::boundary::{count, guard, non_null, slice};
+use crate::status::r4_status::{self, *};
+use crate::storage::{model_ref, r4_model};
+
 /// A build of the batch loop.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Isa {
@@ -106,4 +110,50 @@ pub fn rewards_with(
 /// Rewards of `out.len()` rows with [`Isa::best`].
 pub fn rewards(m: &Model<'_>, obs: &[f32], act: &[f32], out: &mut [f32]) -> Result<(), InferError> {
     rewards_with(Isa::best(), m, obs, act, out)
+}
+
+/// Rewards for `rows` rows (replay-buffer relabeling): `obs` is row-major
+/// `[rows, obs_dim]`, `act` `[rows, act_dim]` (NULL for a state-only model),
+/// `out` receives `rows` rewards. Uses the widest vector unit the CPU has
+/// (AVX-512 / AVX2, detected at run time) and gives the same bits as
+/// `r4_reward` row by row. Inputs are all checked before anything is written;
+/// only a reward that overflows to infinity (`R4_NON_FINITE_INPUT`) can stop
+/// the batch after some rows of `out` were written.
+///
+/// Real-time safe: no allocation, lock or system call.
+///
+/// # Safety
+/// `model` must be a live model; the arrays must hold the stated sizes;
+/// `out` must have room for `rows` floats.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn r4_reward_batch(
+    model: *const r4_model,
+    obs: *const f32,
+    act: *const f32,
+    rows: usize,
+    out: *mut f32,
+) -> r4_status {
+    guard(|| {
+        // SAFETY: per the contract.
+        let m = unsafe { model_ref(model) }?.model();
+        let (no, na) = (
+            count::<f32>(rows, m.obs_dim())?,
+            count::<f32>(rows, m.act_dim())?,
+        );
+        count::<f32>(rows, 1)?;
+        non_null([out.is_null() && rows > 0])?;
+        // SAFETY: the caller guarantees the stated sizes.
+        let (o, a) = unsafe { (slice(obs, no)?, slice(act, na)?) };
+        if rows == 0 {
+            return Ok(());
+        }
+        // Validate every input first so that `out` is untouched on error.
+        if o.iter().chain(a).any(|v| !v.is_finite()) {
+            return Err(R4_NON_FINITE_INPUT);
+        }
+        // SAFETY: `out` is non-null with room for `rows` floats per the
+        // contract, and `rows` floats span at most isize::MAX bytes (checked).
+        let dst = unsafe { std::slice::from_raw_parts_mut(out, rows) };
+        Ok(rewards(&m, o, a, dst)?)
+    })
 }

@@ -9,7 +9,7 @@
 //!
 //! ```text
 //!  (s_t, a_t) ──> Mlp::forward ──> f(s_t, a_t)            per-step reward (f32)
-//!                   │  Mlp::backward  ∂f/∂θ               (trainer reuses it)
+//!                   │  Mlp::backward  ∂f/∂θ  (the reference r4-train's batched backward is tested against)
 //!                   v
 //!  f(s_0..s_{L-1}) ──> returns::discounted_return ──> G(T) (f64)
 //!                                        │ ∂G/∂f_t = γ^t
@@ -22,7 +22,8 @@
 //!
 //! * [`mlp`]: a fixed-size multilayer perceptron (`Mlp<I, H, L, P>`, const
 //!   generics) with input normalisation and output scale folded in, forward for
-//!   one sample, backward into a flat gradient; plus the same forward over a
+//!   one sample, backward into a flat gradient (the reference gradient that
+//!   r4-train's batched faer backward pass is tested against); plus the same forward over a
 //!   runtime shape ([`mlp::MlpShape`]) for models whose size is only known when
 //!   a file arrives.
 //! * [`softrank`]: differentiable soft ranks, 0-based: the permutahedron

@@ -58,7 +58,6 @@ pub mod online;
 pub mod par;
 #[cfg(feature = "plot")]
 pub mod plot;
-mod rng;
 pub mod sampler;
 pub mod sim;
 pub mod train;

@@ -1,5 +1,6 @@
 //! Perturbations of a dataset's ratings: label noise and re-rating.
 
+use rand::seq::SliceRandom;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -15,7 +16,7 @@ pub fn add_noise(ds: &Dataset, eta: f64, seed: u64) -> Dataset {
     let m = ((eta.clamp(0.0, 1.0) * n as f64).round() as usize).min(n);
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x4E01_5E00);
     let mut idx: Vec<usize> = (0..n).collect();
-    crate::rng::shuffle(&mut idx, &mut rng);
+    idx.shuffle(&mut rng);
     for &i in &idx[..m] {
         let c = out.ratings[i];
         let up = rng.random_range(0..2u32) == 1;

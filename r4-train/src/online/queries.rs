@@ -1,6 +1,7 @@
 //! Which windows to ask the teacher about.
 
 use rand::RngExt;
+use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 
 use super::{OnlineLearner, QueryStrategy};
@@ -185,7 +186,7 @@ fn draw(rng: &mut ChaCha8Rng, pool: &[usize], m: usize) -> Vec<usize> {
     }
     while out.len() < m {
         let mut p = pool.to_vec();
-        crate::rng::shuffle(&mut p, rng);
+        p.shuffle(rng);
         out.extend(p.into_iter().take(m - out.len()));
     }
     out

@@ -17,6 +17,7 @@
 
 use rand::{Rng, RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
 
 use crate::data::Dataset;
 
@@ -172,16 +173,10 @@ impl Controller {
         let mut u = [0.0; 2];
         for (k, uk) in u.iter_mut().enumerate() {
             *uk = self.gain * (j[0][k] * e[0] + j[1][k] * e[1]) - self.damping * arm.qd[k];
-            *uk += self.noise * gaussian(rng);
+            *uk += self.noise * rng.sample::<f64, _>(StandardNormal);
         }
         u
     }
-}
-
-fn gaussian(rng: &mut impl Rng) -> f64 {
-    let u: f64 = rng.random_range(f64::MIN_POSITIVE..1.0);
-    let v: f64 = rng.random_range(0.0..1.0);
-    (-2.0 * u.ln()).sqrt() * (2.0 * std::f64::consts::PI * v).cos()
 }
 
 /// `n` rated rollouts of the arm (seeded), rated into `classes` equally

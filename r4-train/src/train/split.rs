@@ -1,6 +1,7 @@
 //! Which trajectories a member trains on: class-stratified held-out splits
 //! and bootstrap resamples.
 
+use rand::seq::SliceRandom;
 use rand::{Rng, RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -28,7 +29,7 @@ pub fn stratified_split(ds: &Dataset, frac: f64, seed: u64) -> (Vec<usize>, Vec<
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed_5b17_u64);
     let (mut train, mut val) = (Vec::new(), Vec::new());
     for mut members in by_class(ds) {
-        crate::rng::shuffle(&mut members, &mut rng);
+        members.shuffle(&mut rng);
         let n_val =
             ((members.len() as f64 * frac).round() as usize).min(members.len().saturating_sub(1));
         val.extend_from_slice(&members[..n_val]);

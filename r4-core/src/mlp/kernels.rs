@@ -1,0 +1,125 @@
+//! The arithmetic of a forward pass, shared by every front end: the dense
+//! ReLU layer, the output dot product, input normalisation, and the one layer
+//! walk that strings them together.
+
+use super::MlpShape;
+
+const BLOCK: usize = 32;
+
+/// `out[k] = relu?(b[k] + Σ_j x[j] * w[j * n_out + k])`, summing `j` in order.
+#[inline(always)]
+pub(crate) fn dense(x: &[f32], w: &[f32], b: &[f32], out: &mut [f32], relu: bool) {
+    let n_out = b.len();
+    let mut c0 = 0;
+    while c0 + BLOCK <= n_out {
+        dense_block::<BLOCK>(x, w, b, out, n_out, c0, relu);
+        c0 += BLOCK;
+    }
+    while c0 + 8 <= n_out {
+        dense_block::<8>(x, w, b, out, n_out, c0, relu);
+        c0 += 8;
+    }
+    while c0 < n_out {
+        dense_block::<1>(x, w, b, out, n_out, c0, relu);
+        c0 += 1;
+    }
+}
+
+#[inline(always)]
+fn dense_block<const C: usize>(
+    x: &[f32],
+    w: &[f32],
+    b: &[f32],
+    out: &mut [f32],
+    n_out: usize,
+    c0: usize,
+    relu: bool,
+) {
+    let mut acc = [0.0f32; C];
+    acc.copy_from_slice(&b[c0..c0 + C]);
+    for (j, &xj) in x.iter().enumerate() {
+        let row = &w[j * n_out + c0..j * n_out + c0 + C];
+        for k in 0..C {
+            acc[k] += xj * row[k];
+        }
+    }
+    if relu {
+        // `a < 0` is false for NaN, so NaN propagates instead of being
+        // silently mapped to zero.
+        for a in acc.iter_mut() {
+            if *a < 0.0 {
+                *a = 0.0;
+            }
+        }
+    }
+    out[c0..c0 + C].copy_from_slice(&acc);
+}
+
+/// `b + w · x` with the documented eight-way partial sums.
+#[inline(always)]
+pub(crate) fn dot_out(x: &[f32], w: &[f32], b: f32) -> f32 {
+    let mut acc = [0.0f32; 8];
+    let mut xc = x.chunks_exact(8);
+    let mut wc = w.chunks_exact(8);
+    for (xs, ws) in (&mut xc).zip(&mut wc) {
+        for k in 0..8 {
+            acc[k] += xs[k] * ws[k];
+        }
+    }
+    for (k, (xv, wv)) in xc.remainder().iter().zip(wc.remainder()).enumerate() {
+        acc[k] += xv * wv;
+    }
+    (((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]))) + b
+}
+
+#[inline(always)]
+pub(crate) fn normalize(x: &[f32], mean: &[f32], inv_std: &[f32], out: &mut [f32]) {
+    for (((o, &xv), &m), &s) in out.iter_mut().zip(x).zip(mean).zip(inv_std) {
+        *o = (xv - m) * s;
+    }
+}
+
+/// The forward pass from a normalised input: hidden layers ping-pong between
+/// `a` and `b` (each at least as wide as the widest hidden layer), then the
+/// output `output_scale * (w_out · h + b_out)`.
+///
+/// The input is `x` when given, else `b[..shape.inputs()]` (so a caller with
+/// two equal buffers needs no third for the input). `record(l, h)` sees each
+/// hidden layer's post-ReLU output. Every front end computes through here, so
+/// their bits agree.
+#[inline(always)]
+pub(crate) fn walk(
+    shape: &MlpShape,
+    params: &[f32],
+    x: Option<&[f32]>,
+    a: &mut [f32],
+    b: &mut [f32],
+    output_scale: f32,
+    mut record: impl FnMut(usize, &[f32]),
+) -> f32 {
+    let mut offset = 0;
+    let mut fan_in = shape.inputs();
+    for (l, &fan_out) in shape.hidden().iter().enumerate() {
+        let w = &params[offset..offset + fan_in * fan_out];
+        let bias = &params[offset + fan_in * fan_out..offset + fan_in * fan_out + fan_out];
+        if l % 2 == 0 {
+            let src = match x {
+                Some(x) if l == 0 => x,
+                _ => &b[..fan_in],
+            };
+            dense(src, w, bias, &mut a[..fan_out], true);
+            record(l, &a[..fan_out]);
+        } else {
+            dense(&a[..fan_in], w, bias, &mut b[..fan_out], true);
+            record(l, &b[..fan_out]);
+        }
+        offset += fan_in * fan_out + fan_out;
+        fan_in = fan_out;
+    }
+    let h = match (shape.depth(), x) {
+        (0, Some(x)) => x,
+        (d, _) if d % 2 == 1 => &a[..fan_in],
+        _ => &b[..fan_in],
+    };
+    output_scale * dot_out(h, &params[offset..offset + fan_in], params[offset + fan_in])
+}

@@ -1,0 +1,141 @@
+//! A runtime-shaped MLP over borrowed slices.
+
+use super::kernels::{normalize, walk};
+use super::{MAX_WIDTH, MlpShape};
+use crate::error::MlpError;
+
+/// A runtime-shaped MLP over borrowed slices (no copy, no allocation).
+///
+/// ```
+/// use r4_core::mlp::{MlpShape, MlpView};
+/// let shape = MlpShape::new(2, &[]).unwrap();            // linear reward
+/// let params = [0.5, -1.0, 0.25];                          // w = (0.5, -1), b = 0.25
+/// let view = MlpView::new(shape, &params, &[0.0, 0.0], &[1.0, 1.0], 1.0).unwrap();
+/// assert_eq!(view.forward(&[2.0, 1.0]).unwrap(), 0.25);
+/// ```
+#[derive(Debug, Clone, Copy)]
+pub struct MlpView<'a> {
+    pub(super) shape: MlpShape,
+    pub(super) params: &'a [f32],
+    pub(super) mean: &'a [f32],
+    pub(super) inv_std: &'a [f32],
+    pub(super) output_scale: f32,
+}
+
+fn check_finite(what: &'static str, v: &[f32]) -> Result<(), MlpError> {
+    match v.iter().position(|x| !x.is_finite()) {
+        Some(index) => Err(MlpError::NonFinite { what, index }),
+        None => Ok(()),
+    }
+}
+
+fn check_len(what: &'static str, expected: usize, found: usize) -> Result<(), MlpError> {
+    if expected == found {
+        Ok(())
+    } else {
+        Err(MlpError::LengthMismatch {
+            what,
+            expected,
+            found,
+        })
+    }
+}
+
+impl<'a> MlpView<'a> {
+    /// Checks every length against `shape` and that every value is finite:
+    /// O(parameters). Use [`Self::with_lengths_checked`] on a hot path over
+    /// parameters already validated.
+    pub fn new(
+        shape: MlpShape,
+        params: &'a [f32],
+        mean: &'a [f32],
+        inv_std: &'a [f32],
+        output_scale: f32,
+    ) -> Result<Self, MlpError> {
+        let v = Self::with_lengths_checked(shape, params, mean, inv_std, output_scale)?;
+        v.check_finite()?;
+        Ok(v)
+    }
+
+    /// Checks lengths only (O(1)); non-finite values then propagate to the
+    /// output instead of being reported. [`Self::check_finite`] does the rest.
+    pub fn with_lengths_checked(
+        shape: MlpShape,
+        params: &'a [f32],
+        mean: &'a [f32],
+        inv_std: &'a [f32],
+        output_scale: f32,
+    ) -> Result<Self, MlpError> {
+        check_len("parameters", shape.param_count(), params.len())?;
+        check_len("input mean", shape.inputs(), mean.len())?;
+        check_len("input inverse std", shape.inputs(), inv_std.len())?;
+        Ok(Self {
+            shape,
+            params,
+            mean,
+            inv_std,
+            output_scale,
+        })
+    }
+
+    /// Errors on the first NaN or infinite parameter, normalisation value or
+    /// output scale.
+    pub fn check_finite(&self) -> Result<(), MlpError> {
+        check_finite("parameters", self.params)?;
+        check_finite("input mean", self.mean)?;
+        check_finite("input inverse std", self.inv_std)?;
+        check_finite("output scale", &[self.output_scale])
+    }
+
+    /// The shape.
+    pub const fn shape(&self) -> &MlpShape {
+        &self.shape
+    }
+
+    /// The flat parameters.
+    pub const fn params(&self) -> &'a [f32] {
+        self.params
+    }
+
+    /// The output scale.
+    pub const fn output_scale(&self) -> f32 {
+        self.output_scale
+    }
+
+    /// Evaluates the model on one input; `Err` only when `x` has the wrong length.
+    ///
+    /// Scratch lives on the stack, sized to the widest layer (at most two
+    /// buffers of [`MAX_WIDTH`] `f32`).
+    #[inline(always)]
+    pub fn forward(&self, x: &[f32]) -> Result<f32, MlpError> {
+        check_len("input", self.shape.inputs(), x.len())?;
+        let widest = self
+            .shape
+            .hidden()
+            .iter()
+            .fold(self.shape.inputs(), |m, &w| m.max(w));
+        Ok(match widest {
+            0..=64 => self.forward_in::<64>(x),
+            65..=128 => self.forward_in::<128>(x),
+            129..=256 => self.forward_in::<256>(x),
+            257..=512 => self.forward_in::<512>(x),
+            _ => self.forward_in::<MAX_WIDTH>(x),
+        })
+    }
+
+    #[inline(always)]
+    fn forward_in<const W: usize>(&self, x: &[f32]) -> f32 {
+        let mut a = [0.0f32; W];
+        let mut b = [0.0f32; W];
+        normalize(x, self.mean, self.inv_std, &mut b[..self.shape.inputs()]);
+        walk(
+            &self.shape,
+            self.params,
+            None,
+            &mut a,
+            &mut b,
+            self.output_scale,
+            |_, _| {},
+        )
+    }
+}
