@@ -49,8 +49,11 @@ fn compile(out: &Path, compiler: &str, std: &str, src: &str, shared: bool) {
 
 #[test]
 fn c_and_cpp_rewards_equal_the_rust_ones_bit_for_bit() {
-    let dir = std::env::temp_dir().join(format!("r4-e2e-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let tmp = tempfile::Builder::new()
+        .prefix("r4-e2e-")
+        .tempdir()
+        .unwrap();
+    let dir = tmp.path();
     // 1. train and export
     let (ds, _) = arm::generate(48, 4, 5);
     let cfg = TrainConfig {

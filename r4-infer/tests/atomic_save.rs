@@ -6,16 +6,10 @@ use std::io::Write;
 
 use r4_infer::{load, save, write_atomic};
 
-fn tmpdir(name: &str) -> std::path::PathBuf {
-    let d = std::env::temp_dir().join(format!("r4-infer-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
 #[test]
 fn failed_write_leaves_previous_file_intact() {
-    let dir = tmpdir("atomic");
+    let tmp = common::tempdir();
+    let dir = tmp.path();
     let path = dir.join("model.r4");
     let first = common::random_model(1, 3, 1, true, &[4], 1);
     save(&path, &first.parts()).unwrap();
@@ -27,7 +21,7 @@ fn failed_write_leaves_previous_file_intact() {
     .unwrap_err();
     assert_eq!(err.to_string(), "disk full (simulated)");
     assert_eq!(std::fs::read(&path).unwrap(), before);
-    let leftovers: Vec<_> = std::fs::read_dir(&dir)
+    let leftovers: Vec<_> = std::fs::read_dir(dir)
         .unwrap()
         .map(|e| e.unwrap().file_name())
         .collect();
@@ -46,7 +40,8 @@ fn failed_write_leaves_previous_file_intact() {
 
 #[test]
 fn load_errors_name_the_file() {
-    let dir = tmpdir("load");
+    let tmp = common::tempdir();
+    let dir = tmp.path();
     let missing = dir.join("missing.r4");
     let e = load(&missing).unwrap_err().to_string();
     assert!(e.contains("missing.r4"), "{e}");

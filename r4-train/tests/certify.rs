@@ -1,6 +1,7 @@
 //! The certificate: threshold LP against the pairwise LP, realizable and
 //! corrupted synthetic data, constraint generation, soft variant, membership
 //! and degenerate input.
+#![cfg(feature = "certify")]
 
 use r4_train::certify::{
     CertifyConfig, CertifyError, FeatureConfig, Features, SoftConfig, certify, membership,

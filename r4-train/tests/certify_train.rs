@@ -1,6 +1,7 @@
 //! Minimality/completeness end to end: on realizable linear data the
 //! certificate is feasible and the trainer's linear model lands inside the
 //! feasible set (the paper's guarantee, checked through the model file).
+#![cfg(feature = "certify")]
 
 use r4_infer::OwnedModel;
 use r4_train::certify::{

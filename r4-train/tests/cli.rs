@@ -1,7 +1,9 @@
 //! The `r4` command end to end: gen, train, inspect, eval, relabel, demo.
+#![cfg(feature = "cli")]
 
-use std::path::PathBuf;
 use std::process::Command;
+
+mod common;
 
 fn r4(args: &[&str]) -> (bool, String, String) {
     let out = Command::new(env!("CARGO_BIN_EXE_r4"))
@@ -15,16 +17,10 @@ fn r4(args: &[&str]) -> (bool, String, String) {
     )
 }
 
-fn dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("r4-cli-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
 #[test]
 fn gen_train_inspect_eval_relabel() {
-    let d = dir("flow");
+    let tmp = common::tempdir();
+    let d = tmp.path();
     let s = |p: &str| d.join(p).to_string_lossy().into_owned();
     let (ok, out, err) = r4(&[
         "gen",
@@ -132,7 +128,8 @@ fn gen_train_inspect_eval_relabel() {
 
 #[test]
 fn relabel_pads_with_zeros_past_each_length() {
-    let d = dir("pad");
+    let tmp = common::tempdir();
+    let d = tmp.path();
     let s = |p: &str| d.join(p).to_string_lossy().into_owned();
     let csv = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/example.csv");
     let (ok, out, err) = r4(&[
@@ -175,7 +172,8 @@ fn relabel_pads_with_zeros_past_each_length() {
 
 #[test]
 fn demo_runs_end_to_end() {
-    let d = dir("demo");
+    let tmp = common::tempdir();
+    let d = tmp.path();
     let (ok, out, err) = r4(&[
         "demo",
         "--out",
@@ -200,7 +198,8 @@ fn demo_runs_end_to_end() {
 
 #[test]
 fn certify_text_json_and_model_membership() {
-    let d = dir("certify");
+    let tmp = common::tempdir();
+    let d = tmp.path();
     let s = |p: &str| d.join(p).to_string_lossy().into_owned();
     // Built-in arm data: the arm's reward is not linear in [s, a].
     let (ok, out, err) = r4(&["gen", "--n", "60", "--seed", "2", "--out", &s("arm.npz")]);
@@ -289,7 +288,8 @@ fn certify_text_json_and_model_membership() {
 
 #[test]
 fn baseline_losses_and_experiment_command() {
-    let d = dir("experiment");
+    let tmp = common::tempdir();
+    let d = tmp.path();
     let s = |p: &str| d.join(p).to_string_lossy().into_owned();
     let (ok, out, err) = r4(&["gen", "--n", "40", "--seed", "4", "--out", &s("arm.npz")]);
     assert!(ok, "{out}{err}");

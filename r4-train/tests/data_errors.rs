@@ -1,16 +1,12 @@
 //! Every bad-input case of the loaders gives a clear error naming the file,
 //! the trajectory and the step.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use npyz::WriterBuilder;
 use r4_train::data::Dataset;
 
-fn dir() -> PathBuf {
-    let d = std::env::temp_dir().join(format!("r4-data-tests-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+mod common;
 
 enum Arr {
     F(Vec<u64>, Vec<f32>),
@@ -72,7 +68,8 @@ fn load_with(
 ) -> Result<Dataset, String> {
     let mut arrays = good();
     edit(&mut arrays);
-    let p = dir().join(name);
+    let tmp = common::tempdir();
+    let p = tmp.path().join(name);
     write_npz(&p, &arrays);
     Dataset::load(&p).map_err(|e| e.to_string())
 }
@@ -167,7 +164,8 @@ fn npz_errors_name_file_trajectory_and_step() {
     assert!(e.contains("no trajectories"), "{e}");
     let e = load_with("norating.npz", |a| a.retain(|(n, _)| *n != "rating")).unwrap_err();
     assert!(e.contains("missing array \"rating\""), "{e}");
-    let p = dir().join("junk.npz");
+    let tmp = common::tempdir();
+    let p = tmp.path().join("junk.npz");
     std::fs::write(&p, b"not a zip").unwrap();
     assert!(
         Dataset::load(&p)
@@ -176,7 +174,7 @@ fn npz_errors_name_file_trajectory_and_step() {
             .contains("junk.npz")
     );
     assert!(
-        Dataset::load(dir().join("data.parquet"))
+        Dataset::load(tmp.path().join("data.parquet"))
             .unwrap_err()
             .to_string()
             .contains("unknown data format")
@@ -184,7 +182,8 @@ fn npz_errors_name_file_trajectory_and_step() {
 }
 
 fn csv(name: &str, text: &str) -> Result<Dataset, String> {
-    let p = dir().join(name);
+    let tmp = common::tempdir();
+    let p = tmp.path().join(name);
     std::fs::write(&p, text).unwrap();
     Dataset::load(&p).map_err(|e| e.to_string())
 }

@@ -1,11 +1,14 @@
 //! Experiments: noise and re-rating invariants, and deterministic tiny runs
 //! that write their CSV and SVG.
+#![cfg(feature = "plot")]
 
 use r4_train::experiment::{
     self, Method, Task, add_noise, rerate, summarize, write_csv, write_summary_csv,
 };
 use r4_train::plot::write_experiment_svg;
 use r4_train::train::TrainConfig;
+
+mod common;
 
 fn tiny() -> TrainConfig {
     TrainConfig {
@@ -100,8 +103,8 @@ fn tiny_experiments_are_deterministic_and_write_files() {
         sums.iter()
             .all(|s| s.runs == 2 && s.min <= s.mean && s.mean <= s.max)
     );
-    let dir = std::env::temp_dir().join(format!("r4-exp-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let tmp = common::tempdir();
+    let dir = tmp.path();
     write_csv(&dir.join("runs.csv"), &a).unwrap();
     write_summary_csv(&dir.join("sum.csv"), &sums).unwrap();
     write_experiment_svg(&dir.join("b.svg"), "baselines", None, &sums).unwrap();

@@ -4,12 +4,8 @@
 use r4_core::{Activations, Mlp, param_count};
 use r4_train::train::net::{self, Tape};
 
-fn lcg(s: &mut u64) -> f32 {
-    *s = s
-        .wrapping_mul(6364136223846793005)
-        .wrapping_add(1442695040888963407);
-    ((*s >> 40) as f32 / (1u64 << 24) as f32) * 2.0 - 1.0
-}
+mod common;
+use common::lcg;
 
 fn check<const I: usize, const H: usize, const L: usize, const P: usize>(seed: u64, rows: usize) {
     let mut s = seed;

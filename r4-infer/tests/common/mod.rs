@@ -81,3 +81,12 @@ pub fn aligned(bytes: &[u8]) -> Vec<u32> {
     bytemuck::cast_slice_mut::<u32, u8>(&mut v)[..bytes.len()].copy_from_slice(bytes);
     v
 }
+
+/// A fresh temporary folder, removed when the value drops.
+#[allow(dead_code)]
+pub fn tempdir() -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix("r4-infer-test-")
+        .tempdir()
+        .expect("temporary folder")
+}
