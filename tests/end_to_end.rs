@@ -130,5 +130,4 @@ fn c_and_cpp_rewards_equal_the_rust_ones_bit_for_bit() {
             );
         }
     }
-    let _ = std::fs::remove_dir_all(&dir);
 }

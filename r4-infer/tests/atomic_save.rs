@@ -35,7 +35,6 @@ fn failed_write_leaves_previous_file_intact() {
     save(&path, &second.parts()).unwrap();
     let loaded = load(&path).unwrap();
     assert_eq!(loaded.floats()[8..], second.params[..]); // after 4 means and 4 inverse stds
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
@@ -56,5 +55,4 @@ fn load_errors_name_the_file() {
         )
         .is_err()
     );
-    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -123,7 +123,6 @@ fn gen_train_inspect_eval_relabel() {
         "--quiet",
     ]);
     assert!(!ok && err.contains("gamma"), "{err}");
-    let _ = std::fs::remove_dir_all(&d);
 }
 
 #[test]
@@ -167,7 +166,6 @@ fn relabel_pads_with_zeros_past_each_length() {
     assert_eq!(v[2], 0.0);
     assert!(v[..2].iter().all(|&x| x != 0.0));
     assert_eq!(&v[7..9], &[0.0, 0.0]);
-    let _ = std::fs::remove_dir_all(&d);
 }
 
 #[test]
@@ -193,7 +191,6 @@ fn demo_runs_end_to_end() {
     ] {
         assert!(d.join(f).exists(), "{f} missing");
     }
-    let _ = std::fs::remove_dir_all(&d);
 }
 
 #[test]

@@ -116,5 +116,4 @@ fn tiny_experiments_are_deterministic_and_write_files() {
         let svg = std::fs::read_to_string(dir.join(f)).unwrap();
         assert!(svg.starts_with("<svg") && svg.contains("test TAC"));
     }
-    let _ = std::fs::remove_dir_all(&dir);
 }
