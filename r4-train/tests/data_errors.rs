@@ -3,7 +3,6 @@
 
 use std::path::Path;
 
-use npyz::WriterBuilder;
 use r4_train::data::Dataset;
 
 mod common;
@@ -14,36 +13,20 @@ enum Arr {
 }
 
 fn write_npz(path: &Path, arrays: &[(&str, Arr)]) {
-    let f = std::fs::File::create(path).unwrap();
-    let mut npz = npyz::npz::NpzWriter::new(f);
-    for (name, a) in arrays {
-        let opts = zip::write::FileOptions::default();
-        match a {
-            Arr::F(shape, v) => {
-                let mut w = npz
-                    .array::<f32>(name, opts)
-                    .unwrap()
-                    .default_dtype()
-                    .shape(shape)
-                    .begin_nd()
-                    .unwrap();
-                w.extend(v.iter().copied()).unwrap();
-                w.finish().unwrap();
-            }
-            Arr::I(shape, v) => {
-                let mut w = npz
-                    .array::<i64>(name, opts)
-                    .unwrap()
-                    .default_dtype()
-                    .shape(shape)
-                    .begin_nd()
-                    .unwrap();
-                w.extend(v.iter().copied()).unwrap();
-                w.finish().unwrap();
-            }
-        }
-    }
-    npz.zip_writer().finish().unwrap();
+    let members: Vec<(&str, Vec<u8>)> = arrays
+        .iter()
+        .map(|(name, a)| match a {
+            Arr::F(shape, v) => (
+                *name,
+                common::npy_bytes("<f4", false, shape, &common::f32_bytes(v)),
+            ),
+            Arr::I(shape, v) => (
+                *name,
+                common::npy_bytes("<i8", false, shape, &common::i64_bytes(v)),
+            ),
+        })
+        .collect();
+    common::write_zip(path, &members, true);
 }
 
 /// 4 trajectories, horizon 3, obs 2, act 1, ratings 0..3.

@@ -1,16 +1,76 @@
-//! Reading `.csv` files (see [the data module](super)).
+//! Reading `.csv` files (see [the data module](super)): one row per step.
+//! Rows of one trajectory must be contiguous and in step order; the rating
+//! and the true return must not change within a trajectory; every error
+//! names the line and the column.
 
 use std::collections::HashMap;
+use std::io::Read;
 use std::path::Path;
 
-use super::{DataError, Dataset, RawTrajectory};
+use super::npy::quote;
+use super::{DataError, Dataset, LoadOptions, RawTrajectory};
 
-/// Loads a `.csv` file (see [the module docs](self)).
+/// Loads a `.csv` file (see [the module docs](self)) with the default
+/// [`LoadOptions`].
 pub fn load_csv(path: &Path) -> Result<Dataset, DataError> {
+    load_csv_with(path, &LoadOptions::default())
+}
+
+/// Columns `prefix0, prefix1, ..` in index order, refusing gaps, duplicates
+/// and malformed indices.
+fn indexed(
+    headers: &::csv::StringRecord,
+    prefix: &str,
+    file: &Path,
+) -> Result<Vec<usize>, DataError> {
+    let mut cols: Vec<(usize, usize)> = Vec::new();
+    for (c, h) in headers.iter().enumerate() {
+        if let Some(rest) = h.strip_prefix(prefix) {
+            let k: usize = rest.parse().map_err(|_| {
+                DataError::new(
+                    file,
+                    format!(
+                        "column {} (header {}): expected {prefix}<index>",
+                        c + 1,
+                        quote(h)
+                    ),
+                )
+            })?;
+            cols.push((k, c));
+        }
+    }
+    cols.sort();
+    for w in cols.windows(2) {
+        if w[0].0 == w[1].0 {
+            return Err(DataError::new(
+                file,
+                format!(
+                    "columns {} and {} are both named {prefix}{}",
+                    w[0].1 + 1,
+                    w[1].1 + 1,
+                    w[0].0
+                ),
+            ));
+        }
+    }
+    for (want, &(k, _)) in cols.iter().enumerate() {
+        if k != want {
+            return Err(DataError::new(
+                file,
+                format!("columns {prefix}0..: {prefix}{want} is missing"),
+            ));
+        }
+    }
+    Ok(cols.into_iter().map(|(_, c)| c).collect())
+}
+
+/// Loads a `.csv` file, reading at most `opts.max_input_bytes` bytes.
+pub fn load_csv_with(path: &Path, opts: &LoadOptions) -> Result<Dataset, DataError> {
+    let file = super::open_bounded(path, opts)?;
+    let limit = opts.max_input_bytes;
     let mut rdr = ::csv::ReaderBuilder::new()
         .trim(::csv::Trim::All)
-        .from_path(path)
-        .map_err(|e| DataError::new(path, format!("cannot open: {e}")))?;
+        .from_reader(file.take(limit.saturating_add(1)));
     let headers = rdr
         .headers()
         .map_err(|e| DataError::new(path, format!("cannot read header: {e}")))?
@@ -25,57 +85,87 @@ pub fn load_csv(path: &Path) -> Result<Dataset, DataError> {
     let rating_col =
         find(&["rating", "class"]).ok_or_else(|| DataError::new(path, "no `rating` column"))?;
     let tr_col = find(&["true_return"]);
-    let indexed = |prefix: &str| -> Result<Vec<usize>, DataError> {
-        let mut cols: Vec<(usize, usize)> = Vec::new();
-        for (c, h) in headers.iter().enumerate() {
-            if let Some(rest) = h.strip_prefix(prefix) {
-                let k: usize = rest.parse().map_err(|_| {
-                    DataError::new(path, format!("column {h:?}: expected {prefix}<index>"))
-                })?;
-                cols.push((k, c));
-            }
-        }
-        cols.sort();
-        for (want, &(k, _)) in cols.iter().enumerate() {
-            if k != want {
-                return Err(DataError::new(
-                    path,
-                    format!("columns {prefix}0..: {prefix}{want} is missing"),
-                ));
-            }
-        }
-        Ok(cols.into_iter().map(|(_, c)| c).collect())
-    };
-    let obs_cols = indexed("obs_")?;
-    let act_cols = indexed("act_")?;
+    let obs_cols = indexed(&headers, "obs_", path)?;
+    let act_cols = indexed(&headers, "act_", path)?;
     if obs_cols.is_empty() {
         return Err(DataError::new(path, "no obs_0.. columns"));
     }
-    let mut order: Vec<String> = Vec::new();
+    let name = |c: usize| headers.get(c).unwrap_or("").to_string();
     let mut index: HashMap<String, usize> = HashMap::new();
     let mut trajs: Vec<RawTrajectory> = Vec::new();
-    for (row, rec) in rdr.records().enumerate() {
-        let line = row + 2;
-        let rec = rec.map_err(|e| DataError::new(path, format!("line {line}: {e}")))?;
-        let id = rec.get(id_col).unwrap_or("").to_string();
-        let t = *index.entry(id.clone()).or_insert_with(|| {
-            order.push(id.clone());
-            trajs.push((Vec::new(), Vec::new(), i64::MIN, None));
-            trajs.len() - 1
-        });
+    let mut current: Option<usize> = None;
+    let mut rec = ::csv::StringRecord::new();
+    let mut line = 1usize;
+    loop {
+        let more = rdr
+            .read_record(&mut rec)
+            .map_err(|e| DataError::new(path, format!("line {}: {e}", line + 1)))?;
+        if !more {
+            break;
+        }
+        line = rec.position().map_or(line + 1, |p| p.line() as usize);
+        if rdr.position().byte() > limit {
+            return Err(DataError::new(
+                path,
+                format!(
+                    "more than the input limit of {limit} bytes (raise it with --max-input-bytes / LoadOptions::max_input_bytes)"
+                ),
+            ));
+        }
+        let id = rec.get(id_col).unwrap_or("");
+        let t = match index.get(id) {
+            Some(&t) if current == Some(t) => t,
+            Some(&t) => {
+                return Err(DataError::new(
+                    path,
+                    format!(
+                        "line {line}, column {}: trajectory {} reappears after other trajectories (the rows of a trajectory must be contiguous)",
+                        name(id_col),
+                        quote(id)
+                    ),
+                )
+                .at(t, None));
+            }
+            None => {
+                trajs.push((Vec::new(), Vec::new(), i64::MIN, None));
+                index.insert(id.to_string(), trajs.len() - 1);
+                trajs.len() - 1
+            }
+        };
+        current = Some(t);
         let step = trajs[t].0.len() / obs_cols.len();
         let num = |c: usize, what: &str| -> Result<f64, DataError> {
             let s = rec.get(c).unwrap_or("");
             s.parse::<f64>().map_err(|_| {
-                DataError::new(path, format!("line {line}: {what} {s:?} is not a number"))
-                    .at(t, Some(step))
+                DataError::new(
+                    path,
+                    format!(
+                        "line {line}, column {}: {what} {} is not a number",
+                        name(c),
+                        quote(s)
+                    ),
+                )
+                .at(t, Some(step))
             })
         };
         let rating = num(rating_col, "rating")?;
         if rating.fract() != 0.0 {
             return Err(DataError::new(
                 path,
-                format!("line {line}: rating {rating} is not an integer"),
+                format!(
+                    "line {line}, column {}: rating {rating} is not an integer",
+                    name(rating_col)
+                ),
+            )
+            .at(t, Some(step)));
+        }
+        if !(0.0..=u32::MAX as f64).contains(&rating) {
+            return Err(DataError::new(
+                path,
+                format!(
+                    "line {line}, column {}: rating {rating:e} is not a class index 0..n-1",
+                    name(rating_col)
+                ),
             )
             .at(t, Some(step)));
         }
@@ -84,7 +174,8 @@ pub fn load_csv(path: &Path) -> Result<Dataset, DataError> {
             return Err(DataError::new(
                 path,
                 format!(
-                    "line {line}: rating {rating} differs from the trajectory's earlier rating {}",
+                    "line {line}, column {}: rating {rating} differs from the trajectory's earlier rating {}",
+                    name(rating_col),
                     trajs[t].2
                 ),
             )
@@ -100,7 +191,20 @@ pub fn load_csv(path: &Path) -> Result<Dataset, DataError> {
             trajs[t].1.push(v as f32);
         }
         if let Some(c) = tr_col {
-            trajs[t].3 = Some(num(c, "true_return")?);
+            let v = num(c, "true_return")?;
+            match trajs[t].3 {
+                Some(prev) if prev.to_bits() != v.to_bits() => {
+                    return Err(DataError::new(
+                        path,
+                        format!(
+                            "line {line}, column {}: {v} differs from the trajectory's earlier true return {prev} (it must be constant within a trajectory)",
+                            name(c)
+                        ),
+                    )
+                    .at(t, Some(step)));
+                }
+                _ => trajs[t].3 = Some(v),
+            }
         }
     }
     if trajs.is_empty() {

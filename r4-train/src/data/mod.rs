@@ -34,17 +34,69 @@
 //! negative ratings, a class in `0..n-1` with no trajectory, fewer than two
 //! classes, and empty data.
 
+use std::fs::File;
 use std::path::Path;
 
 mod csv;
 mod error;
+mod npy;
 mod npz;
 mod write;
 
-pub use self::csv::load_csv;
+pub use self::csv::{load_csv, load_csv_with};
 pub use error::DataError;
-pub use npz::load_npz;
+pub use npy::MAX_HEADER_BYTES;
+pub use npz::{load_npz, load_npz_with};
 pub use write::{write_dataset_npz, write_npy_f32};
+
+/// The default [`LoadOptions::max_input_bytes`]: 4 GiB.
+pub const DEFAULT_MAX_INPUT_BYTES: u64 = 4 << 30;
+
+/// Limits on what a loader reads.
+///
+/// ```
+/// use r4_train::data::{Dataset, LoadOptions};
+/// let opts = LoadOptions { max_input_bytes: 1 << 20 };
+/// let err = Dataset::load_with("/no/such/file.npz", &opts).unwrap_err();
+/// assert!(err.to_string().contains("file.npz"));
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LoadOptions {
+    /// Most bytes a file may hold, and most bytes of array data an NPZ may
+    /// decompress to (checked from the headers, before decompressing).
+    pub max_input_bytes: u64,
+}
+
+impl Default for LoadOptions {
+    fn default() -> Self {
+        Self {
+            max_input_bytes: DEFAULT_MAX_INPUT_BYTES,
+        }
+    }
+}
+
+/// Opens `path` for reading, refusing a regular file larger than the limit
+/// (devices and pipes are read with the limit applied by the reader).
+pub(crate) fn open_bounded(path: &Path, opts: &LoadOptions) -> Result<File, DataError> {
+    let f = File::open(path).map_err(|e| DataError::new(path, format!("cannot open: {e}")))?;
+    let meta = f
+        .metadata()
+        .map_err(|e| DataError::new(path, format!("cannot read its metadata: {e}")))?;
+    if meta.is_dir() {
+        return Err(DataError::new(path, "is a folder, not a data file"));
+    }
+    if meta.is_file() && meta.len() > opts.max_input_bytes {
+        return Err(DataError::new(
+            path,
+            format!(
+                "the file has {} bytes, above the input limit of {} bytes (raise it with --max-input-bytes / LoadOptions::max_input_bytes)",
+                meta.len(),
+                opts.max_input_bytes
+            ),
+        ));
+    }
+    Ok(f)
+}
 
 /// One trajectory before validation: `len × obs_dim` observations, `len ×
 /// act_dim` actions, the rating, and the true return if known.
@@ -274,6 +326,26 @@ impl Dataset {
                 }
             }
         }
+        if self.num_classes > self.len() {
+            // Some class is empty; find it without counting every class (a
+            // rating of 4294967295 must not allocate billions of counters).
+            let mut seen = self.ratings.clone();
+            seen.sort_unstable();
+            seen.dedup();
+            let k = seen
+                .iter()
+                .enumerate()
+                .find(|&(i, &c)| c as usize != i)
+                .map_or(seen.len(), |(i, _)| i);
+            return Err(DataError::new(
+                file,
+                format!(
+                    "class {k} has no trajectory (ratings must cover 0..{}, and there are {} trajectories)",
+                    self.num_classes - 1,
+                    self.len()
+                ),
+            ));
+        }
         let counts = self.class_counts();
         if self.num_classes < 2 {
             return Err(DataError::new(
@@ -329,16 +401,21 @@ impl Dataset {
         ds
     }
 
-    /// Loads `.npz` or `.csv` by extension.
+    /// Loads `.npz` or `.csv` by extension, with the default [`LoadOptions`].
     pub fn load(path: impl AsRef<Path>) -> Result<Self, DataError> {
+        Self::load_with(path, &LoadOptions::default())
+    }
+
+    /// Loads `.npz` or `.csv` by extension, within `opts`.
+    pub fn load_with(path: impl AsRef<Path>, opts: &LoadOptions) -> Result<Self, DataError> {
         let path = path.as_ref();
         match path
             .extension()
             .and_then(|e| e.to_str())
             .map(|e| e.to_ascii_lowercase())
         {
-            Some(e) if e == "npz" => load_npz(path),
-            Some(e) if e == "csv" => load_csv(path),
+            Some(e) if e == "npz" => load_npz_with(path, opts),
+            Some(e) if e == "csv" => load_csv_with(path, opts),
             _ => Err(DataError::new(
                 path,
                 "unknown data format: expected a .npz or .csv file",

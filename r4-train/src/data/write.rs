@@ -3,26 +3,8 @@
 use std::io::{self, Write};
 use std::path::Path;
 
-use npyz::WriterBuilder;
-
 use super::Dataset;
-
-fn write_array<T: npyz::Serialize + npyz::AutoSerialize + Copy, W: Write + io::Seek>(
-    npz: &mut npyz::npz::NpzWriter<W>,
-    name: &str,
-    shape: &[u64],
-    data: &[T],
-) -> io::Result<()> {
-    let opts =
-        zip::write::FileOptions::default().compression_method(zip::CompressionMethod::Deflated);
-    let mut w = npz
-        .array::<T>(name, opts)?
-        .default_dtype()
-        .shape(shape)
-        .begin_nd()?;
-    w.extend(data.iter().copied())?;
-    w.finish()
-}
+use super::npy::{encode_f32, encode_f64, encode_i64};
 
 /// Writes `ds` as an `.npz` in the layout [`crate::data`] reads (padded to the
 /// horizon, `np.savez_compressed` style), with `thresholds` when given.
@@ -39,49 +21,36 @@ pub fn write_dataset_npz(path: &Path, ds: &Dataset, thresholds: &[f64]) -> io::R
     }
     let lens: Vec<i64> = (0..n).map(|i| ds.traj_len(i) as i64).collect();
     let ratings: Vec<i64> = ds.ratings.iter().map(|&r| r as i64).collect();
+    let (n64, h64) = (n as u64, h as u64);
+    let mut members = vec![
+        ("obs", encode_f32(&[n64, h64, ds.obs_dim as u64], &obs)),
+        ("act", encode_f32(&[n64, h64, ds.act_dim as u64], &act)),
+        ("len", encode_i64(&[n64], &lens)),
+        ("rating", encode_i64(&[n64], &ratings)),
+    ];
+    if let Some(tr) = &ds.true_return {
+        members.push(("true_return", encode_f64(&[n64], tr)));
+    }
+    members.push((
+        "thresholds",
+        encode_f64(&[thresholds.len() as u64], thresholds),
+    ));
     r4_infer::write_atomic(path, |f| {
-        let mut npz = npyz::npz::NpzWriter::new(f);
-        write_array(
-            &mut npz,
-            "obs",
-            &[n as u64, h as u64, ds.obs_dim as u64],
-            &obs,
-        )?;
-        write_array(
-            &mut npz,
-            "act",
-            &[n as u64, h as u64, ds.act_dim as u64],
-            &act,
-        )?;
-        write_array(&mut npz, "len", &[n as u64], &lens)?;
-        write_array(&mut npz, "rating", &[n as u64], &ratings)?;
-        if let Some(tr) = &ds.true_return {
-            write_array(&mut npz, "true_return", &[n as u64], tr)?;
+        let mut z = zip::ZipWriter::new(f);
+        let opts =
+            zip::write::FileOptions::default().compression_method(zip::CompressionMethod::Deflated);
+        for (name, bytes) in &members {
+            z.start_file(format!("{name}.npy"), opts)
+                .map_err(io::Error::other)?;
+            z.write_all(bytes)?;
         }
-        write_array(
-            &mut npz,
-            "thresholds",
-            &[thresholds.len() as u64],
-            thresholds,
-        )?;
-        npz.zip_writer().finish().map_err(io::Error::other)?;
+        z.finish().map_err(io::Error::other)?;
         Ok(())
     })
 }
 
 /// Writes a float32 `.npy` of the given shape (row-major).
 pub fn write_npy_f32(path: &Path, shape: &[u64], data: &[f32]) -> io::Result<()> {
-    r4_infer::write_atomic(path, |f| {
-        let mut buf = io::BufWriter::new(f);
-        {
-            let mut w = npyz::WriteOptions::new()
-                .default_dtype()
-                .shape(shape)
-                .writer(&mut buf)
-                .begin_nd()?;
-            w.extend(data.iter().copied())?;
-            w.finish()?;
-        }
-        buf.flush()
-    })
+    let bytes = encode_f32(shape, data);
+    r4_infer::write_atomic(path, |f| f.write_all(&bytes))
 }

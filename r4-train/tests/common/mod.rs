@@ -62,3 +62,133 @@ pub fn synthetic(n: usize, classes: usize, seed: u64, nonlinear: bool) -> Datase
     }
     Dataset::from_trajectories(std::path::Path::new("synthetic"), od, ad, trajs).unwrap()
 }
+
+/// The bytes of an `.npy` array with the given dtype, order and shape
+/// (`data` already in that dtype and order).
+pub fn npy_bytes(descr: &str, fortran: bool, shape: &[u64], data: &[u8]) -> Vec<u8> {
+    let dims: Vec<String> = shape.iter().map(|d| d.to_string()).collect();
+    let shape = match dims.len() {
+        1 => format!("({},)", dims[0]),
+        _ => format!("({})", dims.join(", ")),
+    };
+    let mut dict = format!(
+        "{{'descr': '{descr}', 'fortran_order': {}, 'shape': {shape}, }}",
+        if fortran { "True" } else { "False" }
+    );
+    while (10 + dict.len() + 1) % 64 != 0 {
+        dict.push(' ');
+    }
+    dict.push('\n');
+    let mut out = b"\x93NUMPY\x01\x00".to_vec();
+    out.extend_from_slice(&(dict.len() as u16).to_le_bytes());
+    out.extend_from_slice(dict.as_bytes());
+    out.extend_from_slice(data);
+    out
+}
+
+/// `f32` values as little-endian bytes.
+pub fn f32_bytes(v: &[f32]) -> Vec<u8> {
+    v.iter().flat_map(|x| x.to_le_bytes()).collect()
+}
+
+/// `i64` values as little-endian bytes.
+pub fn i64_bytes(v: &[i64]) -> Vec<u8> {
+    v.iter().flat_map(|x| x.to_le_bytes()).collect()
+}
+
+/// Writes an archive of `name.npy` members (deflated when `deflate`).
+pub fn write_zip(path: &std::path::Path, members: &[(&str, Vec<u8>)], deflate: bool) {
+    use std::io::Write;
+    let f = std::fs::File::create(path).unwrap();
+    let mut z = zip::ZipWriter::new(f);
+    let method = if deflate {
+        zip::CompressionMethod::Deflated
+    } else {
+        zip::CompressionMethod::Stored
+    };
+    for (name, bytes) in members {
+        z.start_file(
+            format!("{name}.npy"),
+            zip::write::FileOptions::default().compression_method(method),
+        )
+        .unwrap();
+        z.write_all(bytes).unwrap();
+    }
+    z.finish().unwrap();
+}
+
+/// `[n, h, d]` row-major values reordered into Fortran order.
+pub fn to_fortran(v: &[f32], n: usize, h: usize, d: usize) -> Vec<f32> {
+    let mut out = vec![0.0; v.len()];
+    for i in 0..n {
+        for t in 0..h {
+            for k in 0..d {
+                out[i + n * (t + h * k)] = v[(i * h + t) * d + k];
+            }
+        }
+    }
+    out
+}
+
+/// A rated dataset of `n` trajectories of horizon `h` (`od` observation and
+/// `ad` action values) as NPZ members, in C or Fortran order.
+pub fn rated_members(
+    n: usize,
+    h: usize,
+    od: usize,
+    ad: usize,
+    fortran: bool,
+) -> Vec<(&'static str, Vec<u8>)> {
+    let mut s = 7u64;
+    let obs: Vec<f32> = (0..n * h * od).map(|_| lcg(&mut s)).collect();
+    let act: Vec<f32> = (0..n * h * ad).map(|_| lcg(&mut s)).collect();
+    let lens: Vec<i64> = (0..n).map(|i| (1 + (i * 7) % h) as i64).collect();
+    let ratings: Vec<i64> = (0..n).map(|i| (i % 4) as i64).collect();
+    let ret: Vec<f64> = (0..n)
+        .map(|i| (i % 4) as f64 + lcg(&mut s) as f64 * 0.4)
+        .collect();
+    let (o, a) = if fortran {
+        (to_fortran(&obs, n, h, od), to_fortran(&act, n, h, ad))
+    } else {
+        (obs, act)
+    };
+    vec![
+        (
+            "obs",
+            npy_bytes(
+                "<f4",
+                fortran,
+                &[n as u64, h as u64, od as u64],
+                &f32_bytes(&o),
+            ),
+        ),
+        (
+            "act",
+            npy_bytes(
+                "<f4",
+                fortran,
+                &[n as u64, h as u64, ad as u64],
+                &f32_bytes(&a),
+            ),
+        ),
+        (
+            "len",
+            npy_bytes("<i8", false, &[n as u64], &i64_bytes(&lens)),
+        ),
+        (
+            "rating",
+            npy_bytes("<i8", false, &[n as u64], &i64_bytes(&ratings)),
+        ),
+        (
+            "true_return",
+            npy_bytes(
+                "<f8",
+                false,
+                &[n as u64],
+                &ret.iter()
+                    .flat_map(|x| x.to_le_bytes())
+                    .collect::<Vec<u8>>(),
+            ),
+        ),
+    ]
+}
