@@ -42,6 +42,7 @@ pub fn write_atomic(
         std::process::id(),
         COUNTER.fetch_add(1, Ordering::Relaxed)
     ));
+    remove_stale_temps(&dir, &name.to_string_lossy());
     let result = (|| {
         let mut f = File::create(&tmp)?;
         write(&mut f)?;
@@ -59,6 +60,35 @@ pub fn write_atomic(
         let _ = fs::remove_file(&tmp);
     }
     result
+}
+
+/// Removes `.NAME.tmp-PID-N` files in `dir` left by processes that no
+/// longer run (a save killed between creating and renaming its temporary
+/// file). Only where the process table is visible (`/proc`); elsewhere
+/// nothing is removed.
+fn remove_stale_temps(dir: &Path, name: &str) {
+    if !Path::new("/proc/self").exists() {
+        return;
+    }
+    let prefix = format!(".{name}.tmp-");
+    let Ok(entries) = fs::read_dir(dir) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let file = e.file_name();
+        let Some(rest) = file.to_str().and_then(|f| f.strip_prefix(&prefix)) else {
+            continue;
+        };
+        let Some((pid, n)) = rest.split_once('-') else {
+            continue;
+        };
+        let (Ok(pid), true) = (pid.parse::<u32>(), n.bytes().all(|b| b.is_ascii_digit())) else {
+            continue;
+        };
+        if pid != std::process::id() && !Path::new(&format!("/proc/{pid}")).exists() {
+            let _ = fs::remove_file(e.path());
+        }
+    }
 }
 
 /// Encodes and saves a model atomically (see [`write_atomic`]).
@@ -173,9 +203,62 @@ impl OwnedModel {
     }
 }
 
-/// Reads and decodes a model file.
+/// The largest model file the format can hold: 256 members of the widest,
+/// deepest network (1024 inputs, four hidden layers of 1024) with their
+/// normalisation, plus 64 KiB for the header and spec.
+pub const MAX_FILE_BYTES: u64 = {
+    let w = r4_core::mlp::MAX_WIDTH as u64;
+    let per_member = w * w * r4_core::mlp::MAX_HIDDEN_LAYERS as u64 + w * 4 + w + 1;
+    (per_member * crate::spec::MAX_MEMBERS as u64 + 2 * w) * 4 + 65536
+};
+
+/// Reads the bytes of a model file, bounded by what the format can hold: a
+/// file that does not start with the magic is refused after 4 bytes (so
+/// `/dev/zero` or a data file given by mistake is not read to its end), and
+/// no more than [`MAX_FILE_BYTES`] are read from anything.
+pub fn read_model_file(path: impl AsRef<Path>) -> Result<Vec<u8>, LoadError> {
+    let path = path.as_ref();
+    let io = |e: io::Error| LoadError::Io(path.to_path_buf(), e);
+    let f = File::open(path).map_err(io)?;
+    let meta = f.metadata().map_err(io)?;
+    if meta.is_dir() {
+        return Err(io(io::Error::new(
+            io::ErrorKind::InvalidInput,
+            "is a folder, not a model file",
+        )));
+    }
+    if meta.is_file() && meta.len() > MAX_FILE_BYTES {
+        return Err(io(io::Error::new(
+            io::ErrorKind::InvalidData,
+            format!(
+                "{} bytes is larger than any model file can be ({MAX_FILE_BYTES})",
+                meta.len()
+            ),
+        )));
+    }
+    let mut r = io::Read::take(f, MAX_FILE_BYTES + 1);
+    let mut bytes = Vec::with_capacity(if meta.is_file() {
+        meta.len() as usize
+    } else {
+        4096
+    });
+    io::Read::read_to_end(&mut io::Read::take(&mut r, 4), &mut bytes).map_err(io)?;
+    if bytes.len() == 4 && bytes[..] != crate::format::MAGIC[..] {
+        return Err(LoadError::Decode(path.to_path_buf(), InferError::BadMagic));
+    }
+    io::Read::read_to_end(&mut r, &mut bytes).map_err(io)?;
+    if bytes.len() as u64 > MAX_FILE_BYTES {
+        return Err(io(io::Error::new(
+            io::ErrorKind::InvalidData,
+            format!("more than {MAX_FILE_BYTES} bytes, larger than any model file can be"),
+        )));
+    }
+    Ok(bytes)
+}
+
+/// Reads (see [`read_model_file`]) and decodes a model file.
 pub fn load(path: impl AsRef<Path>) -> Result<OwnedModel, LoadError> {
     let path = path.as_ref();
-    let bytes = fs::read(path).map_err(|e| LoadError::Io(path.to_path_buf(), e))?;
+    let bytes = read_model_file(path)?;
     OwnedModel::from_bytes(&bytes).map_err(|e| LoadError::Decode(path.to_path_buf(), e))
 }

@@ -79,7 +79,10 @@ pub mod spec;
 
 pub use error::{InferError, ShapeDesc};
 #[cfg(feature = "std")]
-pub use file::{LoadError, OwnedModel, SaveError, encode, load, save, write_atomic};
+pub use file::{
+    LoadError, MAX_FILE_BYTES, OwnedModel, SaveError, encode, load, read_model_file, save,
+    write_atomic,
+};
 pub use format::{FORMAT_VERSION, MAGIC, ModelParts, ModelRef, decode, encode_into, encoded_len};
 pub use model::Model;
 pub use r4_core;

@@ -56,3 +56,48 @@ fn load_errors_name_the_file() {
         .is_err()
     );
 }
+
+#[test]
+fn a_killed_save_leaves_no_temporary_file_behind_the_next_save() {
+    let tmp = common::tempdir();
+    let path = tmp.path().join("model.r4");
+    // A temporary file of a process that no longer exists (pid 2^31 - 2 is
+    // never a live process on Linux), and one of this process.
+    let stale = tmp.path().join(".model.r4.tmp-2147483646-0");
+    let ours = tmp
+        .path()
+        .join(format!(".model.r4.tmp-{}-999", std::process::id()));
+    let unrelated = tmp.path().join(".other.r4.tmp-2147483646-0");
+    for p in [&stale, &ours, &unrelated] {
+        std::fs::write(p, b"partial").unwrap();
+    }
+    let m = common::random_model(1, 3, 1, true, &[4], 1);
+    save(&path, &m.parts()).unwrap();
+    if std::path::Path::new("/proc/self").exists() {
+        assert!(!stale.exists(), "stale temporary file kept");
+    }
+    assert!(ours.exists() && unrelated.exists());
+}
+
+#[test]
+fn model_reads_are_bounded_by_what_the_format_holds() {
+    let tmp = common::tempdir();
+    // Not a model: refused after the magic, whatever its size.
+    let p = tmp.path().join("data.npz");
+    std::fs::write(&p, vec![7u8; 1 << 20]).unwrap();
+    assert!(matches!(
+        r4_infer::read_model_file(&p),
+        Err(r4_infer::LoadError::Decode(
+            _,
+            r4_infer::InferError::BadMagic
+        ))
+    ));
+    #[cfg(unix)]
+    {
+        let link = tmp.path().join("zero.r4");
+        std::os::unix::fs::symlink("/dev/zero", &link).unwrap();
+        assert!(load(&link).is_err());
+    }
+    assert!(load(tmp.path()).is_err());
+    const { assert!(r4_infer::MAX_FILE_BYTES > 4 << 30) };
+}

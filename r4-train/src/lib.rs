@@ -22,6 +22,7 @@
 //! | [`sampler`] | class-stratified groups and their target ranks |
 //! | [`train`] | settings, the step engine, members, ensembles, export |
 //! | [`losses`] | the baselines' losses (RbRL, Bradley–Terry) |
+//! | [`mem`] | memory estimates, checked before long jobs |
 //! | [`metrics`] | tau-b, pairwise accuracy |
 //! | [`eval`] | a saved model on a dataset, through r4-infer |
 //! | [`online`] | the incremental learner, query selection, feedback schedule |
@@ -53,6 +54,7 @@ pub mod data;
 pub mod eval;
 pub mod experiment;
 pub mod losses;
+pub mod mem;
 pub mod metrics;
 pub mod online;
 pub mod par;

@@ -183,9 +183,9 @@ impl Controller {
 /// filled classes by return quantiles. Also returns the class thresholds.
 pub fn generate(n: usize, classes: usize, seed: u64) -> (Dataset, Vec<f64>) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut obs = Vec::with_capacity(n * HORIZON * OBS_DIM);
-    let mut act = Vec::with_capacity(n * HORIZON * ACT_DIM);
-    let mut returns = Vec::with_capacity(n);
+    let mut obs = Vec::with_capacity(n.saturating_mul(HORIZON * OBS_DIM).min(1 << 24));
+    let mut act = Vec::with_capacity(n.saturating_mul(HORIZON * ACT_DIM).min(1 << 24));
+    let mut returns = Vec::with_capacity(n.min(1 << 20));
     for _ in 0..n {
         let mut arm = Arm::reset(&mut rng);
         let ctl = Controller::random(&mut rng);

@@ -4,8 +4,13 @@ use serde::Serialize;
 
 use r4_infer::SoftRankKind;
 
+use crate::data::Dataset;
+
 /// Largest group (classes × trajectories per class) the PAV workspace holds.
 pub const MAX_GROUP: usize = 256;
+
+/// Most worker threads a run may ask for.
+pub const MAX_THREADS: usize = 1024;
 
 /// The default Sinkhorn strength: best of 0.003–0.3 on the built-in arm
 /// (test TAC 0.888 at 0.01 against 0.83 at 0.1 and 0.81 at 0.3).
@@ -137,7 +142,7 @@ pub enum Loss {
 #[non_exhaustive]
 pub enum ConfigError {
     /// A number outside its range.
-    #[error("`{field}` is {value}, but must be {expected}")]
+    #[error("`{field}` is {}, but must be {expected}", short(*value))]
     OutOfRange {
         /// The field.
         field: &'static str,
@@ -172,6 +177,15 @@ pub enum ConfigError {
         /// What it needs, in words.
         needs: &'static str,
     },
+}
+
+/// A number in a message: plain when short, scientific when not.
+fn short(v: f64) -> String {
+    if v != 0.0 && (v.abs() >= 1e7 || v.abs() < 1e-4) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
 }
 
 impl ConfigError {
@@ -271,6 +285,12 @@ impl TrainConfig {
             "in 1..=256",
         )?;
         check(
+            self.threads <= MAX_THREADS,
+            "threads",
+            self.threads as f64,
+            "at most 1024 (0: all cores)",
+        )?;
+        check(
             (0.0..0.95).contains(&self.val_frac),
             "val_frac",
             self.val_frac,
@@ -292,6 +312,54 @@ impl TrainConfig {
             }
         }
         Ok(())
+    }
+}
+
+impl TrainConfig {
+    /// About how many bytes training on `data` takes at its peak: the
+    /// normalised inputs, every member's parameters, Adam moments, best
+    /// checkpoint and gradients, the activations of the steps trained in
+    /// parallel, and the encoded model. Used to refuse a run that cannot fit
+    /// before it starts.
+    pub fn memory_estimate(&self, data: &Dataset) -> u64 {
+        let d = (data.obs_dim + if self.state_only { 0 } else { data.act_dim }) as u64;
+        let widths: Vec<u64> = self.hidden.iter().map(|&h| h as u64).collect();
+        let mut params = 0u64;
+        let mut fan_in = d;
+        for &w in widths.iter().chain(std::iter::once(&1)) {
+            params = params.saturating_add(fan_in.saturating_mul(w).saturating_add(w));
+            fan_in = w;
+        }
+        let width_sum: u64 = widths.iter().sum::<u64>() + 1;
+        let steps = data.total_steps() as u64;
+        let group = (data.num_classes * self.per_class) as u64;
+        let rows = steps.min(
+            (self.batch as u64)
+                .saturating_mul(group)
+                .saturating_mul(data.horizon as u64),
+        );
+        let threads = crate::par::threads_or_all(self.threads) as u64;
+        let members = self.ensemble as u64;
+        let (concurrent, step_threads) = if members == 1 {
+            (1, threads)
+        } else {
+            (threads.min(members), 1)
+        };
+        let f = 4u64;
+        let inputs = steps.saturating_mul(d).saturating_mul(f).saturating_mul(3);
+        let kept = members
+            .saturating_mul(params)
+            .saturating_mul(f)
+            .saturating_mul(3);
+        let per_step_thread = params
+            .saturating_add(rows.saturating_mul(width_sum.saturating_mul(2).saturating_add(d)))
+            .saturating_mul(f);
+        let per_member = params
+            .saturating_mul(5 * f)
+            .saturating_add(step_threads.saturating_mul(per_step_thread));
+        inputs
+            .saturating_add(kept)
+            .saturating_add(concurrent.saturating_mul(per_member))
     }
 }
 

@@ -65,19 +65,34 @@ pub fn train(
             max: r4_core::mlp::MAX_WIDTH,
         });
     }
+    crate::mem::check(
+        &format!(
+            "training {} member(s) of {:?} hidden units on {} steps",
+            cfg.ensemble,
+            cfg.hidden,
+            data.total_steps()
+        ),
+        cfg.memory_estimate(data),
+    )?;
     let (train_idx, val_idx) = if cfg.val_frac > 0.0 {
         stratified_split(data, cfg.val_frac, cfg.seed)
     } else {
         ((0..data.len()).collect(), Vec::new())
     };
-    let train_ds = data.subset(&train_idx);
+    // Without a held-out split the training set is the data itself: no copy.
+    let train_ds: std::borrow::Cow<'_, Dataset> = if val_idx.is_empty() {
+        std::borrow::Cow::Borrowed(data)
+    } else {
+        std::borrow::Cow::Owned(data.subset(&train_idx))
+    };
+    let train_ds = train_ds.as_ref();
     let val_ds = (!val_idx.is_empty()).then(|| data.subset(&val_idx));
     let (mean, inv_std) = if cfg.normalize {
-        normalization(&train_ds, cfg.state_only)
+        normalization(train_ds, cfg.state_only)
     } else {
         (vec![0.0; d], vec![1.0; d])
     };
-    let x_train = inputs(&train_ds, cfg.state_only, &mean, &inv_std);
+    let x_train = inputs(train_ds, cfg.state_only, &mean, &inv_std);
     let x_val = val_ds
         .as_ref()
         .map(|v| inputs(v, cfg.state_only, &mean, &inv_std));
@@ -87,7 +102,7 @@ pub fn train(
     let sh = Shared {
         cfg,
         shape,
-        train: &train_ds,
+        train: train_ds,
         x_train: &x_train,
         val: val_ds.as_ref().zip(x_val.as_deref()),
         test: test.zip(x_test.as_deref()),
@@ -98,7 +113,7 @@ pub fn train(
                 let mut rng = ChaCha8Rng::seed_from_u64(
                     cfg.seed ^ (0xB007_5742_u64.wrapping_mul(m as u64 + 1)),
                 );
-                bootstrap(&train_ds, &mut rng)
+                bootstrap(train_ds, &mut rng)
             } else {
                 (0..train_ds.len()).collect()
             }

@@ -40,6 +40,19 @@ pub enum TrainError {
         /// The limit.
         max: usize,
     },
+    /// The optimisation diverged: a non-finite loss or weight (lower `lr`).
+    #[error("member {member} diverged at step {step}: non-finite {what} (try a smaller `lr`)")]
+    Diverged {
+        /// The member.
+        member: usize,
+        /// The step (1-based) at which it happened.
+        step: usize,
+        /// `loss` or `weights`.
+        what: &'static str,
+    },
+    /// The job needs more memory than the machine has available.
+    #[error(transparent)]
+    Memory(#[from] crate::mem::MemoryError),
     /// The network shape is invalid.
     #[error("network shape: {0}")]
     Shape(#[from] r4_core::MlpError),

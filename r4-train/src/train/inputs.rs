@@ -46,22 +46,28 @@ pub fn step_inputs(
     x
 }
 
-/// Per-input mean and inverse std over every step (std 0 → inverse 1).
+/// Per-input mean and inverse std over every step (std 0 → inverse 1),
+/// accumulated in f64 straight from the data (no copy of the inputs).
 pub fn normalization(ds: &Dataset, state_only: bool) -> (Vec<f32>, Vec<f32>) {
-    let d = ds.obs_dim + if state_only { 0 } else { ds.act_dim };
-    let ones = vec![1.0f32; d];
-    let raw = inputs(ds, state_only, &vec![0.0; d], &ones);
-    let n = ds.total_steps().max(1) as f64;
+    let act_dim = if state_only { 0 } else { ds.act_dim };
+    let d = ds.obs_dim + act_dim;
+    let rows = ds.total_steps();
+    let row = |t: usize| {
+        ds.obs[t * ds.obs_dim..(t + 1) * ds.obs_dim]
+            .iter()
+            .chain(&ds.act[t * act_dim..(t + 1) * act_dim])
+    };
+    let n = rows.max(1) as f64;
     let mut mean = vec![0.0f64; d];
-    for row in raw.chunks_exact(d.max(1)) {
-        for (m, &v) in mean.iter_mut().zip(row) {
+    for t in 0..rows {
+        for (m, &v) in mean.iter_mut().zip(row(t)) {
             *m += v as f64;
         }
     }
     mean.iter_mut().for_each(|m| *m /= n);
     let mut var = vec![0.0f64; d];
-    for row in raw.chunks_exact(d.max(1)) {
-        for ((s, &v), &m) in var.iter_mut().zip(row).zip(&mean) {
+    for t in 0..rows {
+        for ((s, &v), &m) in var.iter_mut().zip(row(t)).zip(&mean) {
             *s += (v as f64 - m) * (v as f64 - m);
         }
     }

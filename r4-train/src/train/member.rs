@@ -118,10 +118,15 @@ pub(crate) fn train_member(
             &mut engine,
             &mut picks,
         );
-        if loss.is_finite() {
-            loss_acc.0 += loss;
-            loss_acc.1 += 1;
+        if !loss.is_finite() || state.params.iter().any(|p| !p.is_finite()) {
+            return Err(TrainError::Diverged {
+                member,
+                step,
+                what: if loss.is_finite() { "weights" } else { "loss" },
+            });
         }
+        loss_acc.0 += loss;
+        loss_acc.1 += 1;
         steps_taken = step;
 
         if step % cfg.eval_every.max(1) == 0 || step == cfg.steps {

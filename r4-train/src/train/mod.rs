@@ -36,7 +36,9 @@ pub mod net;
 mod split;
 
 pub(crate) use config::check;
-pub use config::{ConfigError, Loss, MAX_GROUP, SINKHORN_EPS, TrainConfig, member_seed};
+pub use config::{
+    ConfigError, Loss, MAX_GROUP, MAX_THREADS, SINKHORN_EPS, TrainConfig, member_seed,
+};
 pub use engine::StepEngine;
 pub use ensemble::train;
 pub use error::TrainError;

@@ -10,9 +10,10 @@ use r4_train::certify::{
     soft,
 };
 
-use crate::common::{load_data, load_model};
+use crate::common::{InputArgs, load_model};
 
 #[derive(Args)]
+#[command(allow_negative_numbers = true)]
 pub struct CertifyArgs {
     /// Rated trajectories (.npz or .csv).
     data: PathBuf,
@@ -43,11 +44,13 @@ pub struct CertifyArgs {
     /// Conflicts and flagged ratings listed in the text output.
     #[arg(long, default_value_t = 20)]
     show: usize,
+    #[command(flatten)]
+    input: InputArgs,
 }
 
 /// `r4 certify`.
 pub fn run(a: CertifyArgs) -> Result<()> {
-    let data = load_data(&a.data)?;
+    let data = a.input.load(&a.data)?;
     let fc = FeatureConfig {
         state_only: a.state_only,
         constant: a.constant,

@@ -10,11 +10,6 @@ use r4_train::data::Dataset;
 use r4_train::metrics::Metrics;
 use r4_train::train::{TrainConfig, Trained, train};
 
-/// Loads rated trajectories.
-pub fn load_data(p: &Path) -> Result<Dataset> {
-    Ok(Dataset::load(p)?)
-}
-
 /// Loads a model file.
 pub fn load_model(p: &Path) -> Result<OwnedModel> {
     Ok(r4_infer::load(p)?)
@@ -118,4 +113,107 @@ mod tests {
         assert_eq!(flags_in("a `Weird Thing` stays"), "a `Weird Thing` stays");
         assert_eq!(flags_in("unclosed `x"), "unclosed `x");
     }
+}
+
+/// The input limit every command that reads data takes.
+#[derive(clap::Args, Debug, Clone, Copy)]
+pub struct InputArgs {
+    /// Most bytes read from a data file, and most bytes its arrays may
+    /// decompress to.
+    #[arg(long, default_value_t = r4_train::data::DEFAULT_MAX_INPUT_BYTES)]
+    pub max_input_bytes: u64,
+}
+
+impl InputArgs {
+    /// The loader's limits.
+    pub fn options(&self) -> r4_train::data::LoadOptions {
+        r4_train::data::LoadOptions {
+            max_input_bytes: self.max_input_bytes,
+        }
+    }
+
+    /// Loads rated trajectories within the limit.
+    pub fn load(&self, p: &Path) -> Result<Dataset> {
+        Ok(Dataset::load_with(p, &self.options())?)
+    }
+}
+
+/// What identifies a file: its device and inode when it exists, else the
+/// canonical path it would have.
+#[derive(PartialEq, Eq)]
+enum FileId {
+    Inode(u64, u64),
+    Path(PathBuf),
+}
+
+fn file_id(p: &Path) -> Option<FileId> {
+    if let Ok(m) = std::fs::metadata(p) {
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::MetadataExt;
+            return Some(FileId::Inode(m.dev(), m.ino()));
+        }
+        #[cfg(not(unix))]
+        {
+            let _ = m;
+            return std::fs::canonicalize(p).ok().map(FileId::Path);
+        }
+    }
+    let parent = match p.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    Some(FileId::Path(
+        std::fs::canonicalize(parent).ok()?.join(p.file_name()?),
+    ))
+}
+
+/// Checks, before any work: every output's folder exists and is writable,
+/// no output is a folder, an input (same file by inode or canonical path) or
+/// another output. Labels are the flags, for messages.
+pub fn check_io(inputs: &[(&str, &Path)], outputs: &[(&str, &Path)]) -> Result<()> {
+    let mut seen: Vec<(&str, FileId)> = Vec::new();
+    for &(flag, p) in inputs {
+        if let Some(id) = file_id(p) {
+            seen.push((flag, id));
+        }
+    }
+    let n_inputs = seen.len();
+    for &(flag, p) in outputs {
+        if p.is_dir() {
+            anyhow::bail!("{flag} {} is a folder, not a file", p.display());
+        }
+        let dir = match p.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d,
+            _ => Path::new("."),
+        };
+        if !dir.is_dir() {
+            anyhow::bail!(
+                "{flag} {}: the folder {} does not exist",
+                p.display(),
+                dir.display()
+            );
+        }
+        let probe = dir.join(format!(".r4-write-check-{}", std::process::id()));
+        std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&probe)
+            .with_context(|| {
+                format!("{flag} {}: cannot write in {}", p.display(), dir.display())
+            })?;
+        let _ = std::fs::remove_file(&probe);
+        let id = file_id(p).with_context(|| format!("{flag} {}: not a valid path", p.display()))?;
+        if let Some((i, (other, _))) = seen.iter().enumerate().find(|(_, (_, s))| *s == id) {
+            if i < n_inputs {
+                anyhow::bail!(
+                    "{flag} {} is also the input {other}: refusing to overwrite it",
+                    p.display()
+                );
+            }
+            anyhow::bail!("{flag} and {other} name the same file {}", p.display());
+        }
+        seen.push((flag, id));
+    }
+    Ok(())
 }

@@ -13,6 +13,7 @@ use crate::common::{fmt_metrics, run_training, write_text};
 
 /// The main job on built-in data: generate, train, evaluate, export, reload.
 #[derive(Args)]
+#[command(allow_negative_numbers = true)]
 pub struct DemoArgs {
     /// Folder for the data, model, picture and report.
     #[arg(long, default_value = "r4-demo")]

@@ -6,9 +6,10 @@ use anyhow::Result;
 use clap::Args;
 use r4_train::{eval, plot};
 
-use crate::common::{fmt_metrics, load_data, load_model, with_ext};
+use crate::common::{InputArgs, check_io, fmt_metrics, load_model, with_ext};
 
 #[derive(Args)]
+#[command(allow_negative_numbers = true)]
 pub struct EvalArgs {
     /// The model file.
     #[arg(long)]
@@ -20,28 +21,35 @@ pub struct EvalArgs {
     #[arg(long)]
     json: bool,
     /// Picture [default: MODEL with extension .eval.svg].
-    #[arg(long)]
+    #[arg(long, conflicts_with = "no_plot")]
     plot: Option<PathBuf>,
+    /// Print the metrics only; draw no picture.
+    #[arg(long)]
+    no_plot: bool,
     /// Worker threads (0: all cores).
     #[arg(long, default_value_t = 0)]
     threads: usize,
+    #[command(flatten)]
+    input: InputArgs,
 }
 
 /// `r4 eval`.
 pub fn run(a: EvalArgs) -> Result<()> {
-    let model = load_model(&a.model)?;
-    let data = load_data(&a.data)?;
-    let (metrics, pred) = eval::evaluate(&model.model(), &data, a.threads)?;
-    let plot_path = a
-        .plot
-        .clone()
-        .unwrap_or_else(|| with_ext(&a.model, ".eval.svg"));
-    plot::write_svg(
-        &plot_path,
-        &data,
-        &pred,
-        &format!("{} on {}", a.model.display(), a.data.display()),
+    let plot_path = (!a.no_plot).then(|| {
+        a.plot
+            .clone()
+            .unwrap_or_else(|| with_ext(&a.model, ".eval.svg"))
+    });
+    let outputs: Vec<(&str, &std::path::Path)> =
+        plot_path.iter().map(|p| ("--plot", p.as_path())).collect();
+    check_io(
+        &[("--model", a.model.as_path()), ("--data", a.data.as_path())],
+        &outputs,
     )?;
+    let model = load_model(&a.model)?;
+    let data = a.input.load(&a.data)?;
+    let (metrics, pred) = eval::evaluate(&model.model(), &data, a.threads)?;
+    // The metrics first: a picture that cannot be written loses nothing else.
     if a.json {
         let j = serde_json::json!({
             "model": a.model, "data": a.data, "trajectories": data.len(),
@@ -51,7 +59,17 @@ pub fn run(a: EvalArgs) -> Result<()> {
         println!("{}", serde_json::to_string_pretty(&j)?);
     } else {
         println!("{} trajectories: {}", data.len(), fmt_metrics(&metrics));
-        println!("picture: {}", plot_path.display());
+    }
+    if let Some(p) = &plot_path {
+        plot::write_svg(
+            p,
+            &data,
+            &pred,
+            &format!("{} on {}", a.model.display(), a.data.display()),
+        )?;
+        if !a.json {
+            println!("picture: {}", p.display());
+        }
     }
     Ok(())
 }

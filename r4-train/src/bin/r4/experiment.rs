@@ -20,6 +20,7 @@ pub enum Which {
 }
 
 #[derive(Args)]
+#[command(allow_negative_numbers = true)]
 pub struct ExperimentArgs {
     /// Which experiment.
     #[arg(value_enum)]

@@ -7,8 +7,11 @@ use clap::{Args, ValueEnum};
 use r4_train::data::write_dataset_npz;
 use r4_train::sim::arm;
 
+use crate::common::check_io;
+
 /// Generate rated rollouts of a built-in environment as .npz.
 #[derive(Args)]
+#[command(allow_negative_numbers = true)]
 pub struct GenArgs {
     /// Environment.
     #[arg(long, value_enum, default_value_t = Env::Reacher)]
@@ -45,6 +48,11 @@ pub fn run(a: GenArgs) -> Result<()> {
     if n < classes || classes < 2 {
         bail!("need at least 2 classes and one rollout per class (n {n}, classes {classes})");
     }
+    check_io(&[], &[("--out", out.as_path())])?;
+    // Rollouts, the dataset, the padded arrays and their encoding.
+    let per_rollout = (arm::HORIZON * (arm::OBS_DIM + arm::ACT_DIM) * 4 * 4) as u64;
+    let need = (n as u64).saturating_mul(per_rollout);
+    r4_train::mem::check(&format!("generating {n} rollouts"), need)?;
     let (ds, th) = arm::generate(n, classes, seed);
     write_dataset_npz(&out, &ds, &th).with_context(|| format!("cannot write {}", out.display()))?;
     println!(

@@ -6,7 +6,7 @@ use anyhow::{Context, Result};
 
 /// `r4 inspect`.
 pub fn run(path: &Path, json: bool) -> Result<()> {
-    let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let bytes = r4_infer::read_model_file(path)?;
     let r = r4_infer::decode(&bytes).with_context(|| path.display().to_string())?;
     let s = r.spec();
     let shape = r.shape();

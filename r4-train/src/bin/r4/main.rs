@@ -72,7 +72,16 @@ fn main() -> ExitCode {
     match r {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("r4: error: {}", common::flags_in(&format!("{e:#}")));
+            // The causes, each once (library errors often embed their source).
+            let mut msg = e.to_string();
+            for cause in e.chain().skip(1) {
+                let c = cause.to_string();
+                if !msg.contains(&c) {
+                    msg.push_str(": ");
+                    msg.push_str(&c);
+                }
+            }
+            eprintln!("r4: error: {}", common::flags_in(&msg));
             ExitCode::FAILURE
         }
     }

@@ -7,10 +7,11 @@ use clap::Args;
 use r4_train::data::write_npy_f32;
 use r4_train::eval;
 
-use crate::common::{load_data, load_model};
+use crate::common::{InputArgs, check_io, load_model};
 
 /// Write per-step rewards of every trajectory as float32 .npy [N, H].
 #[derive(Args)]
+#[command(allow_negative_numbers = true)]
 pub struct RelabelArgs {
     /// The model file.
     #[arg(long)]
@@ -24,13 +25,16 @@ pub struct RelabelArgs {
     /// Worker threads (0: all cores).
     #[arg(long, default_value_t = 0)]
     threads: usize,
+    #[command(flatten)]
+    input: InputArgs,
 }
 
 /// `r4 relabel`.
 pub fn run(a: RelabelArgs) -> Result<()> {
     let (model, data, out, threads) = (&a.model, &a.data, &a.out, a.threads);
+    check_io(&[("--model", model), ("--data", data)], &[("--out", out)])?;
     let model = load_model(model)?;
-    let ds = load_data(data)?;
+    let ds = a.input.load(data)?;
     let r = eval::relabel(&model.model(), &ds, threads)?;
     write_npy_f32(out, &[ds.len() as u64, ds.horizon.max(1) as u64], &r)
         .with_context(|| format!("cannot write {}", out.display()))?;

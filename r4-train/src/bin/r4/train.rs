@@ -2,13 +2,13 @@
 
 use std::path::PathBuf;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use r4_infer::SoftRankKind;
 use r4_train::eval;
 use r4_train::train::{Loss, SINKHORN_EPS, TrainConfig};
 
-use crate::common::{fmt_metrics, load_data, load_model, run_training, with_ext, write_text};
+use crate::common::{InputArgs, check_io, fmt_metrics, run_training, with_ext, write_text};
 
 #[derive(Clone, Copy, ValueEnum, PartialEq, Eq, Debug)]
 enum LossArg {
@@ -41,6 +41,7 @@ enum SoftRank {
 }
 
 #[derive(Args)]
+#[command(allow_negative_numbers = true)]
 pub struct TrainArgs {
     /// Training trajectories (.npz or .csv).
     #[arg(long)]
@@ -70,7 +71,7 @@ pub struct TrainArgs {
     #[arg(long, value_delimiter = ',', default_value = "100,100")]
     hidden: Vec<usize>,
     /// Linear reward (no hidden layer): the certificate's model class.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "hidden")]
     linear: bool,
     /// L2 penalty λ on all parameters.
     #[arg(long, default_value_t = 0.0)]
@@ -122,6 +123,8 @@ pub struct TrainArgs {
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
+    #[command(flatten)]
+    input: InputArgs,
 }
 
 fn config(a: &TrainArgs) -> TrainConfig {
@@ -164,8 +167,25 @@ fn config(a: &TrainArgs) -> TrainConfig {
 /// `r4 train`.
 pub fn run(a: TrainArgs) -> Result<()> {
     let cfg = config(&a);
-    let data = load_data(&a.data)?;
-    let test = a.test.as_deref().map(load_data).transpose()?;
+    // Everything that can be refused is refused before any work.
+    cfg.validate()?;
+    let report_path = a
+        .report
+        .clone()
+        .unwrap_or_else(|| with_ext(&a.out, ".report.json"));
+    let mut inputs = vec![("--data", a.data.as_path())];
+    if let Some(t) = &a.test {
+        inputs.push(("--test", t.as_path()));
+    }
+    check_io(
+        &inputs,
+        &[
+            ("--out", a.out.as_path()),
+            ("--report", report_path.as_path()),
+        ],
+    )?;
+    let data = a.input.load(&a.data)?;
+    let test = a.test.as_deref().map(|t| a.input.load(t)).transpose()?;
     if !a.quiet {
         eprintln!(
             "r4: {} trajectories ({} steps, {} classes: {:?}) from {}",
@@ -177,8 +197,9 @@ pub fn run(a: TrainArgs) -> Result<()> {
         );
     }
     let trained = run_training(&cfg, &data, test.as_ref(), a.quiet)?;
-    r4_infer::save(&a.out, &trained.parts())?;
-    let model = load_model(&a.out)?;
+    // Metrics through the deployment path, from the bytes that will be saved.
+    let bytes = r4_infer::encode(&trained.parts())?;
+    let model = r4_infer::OwnedModel::from_bytes(&bytes)?;
     let m = model.model();
     let train_metrics = eval::evaluate(&m, &data, cfg.threads)?.0;
     let test_metrics = test
@@ -186,7 +207,7 @@ pub fn run(a: TrainArgs) -> Result<()> {
         .map(|t| eval::evaluate(&m, t, cfg.threads))
         .transpose()?
         .map(|x| x.0);
-    let size = std::fs::metadata(&a.out).map(|m| m.len()).unwrap_or(0);
+    let size = bytes.len();
     println!(
         "trained {} member(s) × {} steps in {:.1} s ({:.2} ms/step, {} threads); kept step(s) {:?}",
         cfg.ensemble,
@@ -200,15 +221,6 @@ pub fn run(a: TrainArgs) -> Result<()> {
     if let Some(t) = &test_metrics {
         println!("test:  {}", fmt_metrics(t));
     }
-    println!(
-        "wrote {} ({size} bytes, output scale {:.4})",
-        a.out.display(),
-        trained.spec.output_scale
-    );
-    let report_path = a
-        .report
-        .clone()
-        .unwrap_or_else(|| with_ext(&a.out, ".report.json"));
     let report = serde_json::json!({
         "data": a.data,
         "test": a.test,
@@ -218,7 +230,16 @@ pub fn run(a: TrainArgs) -> Result<()> {
         "train": trained,
         "final": { "train": train_metrics, "test": test_metrics },
     });
+    // The report first, the model last: a model file on disk always has its
+    // report beside it.
     write_text(&report_path, &serde_json::to_string_pretty(&report)?)?;
+    r4_infer::write_atomic(&a.out, |f| std::io::Write::write_all(f, &bytes))
+        .with_context(|| format!("cannot write {}", a.out.display()))?;
+    println!(
+        "wrote {} ({size} bytes, output scale {:.4})",
+        a.out.display(),
+        trained.spec.output_scale
+    );
     if !a.quiet {
         eprintln!("r4: report in {}", report_path.display());
     }
