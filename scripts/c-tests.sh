@@ -12,7 +12,10 @@ if ! command -v valgrind >/dev/null; then
 fi
 
 cargo build -q --release -p r4-ffi
-lib="$PWD/target/release"
+# Honour CARGO_TARGET_DIR (relative paths are relative to the workspace).
+target_dir="${CARGO_TARGET_DIR:-target}"
+case "$target_dir" in /*) ;; *) target_dir="$PWD/$target_dir" ;; esac
+lib="$target_dir/release"
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 model=r4-infer/tests/data/golden.r4   # 2 obs + 1 act, 2 members

@@ -62,6 +62,18 @@ fn rewards_generic(
     m.reward_batch(obs, act, out)
 }
 
+/// The baseline build in a frame of its own (so the dispatcher's frame holds
+/// no scratch and the stack of a batch call is one build's).
+#[inline(never)]
+fn rewards_baseline(
+    m: &Model<'_>,
+    obs: &[f32],
+    act: &[f32],
+    out: &mut [f32],
+) -> Result<(), InferError> {
+    rewards_generic(m, obs, act, out)
+}
+
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn rewards_avx2(
@@ -104,7 +116,7 @@ pub fn rewards_with(
         }
     }
     let _ = isa;
-    rewards_generic(m, obs, act, out)
+    rewards_baseline(m, obs, act, out)
 }
 
 /// Rewards of `out.len()` rows with [`Isa::best`].

@@ -32,8 +32,18 @@
 //!   placed in caller memory by [`r4_model_init`]).
 //!
 //! The reward calls are real-time safe: no allocation, lock or system call,
-//! bounded stack scratch (at most 13 KiB), and safe to call concurrently on
-//! one model from several threads.
+//! and safe to call concurrently on one model from several threads. Their
+//! stack is bounded and measured (`ffi/tests/stack.rs`, release build):
+//!
+//! | entry point | 10-100-100-1 | 10-1024-1024-1 (widest layers) |
+//! |---|---|---|
+//! | `r4_reward` | 2 KiB | 8 KiB |
+//! | `r4_reward_ensemble` | 3 KiB | 9 KiB |
+//! | `r4_reward_batch` | 9 KiB | 9 KiB |
+//! | `r4_return` | 2 KiB | 9 KiB |
+//!
+//! so a thread with 10 KiB of stack to spare can call any of them (the test
+//! fails above 10 KiB).
 #![deny(missing_docs)]
 #![deny(clippy::undocumented_unsafe_blocks)]
 #![allow(non_camel_case_types)]

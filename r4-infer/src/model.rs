@@ -104,24 +104,25 @@ impl<'s> Model<'s> {
         )?)
     }
 
-    /// Checks (obs, act) and calls `f` with the network input `[obs, act]`.
+    /// Checks (obs, act) and calls `f` with two scratch buffers as wide as
+    /// the widest layer. The buffers live in a frame of their own, sized to
+    /// the model (so the stack a call takes follows the model's width, at
+    /// most two buffers of `MAX_WIDTH` floats).
     #[inline(always)]
-    fn with_input<R>(
+    fn with_scratch<R>(
         &self,
         obs: &[f32],
         act: &[f32],
-        f: impl FnOnce(&[f32]) -> Result<R, InferError>,
+        f: impl FnOnce(&mut [f32], &mut [f32]) -> Result<R, InferError>,
     ) -> Result<R, InferError> {
         check_input("observation", self.obs_dim(), obs)?;
         check_input("action", self.act_dim(), act)?;
-        if act.is_empty() {
-            return f(obs);
-        }
-        let d = obs.len() + act.len();
-        match d {
-            0..=32 => concat::<32, R>(obs, act, f),
-            33..=128 => concat::<128, R>(obs, act, f),
-            _ => concat::<{ r4_core::mlp::MAX_WIDTH }, R>(obs, act, f),
+        match self.shape.widest() {
+            0..=64 => scratch::<64, R>(f),
+            65..=128 => scratch::<128, R>(f),
+            129..=256 => scratch::<256, R>(f),
+            257..=512 => scratch::<512, R>(f),
+            _ => scratch::<{ r4_core::mlp::MAX_WIDTH }, R>(f),
         }
     }
 
@@ -141,7 +142,9 @@ impl<'s> Model<'s> {
     /// Reward of member `k` for one (s, a), shift included.
     pub fn member_reward(&self, k: usize, obs: &[f32], act: &[f32]) -> Result<f32, InferError> {
         let net = self.member(k)?;
-        self.with_input(obs, act, |x| self.finish(net.forward(x)?))
+        self.with_scratch(obs, act, |a, b| {
+            self.finish(net.forward_parts(obs, act, a, b)?)
+        })
     }
 
     /// The reward for one (s, a): the ensemble mean (summed over members in
@@ -162,10 +165,10 @@ impl<'s> Model<'s> {
     /// ```
     #[inline(always)]
     pub fn reward(&self, obs: &[f32], act: &[f32]) -> Result<f32, InferError> {
-        self.with_input(obs, act, |x| {
+        self.with_scratch(obs, act, |a, b| {
             let mut sum = 0.0f32;
             for k in 0..self.members() {
-                sum += self.member(k)?.forward(x)?;
+                sum += self.member(k)?.forward_parts(obs, act, a, b)?;
             }
             self.finish(if self.members() == 1 {
                 sum
@@ -178,12 +181,12 @@ impl<'s> Model<'s> {
     /// Ensemble mean and population standard deviation of the members'
     /// rewards (the std is the epistemic uncertainty; 0 for one member).
     pub fn reward_ensemble(&self, obs: &[f32], act: &[f32]) -> Result<(f32, f32), InferError> {
-        self.with_input(obs, act, |x| {
+        self.with_scratch(obs, act, |a, b| {
             let k = self.members();
             let mut vals = [0.0f32; crate::spec::MAX_MEMBERS as usize];
             let mut sum = 0.0f32;
             for (m, v) in vals[..k].iter_mut().enumerate() {
-                *v = self.member(m)?.forward(x)?;
+                *v = self.member(m)?.forward_parts(obs, act, a, b)?;
                 sum += *v;
             }
             let mean = if k == 1 { sum } else { sum / k as f32 };
@@ -210,9 +213,9 @@ impl<'s> Model<'s> {
                 found: out.len(),
             });
         }
-        self.with_input(obs, act, |x| {
+        self.with_scratch(obs, act, |a, b| {
             for (k, o) in out.iter_mut().enumerate() {
-                *o = self.finish(self.member(k)?.forward(x)?)?;
+                *o = self.finish(self.member(k)?.forward_parts(obs, act, a, b)?)?;
             }
             Ok(())
         })
@@ -250,17 +253,16 @@ impl<'s> Model<'s> {
         check("batch observations", od, obs)?;
         check("batch actions", ad, act)?;
         // The same arithmetic as `reward`, written without closures so that it
-        // inlines completely into the C ABI's vector-width-specific builds.
-        let d = od + ad;
+        // inlines completely into the C ABI's vector-width-specific builds;
+        // one pair of scratch buffers serves every row (8 KiB of stack).
         let k = self.members();
-        let mut buf = [0.0f32; r4_core::mlp::MAX_WIDTH];
+        let mut a = [0.0f32; r4_core::mlp::MAX_WIDTH];
+        let mut b = [0.0f32; r4_core::mlp::MAX_WIDTH];
         for (r, o) in out.iter_mut().enumerate() {
-            buf[..od].copy_from_slice(&obs[r * od..(r + 1) * od]);
-            buf[od..d].copy_from_slice(&act[r * ad..(r + 1) * ad]);
-            let x = &buf[..d];
+            let (so, sa) = (&obs[r * od..(r + 1) * od], &act[r * ad..(r + 1) * ad]);
             let mut sum = 0.0f32;
             for m in 0..k {
-                sum += self.member(m)?.forward(x)?;
+                sum += self.member(m)?.forward_parts(so, sa, &mut a, &mut b)?;
             }
             *o = self.finish(if k == 1 { sum } else { sum / k as f32 })?;
         }
@@ -297,22 +299,12 @@ impl<'s> Model<'s> {
     }
 }
 
-#[inline(always)]
-fn concat<const W: usize, R>(
-    obs: &[f32],
-    act: &[f32],
-    f: impl FnOnce(&[f32]) -> Result<R, InferError>,
+/// Two scratch buffers of `W` floats in a frame of their own.
+#[inline(never)]
+fn scratch<const W: usize, R>(
+    f: impl FnOnce(&mut [f32], &mut [f32]) -> Result<R, InferError>,
 ) -> Result<R, InferError> {
-    let mut buf = [0.0f32; W];
-    let d = obs.len() + act.len();
-    if d > W {
-        return Err(InferError::InputLength {
-            what: "input",
-            expected: W,
-            found: d,
-        });
-    }
-    buf[..obs.len()].copy_from_slice(obs);
-    buf[obs.len()..d].copy_from_slice(act);
-    f(&buf[..d])
+    let mut a = [0.0f32; W];
+    let mut b = [0.0f32; W];
+    f(&mut a, &mut b)
 }

@@ -50,8 +50,18 @@ fn setup(dir: &Path) -> (String, String) {
     let model = dir.join("model.r4").display().to_string();
     assert!(r4(&["gen", "--n", "40", "--out", &data]).0);
     let (ok, _, err) = r4(&[
-        "train", "--data", &data, "--out", &model, "--steps", "3", "--hidden", "4", "--ensemble",
-        "1", "--quiet",
+        "train",
+        "--data",
+        &data,
+        "--out",
+        &model,
+        "--steps",
+        "3",
+        "--hidden",
+        "4",
+        "--ensemble",
+        "1",
+        "--quiet",
     ]);
     assert!(ok, "{err}");
     (data, model)
@@ -64,7 +74,15 @@ fn an_output_that_is_an_input_or_another_output_is_refused_and_nothing_changes()
     let (data, model) = setup(d);
     let before = snapshot(d);
     let t = d.join("T.r4").display().to_string();
-    let base = ["--steps", "3", "--hidden", "4", "--ensemble", "1", "--quiet"];
+    let base = [
+        "--steps",
+        "3",
+        "--hidden",
+        "4",
+        "--ensemble",
+        "1",
+        "--quiet",
+    ];
     let train = |extra: &[&str]| {
         let mut a = vec!["train", "--data", data.as_str()];
         a.extend_from_slice(extra);
@@ -74,17 +92,24 @@ fn an_output_that_is_an_input_or_another_output_is_refused_and_nothing_changes()
     let cases: Vec<(Vec<String>, &str)> = vec![
         (train(&["--out", &t, "--report", &t]), "name the same file"),
         (train(&["--out", &data]), "refusing to overwrite"),
-        (train(&["--out", &t, "--report", &data]), "refusing to overwrite"),
         (
-            ["relabel", "--model", &model, "--data", &data, "--out", &model]
-                .map(str::to_owned)
-                .to_vec(),
+            train(&["--out", &t, "--report", &data]),
             "refusing to overwrite",
         ),
         (
-            ["relabel", "--model", &model, "--data", &data, "--out", &data]
-                .map(str::to_owned)
-                .to_vec(),
+            [
+                "relabel", "--model", &model, "--data", &data, "--out", &model,
+            ]
+            .map(str::to_owned)
+            .to_vec(),
+            "refusing to overwrite",
+        ),
+        (
+            [
+                "relabel", "--model", &model, "--data", &data, "--out", &data,
+            ]
+            .map(str::to_owned)
+            .to_vec(),
             "refusing to overwrite",
         ),
         (
@@ -106,7 +131,15 @@ fn an_output_that_is_an_input_or_another_output_is_refused_and_nothing_changes()
         std::fs::hard_link(&data, &link).unwrap();
         let before = snapshot(d);
         refused(
-            &["relabel", "--model", &model, "--data", &data, "--out", &link.display().to_string()],
+            &[
+                "relabel",
+                "--model",
+                &model,
+                "--data",
+                &data,
+                "--out",
+                &link.display().to_string(),
+            ],
             "refusing to overwrite",
         );
         assert_eq!(snapshot(d), before);
@@ -129,13 +162,24 @@ fn output_locations_are_checked_before_training() {
         "does not exist",
     );
     refused(
-        &["relabel", "--model", &model, "--data", &data, "--out", d.to_str().unwrap()],
+        &[
+            "relabel",
+            "--model",
+            &model,
+            "--data",
+            &data,
+            "--out",
+            d.to_str().unwrap(),
+        ],
         "is a folder",
     );
     assert_eq!(snapshot(d), before);
     // --no-plot: metrics only, no picture.
     let (ok, out, err) = r4(&["eval", "--model", &model, "--data", &data, "--no-plot"]);
-    assert!(ok && out.contains("pairwise accuracy") && !out.contains("picture"), "{err}");
+    assert!(
+        ok && out.contains("pairwise accuracy") && !out.contains("picture"),
+        "{err}"
+    );
     assert_eq!(snapshot(d), before);
 }
 
@@ -158,12 +202,16 @@ fn bad_options_are_refused_before_any_side_effect() {
         ("--per-class", "0", "--per-class is 0"),
     ] {
         refused(
-            &["train", "--data", &data, "--out", &out, opt, val, "--steps", "2", "--quiet"],
+            &[
+                "train", "--data", &data, "--out", &out, opt, val, "--steps", "2", "--quiet",
+            ],
             needle,
         );
     }
     refused(
-        &["train", "--data", &data, "--out", &out, "--linear", "--hidden", "8", "--quiet"],
+        &[
+            "train", "--data", &data, "--out", &out, "--linear", "--hidden", "8", "--quiet",
+        ],
         "cannot be used with",
     );
     assert_eq!(snapshot(d), before);
@@ -176,8 +224,20 @@ fn bad_options_are_refused_before_any_side_effect() {
     // Divergence is reported at the step it happens, and nothing is written.
     refused(
         &[
-            "train", "--data", &data, "--out", &out, "--lr", "1e30", "--steps", "50", "--ensemble",
-            "1", "--hidden", "8", "--quiet",
+            "train",
+            "--data",
+            &data,
+            "--out",
+            &out,
+            "--lr",
+            "1e30",
+            "--steps",
+            "50",
+            "--ensemble",
+            "1",
+            "--hidden",
+            "8",
+            "--quiet",
         ],
         "diverged at step",
     );
@@ -197,13 +257,26 @@ fn hostile_inputs_are_refused_with_bounded_memory() {
         std::os::unix::fs::symlink("/dev/zero", d.join("zero.npz")).unwrap();
         std::os::unix::fs::symlink("/dev/zero", d.join("zero.csv")).unwrap();
         refused(
-            &["eval", "--model", &model, "--data", &p("zero.npz"), "--no-plot"],
+            &[
+                "eval",
+                "--model",
+                &model,
+                "--data",
+                &p("zero.npz"),
+                "--no-plot",
+            ],
             "zero.npz",
         );
         refused(
             &[
-                "eval", "--model", &model, "--data", &p("zero.csv"), "--no-plot",
-                "--max-input-bytes", "1000000",
+                "eval",
+                "--model",
+                &model,
+                "--data",
+                &p("zero.csv"),
+                "--no-plot",
+                "--max-input-bytes",
+                "1000000",
             ],
             "zero.csv",
         );
@@ -213,7 +286,14 @@ fn hostile_inputs_are_refused_with_bounded_memory() {
     m[0].1 = common::npy_bytes("<f4", false, &[1000, 1000, 1000], &[0u8; 64]);
     common::write_zip(&d.join("bomb.npz"), &m, true);
     refused(
-        &["train", "--data", &p("bomb.npz"), "--out", &p("b.r4"), "--quiet"],
+        &[
+            "train",
+            "--data",
+            &p("bomb.npz"),
+            "--out",
+            &p("b.r4"),
+            "--quiet",
+        ],
         "declares",
     );
     // One rating of 4294967295.
@@ -222,7 +302,14 @@ fn hostile_inputs_are_refused_with_bounded_memory() {
     m[3].1 = common::npy_bytes("<i8", false, &[8], &common::i64_bytes(&r));
     common::write_zip(&d.join("rating.npz"), &m, true);
     refused(
-        &["train", "--data", &p("rating.npz"), "--out", &p("r.r4"), "--quiet"],
+        &[
+            "train",
+            "--data",
+            &p("rating.npz"),
+            "--out",
+            &p("r.r4"),
+            "--quiet",
+        ],
         "4294967295",
     );
     // Sizes that cannot fit.
@@ -231,7 +318,16 @@ fn hostile_inputs_are_refused_with_bounded_memory() {
         "of memory",
     );
     refused(
-        &["train", "--data", &data, "--out", &p("t.r4"), "--threads", "100000", "--quiet"],
+        &[
+            "train",
+            "--data",
+            &data,
+            "--out",
+            &p("t.r4"),
+            "--threads",
+            "100000",
+            "--quiet",
+        ],
         "--threads",
     );
     for f in ["b.r4", "r.r4", "g.npz", "t.r4"] {
@@ -250,15 +346,35 @@ fn c_and_fortran_order_give_identical_results_in_every_command() {
     let tmp = common::tempdir();
     let d = tmp.path();
     let p = |n: &str| d.join(n).display().to_string();
-    common::write_zip(&d.join("c.npz"), &common::rated_members(24, 9, 3, 2, false), true);
-    common::write_zip(&d.join("f.npz"), &common::rated_members(24, 9, 3, 2, true), true);
+    common::write_zip(
+        &d.join("c.npz"),
+        &common::rated_members(24, 9, 3, 2, false),
+        true,
+    );
+    common::write_zip(
+        &d.join("f.npz"),
+        &common::rated_members(24, 9, 3, 2, true),
+        true,
+    );
     let mut outputs = Vec::new();
     for o in ["c", "f"] {
         let data = p(&format!("{o}.npz"));
         let model = p(&format!("{o}.r4"));
         let (ok, _, err) = r4(&[
-            "train", "--data", &data, "--out", &model, "--steps", "5", "--hidden", "4",
-            "--ensemble", "2", "--quiet", "--report", &p(&format!("{o}.json")),
+            "train",
+            "--data",
+            &data,
+            "--out",
+            &model,
+            "--steps",
+            "5",
+            "--hidden",
+            "4",
+            "--ensemble",
+            "2",
+            "--quiet",
+            "--report",
+            &p(&format!("{o}.json")),
         ]);
         assert!(ok, "{err}");
         let rel = p(&format!("{o}.npy"));

@@ -5,8 +5,13 @@
  * INPUTS.txt: one row per line, obs_dim + act_dim floats. Prints, for each
  * row, the bits of r4_reward as 8 hex digits; then "batch" rows of
  * r4_reward_batch bits, the return over all rows, and runs every bad-input
- * case, exiting non-zero on the first failure. */
+ * case (sizes past PTRDIFF_MAX included) and every reward call on a thread
+ * with a 16 KiB stack, exiting non-zero on the first failure. */
+#define _POSIX_C_SOURCE 200809L
+#include <limits.h>
 #include <math.h>
+#include <pthread.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -44,6 +49,39 @@ static unsigned char *read_all(const char *path, size_t *len) {
   fclose(f);
   *len = (size_t)n;
   return buf;
+}
+
+/* Every reward entry point on a thread of its own with a small stack. */
+struct small_stack_job {
+  const r4_model *model;
+  const float *obs, *act;
+  size_t obs_len, act_len, rows;
+  float *out;
+  int ok;
+};
+
+static void *small_stack_run(void *arg) {
+  struct small_stack_job *j = (struct small_stack_job *)arg;
+  float r = 0.0f, m = 0.0f, s = 0.0f;
+  double g = 0.0;
+  j->ok = r4_reward(j->model, j->obs, j->obs_len, j->act, j->act_len, &r) == R4_OK &&
+          r4_reward_ensemble(j->model, j->obs, j->obs_len, j->act, j->act_len, &m, &s) == R4_OK &&
+          r4_reward_batch(j->model, j->obs, j->act, j->rows, j->out) == R4_OK &&
+          r4_return(j->model, j->obs, j->act, j->rows, &g) == R4_OK;
+  return NULL;
+}
+
+static int on_small_stack(struct small_stack_job *job) {
+  pthread_attr_t attr;
+  pthread_t t;
+  size_t size = 16384;
+  if (size < (size_t)PTHREAD_STACK_MIN) size = (size_t)PTHREAD_STACK_MIN;
+  if (pthread_attr_init(&attr) != 0) return 0;
+  if (pthread_attr_setstacksize(&attr, size) != 0) return 0;
+  if (pthread_create(&t, &attr, small_stack_run, job) != 0) return 0;
+  pthread_join(t, NULL);
+  pthread_attr_destroy(&attr);
+  return job->ok;
 }
 
 int main(int argc, char **argv) {
@@ -110,6 +148,18 @@ int main(int argc, char **argv) {
   for (i = 0; i < rows; i++) printf("batch %08x\n", bits(out[i]));
   CHECK(r4_return(model, obs, act, rows, &ret) == R4_OK);
   printf("return %.17g\n", ret);
+  {
+    struct small_stack_job job;
+    job.model = model;
+    job.obs = obs;
+    job.act = act;
+    job.obs_len = info.obs_dim;
+    job.act_len = info.act_dim;
+    job.rows = rows;
+    job.out = out;
+    job.ok = 0;
+    CHECK(on_small_stack(&job));
+  }
 
   /* Heap-free placement in caller memory. */
   bytes = read_all(argv[1], &len);
@@ -145,6 +195,15 @@ int main(int argc, char **argv) {
   CHECK(r4_reward_batch(model, obs, act, rows, NULL) == R4_NULL_POINTER);
   CHECK(r4_reward_batch(model, obs, act, 0, NULL) == R4_OK);
   CHECK(r4_reward_batch(model, obs, act, (size_t)-1, out) == R4_LENGTH_MISMATCH);
+  {
+    /* Sizes whose bytes pass PTRDIFF_MAX while the element count does not
+     * overflow size_t: refused before any slice is formed. */
+    size_t huge = (size_t)PTRDIFF_MAX / (sizeof(float) * info.obs_dim) + 1;
+    CHECK(r4_reward_batch(model, obs, act, huge, out) == R4_LENGTH_MISMATCH);
+    CHECK(r4_return(model, obs, act, huge, &ret) == R4_LENGTH_MISMATCH);
+    CHECK(r4_reward(model, obs, (size_t)PTRDIFF_MAX / 2, act, info.act_dim, &r) == R4_LENGTH_MISMATCH);
+    CHECK(r4_model_from_bytes(bytes, (size_t)PTRDIFF_MAX + 1, &placed) == R4_LENGTH_MISMATCH);
+  }
   CHECK(r4_return(model, obs, act, rows, NULL) == R4_NULL_POINTER);
   CHECK(r4_reward_ensemble(model, obs + info.obs_dim, info.obs_dim, act, info.act_dim, NULL, &sd) ==
         R4_NULL_POINTER);

@@ -137,6 +137,12 @@ impl MlpShape {
         self.layer(self.layers).map_or(0, |s| s.end())
     }
 
+    /// The widest layer, input included: the scratch a forward pass needs
+    /// in each of its two buffers.
+    pub fn widest(&self) -> usize {
+        self.hidden().iter().fold(self.inputs, |m, &w| m.max(w))
+    }
+
     /// Multiply-adds of one forward pass (FLOPs are twice this).
     pub fn macs(&self) -> usize {
         (0..self.num_layers())

@@ -104,17 +104,12 @@ impl<'a> MlpView<'a> {
 
     /// Evaluates the model on one input; `Err` only when `x` has the wrong length.
     ///
-    /// Scratch lives on the stack, sized to the widest layer (at most two
-    /// buffers of [`MAX_WIDTH`] `f32`).
+    /// Scratch lives on the stack, sized to the widest layer (two buffers of
+    /// at most [`MAX_WIDTH`] `f32`, in a frame of their own).
     #[inline(always)]
     pub fn forward(&self, x: &[f32]) -> Result<f32, MlpError> {
         check_len("input", self.shape.inputs(), x.len())?;
-        let widest = self
-            .shape
-            .hidden()
-            .iter()
-            .fold(self.shape.inputs(), |m, &w| m.max(w));
-        Ok(match widest {
+        Ok(match self.shape.widest() {
             0..=64 => self.forward_in::<64>(x),
             65..=128 => self.forward_in::<128>(x),
             129..=256 => self.forward_in::<256>(x),
@@ -123,19 +118,59 @@ impl<'a> MlpView<'a> {
         })
     }
 
-    #[inline(always)]
+    /// One frame per scratch width, never inlined: only the arm taken holds
+    /// stack.
+    #[inline(never)]
     fn forward_in<const W: usize>(&self, x: &[f32]) -> f32 {
         let mut a = [0.0f32; W];
         let mut b = [0.0f32; W];
-        normalize(x, self.mean, self.inv_std, &mut b[..self.shape.inputs()]);
-        walk(
+        self.forward_parts(x, &[], &mut a, &mut b)
+            .unwrap_or(f32::NAN)
+    }
+
+    /// Evaluates the model on the input `[head, tail]` (say observation and
+    /// action) without building it, with caller scratch `a` and `b` (each at
+    /// least [`MlpShape::widest`] long; their contents do not matter and
+    /// need no clearing). The same bits as [`Self::forward`] on the
+    /// concatenation. For loops over many inputs: the scratch is set up once.
+    ///
+    /// ```
+    /// use r4_core::mlp::{MlpShape, MlpView};
+    /// let shape = MlpShape::new(3, &[4]).unwrap();
+    /// let params: Vec<f32> = (0..shape.param_count()).map(|i| i as f32 * 0.01).collect();
+    /// let view = MlpView::new(shape, &params, &[0.0; 3], &[1.0; 3], 1.0).unwrap();
+    /// let (mut a, mut b) = ([0.0f32; 4], [0.0f32; 4]);
+    /// let y = view.forward_parts(&[1.0, 2.0], &[3.0], &mut a, &mut b).unwrap();
+    /// assert_eq!(y.to_bits(), view.forward(&[1.0, 2.0, 3.0]).unwrap().to_bits());
+    /// ```
+    #[inline(always)]
+    pub fn forward_parts(
+        &self,
+        head: &[f32],
+        tail: &[f32],
+        a: &mut [f32],
+        b: &mut [f32],
+    ) -> Result<f32, MlpError> {
+        let n_in = self.shape.inputs();
+        check_len("input", n_in, head.len() + tail.len())?;
+        let widest = self.shape.widest();
+        check_len("scratch", widest, a.len().min(b.len()).min(widest))?;
+        let n0 = head.len();
+        normalize(head, &self.mean[..n0], &self.inv_std[..n0], &mut b[..n0]);
+        normalize(
+            tail,
+            &self.mean[n0..],
+            &self.inv_std[n0..],
+            &mut b[n0..n_in],
+        );
+        Ok(walk(
             &self.shape,
             self.params,
             None,
-            &mut a,
-            &mut b,
+            a,
+            b,
             self.output_scale,
             |_, _| {},
-        )
+        ))
     }
 }
