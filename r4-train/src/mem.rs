@@ -39,13 +39,44 @@ pub fn human(b: u64) -> String {
     }
 }
 
-/// Memory available to new work, from `/proc/meminfo` (`MemAvailable`);
-/// `None` where the system does not say.
-pub fn available() -> Option<u64> {
-    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
-    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+/// A `Key: value kB` line of a `/proc` file, in bytes.
+fn proc_kb(file: &str, key: &str) -> Option<u64> {
+    let text = std::fs::read_to_string(file).ok()?;
+    let line = text.lines().find(|l| l.starts_with(key))?;
+    let kb: u64 = line[key.len()..].split_whitespace().next()?.parse().ok()?;
     kb.checked_mul(1024)
+}
+
+/// Memory available to new work: the least of the system's `MemAvailable`,
+/// what the cgroup's `memory.max` leaves, and what the address-space limit
+/// (`ulimit -v`) leaves; `None` where the system says none of them.
+pub fn available() -> Option<u64> {
+    let system = proc_kb("/proc/meminfo", "MemAvailable:");
+    let cgroup = (|| {
+        let max: u64 = std::fs::read_to_string("/sys/fs/cgroup/memory.max")
+            .ok()?
+            .trim()
+            .parse()
+            .ok()?;
+        let used: u64 = std::fs::read_to_string("/sys/fs/cgroup/memory.current")
+            .ok()?
+            .trim()
+            .parse()
+            .ok()?;
+        Some(max.saturating_sub(used))
+    })();
+    let address_space = (|| {
+        let limits = std::fs::read_to_string("/proc/self/limits").ok()?;
+        let line = limits.lines().find(|l| l.starts_with("Max address space"))?;
+        let soft: u64 = line["Max address space".len()..]
+            .split_whitespace()
+            .next()?
+            .parse()
+            .ok()?;
+        let used = proc_kb("/proc/self/status", "VmSize:").unwrap_or(0);
+        Some(soft.saturating_sub(used))
+    })();
+    [system, cgroup, address_space].into_iter().flatten().min()
 }
 
 /// `Err` when `needed` bytes exceed what is [`available`] (never when the

@@ -330,7 +330,20 @@ fn hostile_inputs_are_refused_with_bounded_memory() {
         ],
         "--threads",
     );
-    for f in ["b.r4", "r.r4", "g.npz", "t.r4"] {
+    // A network too large for the memory the process may use (here an
+    // address-space limit of 2 GB): refused with the estimate, not killed.
+    #[cfg(target_os = "linux")]
+    {
+        let cmd = format!(
+            "ulimit -v 2000000 && exec {} train --data {data} --out {} --ensemble 256 --hidden 1024,1024,1024,1024 --quiet",
+            env!("CARGO_BIN_EXE_r4"),
+            p("e.r4")
+        );
+        let o = Command::new("sh").args(["-c", &cmd]).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains("of memory, but"), "{err}");
+    }
+    for f in ["b.r4", "r.r4", "g.npz", "t.r4", "e.r4"] {
         assert!(!d.join(f).exists(), "{f} was created");
     }
     #[cfg(target_os = "linux")]
