@@ -18,7 +18,7 @@
 //!
 //! | module | holds |
 //! |---|---|
-//! | [`data`] | `Dataset`, NPZ and CSV readers, validation, NPZ/NPY writers |
+//! | [`data`] | `Dataset`, bounded NPZ (own `.npy` parser) and CSV readers, validation, NPZ/NPY writers |
 //! | [`sampler`] | class-stratified groups and their target ranks |
 //! | [`train`] | settings, the step engine, members, ensembles, export |
 //! | [`losses`] | the baselines' losses (RbRL, Bradley–Terry) |
