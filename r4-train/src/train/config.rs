@@ -229,8 +229,19 @@ impl TrainConfig {
     /// can store (ε, learning rate and L2 are stored as `f32`).
     pub fn validate(&self) -> Result<(), ConfigError> {
         let f32_ok = |v: f64| (v as f32).is_finite();
-        check(self.steps >= 1, "steps", self.steps as f64, "at least 1")?;
-        check(self.batch >= 1, "batch", self.batch as f64, "at least 1")?;
+        // The model file records steps and batch as 32-bit counts.
+        check(
+            (1..=u32::MAX as usize).contains(&self.steps),
+            "steps",
+            self.steps as f64,
+            "in 1..=4294967295",
+        )?;
+        check(
+            (1..=u32::MAX as usize).contains(&self.batch),
+            "batch",
+            self.batch as f64,
+            "in 1..=4294967295",
+        )?;
         check(
             self.lr.is_finite() && self.lr > 0.0,
             "lr",
