@@ -9,23 +9,11 @@ use std::hint::black_box;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use r4::*;
 
+#[path = "../tests/common/mod.rs"]
+mod common;
+
 fn model_bytes() -> Vec<u8> {
-    let spec = r4_infer::ModelSpec::new(10, 2, true, &[100, 100]).unwrap();
-    let p = spec.params_per_member().unwrap();
-    let mut s = 7u32;
-    let params: Vec<f32> = (0..p)
-        .map(|_| {
-            s = s.wrapping_mul(1664525).wrapping_add(1013904223);
-            ((s >> 8) as f32 / (1u32 << 24) as f32 - 0.5) * 0.3
-        })
-        .collect();
-    r4_infer::encode(&r4_infer::ModelParts {
-        spec,
-        input_mean: &[0.0; 12],
-        input_inv_std: &[1.0; 12],
-        params: &params,
-    })
-    .unwrap()
+    common::model_bytes(&[100, 100], 1, 0.3, 0.0, 1.0)
 }
 
 fn bench(c: &mut Criterion) {

@@ -6,6 +6,12 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use r4::*;
 
+mod common;
+
+fn model_bytes(members: u32) -> Vec<u8> {
+    common::model_bytes(&[100, 100], members, 0.3, 0.1, 2.0)
+}
+
 struct Counting;
 static ALLOCS: AtomicUsize = AtomicUsize::new(0);
 
@@ -44,29 +50,6 @@ unsafe impl GlobalAlloc for Counting {
 
 #[global_allocator]
 static GLOBAL: Counting = Counting;
-
-fn model_bytes(members: u32) -> Vec<u8> {
-    let mut spec = r4_infer::ModelSpec::new(10, 2, true, &[100, 100]).unwrap();
-    spec.members = members;
-    let d = spec.input_dim();
-    let p = spec.params_per_member().unwrap() * members as usize;
-    let mut s = 7u32;
-    let params: Vec<f32> = (0..p)
-        .map(|_| {
-            s = s.wrapping_mul(1664525).wrapping_add(1013904223);
-            ((s >> 8) as f32 / (1u32 << 24) as f32 - 0.5) * 0.3
-        })
-        .collect();
-    let mean = vec![0.1f32; d];
-    let inv = vec![2.0f32; d];
-    r4_infer::encode(&r4_infer::ModelParts {
-        spec,
-        input_mean: &mean,
-        input_inv_std: &inv,
-        params: &params,
-    })
-    .unwrap()
-}
 
 fn inputs(rows: usize) -> (Vec<f32>, Vec<f32>) {
     let mut s = 3u32;

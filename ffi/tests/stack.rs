@@ -12,32 +12,12 @@ use std::process::Command;
 
 use r4::*;
 
+mod common;
+
 /// Stack of the measuring thread.
 const STACK: usize = 192 * 1024;
 /// The bound `ffi/src/lib.rs` documents, in KiB.
 const DOCUMENTED_KIB: usize = 10;
-
-fn model_bytes(hidden: &[u32], members: u32) -> Vec<u8> {
-    let mut spec = r4_infer::ModelSpec::new(10, 2, true, hidden).unwrap();
-    spec.members = members;
-    let d = spec.input_dim();
-    let p = spec.params_per_member().unwrap() * members as usize;
-    let mut s = 7u32;
-    let params: Vec<f32> = (0..p)
-        .map(|_| {
-            s = s.wrapping_mul(1664525).wrapping_add(1013904223);
-            ((s >> 8) as f32 / (1u32 << 24) as f32 - 0.5) * 0.05
-        })
-        .collect();
-    let (mean, inv) = (vec![0.1f32; d], vec![1.0f32; d]);
-    r4_infer::encode(&r4_infer::ModelParts {
-        spec,
-        input_mean: &mean,
-        input_inv_std: &inv,
-        params: &params,
-    })
-    .unwrap()
-}
 
 #[inline(never)]
 fn burn(depth: usize, f: &dyn Fn()) {
@@ -53,7 +33,7 @@ fn burn(depth: usize, f: &dyn Fn()) {
 
 /// In a child: runs entry `entry` below `depth` frames, exits 0 if it returns.
 fn child(entry: &str, depth: usize, width: u32) {
-    let bytes = model_bytes(&[width, width], 2);
+    let bytes = common::model_bytes(&[width, width], 2, 0.05, 0.1, 1.0);
     let mut model: *mut r4_model = std::ptr::null_mut();
     // SAFETY: valid bytes and out-pointer.
     assert_eq!(

@@ -67,7 +67,9 @@ pub fn available() -> Option<u64> {
     })();
     let address_space = (|| {
         let limits = std::fs::read_to_string("/proc/self/limits").ok()?;
-        let line = limits.lines().find(|l| l.starts_with("Max address space"))?;
+        let line = limits
+            .lines()
+            .find(|l| l.starts_with("Max address space"))?;
         let soft: u64 = line["Max address space".len()..]
             .split_whitespace()
             .next()?

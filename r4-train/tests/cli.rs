@@ -1,21 +1,10 @@
 //! The `r4` command end to end: gen, train, inspect, eval, relabel, demo.
 #![cfg(feature = "cli")]
 
-use std::process::Command;
-
+#[path = "common/cli.rs"]
+mod cli_util;
 mod common;
-
-fn r4(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_r4"))
-        .args(args)
-        .output()
-        .expect("run r4");
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
+use cli_util::r4;
 
 #[test]
 fn gen_train_inspect_eval_relabel() {

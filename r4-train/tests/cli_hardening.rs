@@ -6,19 +6,10 @@
 use std::path::Path;
 use std::process::Command;
 
+#[path = "common/cli.rs"]
+mod cli_util;
 mod common;
-
-fn r4(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_r4"))
-        .args(args)
-        .output()
-        .expect("run r4");
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
+use cli_util::r4;
 
 /// Asserts a refusal: non-zero exit and a short message holding `needle`.
 fn refused(args: &[&str], needle: &str) {
@@ -341,7 +332,10 @@ fn hostile_inputs_are_refused_with_bounded_memory() {
         );
         let o = Command::new("sh").args(["-c", &cmd]).output().unwrap();
         let err = String::from_utf8_lossy(&o.stderr);
-        assert!(!o.status.success() && err.contains("of memory, but"), "{err}");
+        assert!(
+            !o.status.success() && err.contains("of memory, but"),
+            "{err}"
+        );
     }
     for f in ["b.r4", "r.r4", "g.npz", "t.r4", "e.r4"] {
         assert!(!d.join(f).exists(), "{f} was created");

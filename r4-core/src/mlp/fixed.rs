@@ -1,7 +1,7 @@
 //! The fixed-size MLP (const-generic sizes) and the reference gradient of
 //! one sample.
 
-use super::kernels::{normalize, walk};
+use super::kernels::{Uniform, normalize, walk};
 use super::{MAX_HIDDEN_LAYERS, MAX_WIDTH, MlpShape, MlpView, param_count};
 
 /// Activations of one forward pass, kept for [`Mlp::backward`].
@@ -92,8 +92,6 @@ impl<const I: usize, const H: usize, const L: usize, const P: usize> Mlp<I, H, L
         MlpShape::uniform(I, H, L)
     }
 
-    const SHAPE: MlpShape = MlpShape::uniform(I, H, L);
-
     fn span(l: usize) -> (usize, usize, usize) {
         // (offset, fan_in, fan_out)
         if L == 0 {
@@ -116,7 +114,7 @@ impl<const I: usize, const H: usize, const L: usize, const P: usize> Mlp<I, H, L
         let mut a = [0.0f32; H];
         let mut b = [0.0f32; H];
         walk(
-            &Self::SHAPE,
+            Uniform::<I, H, L>,
             &self.params,
             Some(&xn),
             &mut a,
@@ -135,7 +133,7 @@ impl<const I: usize, const H: usize, const L: usize, const P: usize> Mlp<I, H, L
         let mut b = [0.0f32; H];
         let hidden = &mut acts.hidden;
         walk(
-            &Self::SHAPE,
+            Uniform::<I, H, L>,
             &self.params,
             Some(&acts.input),
             &mut a,

@@ -79,6 +79,52 @@ pub(crate) fn normalize(x: &[f32], mean: &[f32], inv_std: &[f32], out: &mut [f32
     }
 }
 
+/// The layer sizes a walk needs: a runtime [`MlpShape`], or [`Uniform`]
+/// sizes known at compile time (so the fixed-size model's loops keep
+/// constant trip counts after inlining).
+pub(crate) trait Layout: Copy {
+    /// Inputs of the first layer.
+    fn inputs(self) -> usize;
+    /// Hidden layers.
+    fn depth(self) -> usize;
+    /// Width of hidden layer `l < depth()`.
+    fn width(self, l: usize) -> usize;
+}
+
+impl Layout for &MlpShape {
+    #[inline(always)]
+    fn inputs(self) -> usize {
+        MlpShape::inputs(self)
+    }
+    #[inline(always)]
+    fn depth(self) -> usize {
+        MlpShape::depth(self)
+    }
+    #[inline(always)]
+    fn width(self, l: usize) -> usize {
+        self.hidden()[l]
+    }
+}
+
+/// `L` hidden layers of width `H` after `I` inputs.
+#[derive(Clone, Copy)]
+pub(crate) struct Uniform<const I: usize, const H: usize, const L: usize>;
+
+impl<const I: usize, const H: usize, const L: usize> Layout for Uniform<I, H, L> {
+    #[inline(always)]
+    fn inputs(self) -> usize {
+        I
+    }
+    #[inline(always)]
+    fn depth(self) -> usize {
+        L
+    }
+    #[inline(always)]
+    fn width(self, _: usize) -> usize {
+        H
+    }
+}
+
 /// The forward pass from a normalised input: hidden layers ping-pong between
 /// `a` and `b` (each at least as wide as the widest hidden layer), then the
 /// output `output_scale * (w_out · h + b_out)`.
@@ -89,7 +135,7 @@ pub(crate) fn normalize(x: &[f32], mean: &[f32], inv_std: &[f32], out: &mut [f32
 /// their bits agree.
 #[inline(always)]
 pub(crate) fn walk(
-    shape: &MlpShape,
+    shape: impl Layout,
     params: &[f32],
     x: Option<&[f32]>,
     a: &mut [f32],
@@ -97,17 +143,33 @@ pub(crate) fn walk(
     output_scale: f32,
     mut record: impl FnMut(usize, &[f32]),
 ) -> f32 {
-    let mut offset = 0;
-    let mut fan_in = shape.inputs();
-    for (l, &fan_out) in shape.hidden().iter().enumerate() {
+    let n_in = shape.inputs();
+    let input: &[f32] = match x {
+        Some(x) => x,
+        None => &b[..n_in],
+    };
+    if shape.depth() == 0 {
+        return output_scale * dot_out(&input[..n_in], &params[..n_in], params[n_in]);
+    }
+    // The first layer apart: its fan-in is the input size, the others' the
+    // hidden width (constant for fixed-size models).
+    let fan_out = shape.width(0);
+    dense(
+        &input[..n_in],
+        &params[..n_in * fan_out],
+        &params[n_in * fan_out..n_in * fan_out + fan_out],
+        &mut a[..fan_out],
+        true,
+    );
+    record(0, &a[..fan_out]);
+    let mut offset = n_in * fan_out + fan_out;
+    let mut fan_in = fan_out;
+    for l in 1..shape.depth() {
+        let fan_out = shape.width(l);
         let w = &params[offset..offset + fan_in * fan_out];
         let bias = &params[offset + fan_in * fan_out..offset + fan_in * fan_out + fan_out];
         if l % 2 == 0 {
-            let src = match x {
-                Some(x) if l == 0 => x,
-                _ => &b[..fan_in],
-            };
-            dense(src, w, bias, &mut a[..fan_out], true);
+            dense(&b[..fan_in], w, bias, &mut a[..fan_out], true);
             record(l, &a[..fan_out]);
         } else {
             dense(&a[..fan_in], w, bias, &mut b[..fan_out], true);
@@ -116,10 +178,10 @@ pub(crate) fn walk(
         offset += fan_in * fan_out + fan_out;
         fan_in = fan_out;
     }
-    let h = match (shape.depth(), x) {
-        (0, Some(x)) => x,
-        (d, _) if d % 2 == 1 => &a[..fan_in],
-        _ => &b[..fan_in],
+    let h = if shape.depth() % 2 == 1 {
+        &a[..fan_in]
+    } else {
+        &b[..fan_in]
     };
     output_scale * dot_out(h, &params[offset..offset + fan_in], params[offset + fan_in])
 }
