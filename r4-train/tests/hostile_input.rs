@@ -136,8 +136,11 @@ fn devices_and_folders_are_not_read_without_bound() {
         let opts = LoadOptions {
             max_input_bytes: 1 << 20,
         };
-        // /dev/zero is one endless header line: the reader stops at the limit.
+        // /dev/zero is one endless header line: the reader stops at the limit,
+        // and at the longest line a CSV may hold even with the default limit.
         assert!(Dataset::load_with(&link, &opts).is_err());
+        let e = Dataset::load(&link).unwrap_err().to_string();
+        assert!(e.contains("line longer than"), "{e}");
         let link = tmp.path().join("zero.npz");
         std::os::unix::fs::symlink("/dev/zero", &link).unwrap();
         assert!(Dataset::load_with(&link, &opts).is_err());

@@ -10,6 +10,37 @@ use std::path::Path;
 use super::npy::quote;
 use super::{DataError, Dataset, LoadOptions, RawTrajectory};
 
+/// Longest line accepted: far above any real row (1024 observation and
+/// action columns of 30 characters are 60 KB), far below what an endless
+/// line (`/dev/zero`) would make the parser buffer.
+pub const MAX_LINE_BYTES: usize = 1 << 20;
+
+/// A reader that fails on a line longer than [`MAX_LINE_BYTES`].
+struct LineLimit<R> {
+    inner: R,
+    since_newline: usize,
+}
+
+impl<R: Read> Read for LineLimit<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        for &b in &buf[..n] {
+            if b == b'\n' {
+                self.since_newline = 0;
+            } else {
+                self.since_newline += 1;
+            }
+        }
+        if self.since_newline > MAX_LINE_BYTES {
+            return Err(std::io::Error::new(
+                std::io::ErrorKind::InvalidData,
+                format!("a line longer than {MAX_LINE_BYTES} bytes: not a CSV of trajectories"),
+            ));
+        }
+        Ok(n)
+    }
+}
+
 /// Loads a `.csv` file (see [the module docs](self)) with the default
 /// [`LoadOptions`].
 pub fn load_csv(path: &Path) -> Result<Dataset, DataError> {
@@ -70,7 +101,10 @@ pub fn load_csv_with(path: &Path, opts: &LoadOptions) -> Result<Dataset, DataErr
     let limit = opts.max_input_bytes;
     let mut rdr = ::csv::ReaderBuilder::new()
         .trim(::csv::Trim::All)
-        .from_reader(file.take(limit.saturating_add(1)));
+        .from_reader(LineLimit {
+            inner: file.take(limit.saturating_add(1)),
+            since_newline: 0,
+        });
     let headers = rdr
         .headers()
         .map_err(|e| DataError::new(path, format!("cannot read header: {e}")))?

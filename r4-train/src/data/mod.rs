@@ -43,7 +43,7 @@ mod npy;
 mod npz;
 mod write;
 
-pub use self::csv::{load_csv, load_csv_with};
+pub use self::csv::{MAX_LINE_BYTES, load_csv, load_csv_with};
 pub use error::DataError;
 pub use npy::MAX_HEADER_BYTES;
 pub use npz::{load_npz, load_npz_with};
