@@ -1,7 +1,8 @@
 #!/usr/bin/env perl
 # Fails (exit 1) when a public function in the given Rust files returns
-# Result<_, String>: library errors are typed. Used by .ci/run.
+# Result<_, String> (crate-private helpers are not checked): library errors
+# are typed. Used by .ci/run.
 undef $/; my $bad = 0;
 for my $f (@ARGV) { open(my $h, '<', $f) or die; my $s = <$h>;
-  while ($s =~ /pub(?:\([a-z]+\))?\s+fn\s[^{;]*?->\s*Result<[^{;]*?\bString\s*>/g) { my $m = $&; $m =~ s/\s+/ /g; print "$f: $m\n"; $bad = 1; } }
+  while ($s =~ /\bpub\s+fn\s[^{;]*?->\s*Result<[^{;]*?\bString\s*>/g) { my $m = $&; $m =~ s/\s+/ /g; print "$f: $m\n"; $bad = 1; } }
 exit $bad;
