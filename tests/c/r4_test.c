@@ -6,7 +6,8 @@
  * row, the bits of r4_reward as 8 hex digits; then "batch" rows of
  * r4_reward_batch bits, the return over all rows, and runs every bad-input
  * case (sizes past PTRDIFF_MAX included) and every reward call on a thread
- * with a 16 KiB stack, exiting non-zero on the first failure. */
+ * with a small stack (R4_SMALL_STACK bytes, default 256 KiB), exiting
+ * non-zero on the first failure. */
 #define _POSIX_C_SOURCE 200809L
 #include <limits.h>
 #include <math.h>
@@ -74,7 +75,10 @@ static void *small_stack_run(void *arg) {
 static int on_small_stack(struct small_stack_job *job) {
   pthread_attr_t attr;
   pthread_t t;
-  size_t size = 16384;
+  /* R4_SMALL_STACK bytes (scripts/c-tests.sh sets 16384 for the release
+   * library); unset, 256 KiB, which a debug build needs. */
+  const char *env = getenv("R4_SMALL_STACK");
+  size_t size = env ? (size_t)strtoul(env, NULL, 10) : (size_t)262144;
   if (size < (size_t)PTHREAD_STACK_MIN) size = (size_t)PTHREAD_STACK_MIN;
   if (pthread_attr_init(&attr) != 0) return 0;
   if (pthread_attr_setstacksize(&attr, size) != 0) return 0;
