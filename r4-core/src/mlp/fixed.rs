@@ -42,7 +42,7 @@ impl<const I: usize, const H: usize, const L: usize> Default for Activations<I, 
 /// ```
 #[derive(Debug, Clone, PartialEq)]
 pub struct Mlp<const I: usize, const H: usize, const L: usize, const P: usize> {
-    /// All weights and biases, in the order documented in [the module](self).
+    /// All weights and biases, in the order documented in [the module](super).
     pub params: [f32; P],
     /// Per-input mean subtracted before the first layer.
     pub input_mean: [f32; I],

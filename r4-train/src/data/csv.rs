@@ -41,7 +41,7 @@ impl<R: Read> Read for LineLimit<R> {
     }
 }
 
-/// Loads a `.csv` file (see [the module docs](self)) with the default
+/// Loads a `.csv` file (see [the data module](super)) with the default
 /// [`LoadOptions`].
 pub fn load_csv(path: &Path) -> Result<Dataset, DataError> {
     load_csv_with(path, &LoadOptions::default())

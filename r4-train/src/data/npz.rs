@@ -133,7 +133,7 @@ fn steps(
     Ok(out)
 }
 
-/// Loads an `.npz` file (see [the module docs](self)) with the default
+/// Loads an `.npz` file (see [the data module](super)) with the default
 /// [`LoadOptions`].
 pub fn load_npz(path: &Path) -> Result<Dataset, DataError> {
     load_npz_with(path, &LoadOptions::default())
