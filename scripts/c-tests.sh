@@ -31,7 +31,7 @@ c++ -std=c++17 $flags tests/c/r4_test.cpp -L"$lib" -lr4 -Wl,-rpath,"$lib" $libs 
 for exe in c_static c_shared cpp_static cpp_shared; do
   echo "valgrind $exe"
   # Every reward call also runs on a 16 KiB thread stack (the release build's
-  # entry points take at most 9 KiB: ffi/tests/stack.rs).
+  # entry points take at most 10 KiB: ffi/tests/stack.rs).
   R4_SMALL_STACK=16384 valgrind -q --error-exitcode=1 --leak-check=full "$tmp/$exe" "$model" "$tmp/inputs.txt" > "$tmp/$exe.out"
   # every variant prints the same rewards
   cmp "$tmp/c_static.out" "$tmp/$exe.out"

@@ -37,8 +37,8 @@
 //!
 //! | entry point | 10-100-100-1 | 10-1024-1024-1 (widest layers) |
 //! |---|---|---|
-//! | `r4_reward` | 2 KiB | 8 KiB |
-//! | `r4_reward_ensemble` | 3 KiB | 9 KiB |
+//! | `r4_reward` | 2 KiB | 9 KiB |
+//! | `r4_reward_ensemble` | 3 KiB | 10 KiB |
 //! | `r4_reward_batch` | 9 KiB | 9 KiB |
 //! | `r4_return` | 2 KiB | 9 KiB |
 //!

@@ -5,6 +5,28 @@ use crate::boundary::{count, guard, slice, write};
 use crate::status::r4_status;
 use crate::storage::{model_ref, r4_model};
 
+/// The model and the observation and action of one step.
+///
+/// # Safety
+/// `model` must be NULL or live; `obs`/`act` must point to `obs_len`/`act_len`
+/// floats (or be NULL with a length of 0) that outlive `'a`.
+unsafe fn step_args<'a>(
+    model: *const r4_model,
+    obs: *const f32,
+    obs_len: usize,
+    act: *const f32,
+    act_len: usize,
+) -> Result<(r4_infer::Model<'a>, &'a [f32], &'a [f32]), r4_status> {
+    // SAFETY: forwarded contract.
+    unsafe {
+        Ok((
+            model_ref(model)?.model(),
+            slice(obs, obs_len)?,
+            slice(act, act_len)?,
+        ))
+    }
+}
+
 /// Reward for one (observation, action): the ensemble mean, bit-identical to
 /// r4-infer's `Model::reward`. `act` may be NULL when `act_len` is 0 (a
 /// state-only model). `*out` is written only on success.
@@ -25,14 +47,8 @@ pub unsafe extern "C" fn r4_reward(
 ) -> r4_status {
     guard(|| {
         // SAFETY: all per the contract above.
-        let (m, o, a) = unsafe {
-            (
-                model_ref(model)?,
-                slice(obs, obs_len)?,
-                slice(act, act_len)?,
-            )
-        };
-        let r = m.model().reward(o, a)?;
+        let (m, o, a) = unsafe { step_args(model, obs, obs_len, act, act_len) }?;
+        let r = m.reward(o, a)?;
         // SAFETY: per the contract (NULL is refused by `write`).
         unsafe { write(out, r) }
     })
@@ -55,15 +71,9 @@ pub unsafe extern "C" fn r4_reward_ensemble(
 ) -> r4_status {
     guard(|| {
         // SAFETY: all per the contract above.
-        let (m, o, a) = unsafe {
-            (
-                model_ref(model)?,
-                slice(obs, obs_len)?,
-                slice(act, act_len)?,
-            )
-        };
+        let (m, o, a) = unsafe { step_args(model, obs, obs_len, act, act_len) }?;
         crate::boundary::non_null([mean.is_null(), std.is_null()])?;
-        let (mu, sd) = m.model().reward_ensemble(o, a)?;
+        let (mu, sd) = m.reward_ensemble(o, a)?;
         // SAFETY: both checked non-null; writable per the contract.
         unsafe {
             write(mean, mu)?;

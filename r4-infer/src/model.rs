@@ -117,13 +117,7 @@ impl<'s> Model<'s> {
     ) -> Result<R, InferError> {
         check_input("observation", self.obs_dim(), obs)?;
         check_input("action", self.act_dim(), act)?;
-        match self.shape.widest() {
-            0..=64 => scratch::<64, R>(f),
-            65..=128 => scratch::<128, R>(f),
-            129..=256 => scratch::<256, R>(f),
-            257..=512 => scratch::<512, R>(f),
-            _ => scratch::<{ r4_core::mlp::MAX_WIDTH }, R>(f),
-        }
+        r4_core::mlp::with_scratch(self.shape.widest(), f)
     }
 
     #[inline(always)]
@@ -297,14 +291,4 @@ impl<'s> Model<'s> {
         }
         Ok(g)
     }
-}
-
-/// Two scratch buffers of `W` floats in a frame of their own.
-#[inline(never)]
-fn scratch<const W: usize, R>(
-    f: impl FnOnce(&mut [f32], &mut [f32]) -> Result<R, InferError>,
-) -> Result<R, InferError> {
-    let mut a = [0.0f32; W];
-    let mut b = [0.0f32; W];
-    f(&mut a, &mut b)
 }

@@ -185,3 +185,25 @@ pub(crate) fn walk(
     };
     output_scale * dot_out(h, &params[offset..offset + fan_in], params[offset + fan_in])
 }
+
+/// Calls `f` with two scratch buffers of at least `width` floats (at most
+/// [`MAX_WIDTH`](super::MAX_WIDTH)), which live in a frame of their own sized
+/// to the next power of two from 64: the stack a call takes follows the
+/// model's width, and only the arm taken holds any.
+#[inline(always)]
+pub fn with_scratch<R>(width: usize, f: impl FnOnce(&mut [f32], &mut [f32]) -> R) -> R {
+    match width {
+        0..=64 => scratch::<64, R>(f),
+        65..=128 => scratch::<128, R>(f),
+        129..=256 => scratch::<256, R>(f),
+        257..=512 => scratch::<512, R>(f),
+        _ => scratch::<{ super::MAX_WIDTH }, R>(f),
+    }
+}
+
+#[inline(never)]
+fn scratch<const W: usize, R>(f: impl FnOnce(&mut [f32], &mut [f32]) -> R) -> R {
+    let mut a = [0.0f32; W];
+    let mut b = [0.0f32; W];
+    f(&mut a, &mut b)
+}

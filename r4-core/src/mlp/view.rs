@@ -1,7 +1,7 @@
 //! A runtime-shaped MLP over borrowed slices.
 
-use super::kernels::{normalize, walk};
-use super::{MAX_WIDTH, MlpShape};
+use super::MlpShape;
+use super::kernels::{normalize, walk, with_scratch};
 use crate::error::MlpError;
 
 /// A runtime-shaped MLP over borrowed slices (no copy, no allocation).
@@ -105,27 +105,12 @@ impl<'a> MlpView<'a> {
     /// Evaluates the model on one input; `Err` only when `x` has the wrong length.
     ///
     /// Scratch lives on the stack, sized to the widest layer (two buffers of
-    /// at most [`MAX_WIDTH`] `f32`, in a frame of their own).
+    /// at most [`MAX_WIDTH`](super::MAX_WIDTH) `f32`, in a frame of their own: see
+    /// [`with_scratch`](super::with_scratch)).
     #[inline(always)]
     pub fn forward(&self, x: &[f32]) -> Result<f32, MlpError> {
         check_len("input", self.shape.inputs(), x.len())?;
-        Ok(match self.shape.widest() {
-            0..=64 => self.forward_in::<64>(x),
-            65..=128 => self.forward_in::<128>(x),
-            129..=256 => self.forward_in::<256>(x),
-            257..=512 => self.forward_in::<512>(x),
-            _ => self.forward_in::<MAX_WIDTH>(x),
-        })
-    }
-
-    /// One frame per scratch width, never inlined: only the arm taken holds
-    /// stack.
-    #[inline(never)]
-    fn forward_in<const W: usize>(&self, x: &[f32]) -> f32 {
-        let mut a = [0.0f32; W];
-        let mut b = [0.0f32; W];
-        self.forward_parts(x, &[], &mut a, &mut b)
-            .unwrap_or(f32::NAN)
+        with_scratch(self.shape.widest(), |a, b| self.forward_parts(x, &[], a, b))
     }
 
     /// Evaluates the model on the input `[head, tail]` (say observation and

@@ -265,14 +265,9 @@ impl<R: Read> Values<R> {
     }
 }
 
-/// The `.npy` bytes (format 1.0, C order, little-endian) of `data` with
-/// dtype `descr` (`<f4`, `<f8`, `<i8`) and `shape`.
-pub(crate) fn encode(
-    descr: &str,
-    shape: &[u64],
-    data: impl Iterator<Item = [u8; 8]>,
-    item: usize,
-) -> Vec<u8> {
+/// The `.npy` bytes (format 1.0, C order) of the little-endian values
+/// `data` with dtype `descr` (`<f4`, `<f8`, `<i8`) and `shape`.
+fn encode(descr: &str, shape: &[u64], data: impl Iterator<Item = u8>) -> Vec<u8> {
     let dims: Vec<String> = shape.iter().map(|d| d.to_string()).collect();
     let shape = match dims.len() {
         1 => format!("({},)", dims[0]),
@@ -287,29 +282,23 @@ pub(crate) fn encode(
     let mut out = b"\x93NUMPY\x01\x00".to_vec();
     out.extend_from_slice(&(dict.len() as u16).to_le_bytes());
     out.extend_from_slice(dict.as_bytes());
-    for v in data {
-        out.extend_from_slice(&v[..item]);
-    }
+    out.extend(data);
     out
 }
 
 /// `f32` values as `.npy` bytes.
 pub(crate) fn encode_f32(shape: &[u64], v: &[f32]) -> Vec<u8> {
-    encode("<f4", shape, v.iter().map(|x| widen(x.to_le_bytes())), 4)
+    encode("<f4", shape, v.iter().flat_map(|x| x.to_le_bytes()))
 }
 
 /// `f64` values as `.npy` bytes.
 pub(crate) fn encode_f64(shape: &[u64], v: &[f64]) -> Vec<u8> {
-    encode("<f8", shape, v.iter().map(|x| x.to_le_bytes()), 8)
+    encode("<f8", shape, v.iter().flat_map(|x| x.to_le_bytes()))
 }
 
 /// `i64` values as `.npy` bytes.
 pub(crate) fn encode_i64(shape: &[u64], v: &[i64]) -> Vec<u8> {
-    encode("<i8", shape, v.iter().map(|x| x.to_le_bytes()), 8)
-}
-
-fn widen(b: [u8; 4]) -> [u8; 8] {
-    [b[0], b[1], b[2], b[3], 0, 0, 0, 0]
+    encode("<i8", shape, v.iter().flat_map(|x| x.to_le_bytes()))
 }
 
 #[cfg(test)]

@@ -331,17 +331,16 @@ impl TrainConfig {
     /// normalised inputs, every member's parameters, Adam moments, best
     /// checkpoint and gradients, the activations of the steps trained in
     /// parallel, and the encoded model. Used to refuse a run that cannot fit
-    /// before it starts.
+    /// before it starts. `u64::MAX` for a network shape [`Self::validate`]
+    /// refuses.
     pub fn memory_estimate(&self, data: &Dataset) -> u64 {
         let d = (data.obs_dim + if self.state_only { 0 } else { data.act_dim }) as u64;
-        let widths: Vec<u64> = self.hidden.iter().map(|&h| h as u64).collect();
-        let mut params = 0u64;
-        let mut fan_in = d;
-        for &w in widths.iter().chain(std::iter::once(&1)) {
-            params = params.saturating_add(fan_in.saturating_mul(w).saturating_add(w));
-            fan_in = w;
-        }
-        let width_sum: u64 = widths.iter().sum::<u64>() + 1;
+        // An invalid shape is refused by `validate`; it needs no estimate.
+        let Ok(shape) = r4_core::MlpShape::new(d as usize, &self.hidden) else {
+            return u64::MAX;
+        };
+        let params = shape.param_count() as u64;
+        let width_sum = shape.hidden().iter().sum::<usize>() as u64 + 1;
         let steps = data.total_steps() as u64;
         let group = (data.num_classes * self.per_class) as u64;
         let rows = steps.min(
