@@ -54,6 +54,7 @@ mod features;
 mod lp;
 mod membership;
 mod pairwise;
+mod report;
 mod soft;
 mod synthetic;
 
@@ -67,6 +68,7 @@ use serde::Serialize;
 pub use features::{FeatureConfig, Features};
 pub use membership::{Membership, linear_model_weights, membership};
 pub use pairwise::pairwise_margin;
+pub use report::{Report, ReportOptions, report};
 pub use soft::{Flagged, SoftConfig, SoftResult, soft};
 pub use synthetic::realizable;
 

@@ -1,5 +1,6 @@
 //! The batch trainer: splits, normalisation, members in parallel, export.
 
+use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 use r4_core::MlpShape;
@@ -30,6 +31,29 @@ pub fn train(
     data: &Dataset,
     test: Option<&Dataset>,
     progress: Progress<'_>,
+) -> Result<Trained, TrainError> {
+    train_with_stop(cfg, data, test, progress, &AtomicBool::new(false))
+}
+
+/// [`train`] that another thread can stop: once `stop` is set, every member
+/// returns before its next step and the result is [`TrainError::Cancelled`]
+/// (a front end sets it on Ctrl-C). The flag is only read, so an unset flag
+/// gives exactly the model [`train`] gives.
+///
+/// ```
+/// use std::sync::atomic::AtomicBool;
+/// use r4_train::train::{TrainConfig, TrainError, train_with_stop};
+/// let (data, _) = r4_train::sim::arm::generate(40, 4, 0);
+/// let cfg = TrainConfig { steps: 20, hidden: vec![8], ensemble: 1, ..TrainConfig::default() };
+/// let stopped = train_with_stop(&cfg, &data, None, &|_, _, _| {}, &AtomicBool::new(true));
+/// assert!(matches!(stopped, Err(TrainError::Cancelled { step: 1, .. })));
+/// ```
+pub fn train_with_stop(
+    cfg: &TrainConfig,
+    data: &Dataset,
+    test: Option<&Dataset>,
+    progress: Progress<'_>,
+    stop: &AtomicBool,
 ) -> Result<Trained, TrainError> {
     cfg.validate()?;
     if let Some(t) = test {
@@ -106,6 +130,7 @@ pub fn train(
         x_train: &x_train,
         val: val_ds.as_ref().zip(x_val.as_deref()),
         test: test.zip(x_test.as_deref()),
+        stop,
     };
     let member_indices: Vec<Vec<usize>> = (0..cfg.ensemble)
         .map(|m| {

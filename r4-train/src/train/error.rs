@@ -50,6 +50,17 @@ pub enum TrainError {
         /// `loss` or `weights`.
         what: &'static str,
     },
+    /// Stopped from outside ([`train_with_stop`](crate::train::train_with_stop)).
+    #[error("training stopped at step {step} of member {member}")]
+    Cancelled {
+        /// The first member that saw the stop.
+        member: usize,
+        /// The step (1-based) it did not take.
+        step: usize,
+    },
+    /// The trained model could not be evaluated through the deployment path.
+    #[error("evaluating the trained model: {0}")]
+    Eval(#[from] crate::eval::EvalError),
     /// The job needs more memory than the machine has available.
     #[error(transparent)]
     Memory(#[from] crate::mem::MemoryError),

@@ -27,6 +27,8 @@ pub(crate) struct Shared<'a> {
     pub x_train: &'a [f32],
     pub val: Option<(&'a Dataset, &'a [f32])>,
     pub test: Option<(&'a Dataset, &'a [f32])>,
+    /// Set from outside to stop every member before its next step.
+    pub stop: &'a std::sync::atomic::AtomicBool,
 }
 
 /// What one member's training produced.
@@ -110,6 +112,9 @@ pub(crate) fn train_member(
     let mut loss_acc = (0.0f64, 0usize);
     let mut steps_taken = 0;
     for step in 1..=cfg.steps {
+        if sh.stop.load(std::sync::atomic::Ordering::Relaxed) {
+            return Err(TrainError::Cancelled { member, step });
+        }
         let loss = state.step(
             cfg,
             &sampler,

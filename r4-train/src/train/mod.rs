@@ -33,6 +33,7 @@ mod export;
 mod inputs;
 mod member;
 pub mod net;
+mod report;
 mod split;
 
 pub(crate) use config::check;
@@ -40,11 +41,12 @@ pub use config::{
     ConfigError, Loss, MAX_GROUP, MAX_THREADS, SINKHORN_EPS, TrainConfig, member_seed,
 };
 pub use engine::StepEngine;
-pub use ensemble::train;
+pub use ensemble::{train, train_with_stop};
 pub use error::TrainError;
 pub use export::{EvalPoint, Trained};
 pub(crate) use export::{SpecInputs, model_spec};
 pub use inputs::{inputs, normalization, predict_returns, step_inputs};
 pub(crate) use member::MemberState;
 pub use member::Progress;
+pub use report::{Finished, finish, report_json};
 pub use split::{bootstrap, stratified_split};

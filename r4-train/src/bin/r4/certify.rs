@@ -5,10 +5,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 
 use clap::Args;
-use r4_train::certify::{
-    CertifyConfig, FeatureConfig, Features, SoftConfig, certify, linear_model_weights, membership,
-    soft,
-};
+use r4_train::certify::{FeatureConfig, ReportOptions, report};
 
 use crate::common::{InputArgs, load_model};
 
@@ -51,71 +48,37 @@ pub struct CertifyArgs {
 /// `r4 certify`.
 pub fn run(a: CertifyArgs) -> Result<()> {
     let data = a.input.load(&a.data)?;
-    let fc = FeatureConfig {
-        state_only: a.state_only,
-        constant: a.constant,
-        gamma: a.gamma,
-    };
-    let f = Features::from_dataset(&data, fc).with_context(|| a.data.display().to_string())?;
-    let cfg = CertifyConfig {
+    let opts = ReportOptions {
+        features: FeatureConfig {
+            state_only: a.state_only,
+            constant: a.constant,
+            gamma: a.gamma,
+        },
         tolerance: a.tolerance,
-        ..CertifyConfig::default()
+        soft: !a.no_soft,
+        soft_margin: a.soft_margin,
     };
-    let cert = certify(&f, &cfg).with_context(|| a.data.display().to_string())?;
-    let soft_result = if cert.feasible || a.no_soft {
-        None
-    } else {
-        let sc = SoftConfig {
-            margin: a.soft_margin,
-            ..SoftConfig::default()
-        };
-        Some(soft(&f, &cfg, &sc))
-    };
-    let member = match &a.model {
-        None => None,
-        Some(p) => {
-            let m = load_model(p)?;
-            let w = linear_model_weights(&m.model(), &f, data.obs_dim, data.act_dim)
-                .with_context(|| p.display().to_string())?;
-            let mem = membership(&f, &w, Some(&cert)).with_context(|| p.display().to_string())?;
-            Some((p.clone(), w, mem))
-        }
-    };
-
+    let owned = a.model.as_deref().map(load_model).transpose()?;
+    let model = owned.as_ref().map(|m| m.model());
+    let rep = report(&data, &opts, model.as_ref()).with_context(|| match &a.model {
+        Some(p) => format!("{} with {}", a.data.display(), p.display()),
+        None => a.data.display().to_string(),
+    })?;
     if a.json {
-        let soft_json = match &soft_result {
-            None => serde_json::Value::Null,
-            Some(Ok(s)) => serde_json::to_value(s)?,
-            Some(Err(e)) => serde_json::json!({ "error": e.to_string() }),
-        };
-        let member_json = match &member {
-            None => serde_json::Value::Null,
-            Some((p, w, m)) => {
-                let mut v = serde_json::to_value(m)?;
-                v["model"] = serde_json::json!(p);
-                v["w"] = serde_json::json!(w);
-                v
-            }
-        };
-        let j = serde_json::json!({
-            "data": a.data,
-            "trajectories": f.n,
-            "features": { "names": f.names, "state_only": a.state_only, "constant": a.constant, "gamma": a.gamma },
-            "feasible": cert.feasible,
-            "margin": cert.margin,
-            "smallest_gap": cert.smallest_gap,
-            "margin_bound": cert.margin_bound,
-            "w": cert.w,
-            "thresholds": cert.thresholds,
-            "classes": cert.classes,
-            "conflicts": cert.conflicts,
-            "solver": cert.stats,
-            "soft": soft_json,
-            "membership": member_json,
-        });
+        let mut j = rep.json();
+        j["data"] = serde_json::json!(a.data);
+        if a.model.is_some() {
+            j["membership"]["model"] = serde_json::json!(a.model);
+        }
         println!("{}", serde_json::to_string_pretty(&j)?);
         return Ok(());
     }
+    let (f, cert, soft_result) = (&rep.features, &rep.cert, &rep.soft);
+    let member = rep
+        .membership
+        .as_ref()
+        .zip(a.model.as_ref())
+        .map(|((w, m), p)| (p, w, m));
 
     println!(
         "{}: {} trajectories, {} features ({}), gamma {}, classes {:?}",
@@ -164,7 +127,7 @@ pub fn run(a: CertifyArgs) -> Result<()> {
             );
         }
     }
-    match &soft_result {
+    match soft_result {
         None => {}
         Some(Err(e)) => println!("soft certificate: not available: {e}"),
         Some(Ok(s)) => {

@@ -5,8 +5,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use r4_infer::SoftRankKind;
-use r4_train::eval;
-use r4_train::train::{Loss, SINKHORN_EPS, TrainConfig};
+use r4_train::train::{Loss, SINKHORN_EPS, TrainConfig, finish, report_json};
 
 use crate::common::{InputArgs, check_io, fmt_metrics, run_training, with_ext, write_text};
 
@@ -198,16 +197,9 @@ pub fn run(a: TrainArgs) -> Result<()> {
     }
     let trained = run_training(&cfg, &data, test.as_ref(), a.quiet)?;
     // Metrics through the deployment path, from the bytes that will be saved.
-    let bytes = r4_infer::encode(&trained.parts())?;
-    let model = r4_infer::OwnedModel::from_bytes(&bytes)?;
-    let m = model.model();
-    let train_metrics = eval::evaluate(&m, &data, cfg.threads)?.0;
-    let test_metrics = test
-        .as_ref()
-        .map(|t| eval::evaluate(&m, t, cfg.threads))
-        .transpose()?
-        .map(|x| x.0);
-    let size = bytes.len();
+    let done = finish(&trained, &data, test.as_ref())?;
+    let (train_metrics, test_metrics) = (&done.train, done.test.as_ref());
+    let size = done.bytes.len();
     println!(
         "trained {} member(s) × {} steps in {:.1} s ({:.2} ms/step, {} threads); kept step(s) {:?}",
         cfg.ensemble,
@@ -217,23 +209,18 @@ pub fn run(a: TrainArgs) -> Result<()> {
         trained.threads,
         trained.best_step
     );
-    println!("train: {}", fmt_metrics(&train_metrics));
-    if let Some(t) = &test_metrics {
+    println!("train: {}", fmt_metrics(train_metrics));
+    if let Some(t) = test_metrics {
         println!("test:  {}", fmt_metrics(t));
     }
-    let report = serde_json::json!({
-        "data": a.data,
-        "test": a.test,
-        "model": a.out,
-        "model_bytes": size,
-        "output_scale": trained.spec.output_scale,
-        "train": trained,
-        "final": { "train": train_metrics, "test": test_metrics },
-    });
+    let mut report = report_json(&trained, &done);
+    report["data"] = serde_json::json!(a.data);
+    report["test"] = serde_json::json!(a.test);
+    report["model"] = serde_json::json!(a.out);
     // The report first, the model last: a model file on disk always has its
     // report beside it.
     write_text(&report_path, &serde_json::to_string_pretty(&report)?)?;
-    r4_infer::write_atomic(&a.out, |f| std::io::Write::write_all(f, &bytes))
+    r4_infer::write_atomic(&a.out, |f| std::io::Write::write_all(f, &done.bytes))
         .with_context(|| format!("cannot write {}", a.out.display()))?;
     println!(
         "wrote {} ({size} bytes, output scale {:.4})",

@@ -1,0 +1,175 @@
+"""r4: reward models learned from ordinal ratings of trajectories (R4).
+
+Rate rollouts ("bad / ok / good"), train a reward model, and use it where the
+policy learns::
+
+    import numpy as np, r4
+    data = r4.Dataset(obs, act, ratings, lengths)   # obs [N, H, D], act [N, H, A]
+    trained = r4.train(data, steps=1500, ensemble=4, seed=0)
+    trained.save("reward.r4")
+    model = trained.model
+    r = model.reward(obs_t, act_t)                  # one step: a float32 scalar
+    rs = model.reward(obs_batch, act_batch)         # [N, D] -> [N]
+
+The numbers come from the Rust crates unchanged: a reward here has the bits
+``r4 relabel`` and the C ABI give for the same model and input.
+
+Errors: :class:`DataError` (bad arrays or files), :class:`ModelError` (bad
+model bytes), :class:`ConfigError` (bad settings) and :class:`CertifyError`
+are ``ValueError`` subclasses; :class:`TrainError` (divergence, memory) is a
+``RuntimeError``; all derive from :class:`Error`.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Optional
+
+from . import _r4
+from ._r4 import (
+    CertifyError,
+    ConfigError,
+    DataError,
+    Dataset,
+    Error,
+    FeedbackSchedule,
+    Model,
+    ModelError,
+    OnlineLearner,
+    TrainedModel,
+    TrainError,
+    __version__,
+    certify,
+)
+from . import metrics
+
+__all__ = [
+    "CertifyError",
+    "ConfigError",
+    "DataError",
+    "Dataset",
+    "Error",
+    "FeedbackSchedule",
+    "Model",
+    "ModelError",
+    "OnlineLearner",
+    "TrainedModel",
+    "TrainError",
+    "__version__",
+    "certify",
+    "from_trajectories",
+    "metrics",
+    "train",
+]
+
+
+def train(
+    dataset: Dataset,
+    test: Optional[Dataset] = None,
+    *,
+    progress: Any = True,
+    **options: Any,
+) -> TrainedModel:
+    """Trains a reward model, as ``r4 train`` does, in this process.
+
+    Every ``r4 train`` option is a keyword with the same default: ``loss``
+    ("rmse", "rbrl" or "bt"), ``steps`` (1500), ``batch`` (64), ``lr``
+    (3e-4), ``hidden`` ([100, 100]), ``linear`` (False: ``hidden=[]``),
+    ``l2`` (0), ``soft_rank`` ("pav-l2", "pav-kl", "sinkhorn"), ``eps``
+    (1, or 0.01 for Sinkhorn), ``zscore``, ``per_class`` (1), ``gamma`` (1),
+    ``state_only``, ``normalize`` (True; ``--no-normalize`` is
+    ``normalize=False``), ``ensemble`` (4), ``bootstrap``, ``seed`` (0),
+    ``threads`` (0: all cores), ``val_frac`` (0), ``eval_every`` (100),
+    ``patience`` (None).
+
+    The same settings, seed and thread count give the model ``r4 train``
+    gives, bit for bit. ``test`` is evaluated for the report only.
+
+    ``progress``: True shows a tqdm bar when tqdm is installed; False shows
+    nothing; a callable is called as ``progress(done, total, message)``.
+    Ctrl-C stops training within a few milliseconds and raises
+    ``KeyboardInterrupt``.
+
+    >>> import r4
+    >>> data = r4.Dataset.load("ratings.npz")            # doctest: +SKIP
+    >>> trained = r4.train(data, steps=500, seed=1)      # doctest: +SKIP
+    >>> trained.report["final"]["train"]["tau_b"]        # doctest: +SKIP
+    0.91
+    """
+    callback = None
+    bar = None
+    if callable(progress):
+        callback = progress
+    elif progress:
+        try:
+            from tqdm.auto import tqdm
+        except ImportError:
+            tqdm = None
+        if tqdm is not None:
+            state = {"bar": None}
+
+            def callback(done: int, total: int, message: str) -> None:
+                if state["bar"] is None:
+                    state["bar"] = tqdm(total=total, unit="step", desc="r4 train")
+                b = state["bar"]
+                b.update(done - b.n)
+                if message:
+                    b.set_postfix_str(message, refresh=False)
+
+            bar = state
+    try:
+        return _r4.train(dataset, test, options, callback)
+    finally:
+        if bar is not None and bar["bar"] is not None:
+            bar["bar"].close()
+
+
+def from_trajectories(
+    obs: list,
+    act: Optional[list],
+    ratings: Any,
+    true_return: Any = None,
+) -> Dataset:
+    """A :class:`Dataset` from lists of per-trajectory arrays of any lengths:
+    ``obs[i]`` of shape ``[T_i, D]``, ``act[i]`` ``[T_i, A]`` (or ``act``
+    None), one rating per trajectory.
+
+    >>> import numpy as np, r4
+    >>> obs = [np.zeros((3, 2)), np.ones((5, 2))]
+    >>> act = [np.zeros((3, 1)), np.ones((5, 1))]
+    >>> ds = r4.from_trajectories(obs, act, [0, 1])
+    >>> len(ds), ds.horizon, list(ds.lengths)
+    (2, 5, [3, 5])
+    """
+    import numpy as np
+
+    if len(obs) == 0:
+        raise DataError("no trajectories")
+    if act is not None and len(act) != len(obs):
+        raise DataError(f"{len(obs)} observation and {len(act)} action trajectories")
+    lengths = []
+    for i, o in enumerate(obs):
+        o = np.asarray(o)
+        if o.ndim != 2:
+            raise DataError(f"obs[{i}] has shape {o.shape}; expected [T, D]")
+        lengths.append(o.shape[0])
+    h = max(lengths)
+    d = np.asarray(obs[0]).shape[1]
+
+    def pad(parts: list, width: int, name: str) -> np.ndarray:
+        out = np.zeros((len(parts), h, width), dtype=np.float32)
+        for i, p in enumerate(parts):
+            p = np.asarray(p)
+            if p.ndim != 2 or p.shape != (lengths[i], width):
+                raise DataError(
+                    f"{name}[{i}] has shape {p.shape}; expected ({lengths[i]}, {width})"
+                )
+            if p.dtype.kind != "f":
+                raise DataError(f"{name}[{i}] has dtype {p.dtype}; expected floats")
+            out[i, : lengths[i]] = p
+        return out
+
+    o = pad(obs, d, "obs")
+    a = None
+    if act is not None:
+        a = pad(act, np.asarray(act[0]).shape[1] if np.asarray(act[0]).ndim == 2 else 0, "act")
+    return Dataset(o, a, ratings, np.asarray(lengths, dtype=np.int64), true_return)

@@ -1,0 +1,291 @@
+//! `r4.Dataset`: rated trajectories.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use numpy::{PyArray1, PyArrayMethods};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use r4_train::data::{Dataset as Inner, LoadOptions};
+
+use crate::arrays::{Input, fmt_shape, ints};
+use crate::errors::{IntoPy, data, os_error};
+
+/// The name under which arrays given from Python appear in messages.
+const ARRAYS: &str = "<arrays>";
+
+/// Rated trajectories: observations, actions, ratings, lengths and
+/// (optionally) true returns for evaluation.
+#[pyclass(module = "r4", frozen)]
+pub struct Dataset {
+    pub(crate) inner: Arc<Inner>,
+}
+
+impl Dataset {
+    pub(crate) fn wrap(d: Inner) -> Self {
+        Self { inner: Arc::new(d) }
+    }
+}
+
+#[pymethods]
+impl Dataset {
+    /// Trajectories from padded arrays: `obs` `[N, H, D]`, `act`
+    /// `[N, H, A]` (or None), integer `ratings` `[N]` (classes `0..K-1`,
+    /// higher is better), `lengths` `[N]` (default all `H`; steps past a
+    /// length are ignored) and `true_return` `[N]` (evaluation only).
+    #[new]
+    #[pyo3(signature = (obs, act, ratings, lengths=None, true_return=None))]
+    fn new(
+        py: Python<'_>,
+        obs: &Bound<'_, PyAny>,
+        act: Option<&Bound<'_, PyAny>>,
+        ratings: &Bound<'_, PyAny>,
+        lengths: Option<&Bound<'_, PyAny>>,
+        true_return: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let obs = Input::extract(obs, "obs")?;
+        if obs.ndim() != 3 {
+            return Err(data(format!(
+                "`obs` has shape {}; expected [N, H, D] (pad shorter trajectories and give `lengths`)",
+                fmt_shape(&obs.shape)
+            )));
+        }
+        let (n, h, od) = (obs.shape[0], obs.shape[1], obs.shape[2]);
+        let act = act
+            .filter(|a| !a.is_none())
+            .map(|a| Input::extract(a, "act"))
+            .transpose()?;
+        let ad = match &act {
+            None => 0,
+            Some(a) => {
+                if a.ndim() != 3 || a.shape[0] != n || a.shape[1] != h {
+                    return Err(data(format!(
+                        "`act` has shape {}; with `obs` of shape {} it must be ({n}, {h}, A)",
+                        fmt_shape(&a.shape),
+                        fmt_shape(&obs.shape)
+                    )));
+                }
+                a.shape[2]
+            }
+        };
+        let (r, rshape) = ints(ratings, "ratings")?;
+        if rshape != [n] {
+            return Err(data(format!(
+                "`ratings` has shape {}; expected ({n},), one per trajectory",
+                fmt_shape(&rshape)
+            )));
+        }
+        let ratings = r
+            .iter()
+            .enumerate()
+            .map(|(i, &x)| {
+                u32::try_from(x).map_err(|_| {
+                    data(format!(
+                        "ratings[{i}] is {x}; ratings are class indices 0..K-1"
+                    ))
+                })
+            })
+            .collect::<PyResult<Vec<u32>>>()?;
+        let lens: Vec<usize> = match lengths.filter(|l| !l.is_none()) {
+            None => vec![h; n],
+            Some(l) => {
+                let (v, s) = ints(l, "lengths")?;
+                if s != [n] {
+                    return Err(data(format!(
+                        "`lengths` has shape {}; expected ({n},), one per trajectory",
+                        fmt_shape(&s)
+                    )));
+                }
+                v.iter()
+                    .enumerate()
+                    .map(|(i, &x)| {
+                        if x < 1 || x as u64 > h as u64 {
+                            Err(data(format!("lengths[{i}] is {x}; it must be in 1..={h}")))
+                        } else {
+                            Ok(x as usize)
+                        }
+                    })
+                    .collect::<PyResult<_>>()?
+            }
+        };
+        let tr = match true_return.filter(|t| !t.is_none()) {
+            None => None,
+            Some(t) => {
+                let t = Input::extract(t, "true_return")?;
+                if t.shape != [n] {
+                    return Err(data(format!(
+                        "`true_return` has shape {}; expected ({n},)",
+                        fmt_shape(&t.shape)
+                    )));
+                }
+                Some(t.values_f64())
+            }
+        };
+        let ov = obs.values();
+        let av = act.as_ref().map(|a| a.values());
+        let ds = py.detach(|| {
+            let mut offsets = Vec::with_capacity(n + 1);
+            offsets.push(0usize);
+            let total: usize = lens.iter().sum();
+            let mut o = Vec::with_capacity(total * od);
+            let mut a = Vec::with_capacity(total * ad);
+            for (i, &len) in lens.iter().enumerate() {
+                o.extend_from_slice(&ov[i * h * od..(i * h + len) * od]);
+                if let Some(av) = &av {
+                    a.extend_from_slice(&av[i * h * ad..(i * h + len) * ad]);
+                }
+                offsets.push(offsets[i] + len);
+            }
+            let mut ds = Inner::from_flat(Path::new(ARRAYS), od, ad, o, a, offsets, ratings, tr)?;
+            ds.horizon = h;
+            Ok::<_, r4_train::data::DataError>(ds)
+        });
+        Ok(Self::wrap(ds.py()?))
+    }
+
+    /// Reads an `.npz` or `.csv` file as `r4 train --data` does (refusing
+    /// inputs above `max_input_bytes`, default 4 GiB).
+    #[staticmethod]
+    #[pyo3(signature = (path, max_input_bytes=None))]
+    fn load(py: Python<'_>, path: PathBuf, max_input_bytes: Option<u64>) -> PyResult<Self> {
+        let mut opts = LoadOptions::default();
+        if let Some(m) = max_input_bytes {
+            opts.max_input_bytes = m;
+        }
+        let ds = py.detach(|| Inner::load_with(&path, &opts)).py()?;
+        Ok(Self::wrap(ds))
+    }
+
+    /// Writes the dataset as an `.npz` file that `r4` and `Dataset.load`
+    /// read back unchanged.
+    fn save(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
+        py.detach(|| r4_train::data::write_dataset_npz(&path, &self.inner, &[]))
+            .map_err(|e| os_error(&path, e))
+    }
+
+    fn __len__(&self) -> usize {
+        self.inner.len()
+    }
+
+    fn __repr__(&self) -> String {
+        let d = &self.inner;
+        format!(
+            "r4.Dataset({} trajectories, {} steps, obs_dim={}, act_dim={}, classes={:?})",
+            d.len(),
+            d.total_steps(),
+            d.obs_dim,
+            d.act_dim,
+            d.class_counts()
+        )
+    }
+
+    /// Observation values per step.
+    #[getter]
+    fn obs_dim(&self) -> usize {
+        self.inner.obs_dim
+    }
+
+    /// Action values per step (0 without actions).
+    #[getter]
+    fn act_dim(&self) -> usize {
+        self.inner.act_dim
+    }
+
+    /// Rating classes (highest rating + 1).
+    #[getter]
+    fn num_classes(&self) -> usize {
+        self.inner.num_classes
+    }
+
+    /// The longest trajectory (the padded arrays' `H`).
+    #[getter]
+    fn horizon(&self) -> usize {
+        self.inner.horizon
+    }
+
+    /// Steps over all trajectories.
+    #[getter]
+    fn total_steps(&self) -> usize {
+        self.inner.total_steps()
+    }
+
+    /// Trajectories per class.
+    #[getter]
+    fn class_counts(&self) -> Vec<usize> {
+        self.inner.class_counts()
+    }
+
+    /// Ratings, int64 `[N]`.
+    #[getter]
+    fn ratings<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<i64>> {
+        PyArray1::from_iter(py, self.inner.ratings.iter().map(|&r| r as i64))
+    }
+
+    /// Lengths, int64 `[N]`.
+    #[getter]
+    fn lengths<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<i64>> {
+        PyArray1::from_iter(
+            py,
+            (0..self.inner.len()).map(|i| self.inner.traj_len(i) as i64),
+        )
+    }
+
+    /// True returns, float64 `[N]`, or None.
+    #[getter]
+    fn true_return<'py>(&self, py: Python<'py>) -> Option<Bound<'py, PyArray1<f64>>> {
+        self.inner
+            .true_return
+            .as_ref()
+            .map(|t| PyArray1::from_slice(py, t))
+    }
+
+    /// The padded arrays: a dict of `obs` `[N, H, D]` and `act` `[N, H, A]`
+    /// (float32, zeros past each length), `ratings`, `lengths` and
+    /// `true_return` (or None).
+    fn to_arrays<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = &self.inner;
+        let (n, h) = (d.len(), d.horizon.max(1));
+        let pad = |x: &[f32], per: usize| {
+            let mut out = vec![0.0f32; n * h * per];
+            for i in 0..n {
+                let (a, b) = (d.offsets[i], d.offsets[i + 1]);
+                out[i * h * per..(i * h + b - a) * per].copy_from_slice(&x[a * per..b * per]);
+            }
+            out
+        };
+        let obs = PyArray1::from_vec(py, pad(&d.obs, d.obs_dim)).reshape(vec![n, h, d.obs_dim])?;
+        let act = PyArray1::from_vec(py, pad(&d.act, d.act_dim)).reshape(vec![n, h, d.act_dim])?;
+        let out = PyDict::new(py);
+        out.set_item("obs", obs)?;
+        out.set_item("act", act)?;
+        out.set_item("ratings", self.ratings(py))?;
+        out.set_item("lengths", self.lengths(py))?;
+        out.set_item("true_return", self.true_return(py))?;
+        Ok(out)
+    }
+
+    /// The trajectories at `indices` (in that order), as a new dataset.
+    fn subset(&self, indices: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let (idx, shape) = ints(indices, "indices")?;
+        if shape.len() != 1 {
+            return Err(data("`indices` must be one-dimensional"));
+        }
+        let n = self.inner.len();
+        let idx = idx
+            .iter()
+            .map(|&i| {
+                usize::try_from(i)
+                    .ok()
+                    .filter(|&i| i < n)
+                    .ok_or_else(|| data(format!("index {i} is out of range 0..{n}")))
+            })
+            .collect::<PyResult<Vec<usize>>>()?;
+        if idx.is_empty() {
+            return Err(data("`indices` is empty"));
+        }
+        let sub = self.inner.subset(&idx);
+        sub.validate(Path::new(ARRAYS)).py()?;
+        Ok(Self::wrap(sub))
+    }
+}

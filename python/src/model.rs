@@ -1,0 +1,500 @@
+//! `r4.Model`: a loaded reward model.
+
+use std::sync::Arc;
+
+use numpy::{PyArray1, PyArrayMethods};
+use pyo3::prelude::*;
+use pyo3::sync::PyOnceLock;
+use pyo3::types::{PyBytes, PyDict};
+
+use r4_infer::{InferError, OwnedModel, SoftRankKind};
+
+use crate::arrays::{Input, check_finite, fmt_shape, ints};
+use crate::errors::{IntoPy, data};
+
+/// Rows below which a batch runs on the calling thread.
+const PARALLEL_ROWS: usize = 16_384;
+
+/// A reward model (a `.r4` file), immutable and safe to share between
+/// threads.
+#[pyclass(module = "r4", frozen)]
+pub struct Model {
+    pub(crate) inner: Arc<OwnedModel>,
+}
+
+/// Per-call inputs, checked against the model.
+struct Rows<'a> {
+    obs: std::borrow::Cow<'a, [f32]>,
+    act: std::borrow::Cow<'a, [f32]>,
+    /// The leading axes (`[]`, `[N]` or `[N, H]`).
+    lead: Vec<usize>,
+    rows: usize,
+}
+
+static FLOAT32: PyOnceLock<Py<PyAny>> = PyOnceLock::new();
+
+/// `numpy.float32(x)`.
+fn f32_scalar(py: Python<'_>, x: f32) -> PyResult<Py<PyAny>> {
+    let t = FLOAT32.get_or_try_init(py, || {
+        Ok::<_, PyErr>(py.import("numpy")?.getattr("float32")?.unbind())
+    })?;
+    Ok(t.bind(py).call1((x as f64,))?.unbind())
+}
+
+fn kind_name(k: SoftRankKind) -> &'static str {
+    match k {
+        SoftRankKind::PavL2 => "pav-l2",
+        SoftRankKind::PavKl => "pav-kl",
+        SoftRankKind::Sinkhorn => "sinkhorn",
+        _ => "other",
+    }
+}
+
+/// Splits `out` into chunks of rows and runs `f(first_row, chunk)` on each,
+/// in parallel for large batches; the first error (in row order) wins.
+fn par_rows<T: Send>(
+    out: &mut [T],
+    f: impl Fn(usize, &mut [T]) -> Result<(), InferError> + Sync,
+) -> Result<(), InferError> {
+    let rows = out.len();
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if rows < PARALLEL_ROWS || threads == 1 {
+        return f(0, out);
+    }
+    let chunk = rows.div_ceil(threads);
+    let results: Vec<Result<(), InferError>> = std::thread::scope(|s| {
+        let handles: Vec<_> = out
+            .chunks_mut(chunk)
+            .enumerate()
+            .map(|(i, c)| {
+                let f = &f;
+                s.spawn(move || f(i * chunk, c))
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| {
+                h.join()
+                    .unwrap_or(Err(InferError::Malformed("worker panicked")))
+            })
+            .collect()
+    });
+    results.into_iter().collect()
+}
+
+impl Model {
+    pub(crate) fn new(m: OwnedModel) -> Self {
+        Self { inner: Arc::new(m) }
+    }
+
+    fn obs_dim(&self) -> usize {
+        self.inner.spec().obs_dim as usize
+    }
+
+    fn uses_action(&self) -> bool {
+        let s = self.inner.spec();
+        s.uses_action && s.act_dim > 0
+    }
+
+    /// Checks `obs` (`[D]`, `[N, D]` or `[N, H, D]`) and `act` against the
+    /// model and each other.
+    fn rows<'a>(&self, obs: &'a Input<'_>, act: Option<&'a Input<'_>>) -> PyResult<Rows<'a>> {
+        let od = self.obs_dim();
+        if !(1..=3).contains(&obs.ndim()) {
+            return Err(data(format!(
+                "`obs` has shape {}; expected [D], [N, D] or [N, H, D]",
+                fmt_shape(&obs.shape)
+            )));
+        }
+        let (lead, last) = obs.shape.split_at(obs.ndim() - 1);
+        if last[0] != od {
+            return Err(data(format!(
+                "`obs` has {} values per step; the model takes {od}",
+                last[0]
+            )));
+        }
+        let rows: usize = lead.iter().product();
+        let obs_vals = obs.values();
+        check_finite("obs", &obs.shape, &obs_vals)?;
+        let act_vals = if self.uses_action() {
+            let ad = self.inner.spec().act_dim as usize;
+            let act = act.ok_or_else(|| {
+                data(format!(
+                    "the model takes actions ({ad} values per step) but `act` is None"
+                ))
+            })?;
+            let mut want = lead.to_vec();
+            want.push(ad);
+            if act.shape != want {
+                return Err(data(format!(
+                    "`act` has shape {}; with `obs` of shape {} the model needs {}",
+                    fmt_shape(&act.shape),
+                    fmt_shape(&obs.shape),
+                    fmt_shape(&want)
+                )));
+            }
+            let v = act.values();
+            check_finite("act", &act.shape, &v)?;
+            v
+        } else {
+            std::borrow::Cow::Borrowed(&[][..])
+        };
+        Ok(Rows {
+            obs: obs_vals,
+            act: act_vals,
+            lead: lead.to_vec(),
+            rows,
+        })
+    }
+
+    fn lengths(&self, lengths: &Bound<'_, PyAny>, n: usize, h: usize) -> PyResult<Vec<usize>> {
+        let (v, shape) = ints(lengths, "lengths")?;
+        if shape != [n] {
+            return Err(data(format!(
+                "`lengths` has shape {}; expected ({n},), one per trajectory",
+                fmt_shape(&shape)
+            )));
+        }
+        v.iter()
+            .enumerate()
+            .map(|(i, &l)| {
+                if l < 1 || l as u64 > h as u64 {
+                    Err(data(format!(
+                        "lengths[{i}] is {l}; it must be in 1..={h} (the horizon of `obs`)"
+                    )))
+                } else {
+                    Ok(l as usize)
+                }
+            })
+            .collect()
+    }
+
+    fn reshape<'py>(py: Python<'py>, v: Vec<f32>, lead: &[usize]) -> PyResult<Bound<'py, PyAny>> {
+        Ok(PyArray1::from_vec(py, v).reshape(lead.to_vec())?.into_any())
+    }
+}
+
+#[pymethods]
+impl Model {
+    /// Loads a model file.
+    #[staticmethod]
+    fn load(py: Python<'_>, path: std::path::PathBuf) -> PyResult<Self> {
+        let m = py.detach(|| r4_infer::load(&path)).py()?;
+        Ok(Self::new(m))
+    }
+
+    /// A model from the bytes of a model file.
+    #[staticmethod]
+    fn from_bytes(b: &[u8]) -> PyResult<Self> {
+        Ok(Self::new(OwnedModel::from_bytes(b).py()?))
+    }
+
+    /// The model file's bytes.
+    fn to_bytes<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyBytes>> {
+        let bytes = r4_infer::encode(&self.inner.parts()).py()?;
+        Ok(PyBytes::new(py, &bytes))
+    }
+
+    /// Writes the model file (atomically: a failed write leaves any old
+    /// file intact).
+    fn save(&self, py: Python<'_>, path: std::path::PathBuf) -> PyResult<()> {
+        let parts = self.inner.parts();
+        py.detach(|| r4_infer::save(&path, &parts)).py()
+    }
+
+    /// What the model is: sizes, network, ensemble, training settings.
+    #[getter]
+    fn info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let s = self.inner.spec();
+        let d = PyDict::new(py);
+        d.set_item("obs_dim", s.obs_dim)?;
+        d.set_item("act_dim", s.act_dim)?;
+        d.set_item("state_only", !s.uses_action)?;
+        d.set_item("hidden", s.hidden_widths().to_vec())?;
+        d.set_item("activation", "relu")?;
+        d.set_item("members", s.members)?;
+        d.set_item("classes", s.num_classes)?;
+        d.set_item("gamma", s.gamma)?;
+        d.set_item("output_scale", s.output_scale)?;
+        d.set_item("output_shift", s.output_shift)?;
+        d.set_item("soft_rank", kind_name(s.soft_rank.kind))?;
+        d.set_item("eps", s.soft_rank.eps)?;
+        d.set_item("zscore", s.soft_rank.zscore)?;
+        d.set_item("steps", s.train.steps)?;
+        d.set_item("batch", s.train.batch)?;
+        d.set_item("lr", s.train.lr)?;
+        d.set_item("l2", s.train.l2)?;
+        d.set_item("seed", s.train.seed)?;
+        d.set_item("trajectories", s.train.trajectories)?;
+        Ok(d)
+    }
+
+    fn __repr__(&self) -> String {
+        let s = self.inner.spec();
+        format!(
+            "r4.Model(obs_dim={}, act_dim={}, state_only={}, hidden={:?}, members={}, gamma={})",
+            s.obs_dim,
+            s.act_dim,
+            if s.uses_action { "False" } else { "True" },
+            s.hidden_widths(),
+            s.members,
+            s.gamma
+        )
+    }
+
+    /// Per-step rewards: `obs` of shape `[D]` (one step), `[N, D]` or
+    /// `[N, H, D]` gives float32 of shape `[]`, `[N]` or `[N, H]`. `act`
+    /// matches `obs` with the action size last (ignored by state-only
+    /// models). With `lengths` (for `[N, H, D]`), steps past each length are
+    /// 0 and are not read.
+    #[pyo3(signature = (obs, act=None, lengths=None))]
+    fn reward<'py>(
+        &self,
+        py: Python<'py>,
+        obs: &Bound<'py, PyAny>,
+        act: Option<&Bound<'py, PyAny>>,
+        lengths: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let obs = Input::extract(obs, "obs")?;
+        let act = act
+            .filter(|a| !a.is_none())
+            .map(|a| Input::extract(a, "act"))
+            .transpose()?;
+        if let Some(l) = lengths.filter(|l| !l.is_none()) {
+            return self.reward_padded(py, &obs, act.as_ref(), l);
+        }
+        let r = self.rows(&obs, act.as_ref())?;
+        let m = self.inner.model();
+        if r.lead.is_empty() {
+            let v = m.reward(&r.obs, &r.act).py()?;
+            return Ok(f32_scalar(py, v)?.into_bound(py));
+        }
+        let mut out = vec![0.0f32; r.rows];
+        let (od, ad) = (self.obs_dim(), r.act.len() / r.rows.max(1));
+        py.detach(|| {
+            par_rows(&mut out, |start, chunk| {
+                let n = chunk.len();
+                m.reward_batch(
+                    &r.obs[start * od..(start + n) * od],
+                    &r.act[start * ad..(start + n) * ad],
+                    chunk,
+                )
+            })
+        })
+        .py()?;
+        Self::reshape(py, out, &r.lead)
+    }
+
+    /// Ensemble mean and standard deviation of the members' rewards, each
+    /// shaped like [`reward`](Self::reward)'s result (the std is 0 for a
+    /// single-member model).
+    #[pyo3(signature = (obs, act=None))]
+    fn reward_ensemble<'py>(
+        &self,
+        py: Python<'py>,
+        obs: &Bound<'py, PyAny>,
+        act: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+        let obs = Input::extract(obs, "obs")?;
+        let act = act
+            .filter(|a| !a.is_none())
+            .map(|a| Input::extract(a, "act"))
+            .transpose()?;
+        let r = self.rows(&obs, act.as_ref())?;
+        let m = self.inner.model();
+        if r.lead.is_empty() {
+            let (mu, sd) = m.reward_ensemble(&r.obs, &r.act).py()?;
+            return Ok((
+                f32_scalar(py, mu)?.into_bound(py),
+                f32_scalar(py, sd)?.into_bound(py),
+            ));
+        }
+        let (od, ad) = (self.obs_dim(), r.act.len() / r.rows.max(1));
+        let mut out = vec![(0.0f32, 0.0f32); r.rows];
+        py.detach(|| {
+            par_rows(&mut out, |start, chunk| {
+                for (i, o) in chunk.iter_mut().enumerate() {
+                    let row = start + i;
+                    *o = m.reward_ensemble(
+                        &r.obs[row * od..(row + 1) * od],
+                        &r.act[row * ad..(row + 1) * ad],
+                    )?;
+                }
+                Ok(())
+            })
+        })
+        .py()?;
+        let (mu, sd): (Vec<f32>, Vec<f32>) = out.into_iter().unzip();
+        Ok((
+            Self::reshape(py, mu, &r.lead)?,
+            Self::reshape(py, sd, &r.lead)?,
+        ))
+    }
+
+    /// Predicted returns `Σ_t γ^t r_t` (float64, the model's γ) of
+    /// trajectories `obs` `[N, H, D]` (or one, `[H, D]`, giving a scalar),
+    /// each `lengths[i]` steps long (default: all `H`).
+    #[pyo3(signature = (obs, act=None, lengths=None))]
+    fn returns<'py>(
+        &self,
+        py: Python<'py>,
+        obs: &Bound<'py, PyAny>,
+        act: Option<&Bound<'py, PyAny>>,
+        lengths: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let obs_in = Input::extract(obs, "obs")?;
+        let act_in = act
+            .filter(|a| !a.is_none())
+            .map(|a| Input::extract(a, "act"))
+            .transpose()?;
+        let single = obs_in.ndim() == 2;
+        if !(2..=3).contains(&obs_in.ndim()) {
+            return Err(data(format!(
+                "`obs` has shape {}; expected [N, H, D] (or [H, D] for one trajectory)",
+                fmt_shape(&obs_in.shape)
+            )));
+        }
+        let (n, h) = if single {
+            (1, obs_in.shape[0])
+        } else {
+            (obs_in.shape[0], obs_in.shape[1])
+        };
+        let lens = match lengths.filter(|l| !l.is_none()) {
+            Some(l) if !single => self.lengths(l, n, h)?,
+            Some(_) => {
+                return Err(data(
+                    "`lengths` needs `obs` of shape [N, H, D]; slice a single trajectory instead",
+                ));
+            }
+            None => vec![h; n],
+        };
+        let out = self.padded(py, &obs_in, act_in.as_ref(), &lens, h, |m, o, a, len| {
+            m.trajectory_return(o, a, len).map(|g| vec![g])
+        })?;
+        let g: Vec<f64> = out.into_iter().flatten().collect();
+        if single {
+            return Ok(g[0].into_pyobject(py)?.into_any());
+        }
+        Ok(PyArray1::from_vec(py, g).into_any())
+    }
+}
+
+impl Model {
+    /// Rewards of padded trajectories: zeros past each length.
+    fn reward_padded<'py>(
+        &self,
+        py: Python<'py>,
+        obs: &Input<'_>,
+        act: Option<&Input<'_>>,
+        lengths: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        if obs.ndim() != 3 {
+            return Err(data(format!(
+                "`lengths` needs `obs` of shape [N, H, D]; it has shape {}",
+                fmt_shape(&obs.shape)
+            )));
+        }
+        let (n, h) = (obs.shape[0], obs.shape[1]);
+        let lens = self.lengths(lengths, n, h)?;
+        let out = self.padded(py, obs, act, &lens, h, |m, o, a, len| {
+            let mut r = vec![0.0f32; h];
+            m.reward_batch(o, a, &mut r[..len])?;
+            Ok(r)
+        })?;
+        Self::reshape(py, out.into_iter().flatten().collect(), &[n, h])
+    }
+
+    /// Runs `f` on the first `lens[i]` steps of every trajectory of padded
+    /// `[N, H, ·]` inputs (only those steps are checked and read).
+    #[allow(clippy::type_complexity)]
+    fn padded<T: Send>(
+        &self,
+        py: Python<'_>,
+        obs: &Input<'_>,
+        act: Option<&Input<'_>>,
+        lens: &[usize],
+        h: usize,
+        f: impl Fn(&r4_infer::Model<'_>, &[f32], &[f32], usize) -> Result<T, InferError> + Sync,
+    ) -> PyResult<Vec<T>> {
+        let od = self.obs_dim();
+        if obs.shape.last() != Some(&od) {
+            return Err(data(format!(
+                "`obs` has {} values per step; the model takes {od}",
+                obs.shape.last().copied().unwrap_or(0)
+            )));
+        }
+        let lead = &obs.shape[..obs.ndim() - 1];
+        let ov = obs.values();
+        let (av, ad) = if self.uses_action() {
+            let ad = self.inner.spec().act_dim as usize;
+            let a = act.ok_or_else(|| {
+                data(format!(
+                    "the model takes actions ({ad} values per step) but `act` is None"
+                ))
+            })?;
+            let mut want = lead.to_vec();
+            want.push(ad);
+            if a.shape != want {
+                return Err(data(format!(
+                    "`act` has shape {}; with `obs` of shape {} the model needs {}",
+                    fmt_shape(&a.shape),
+                    fmt_shape(&obs.shape),
+                    fmt_shape(&want)
+                )));
+            }
+            (a.values(), ad)
+        } else {
+            (std::borrow::Cow::Borrowed(&[][..]), 0)
+        };
+        // Only the steps within each length are inputs.
+        for (i, &len) in lens.iter().enumerate() {
+            let o = &ov[i * h * od..(i * h + len) * od];
+            if let Some(j) = o.iter().position(|v| !v.is_finite()) {
+                return Err(data(format!(
+                    "obs[{i}, {}, {}] is {}; inputs must be finite",
+                    j / od,
+                    j % od,
+                    o[j]
+                )));
+            }
+            if ad > 0 {
+                let a = &av[i * h * ad..(i * h + len) * ad];
+                if let Some(j) = a.iter().position(|v| !v.is_finite()) {
+                    return Err(data(format!(
+                        "act[{i}, {}, {}] is {}; inputs must be finite",
+                        j / ad,
+                        j % ad,
+                        a[j]
+                    )));
+                }
+            }
+        }
+        let m = self.inner.model();
+        let mut out: Vec<Option<T>> = (0..lens.len()).map(|_| None).collect();
+        py.detach(|| {
+            let work = |start: usize, chunk: &mut [Option<T>]| {
+                for (k, o) in chunk.iter_mut().enumerate() {
+                    let i = start + k;
+                    let len = lens[i];
+                    *o = Some(f(
+                        &m,
+                        &ov[i * h * od..(i * h + len) * od],
+                        &av[i * h * ad..(i * h + len) * ad],
+                        len,
+                    )?);
+                }
+                Ok(())
+            };
+            if lens.len() * h < PARALLEL_ROWS {
+                work(0, &mut out)
+            } else {
+                par_rows(&mut out, work)
+            }
+        })
+        .py()?;
+        Ok(out
+            .into_iter()
+            .map(|o| o.expect("every trajectory computed"))
+            .collect())
+    }
+}

@@ -1,0 +1,205 @@
+//! Keyword options → `TrainConfig` / `OnlineConfig`, with the `r4 train`
+//! defaults (the Sinkhorn ε default included). Keywords are the library's
+//! field names (`val_frac`, `per_class`, ...), plus `linear=True` for
+//! `hidden=[]`.
+
+use pyo3::exceptions::PyTypeError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use r4_infer::SoftRankKind;
+use r4_train::online::{OnlineConfig, QueryStrategy};
+use r4_train::train::{Loss, SINKHORN_EPS, TrainConfig};
+
+use crate::errors::{Kind, err};
+
+/// Every training keyword.
+pub const TRAIN_KEYS: &[&str] = &[
+    "loss",
+    "steps",
+    "batch",
+    "lr",
+    "hidden",
+    "linear",
+    "l2",
+    "soft_rank",
+    "eps",
+    "zscore",
+    "per_class",
+    "gamma",
+    "state_only",
+    "normalize",
+    "ensemble",
+    "bootstrap",
+    "seed",
+    "threads",
+    "val_frac",
+    "eval_every",
+    "patience",
+];
+
+/// The online learner's own keywords.
+pub const ONLINE_KEYS: &[&str] = &[
+    "segment_len",
+    "recent",
+    "low_fraction",
+    "low_share",
+    "best_window",
+    "strategy",
+];
+
+fn bad(key: &str, want: &str, v: &Bound<'_, PyAny>) -> PyErr {
+    let shown = v.repr().map(|r| r.to_string()).unwrap_or_default();
+    err(Kind::Config, format!("`{key}` is {shown}; expected {want}"))
+}
+
+fn get<'py, T: FromPyObjectOwned<'py>>(
+    key: &str,
+    want: &str,
+    v: &Bound<'py, PyAny>,
+) -> PyResult<T> {
+    // Booleans are integers to Python; refuse them where a number is meant.
+    if want != "True or False" && v.is_instance_of::<pyo3::types::PyBool>() {
+        return Err(bad(key, want, v));
+    }
+    v.extract::<T>().map_err(|_| bad(key, want, v))
+}
+
+fn unknown(key: &str, allowed: &[&[&str]]) -> PyErr {
+    let all: Vec<&str> = allowed.iter().flat_map(|k| k.iter().copied()).collect();
+    PyTypeError::new_err(format!(
+        "unknown option `{key}`; the options are: {}",
+        all.join(", ")
+    ))
+}
+
+/// Applies one training keyword; false if `key` is not one.
+fn apply_train(
+    cfg: &mut TrainConfig,
+    eps_given: &mut bool,
+    key: &str,
+    v: &Bound<'_, PyAny>,
+) -> PyResult<bool> {
+    match key {
+        "loss" => {
+            let s: String = get(key, "\"rmse\", \"rbrl\" or \"bt\"", v)?;
+            cfg.loss = match s.as_str() {
+                "rmse" => Loss::Rmse,
+                "rbrl" => Loss::Rbrl,
+                "bt" | "bradley-terry" | "bradley_terry" => Loss::BradleyTerry,
+                _ => return Err(bad(key, "\"rmse\", \"rbrl\" or \"bt\"", v)),
+            }
+        }
+        "steps" => cfg.steps = get(key, "a positive integer", v)?,
+        "batch" => cfg.batch = get(key, "a positive integer", v)?,
+        "lr" => cfg.lr = get::<f64>(key, "a positive number", v)? as f32,
+        "hidden" => {
+            if v.is_instance_of::<pyo3::types::PyString>() {
+                return Err(bad(key, "a list of widths", v));
+            }
+            cfg.hidden = get(key, "a list of widths", v)?
+        }
+        "linear" => {
+            if get::<bool>(key, "True or False", v)? {
+                cfg.hidden = Vec::new();
+            }
+        }
+        "l2" => cfg.l2 = get::<f64>(key, "a number", v)? as f32,
+        "soft_rank" => {
+            let s: String = get(key, "\"pav-l2\", \"pav-kl\" or \"sinkhorn\"", v)?;
+            cfg.soft_rank = match s.replace('_', "-").as_str() {
+                "pav-l2" => SoftRankKind::PavL2,
+                "pav-kl" => SoftRankKind::PavKl,
+                "sinkhorn" => SoftRankKind::Sinkhorn,
+                _ => return Err(bad(key, "\"pav-l2\", \"pav-kl\" or \"sinkhorn\"", v)),
+            }
+        }
+        "eps" => {
+            if !v.is_none() {
+                cfg.eps = get(key, "a positive number", v)?;
+                *eps_given = true;
+            }
+        }
+        "zscore" => cfg.zscore = get(key, "True or False", v)?,
+        "per_class" => cfg.per_class = get(key, "a positive integer", v)?,
+        "gamma" => cfg.gamma = get(key, "a number in (0, 1]", v)?,
+        "state_only" => cfg.state_only = get(key, "True or False", v)?,
+        "normalize" => cfg.normalize = get(key, "True or False", v)?,
+        "ensemble" => cfg.ensemble = get(key, "a positive integer", v)?,
+        "bootstrap" => cfg.bootstrap = get(key, "True or False", v)?,
+        "seed" => cfg.seed = get(key, "a non-negative integer", v)?,
+        "threads" => cfg.threads = get(key, "a non-negative integer", v)?,
+        "val_frac" => cfg.val_frac = get(key, "a number in [0, 1)", v)?,
+        "eval_every" => cfg.eval_every = get(key, "a positive integer", v)?,
+        "patience" => {
+            cfg.patience = if v.is_none() {
+                None
+            } else {
+                Some(get(key, "a positive integer or None", v)?)
+            }
+        }
+        _ => return Ok(false),
+    }
+    Ok(true)
+}
+
+fn finish_eps(cfg: &mut TrainConfig, eps_given: bool) {
+    if !eps_given {
+        cfg.eps = if cfg.soft_rank == SoftRankKind::Sinkhorn {
+            SINKHORN_EPS
+        } else {
+            1.0
+        };
+    }
+}
+
+/// `r4.train`'s keywords, validated as `r4 train` validates its flags.
+pub fn train_config(options: Option<&Bound<'_, PyDict>>) -> PyResult<TrainConfig> {
+    let mut cfg = TrainConfig::default();
+    let mut eps_given = false;
+    if let Some(o) = options {
+        for (k, v) in o.iter() {
+            let key: String = k.extract()?;
+            if !apply_train(&mut cfg, &mut eps_given, &key, &v)? {
+                return Err(unknown(&key, &[TRAIN_KEYS]));
+            }
+        }
+    }
+    finish_eps(&mut cfg, eps_given);
+    cfg.validate().map_err(|e| err(Kind::Config, e))?;
+    Ok(cfg)
+}
+
+/// `r4.OnlineLearner`'s keywords (the training ones and the online ones;
+/// training defaults are the paper's single-member recipe).
+pub fn online_config(options: Option<&Bound<'_, PyDict>>) -> PyResult<OnlineConfig> {
+    let mut cfg = OnlineConfig::default();
+    let mut eps_given = false;
+    if let Some(o) = options {
+        for (k, v) in o.iter() {
+            let key: String = k.extract()?;
+            if apply_train(&mut cfg.train, &mut eps_given, &key, &v)? {
+                continue;
+            }
+            match key.as_str() {
+                "segment_len" => cfg.segment_len = get(&key, "a positive integer", &v)?,
+                "recent" => cfg.recent = get(&key, "a positive integer", &v)?,
+                "low_fraction" => cfg.low_fraction = get(&key, "a number in (0, 1]", &v)?,
+                "low_share" => cfg.low_share = get(&key, "a number in [0, 1]", &v)?,
+                "best_window" => cfg.best_window = get(&key, "a number in [0, 1]", &v)?,
+                "strategy" => {
+                    let s: String = get(&key, "\"stratified\" or \"disagreement\"", &v)?;
+                    cfg.strategy = match s.as_str() {
+                        "stratified" => QueryStrategy::Stratified,
+                        "disagreement" => QueryStrategy::Disagreement,
+                        _ => return Err(bad(&key, "\"stratified\" or \"disagreement\"", &v)),
+                    }
+                }
+                _ => return Err(unknown(&key, &[TRAIN_KEYS, ONLINE_KEYS])),
+            }
+        }
+    }
+    finish_eps(&mut cfg.train, eps_given);
+    cfg.validate().map_err(|e| err(Kind::Config, e))?;
+    Ok(cfg)
+}
