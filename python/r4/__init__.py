@@ -137,7 +137,7 @@ def from_trajectories(
     >>> obs = [np.zeros((3, 2)), np.ones((5, 2))]
     >>> act = [np.zeros((3, 1)), np.ones((5, 1))]
     >>> ds = r4.from_trajectories(obs, act, [0, 1])
-    >>> len(ds), ds.horizon, list(ds.lengths)
+    >>> len(ds), ds.horizon, ds.lengths.tolist()
     (2, 5, [3, 5])
     """
     import numpy as np

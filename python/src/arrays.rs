@@ -77,14 +77,20 @@ impl<'py> Input<'py> {
     }
 
     /// The values in C order as float32: borrowed when the array is
-    /// C-contiguous float32, else copied.
+    /// C-contiguous float32, else converted (in parallel for large arrays).
     pub fn values(&self) -> Cow<'_, [f32]> {
         match &self.arr {
-            Floats::F32(a) => match a.as_slice() {
+            // `as_slice` also accepts Fortran order: only C order is borrowed.
+            Floats::F32(a) if a.is_c_contiguous() => match a.as_slice() {
                 Ok(s) => Cow::Borrowed(s),
                 Err(_) => Cow::Owned(a.as_array().iter().copied().collect()),
             },
-            Floats::F64(a) => Cow::Owned(a.as_array().iter().map(|&v| v as f32).collect()),
+            Floats::F32(a) => Cow::Owned(convert(a.as_array(), |v| v)),
+            Floats::F64(a) if a.is_c_contiguous() => match a.as_slice() {
+                Ok(s) => Cow::Owned(convert_slice(s)),
+                Err(_) => Cow::Owned(convert(a.as_array(), |v| v as f32)),
+            },
+            Floats::F64(a) => Cow::Owned(convert(a.as_array(), |v| v as f32)),
         }
     }
 
@@ -147,4 +153,51 @@ pub fn fmt_shape(shape: &[usize]) -> String {
     } else {
         format!("({})", parts.join(", "))
     }
+}
+
+/// Values below which a conversion runs on the calling thread.
+const PARALLEL_VALUES: usize = 1 << 20;
+
+fn threads() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+/// A contiguous float64 slice as float32, in parallel for large slices.
+fn convert_slice(s: &[f64]) -> Vec<f32> {
+    let mut out = vec![0.0f32; s.len()];
+    if s.len() < PARALLEL_VALUES || threads() == 1 {
+        out.iter_mut().zip(s).for_each(|(o, &v)| *o = v as f32);
+        return out;
+    }
+    let chunk = s.len().div_ceil(threads());
+    std::thread::scope(|sc| {
+        for (o, i) in out.chunks_mut(chunk).zip(s.chunks(chunk)) {
+            sc.spawn(move || o.iter_mut().zip(i).for_each(|(o, &v)| *o = v as f32));
+        }
+    });
+    out
+}
+
+/// Any strided array in C order as float32, split over the first axis in
+/// parallel for large arrays.
+fn convert<T: Copy + Sync>(a: ndarray::ArrayViewD<'_, T>, f: impl Fn(T) -> f32 + Sync) -> Vec<f32> {
+    let n = a.len();
+    let mut out = vec![0.0f32; n];
+    if n < PARALLEL_VALUES || threads() == 1 || a.ndim() == 0 || a.shape()[0] < 2 {
+        out.iter_mut().zip(a.iter()).for_each(|(o, &v)| *o = f(v));
+        return out;
+    }
+    let rows = a.shape()[0];
+    let per_row = n / rows;
+    let chunk_rows = rows.div_ceil(threads());
+    std::thread::scope(|sc| {
+        let f = &f;
+        for (o, part) in out
+            .chunks_mut(chunk_rows * per_row)
+            .zip(a.axis_chunks_iter(ndarray::Axis(0), chunk_rows))
+        {
+            sc.spawn(move || o.iter_mut().zip(part.iter()).for_each(|(o, &v)| *o = f(v)));
+        }
+    });
+    out
 }

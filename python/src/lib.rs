@@ -40,5 +40,6 @@ fn _r4(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(certify::certify, m)?)?;
     m.add_function(wrap_pyfunction!(metrics::tau_b, m)?)?;
     m.add_function(wrap_pyfunction!(metrics::pairwise_accuracy, m)?)?;
+    m.add_function(wrap_pyfunction!(model::_reward_loop, m)?)?;
     Ok(())
 }

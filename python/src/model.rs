@@ -229,6 +229,38 @@ impl Model {
         Ok(d)
     }
 
+    /// The network's numbers, for other frameworks: `mean` and `inv_std`
+    /// (inputs are `(x - mean) * inv_std`, `x` = `[s, a]` or `s`),
+    /// `output_scale`, `output_shift`, and per member a list of layers
+    /// `(W [fan_in, fan_out], b [fan_out])`, float32, ReLU between layers:
+    /// `r = output_scale * mean_k(f_k(x)) + output_shift`.
+    fn weights<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let m = self.inner.model();
+        let spec = self.inner.spec();
+        let shape = spec.shape().py()?;
+        let (mean, inv_std) = m.normalization();
+        let d = PyDict::new(py);
+        d.set_item("mean", PyArray1::from_slice(py, mean))?;
+        d.set_item("inv_std", PyArray1::from_slice(py, inv_std))?;
+        d.set_item("output_scale", spec.output_scale)?;
+        d.set_item("output_shift", spec.output_shift)?;
+        let members = pyo3::types::PyList::empty(py);
+        for k in 0..spec.members as usize {
+            let p = m.member_params(k).py()?;
+            let layers = pyo3::types::PyList::empty(py);
+            for l in 0..shape.num_layers() {
+                let Some(span) = shape.layer(l) else { break };
+                let w = PyArray1::from_slice(py, &p[span.offset..span.bias_offset()])
+                    .reshape(vec![span.fan_in, span.fan_out])?;
+                let b = PyArray1::from_slice(py, &p[span.bias_offset()..span.end()]);
+                layers.append((w, b))?;
+            }
+            members.append(layers)?;
+        }
+        d.set_item("members", members)?;
+        Ok(d)
+    }
+
     fn __repr__(&self) -> String {
         let s = self.inner.spec();
         format!(
@@ -274,7 +306,9 @@ impl Model {
         py.detach(|| {
             par_rows(&mut out, |start, chunk| {
                 let n = chunk.len();
-                m.reward_batch(
+                ffi::batch::rewards_with(
+                    ffi::batch::Isa::best(),
+                    &m,
                     &r.obs[start * od..(start + n) * od],
                     &r.act[start * ad..(start + n) * ad],
                     chunk,
@@ -497,4 +531,35 @@ impl Model {
             .map(|o| o.expect("every trajectory computed"))
             .collect())
     }
+}
+
+/// Benchmark helper: `n` single-step rewards of (`obs`, `act`) in a Rust
+/// loop; returns the seconds they took (the Rust cost of one call, without
+/// Python's).
+#[pyfunction]
+#[pyo3(signature = (model, obs, act, n))]
+pub fn _reward_loop(
+    py: Python<'_>,
+    model: &Model,
+    obs: &Bound<'_, PyAny>,
+    act: Option<&Bound<'_, PyAny>>,
+    n: usize,
+) -> PyResult<f64> {
+    let obs = Input::extract(obs, "obs")?;
+    let act = act
+        .filter(|a| !a.is_none())
+        .map(|a| Input::extract(a, "act"))
+        .transpose()?;
+    let r = model.rows(&obs, act.as_ref())?;
+    let m = model.inner.model();
+    py.detach(|| {
+        let start = std::time::Instant::now();
+        let mut acc = 0.0f32;
+        for _ in 0..n {
+            acc += m.reward(std::hint::black_box(&r.obs), std::hint::black_box(&r.act))?;
+        }
+        std::hint::black_box(acc);
+        Ok::<_, InferError>(start.elapsed().as_secs_f64())
+    })
+    .py()
 }

@@ -119,7 +119,9 @@ impl OnlineLearner {
             .collect())
     }
 
-    /// Rewards (ensemble mean) of rows `obs` `[N, D]`, `act` `[N, A]`.
+    /// Rewards of rows `obs` `[N, D]`, `act` `[N, A]`: the ensemble mean of
+    /// the raw network outputs (a model from `to_model` multiplies them by
+    /// its `output_scale`, fitted to the labels; the order is the same).
     #[pyo3(signature = (obs, act=None))]
     fn relabel<'py>(
         &self,

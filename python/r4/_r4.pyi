@@ -1,0 +1,190 @@
+"""Type stubs of the native module r4._r4 (re-exported by the r4 package)."""
+
+from os import PathLike
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
+
+import numpy as np
+import numpy.typing as npt
+
+_Path = Union[str, PathLike[str]]
+_Floats = npt.ArrayLike
+_Ints = npt.ArrayLike
+
+__version__: str
+
+class Error(Exception):
+    """Base class of every error r4 raises."""
+
+class DataError(Error, ValueError):
+    """Input data refused: wrong shape, dtype or length, NaN or infinite values, a bad file."""
+
+class ModelError(Error, ValueError):
+    """A model file or byte string that is not a valid r4 model."""
+
+class ConfigError(Error, ValueError):
+    """A setting out of range or in conflict with another."""
+
+class CertifyError(Error, ValueError):
+    """The certificate could not be computed for this input."""
+
+class TrainError(Error, RuntimeError):
+    """Training failed on valid input (divergence, memory)."""
+
+class Model:
+    """A reward model (a .r4 file), immutable and safe to share between threads."""
+
+    @staticmethod
+    def load(path: _Path) -> Model:
+        """Loads a model file (OSError if unreadable, ModelError if invalid)."""
+    @staticmethod
+    def from_bytes(b: bytes) -> Model:
+        """A model from the bytes of a model file."""
+    def to_bytes(self) -> bytes:
+        """The model file's bytes."""
+    def save(self, path: _Path) -> None:
+        """Writes the model file atomically."""
+    @property
+    def info(self) -> Dict[str, Any]:
+        """obs_dim, act_dim, state_only, hidden, activation, members, classes, gamma,
+        output_scale, output_shift, soft_rank, eps, zscore, steps, batch, lr, l2, seed,
+        trajectories."""
+    def reward(
+        self, obs: _Floats, act: Optional[_Floats] = None, lengths: Optional[_Ints] = None
+    ) -> Union[np.float32, npt.NDArray[np.float32]]:
+        """Per-step rewards: obs [D], [N, D] or [N, H, D] gives float32 of shape [], [N] or
+        [N, H]; act matches obs with the action size last (ignored by state-only models).
+        With lengths ([N, H, D] only), steps past each length are 0 and are not read.
+        float32 and float64 in any memory layout; the GIL is released for batches."""
+    def reward_ensemble(
+        self, obs: _Floats, act: Optional[_Floats] = None
+    ) -> Tuple[Union[np.float32, npt.NDArray[np.float32]], Union[np.float32, npt.NDArray[np.float32]]]:
+        """Ensemble mean and standard deviation, each shaped like reward()'s result."""
+    def returns(
+        self, obs: _Floats, act: Optional[_Floats] = None, lengths: Optional[_Ints] = None
+    ) -> Union[float, npt.NDArray[np.float64]]:
+        """Predicted returns sum_t gamma^t r_t (float64) of obs [N, H, D] ([H, D]: one,
+        giving a float), each lengths[i] steps long (default H)."""
+
+    def weights(self) -> Dict[str, Any]:
+        """mean, inv_std, output_scale, output_shift and members: per member a list of
+        (W [fan_in, fan_out], b [fan_out]) float32 layers, ReLU between them;
+        r = output_scale * mean_k(f_k((x - mean) * inv_std)) + output_shift."""
+
+def _reward_loop(model: Model, obs: _Floats, act: Optional[_Floats], n: int) -> float:
+    """Benchmark helper: seconds for n single-step rewards in a Rust loop."""
+
+class Dataset:
+    """Rated trajectories."""
+
+    def __init__(
+        self,
+        obs: _Floats,
+        act: Optional[_Floats],
+        ratings: _Ints,
+        lengths: Optional[_Ints] = None,
+        true_return: Optional[_Floats] = None,
+    ) -> None:
+        """obs [N, H, D], act [N, H, A] or None, ratings [N] (classes 0..K-1, higher is
+        better), lengths [N] (default H), true_return [N] (evaluation only)."""
+    @staticmethod
+    def load(path: _Path, max_input_bytes: Optional[int] = None) -> Dataset:
+        """Reads an .npz or .csv file as r4 train --data does."""
+    def save(self, path: _Path) -> None:
+        """Writes an .npz file that r4 and Dataset.load read back unchanged."""
+    def __len__(self) -> int: ...
+    @property
+    def obs_dim(self) -> int: ...
+    @property
+    def act_dim(self) -> int: ...
+    @property
+    def num_classes(self) -> int: ...
+    @property
+    def horizon(self) -> int: ...
+    @property
+    def total_steps(self) -> int: ...
+    @property
+    def class_counts(self) -> List[int]: ...
+    @property
+    def ratings(self) -> npt.NDArray[np.int64]: ...
+    @property
+    def lengths(self) -> npt.NDArray[np.int64]: ...
+    @property
+    def true_return(self) -> Optional[npt.NDArray[np.float64]]: ...
+    def to_arrays(self) -> Dict[str, Any]:
+        """obs, act (float32, zero-padded), ratings, lengths, true_return."""
+    def subset(self, indices: _Ints) -> Dataset:
+        """The trajectories at indices, in that order."""
+
+class TrainedModel:
+    """A trained model with its report."""
+
+    @property
+    def model(self) -> Model: ...
+    @property
+    def report(self) -> Dict[str, Any]:
+        """The report of r4 train (<model>.report.json)."""
+    def to_bytes(self) -> bytes: ...
+    def save(self, path: _Path, report: Optional[_Path] = None) -> None:
+        """Writes the model (and, first, the report) atomically."""
+
+def train(
+    dataset: Dataset,
+    test: Optional[Dataset] = None,
+    options: Optional[Dict[str, Any]] = None,
+    progress: Optional[Callable[[int, int, str], None]] = None,
+) -> TrainedModel:
+    """The native trainer; use r4.train, which takes the options as keywords."""
+
+def certify(
+    dataset: Dataset,
+    state_only: bool = False,
+    constant: bool = False,
+    gamma: float = 1.0,
+    model: Optional[Model] = None,
+    soft: bool = True,
+    soft_margin: float = 1e-3,
+    tolerance: float = 1e-6,
+) -> Dict[str, Any]:
+    """The feasible-set certificate for linear rewards: the keys of r4 certify --json."""
+
+def tau_b(pred: _Floats, true: _Floats) -> Optional[float]:
+    """Kendall's tau-b (scipy's tie handling); None when undefined."""
+
+def pairwise_accuracy(pred: _Floats, ratings: _Ints) -> Optional[float]:
+    """Fraction of cross-class pairs ordered like their ratings (ties half)."""
+
+class OnlineLearner:
+    """Learns a reward while ratings arrive."""
+
+    def __init__(self, obs_dim: int, act_dim: int, **options: Any) -> None:
+        """Keywords as r4.train (default: the paper's single-member recipe) plus
+        segment_len, recent, low_fraction, low_share, best_window, strategy."""
+    def add(self, obs: _Floats, act: Optional[_Floats], rating: int) -> None:
+        """Adds a rated segment obs [T, D], act [T, A]."""
+    def train(self, steps: int) -> Optional[float]:
+        """steps optimiser steps; the last mean loss, or None before two classes."""
+    def select_queries(
+        self, episodes: Sequence[Tuple[_Floats, Optional[_Floats]]], n: int
+    ) -> List[Tuple[int, int, int]]:
+        """n windows (episode, start, length) to ask a rater about."""
+    def relabel(self, obs: _Floats, act: Optional[_Floats] = None) -> npt.NDArray[np.float32]:
+        """Ensemble-mean raw rewards of rows obs [N, D], act [N, A] (to_model() scales them
+        by its output_scale)."""
+    @property
+    def labels(self) -> int: ...
+    @property
+    def classes(self) -> List[int]: ...
+    @property
+    def steps_done(self) -> int: ...
+    def dataset(self) -> Optional[Dataset]: ...
+    def to_model(self) -> Optional[Model]: ...
+
+class FeedbackSchedule:
+    """When to ask for feedback: per_round queries after each gap, budget in all."""
+
+    def __init__(self, gaps: List[int], per_round: int, budget: int) -> None: ...
+    def due(self, step: int) -> int: ...
+    @property
+    def used(self) -> int: ...
+    @property
+    def remaining(self) -> int: ...

@@ -1,0 +1,128 @@
+"""Gymnasium wrappers that replace an environment's reward with a learned one.
+
+The reward of a step is ``model.reward(s_t, a_t)``: the observation *before*
+the action and the action taken, as r4's datasets pair them. The
+environment's own reward stays in ``info["env_reward"]``.
+
+>>> import gymnasium as gym, r4                                # doctest: +SKIP
+>>> from r4.gym import LearnedReward                          # doctest: +SKIP
+>>> env = LearnedReward(gym.make("Reacher-v5"), r4.Model.load("reacher.r4"))  # doctest: +SKIP
+
+Observations and actions must be numeric arrays (Box spaces, flattened in C
+order); a Discrete action is one-hot encoded when the model takes as many
+action values as the space has choices.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Optional
+
+import numpy as np
+
+try:
+    import gymnasium
+except ImportError as e:  # pragma: no cover - exercised without gymnasium
+    raise ImportError("r4.gym needs gymnasium: pip install gymnasium") from e
+
+from . import _r4
+
+__all__ = ["LearnedReward", "LearnedRewardVec"]
+
+
+def _act_values(space: Any, action: Any, act_dim: int, batch: Optional[int]) -> Optional[np.ndarray]:
+    """The action(s) as the float32 rows the model reads."""
+    if act_dim == 0:
+        return None
+    discrete = isinstance(space, gymnasium.spaces.Discrete) or (
+        batch is not None and isinstance(space, gymnasium.spaces.MultiDiscrete) and space.nvec.ndim == 1
+    )
+    if discrete and batch is None and int(space.n) == act_dim:
+        out = np.zeros(act_dim, dtype=np.float32)
+        out[int(action) - int(space.start)] = 1.0
+        return out
+    a = np.asarray(action)
+    if batch is not None and discrete and a.ndim == 1:
+        n = int(np.asarray(space.nvec)[0])
+        if n == act_dim:
+            out = np.zeros((batch, act_dim), dtype=np.float32)
+            out[np.arange(batch), a.astype(np.int64)] = 1.0
+            return out
+    if batch is None:
+        return a.reshape(-1)
+    return a.reshape(batch, -1)
+
+
+class LearnedReward(gymnasium.Wrapper):
+    """A single environment whose reward is the model's.
+
+    ``use_ensemble_std``: add ``info["reward_std"]``, the members'
+    disagreement (an uncertainty for exploration bonuses or safety checks).
+    """
+
+    def __init__(self, env: gymnasium.Env, model: "_r4.Model", *, use_ensemble_std: bool = False):
+        super().__init__(env)
+        self.model = model
+        info = model.info
+        self._act_dim = 0 if info["state_only"] else int(info["act_dim"])
+        self._std = use_ensemble_std
+        self._obs: Optional[np.ndarray] = None
+
+    def reset(self, **kwargs: Any):
+        obs, info = self.env.reset(**kwargs)
+        self._obs = np.asarray(obs).reshape(-1)
+        return obs, info
+
+    def step(self, action: Any):
+        if self._obs is None:
+            raise RuntimeError("LearnedReward: call reset() before step()")
+        obs, env_reward, terminated, truncated, info = self.env.step(action)
+        act = _act_values(self.env.action_space, action, self._act_dim, None)
+        info = dict(info)
+        info["env_reward"] = env_reward
+        if self._std:
+            mean, std = self.model.reward_ensemble(self._obs, act)
+            reward, info["reward_std"] = float(mean), float(std)
+        else:
+            reward = float(self.model.reward(self._obs, act))
+        self._obs = np.asarray(obs).reshape(-1)
+        return obs, reward, terminated, truncated, info
+
+
+class LearnedRewardVec(gymnasium.vector.VectorWrapper):
+    """A vector environment whose rewards are the model's, all sub-environments
+    in one batch call per step.
+
+    With Gymnasium's default ``NEXT_STEP`` autoreset, the step that resets a
+    finished sub-environment has no transition; its reward is 0, as the
+    environment's own is.
+    """
+
+    def __init__(self, env: gymnasium.vector.VectorEnv, model: "_r4.Model"):
+        super().__init__(env)
+        self.model = model
+        info = model.info
+        self._act_dim = 0 if info["state_only"] else int(info["act_dim"])
+        self._obs: Optional[np.ndarray] = None
+        self._resetting = np.zeros(self.num_envs, dtype=bool)
+        mode = env.metadata.get("autoreset_mode", None)
+        self._next_step = mode is None or getattr(mode, "name", str(mode)).upper().endswith("NEXT_STEP")
+
+    def reset(self, **kwargs: Any):
+        obs, info = self.env.reset(**kwargs)
+        self._obs = np.asarray(obs).reshape(self.num_envs, -1)
+        self._resetting[:] = False
+        return obs, info
+
+    def step(self, actions: Any):
+        if self._obs is None:
+            raise RuntimeError("LearnedRewardVec: call reset() before step()")
+        obs, env_reward, terminated, truncated, info = self.env.step(actions)
+        act = _act_values(self.env.single_action_space, actions, self._act_dim, self.num_envs)
+        reward = self.model.reward(self._obs, act).astype(np.float64)
+        if self._next_step:
+            reward[self._resetting] = 0.0
+            self._resetting = np.logical_or(terminated, truncated)
+        info = dict(info)
+        info["env_reward"] = np.asarray(env_reward)
+        self._obs = np.asarray(obs).reshape(self.num_envs, -1)
+        return obs, reward, terminated, truncated, info

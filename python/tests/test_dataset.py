@@ -1,0 +1,127 @@
+"""r4.Dataset: arrays and files, as the CLI reads them; bad input refused."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import r4
+from conftest import synthetic
+
+
+def test_from_arrays_roundtrip(tmp_path):
+    obs, act, ratings, lengths, ret = synthetic(seed=0)
+    ds = r4.Dataset(obs, act, ratings, lengths, ret)
+    assert len(ds) == 40 and ds.obs_dim == 5 and ds.act_dim == 2 and ds.num_classes == 3
+    assert ds.horizon == 12 and ds.total_steps == lengths.sum()
+    assert list(ds.lengths) == list(lengths) and list(ds.ratings) == list(ratings)
+    np.testing.assert_array_equal(ds.true_return, ret)
+    a = ds.to_arrays()
+    np.testing.assert_array_equal(a["obs"], obs)
+    np.testing.assert_array_equal(a["act"], act)
+    p = tmp_path / "d.npz"
+    ds.save(p)
+    back = r4.Dataset.load(p)
+    b = back.to_arrays()
+    for k in ("obs", "act", "ratings", "lengths", "true_return"):
+        np.testing.assert_array_equal(a[k], b[k])
+    assert "40 trajectories" in repr(ds)
+    pick = [int(np.flatnonzero(ratings == c)[0]) for c in (2, 0, 1)]
+    sub = ds.subset(pick)
+    assert len(sub) == 3 and list(sub.ratings) == [2, 0, 1]
+    with pytest.raises(r4.DataError, match="class"):
+        ds.subset(pick[:2])  # a class without trajectories
+    with pytest.raises(r4.DataError):
+        ds.subset([len(ds)])
+
+
+def test_dtypes_and_layouts_accepted():
+    obs, act, ratings, lengths, _ = synthetic(seed=1)
+    base = r4.Dataset(obs, act, ratings, lengths).to_arrays()
+    for o, a, r, l in [
+        (obs.astype(np.float64), act.astype(np.float64), ratings.astype(np.int32), lengths.astype(np.uint16)),
+        (np.asfortranarray(obs), np.asfortranarray(act), list(ratings), list(lengths)),
+    ]:
+        got = r4.Dataset(o, a, r, l).to_arrays()
+        np.testing.assert_array_equal(got["obs"], base["obs"])
+        np.testing.assert_array_equal(got["act"], base["act"])
+
+
+def test_from_trajectories():
+    rng = np.random.default_rng(0)
+    obs = [rng.normal(size=(t, 3)) for t in (4, 7, 5)]
+    act = [rng.normal(size=(t, 1)) for t in (4, 7, 5)]
+    ds = r4.from_trajectories(obs, act, [0, 1, 1])
+    assert list(ds.lengths) == [4, 7, 5] and ds.horizon == 7
+    np.testing.assert_array_equal(ds.to_arrays()["obs"][1], obs[1].astype(np.float32))
+    with pytest.raises(r4.DataError):
+        r4.from_trajectories(obs, act[:2], [0, 1, 1])
+
+
+@pytest.mark.parametrize("case", [
+    "nan", "inf in act", "length above H", "length 0", "ratings shape", "negative rating",
+    "float ratings", "obs 2-d", "act shape", "object obs", "one class", "missing class",
+    "true_return shape",
+])
+def test_bad_arrays(case):
+    obs, act, ratings, lengths, ret = synthetic(seed=2)
+    kw = dict(obs=obs, act=act, ratings=ratings, lengths=lengths, true_return=None)
+    if case == "nan":
+        kw["obs"] = obs.copy()
+        kw["obs"][3, 0, 1] = np.nan
+    elif case == "inf in act":
+        kw["act"] = act.copy()
+        kw["act"][1, 0, 0] = np.inf
+    elif case == "length above H":
+        kw["lengths"] = lengths.copy()
+        kw["lengths"][0] = obs.shape[1] + 1
+    elif case == "length 0":
+        kw["lengths"] = lengths.copy()
+        kw["lengths"][2] = 0
+    elif case == "ratings shape":
+        kw["ratings"] = ratings[:-1]
+    elif case == "negative rating":
+        kw["ratings"] = ratings.copy()
+        kw["ratings"][0] = -1
+    elif case == "float ratings":
+        kw["ratings"] = ratings.astype(np.float64)
+    elif case == "obs 2-d":
+        kw["obs"] = obs[0]
+    elif case == "act shape":
+        kw["act"] = act[:, :-1]
+    elif case == "object obs":
+        kw["obs"] = obs.astype(object)
+    elif case == "one class":
+        kw["ratings"] = np.zeros_like(ratings)
+    elif case == "missing class":
+        kw["ratings"] = np.where(ratings == 1, 2, ratings)
+    else:
+        kw["true_return"] = ret[:3]
+    with pytest.raises(r4.DataError) as e:
+        r4.Dataset(**kw)
+    assert isinstance(e.value, ValueError) and str(e.value)
+    if case == "nan":
+        assert "trajectory 3" in str(e.value)
+
+
+def test_padding_is_not_read():
+    obs, act, ratings, lengths, _ = synthetic(seed=3)
+    obs = obs.copy()
+    i = int(np.argmin(lengths))
+    obs[i, lengths[i]:] = np.nan
+    ds = r4.Dataset(obs, act, ratings, lengths)
+    assert np.all(np.isfinite(ds.to_arrays()["obs"]))
+
+
+def test_load_errors(tmp_path):
+    with pytest.raises(r4.DataError):
+        r4.Dataset.load(tmp_path / "missing.npz")
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"PK\x03\x04 garbage")
+    with pytest.raises(r4.DataError):
+        r4.Dataset.load(bad)
+    obs, act, ratings, lengths, _ = synthetic(seed=4)
+    p = tmp_path / "ok.npz"
+    r4.Dataset(obs, act, ratings, lengths).save(p)
+    with pytest.raises(r4.DataError, match="input limit"):
+        r4.Dataset.load(p, max_input_bytes=100)

@@ -1,0 +1,134 @@
+"""r4.gym on a real MuJoCo environment (Reacher-v5) and r4.sb3 on a real
+Stable-Baselines3 replay buffer."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import r4
+
+import gymnasium as gym
+
+
+@pytest.fixture(scope="module")
+def reacher_model():
+    """A small model trained on random Reacher-v5 rollouts rated by their
+    return (enough for the wrappers: any model does)."""
+    env = gym.make("Reacher-v5")
+    obs_l, act_l, ret = [], [], []
+    rng = np.random.default_rng(0)
+    for ep in range(24):
+        o, _ = env.reset(seed=ep)
+        os_, as_, g = [], [], 0.0
+        for t in range(20):
+            a = rng.uniform(-1, 1, size=2).astype(np.float32)
+            os_.append(o)
+            as_.append(a)
+            o, r, term, trunc, _ = env.step(a)
+            g += r
+        obs_l.append(np.array(os_))
+        act_l.append(np.array(as_))
+        ret.append(g)
+    env.close()
+    ratings = (np.argsort(np.argsort(ret)) * 3 // len(ret)).astype(np.int64)
+    ds = r4.from_trajectories(obs_l, act_l, ratings, true_return=np.array(ret))
+    return r4.train(ds, steps=30, hidden=[16], ensemble=2, progress=False).model
+
+
+def test_learned_reward_wrapper(reacher_model):
+    from r4.gym import LearnedReward
+    env = LearnedReward(gym.make("Reacher-v5"), reacher_model, use_ensemble_std=True)
+    obs, _ = env.reset(seed=1)
+    rng = np.random.default_rng(1)
+    for _ in range(30):
+        a = rng.uniform(-1, 1, size=2).astype(np.float32)
+        want = reacher_model.reward(np.asarray(obs, np.float32), a)
+        mean, std = reacher_model.reward_ensemble(np.asarray(obs, np.float32), a)
+        obs, r, term, trunc, info = env.step(a)
+        assert r == float(want)
+        assert info["reward_std"] == float(std)
+        assert isinstance(info["env_reward"], float) and info["env_reward"] <= 0.0
+        assert r != info["env_reward"]
+        if term or trunc:
+            obs, _ = env.reset()
+    env.close()
+
+
+def test_learned_reward_needs_reset(reacher_model):
+    from r4.gym import LearnedReward
+    env = LearnedReward(gym.make("Reacher-v5"), reacher_model)
+    with pytest.raises(RuntimeError):
+        env.step(np.zeros(2, np.float32))
+    env.close()
+
+
+def test_vector_wrapper_batches_all_envs(reacher_model):
+    from r4.gym import LearnedRewardVec
+    venv = gym.vector.SyncVectorEnv([lambda: gym.make("Reacher-v5", max_episode_steps=7)] * 3)
+    env = LearnedRewardVec(venv, reacher_model)
+    obs, _ = env.reset(seed=2)
+    rng = np.random.default_rng(2)
+    was_done = np.zeros(3, bool)
+    resets = 0
+    for _ in range(20):
+        a = rng.uniform(-1, 1, size=(3, 2)).astype(np.float32)
+        want = reacher_model.reward(np.asarray(obs, np.float32), a).astype(np.float64)
+        want[was_done] = 0.0
+        obs, r, term, trunc, info = env.step(a)
+        np.testing.assert_array_equal(r, want)
+        assert info["env_reward"].shape == (3,)
+        resets += int(was_done.sum())
+        was_done = np.logical_or(term, trunc)
+    assert resets > 0  # the NEXT_STEP autoreset steps were exercised
+    env.close()
+
+
+def test_sb3_relabel_replay_buffer(reacher_model):
+    from stable_baselines3 import SAC
+    import r4.sb3
+
+    env = gym.make("Reacher-v5")
+    agent = SAC("MlpPolicy", env, learning_starts=1000, buffer_size=2000, seed=0, device="cpu")
+    agent.learn(total_timesteps=120)
+    buf = agent.replay_buffer
+    n = buf.pos
+    assert n == 120
+    before_tail = buf.rewards[n:].copy()
+    env_rewards = buf.rewards[:n].copy()
+    count = r4.sb3.relabel(buf, reacher_model)
+    assert count == n
+    obs = buf.observations[:n].reshape(n, -1)
+    act = buf.actions[:n].reshape(n, -1)  # Reacher's bounds are [-1, 1]: scaled = raw
+    want = reacher_model.reward(obs, act)
+    np.testing.assert_array_equal(buf.rewards[:n, 0], want)
+    assert not np.array_equal(buf.rewards[:n], env_rewards)
+    np.testing.assert_array_equal(buf.rewards[n:], before_tail)
+    # A buffer that does not fit the model is refused and left unchanged.
+    saved = buf.rewards.copy()
+    buf.observations[3, 0, 2] = np.nan
+    with pytest.raises(r4.DataError):
+        r4.sb3.relabel(buf, reacher_model)
+    np.testing.assert_array_equal(buf.rewards, saved)
+    env.close()
+
+
+def test_sb3_relabel_unscales_actions(reacher_model):
+    from stable_baselines3.common.buffers import ReplayBuffer
+    import r4.sb3
+
+    space = gym.spaces.Box(low=-2.0, high=4.0, shape=(2,), dtype=np.float32)
+    obs_space = gym.spaces.Box(-np.inf, np.inf, shape=(10,), dtype=np.float64)
+    buf = ReplayBuffer(50, obs_space, space, device="cpu", n_envs=2)
+    rng = np.random.default_rng(3)
+    for _ in range(10):
+        o = rng.normal(size=(2, 10))
+        a = rng.uniform(-1, 1, size=(2, 2)).astype(np.float32)  # as SAC stores them
+        buf.add(o, o, a, np.zeros(2), np.zeros(2), [{}, {}])
+    assert r4.sb3.relabel(buf, reacher_model) == 20
+    raw = -2.0 + 0.5 * (buf.actions[:10].reshape(20, 2).astype(np.float64) + 1.0) * 6.0
+    want = reacher_model.reward(buf.observations[:10].reshape(20, 10), raw.astype(np.float32))
+    np.testing.assert_array_equal(buf.rewards[:10].reshape(20), want)
+    r4.sb3.relabel(buf, reacher_model, scaled_actions=False)
+    want = reacher_model.reward(buf.observations[:10].reshape(20, 10), buf.actions[:10].reshape(20, 2))
+    np.testing.assert_array_equal(buf.rewards[:10].reshape(20), want)

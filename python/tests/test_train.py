@@ -1,0 +1,148 @@
+"""r4.train: the model `r4 train` makes, bit for bit; options; progress;
+Ctrl-C."""
+
+from __future__ import annotations
+
+import _thread
+import json
+import threading
+import time
+
+import numpy as np
+import pytest
+
+import r4
+from conftest import run, synthetic
+
+
+SETTINGS = [
+    ({"steps": 40, "hidden": [16, 8], "ensemble": 2, "seed": 5, "threads": 1},
+     ["--steps", "40", "--hidden", "16,8", "--ensemble", "2", "--seed", "5", "--threads", "1"]),
+    ({"steps": 30, "linear": True, "loss": "bt", "ensemble": 1, "threads": 2, "l2": 1e-3},
+     ["--steps", "30", "--linear", "--loss", "bt", "--ensemble", "1", "--threads", "2", "--l2", "0.001"]),
+    ({"steps": 30, "hidden": [8], "soft_rank": "sinkhorn", "ensemble": 1, "val_frac": 0.25,
+      "eval_every": 10, "normalize": False, "per_class": 2},
+     ["--steps", "30", "--hidden", "8", "--soft-rank", "sinkhorn", "--ensemble", "1",
+      "--val-frac", "0.25", "--eval-every", "10", "--no-normalize", "--per-class", "2"]),
+    ({"steps": 25, "hidden": [8], "loss": "rbrl", "ensemble": 2, "gamma": 0.99, "bootstrap": True},
+     ["--steps", "25", "--hidden", "8", "--loss", "rbrl", "--ensemble", "2", "--gamma", "0.99",
+      "--bootstrap"]),
+]
+
+
+@pytest.mark.parametrize("opts,flags", SETTINGS)
+def test_same_model_as_r4_train(opts, flags, arm_npz, r4_bin, tmp_path):
+    out = tmp_path / "cli.r4"
+    run([r4_bin, "train", "--data", arm_npz, "--out", out, "--quiet", *flags])
+    data = r4.Dataset.load(arm_npz)
+    trained = r4.train(data, progress=False, **opts)
+    assert trained.to_bytes() == out.read_bytes()
+    cli_report = json.loads((tmp_path / "cli.r4.report.json").read_text())
+    rep = trained.report
+    assert set(rep) == set(cli_report)
+    assert rep["final"] == cli_report["final"]
+    assert rep["train"]["config"] == cli_report["train"]["config"]
+    assert rep["train"]["best_step"] == cli_report["train"]["best_step"]
+    assert rep["model"] is None and rep["data"] is None
+
+
+def test_arrays_and_file_train_alike(arm_npz):
+    data = r4.Dataset.load(arm_npz)
+    a = data.to_arrays()
+    again = r4.Dataset(a["obs"], a["act"], a["ratings"], a["lengths"], a["true_return"])
+    t1 = r4.train(data, steps=20, hidden=[8], ensemble=1, progress=False)
+    t2 = r4.train(again, steps=20, hidden=[8], ensemble=1, progress=False)
+    assert t1.to_bytes() == t2.to_bytes()
+
+
+def test_test_set_and_save(tmp_path):
+    obs, act, ratings, lengths, ret = synthetic(n=60, seed=1)
+    train = r4.Dataset(obs[:40], act[:40], ratings[:40], lengths[:40], ret[:40])
+    test = r4.Dataset(obs[40:], act[40:], ratings[40:], lengths[40:], ret[40:])
+    t = r4.train(train, test, steps=50, hidden=[16], ensemble=1, progress=False)
+    assert t.report["final"]["test"]["tau_b"] is not None
+    assert t.report["train"]["history"][-1]["test"] is not None
+    p, rp = tmp_path / "m.r4", tmp_path / "m.report.json"
+    t.save(p, report=rp)
+    assert p.read_bytes() == t.to_bytes()
+    assert json.loads(rp.read_text())["model_bytes"] == len(t.to_bytes())
+    assert r4.Model.load(p).info["trajectories"] == 40
+
+
+def test_progress_callback():
+    obs, act, ratings, lengths, _ = synthetic(seed=2)
+    data = r4.Dataset(obs, act, ratings, lengths)
+    seen = []
+    r4.train(data, steps=30, hidden=[8], ensemble=2, eval_every=10,
+             progress=lambda done, total, msg: seen.append((done, total, msg)))
+    assert seen and seen[-1][0] == seen[-1][1] == 60
+    assert all(b[0] >= a[0] for a, b in zip(seen, seen[1:]))
+    assert any("loss" in m for _, _, m in seen)
+
+
+def test_progress_error_stops_training():
+    obs, act, ratings, lengths, _ = synthetic(seed=2)
+    data = r4.Dataset(obs, act, ratings, lengths)
+
+    def boom(done, total, msg):
+        raise RuntimeError("stop here")
+
+    with pytest.raises(RuntimeError, match="stop here"):
+        r4.train(data, steps=100_000, hidden=[8], ensemble=1, progress=boom)
+
+
+def test_ctrl_c_stops_promptly():
+    obs, act, ratings, lengths, _ = synthetic(seed=3)
+    data = r4.Dataset(obs, act, ratings, lengths)
+    timer = threading.Timer(0.5, _thread.interrupt_main)
+    timer.start()
+    start = time.monotonic()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            # Tens of minutes of work if the interrupt were ignored.
+            r4.train(data, steps=10_000_000, hidden=[64, 64], ensemble=1, progress=False)
+    finally:
+        timer.cancel()
+    # Back in Python well before the run could have finished (not a timing
+    # assertion on r4's speed: 10M steps take far longer than any bound here).
+    assert time.monotonic() - start < 120
+
+
+@pytest.mark.parametrize("opts,kind", [
+    ({"steps": 0}, r4.ConfigError),
+    ({"lr": -1.0}, r4.ConfigError),
+    ({"val_frac": 1.5}, r4.ConfigError),
+    ({"loss": "hinge"}, r4.ConfigError),
+    ({"hidden": "100"}, r4.ConfigError),
+    ({"steps": True}, r4.ConfigError),
+    ({"steps": "many"}, r4.ConfigError),
+    ({"patience": 3}, r4.ConfigError),
+    ({"stepz": 10}, TypeError),
+])
+def test_bad_options(opts, kind):
+    obs, act, ratings, lengths, _ = synthetic(seed=4)
+    data = r4.Dataset(obs, act, ratings, lengths)
+    with pytest.raises(kind) as e:
+        r4.train(data, progress=False, **opts)
+    assert str(e.value)
+
+
+def test_mismatched_test_set():
+    obs, act, ratings, lengths, _ = synthetic(seed=5)
+    data = r4.Dataset(obs, act, ratings, lengths)
+    other = r4.Dataset(obs[..., :3], act, ratings, lengths)
+    with pytest.raises(r4.DataError, match="observation"):
+        r4.train(data, other, steps=5, progress=False)
+
+
+def test_state_only_needs_no_actions():
+    obs, _, ratings, lengths, _ = synthetic(seed=6)
+    data = r4.Dataset(obs, None, ratings, lengths)
+    with pytest.raises(r4.DataError, match="state_only"):
+        r4.train(data, steps=5, progress=False)
+    t = r4.train(data, steps=10, hidden=[8], ensemble=1, state_only=True, progress=False)
+    m = t.model
+    assert m.info["state_only"]
+    assert m.reward(obs[0, 0]).shape == ()
+    # Actions given to a state-only model are ignored.
+    assert m.reward(obs[0, 0], np.zeros(7, np.float32)) == m.reward(obs[0, 0])
