@@ -146,3 +146,12 @@ def test_state_only_needs_no_actions():
     assert m.reward(obs[0, 0]).shape == ()
     # Actions given to a state-only model are ignored.
     assert m.reward(obs[0, 0], np.zeros(7, np.float32)) == m.reward(obs[0, 0])
+
+
+def test_tqdm_bar(capsys):
+    pytest.importorskip("tqdm")  # installed by python/requirements-test.txt
+    obs, act, ratings, lengths, _ = synthetic(seed=9)
+    data = r4.Dataset(obs, act, ratings, lengths)
+    r4.train(data, steps=20, hidden=[8], ensemble=1, eval_every=10)
+    err = capsys.readouterr().err
+    assert "r4 train" in err and "20/20" in err
