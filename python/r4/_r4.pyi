@@ -163,6 +163,8 @@ class OnlineLearner:
         """Adds a rated segment obs [T, D], act [T, A]."""
     def train(self, steps: int) -> Optional[float]:
         """steps optimiser steps; the last mean loss, or None before two classes."""
+    def reset_optimizer(self) -> None:
+        """A fresh Adam optimiser for every member (weights kept)."""
     def select_queries(
         self, episodes: Sequence[Tuple[_Floats, Optional[_Floats]]], n: int
     ) -> List[Tuple[int, int, int]]:

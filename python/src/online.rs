@@ -93,6 +93,12 @@ impl OnlineLearner {
         py.detach(|| inner.train(steps)).py()
     }
 
+    /// Starts a fresh Adam optimiser for every member (weights kept), as
+    /// the R4 authors' online trainer does before each reward update.
+    fn reset_optimizer(&mut self) {
+        self.inner.reset_optimizer();
+    }
+
     /// Picks `n` windows to ask a rater about from `episodes`, a list of
     /// `(obs [T, D], act [T, A])` pairs: a list of `(episode, start, length)`.
     fn select_queries(

@@ -239,3 +239,34 @@ fn same_seed_same_learner_and_export_matches() {
     // Relabel checks its input.
     assert!(a.relabel(&o[..3], act, &mut ra).is_err());
 }
+
+#[test]
+fn reset_optimizer_keeps_weights_and_restarts_adam() {
+    let eps = episodes(12, 8);
+    let learner = || {
+        let mut l = OnlineLearner::new(2, 1, cfg(9)).unwrap();
+        for (o, a) in &eps {
+            l.add(o, a, rate(o)).unwrap();
+        }
+        l.train(10).unwrap();
+        l
+    };
+    let rewards = |l: &OnlineLearner| {
+        let (o, a) = &eps[0];
+        let mut r = vec![0.0; a.len()];
+        l.relabel(o, a, &mut r).unwrap();
+        r
+    };
+    let (mut kept, mut reset) = (learner(), learner());
+    reset.reset_optimizer();
+    // The weights are untouched by the reset itself...
+    assert_eq!(rewards(&kept), rewards(&reset));
+    // ...but the next steps start from fresh moments (Adam's bias correction
+    // restarts), so they differ from continuing, and stay finite.
+    kept.train(3).unwrap();
+    reset.train(3).unwrap();
+    let (rk, rr) = (rewards(&kept), rewards(&reset));
+    assert_ne!(rk, rr);
+    assert!(rr.iter().all(|v| v.is_finite()));
+    assert_eq!(reset.steps_done(), kept.steps_done());
+}

@@ -127,6 +127,16 @@ impl OnlineLearner {
         c
     }
 
+    /// Starts a fresh Adam optimiser for every member (moments and step
+    /// count reset; the weights are kept), as the R4 authors' online trainer
+    /// does before each reward update.
+    pub fn reset_optimizer(&mut self) {
+        let t = &self.cfg.train;
+        for m in &mut self.members {
+            m.adam = crate::train::adam::Adam::new(m.params.len(), t.lr, t.l2);
+        }
+    }
+
     /// Optimiser steps taken so far (per member).
     pub fn steps_done(&self) -> usize {
         self.steps_done

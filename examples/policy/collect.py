@@ -1,0 +1,115 @@
+#!/usr/bin/env python3
+"""Offline data for the policy experiments: rollouts of varied quality, rated
+by thresholds on their true return.
+
+A SAC agent is trained on the task's own reward for `--sac-steps`; snapshots
+of its policy at `--snapshots` evenly spaced stages (the first one untrained)
+are rolled out with Gaussian action noise of several sizes, which gives
+trajectories from random to expert. The pool's returns are cut into
+`--classes` equally filled classes (the thresholds are quantiles of the pool)
+and `--per-class` trajectories are drawn from each. The file has r4's NPZ
+layout (obs, act, len, rating, true_return, thresholds).
+
+    python examples/policy/collect.py --env Reacher-v5 --out results/data/reacher.npz
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import time
+from pathlib import Path
+
+import numpy as np
+
+from common import one_thread
+
+
+def rollouts(policy_fn, env_name: str, episodes: int, noise: float, horizon: int, seed: int, rng):
+    import gymnasium as gym
+
+    env = gym.make(env_name, max_episode_steps=horizon)
+    low, high = env.action_space.low, env.action_space.high
+    out = []
+    for k in range(episodes):
+        obs, _ = env.reset(seed=seed + k)
+        os_, as_, g, done = [], [], 0.0, False
+        while not done:
+            a = policy_fn(obs)
+            a = np.clip(a + noise * (high - low) / 2 * rng.normal(size=a.shape), low, high).astype(np.float32)
+            os_.append(np.asarray(obs, np.float32))
+            as_.append(a)
+            obs, r, term, trunc, _ = env.step(a)
+            g += float(r)
+            done = term or trunc
+        out.append((np.array(os_), np.array(as_), g))
+    env.close()
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--env", default="Reacher-v5")
+    ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--sac-steps", type=int, default=15000)
+    ap.add_argument("--snapshots", type=int, default=6)
+    ap.add_argument("--noise", default="0,0.2,0.5,1.0", help="action noise std, as fractions of the half range")
+    ap.add_argument("--episodes", type=int, default=25, help="per snapshot and noise level")
+    ap.add_argument("--horizon", type=int, default=1000, help="episode step limit of the rollouts")
+    ap.add_argument("--classes", type=int, default=4)
+    ap.add_argument("--per-class", type=int, default=75)
+    ap.add_argument("--seed", type=int, default=0)
+    a = ap.parse_args()
+    if a.out.exists():
+        print(f"{a.out} exists: kept")
+        return
+    one_thread()
+    import gymnasium as gym
+    from stable_baselines3 import SAC
+
+    t0 = time.time()
+    rng = np.random.default_rng(a.seed)
+    env = gym.make(a.env)
+    agent = SAC("MlpPolicy", env, seed=a.seed, device="cpu", verbose=0)
+    snaps = [copy.deepcopy(agent.policy.state_dict())]
+    per = a.sac_steps // (a.snapshots - 1)
+    for _ in range(a.snapshots - 1):
+        agent.learn(per, reset_num_timesteps=False)
+        snaps.append(copy.deepcopy(agent.policy.state_dict()))
+    print(f"SAC {a.sac_steps} steps in {time.time() - t0:.0f} s")
+    pool = []
+    noises = [float(x) for x in a.noise.split(",")]
+    for i, sd in enumerate(snaps):
+        agent.policy.load_state_dict(sd)
+        fn = lambda o: agent.predict(o, deterministic=True)[0]
+        for j, nz in enumerate(noises):
+            pool += rollouts(fn, a.env, a.episodes, nz, a.horizon, 10_000 * (i + 1) + 100 * j, rng)
+    returns = np.array([g for _, _, g in pool])
+    thresholds = np.quantile(returns, np.arange(1, a.classes) / a.classes)
+    ratings = np.searchsorted(thresholds, returns, side="right")
+    pick = []
+    for c in range(a.classes):
+        idx = np.flatnonzero(ratings == c)
+        if len(idx) < a.per_class:
+            raise SystemExit(f"class {c} has {len(idx)} trajectories, fewer than --per-class {a.per_class}")
+        pick += list(rng.choice(idx, a.per_class, replace=False))
+    pick = np.array(sorted(pick))
+    h = max(len(pool[i][0]) for i in pick)
+    n = len(pick)
+    d, k = pool[0][0].shape[1], pool[0][1].shape[1]
+    obs = np.zeros((n, h, d), np.float32)
+    act = np.zeros((n, h, k), np.float32)
+    lens = np.zeros(n, np.int64)
+    for r, i in enumerate(pick):
+        o, ac, _ = pool[i]
+        obs[r, : len(o)], act[r, : len(o)], lens[r] = o, ac, len(o)
+    a.out.parent.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(a.out, obs=obs, act=act, len=lens, rating=ratings[pick].astype(np.int64),
+                        true_return=returns[pick], thresholds=thresholds)
+    print(f"wrote {a.out}: {n} trajectories (of a pool of {len(pool)}), horizon {h}, thresholds "
+          f"{np.round(thresholds, 2).tolist()}, returns {returns[pick].min():.1f}..{returns[pick].max():.1f}, "
+          f"{time.time() - t0:.0f} s in all")
+
+
+if __name__ == "__main__":
+    main()

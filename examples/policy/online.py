@@ -1,0 +1,170 @@
+#!/usr/bin/env python3
+"""SAC with ratings gathered while it learns (the R4 paper's online
+experiment), judged by the true return.
+
+The loop follows the R4 authors' `train_online.py`: SB3's SAC collects one
+step at a time; the reward of every stored transition comes from the current
+reward model (`r4.OnlineLearner`, an ensemble of 3, 10 groups per batch);
+once `--per-round` episodes exist and then at the steps a
+`r4.FeedbackSchedule` gives (`--gaps`), `--per-round` windows of
+`--window` steps are picked from the last 50 episodes (stratified by
+predicted return; best-predicted or uniform windows) and rated by a
+simulated teacher that thresholds the window's true return (`--bins`);
+before each reward update the optimiser restarts and the update takes
+`--reward-steps × labels / budget` steps, as theirs does; then the whole
+replay buffer is relabelled. `true` is the same loop on the task's reward.
+
+Differences from the authors' script, all stated in docs/policy.md: Gymnasium
+MuJoCo instead of DeepMind Control, 100 SAC random warm-up steps, one
+threshold set (they switch from fine to coarse bins at 40 labels, for DMC's
+0–1000 returns; there is none for Reacher).
+
+    python examples/policy/online.py --env Reacher-v5 --seeds 0-4 --steps 20000 \\
+        --out results/reacher_online --jobs 2
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from common import evaluate, one_thread, parse_list, run_jobs, summarize, write_csv
+
+METHODS = {"true": None, "r4": "rmse", "rbrl": "rbrl", "bt": "bt"}
+
+
+def run_one(env_name: str, method: str, seed: int, steps: int, budget: int, per_round: int,
+            gaps: list, window: int, bins: list, reward_steps: int, eval_every: int,
+            eval_episodes: int, out: Path, learning_starts: int = 100) -> Path:
+    path = out / "runs" / f"{method}_seed{seed}.csv"
+    if path.exists():
+        return path
+    one_thread()
+    import gymnasium as gym
+    from stable_baselines3 import SAC
+    from stable_baselines3.common.logger import Logger
+
+    import r4
+
+    t0 = time.time()
+    env = gym.make(env_name)
+    env.action_space.seed(seed)
+    agent = SAC("MlpPolicy", env, seed=seed, device="cpu", verbose=0)
+    agent.set_logger(Logger(folder=None, output_formats=[]))
+    buf = agent.replay_buffer
+    d, k = env.observation_space.shape[0], env.action_space.shape[0]
+    learner = schedule = None
+    if METHODS[method] is not None:
+        learner = r4.OnlineLearner(d, k, loss=METHODS[method], ensemble=3, batch=10, segment_len=window,
+                                   recent=50, seed=seed)
+        schedule = r4.FeedbackSchedule(gaps, per_round, budget)
+    low, high = env.action_space.low, env.action_space.high
+    episodes = collections.deque(maxlen=50)
+    rows = [(method, seed, 0, evaluate(agent, env_name, eval_episodes, seed), 0.0, 0)]
+    updates = []
+    trained = False
+    labels = 0
+    obs, _ = env.reset(seed=seed)
+    ep = ([], [], [])
+    for t in range(1, steps + 1):
+        if t <= learning_starts:
+            action = env.action_space.sample()
+        else:
+            action, _ = agent.predict(obs, deterministic=False)
+        nxt, r_true, term, trunc, info = env.step(action)
+        if learner is None:
+            r = float(r_true)
+        elif trained:
+            r = float(learner.relabel(np.asarray(obs, np.float32)[None], np.asarray(action, np.float32)[None])[0])
+        else:
+            r = 0.0
+        info = dict(info)
+        info["TimeLimit.truncated"] = bool(trunc and not term)
+        buf.add(obs[None], nxt[None], agent.policy.scale_action(action)[None], np.array([r]),
+                np.array([term or trunc]), [info])
+        ep[0].append(np.asarray(obs, np.float32))
+        ep[1].append(np.asarray(action, np.float32))
+        ep[2].append(float(r_true))
+        agent.num_timesteps += 1
+        if t > learning_starts:
+            agent.train(gradient_steps=1, batch_size=256)
+        obs = nxt
+        if term or trunc:
+            episodes.append(tuple(np.array(x) for x in ep))
+            ep = ([], [], [])
+            obs, _ = env.reset()
+        # The first round comes once `per_round` episodes exist (as in the
+        # authors' loop); the schedule's gaps count from it.
+        if schedule is not None and len(episodes) >= min(per_round, episodes.maxlen):
+            n = schedule.due(t)
+            if n > 0:
+                eps = list(episodes)
+                for e, s, ln in learner.select_queries([(o, a) for o, a, _ in eps], n):
+                    g = float(eps[e][2][s:s + ln].sum())
+                    learner.add(eps[e][0][s:s + ln], eps[e][1][s:s + ln], int(np.searchsorted(bins, g, side="right")))
+                labels = learner.labels
+                learner.reset_optimizer()
+                loss = learner.train(max(1, reward_steps * labels // budget))
+                if loss is not None:
+                    trained = True
+                    size = buf.buffer_size if buf.full else buf.pos
+                    acts = low + 0.5 * (buf.actions[:size, 0].astype(np.float64) + 1.0) * (high - low)
+                    buf.rewards[:size, 0] = learner.relabel(buf.observations[:size, 0].astype(np.float32),
+                                                            acts.astype(np.float32))
+                updates.append({"step": t, "labels": labels, "classes": learner.classes, "loss": loss})
+        if t % eval_every == 0:
+            g = evaluate(agent, env_name, eval_episodes, seed)
+            rows.append((method, seed, t, g, round(time.time() - t0, 1), labels))
+            print(f"{method} seed {seed} step {t}: true return {g:.2f}, labels {labels}", flush=True)
+    write_csv(path, ["method", "seed", "step", "true_return", "seconds", "labels"], rows)
+    (out / "runs" / f"{method}_seed{seed}.json").write_text(
+        json.dumps({"method": method, "seed": seed, "seconds": round(time.time() - t0, 1), "updates": updates}))
+    return path
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--env", default="Reacher-v5")
+    ap.add_argument("--methods", default="true,r4,rbrl")
+    ap.add_argument("--seeds", default="0-4")
+    ap.add_argument("--steps", type=int, default=20000)
+    ap.add_argument("--budget", type=int, default=100)
+    ap.add_argument("--per-round", type=int, default=10)
+    ap.add_argument("--gaps", default="1000,1000,1000,2000,2000,2000,2000,3000",
+                    help="steps between feedback rounds, after the first (the last repeats)")
+    ap.add_argument("--window", type=int, default=50)
+    ap.add_argument("--bins", default="-40,-25,-10",
+                    help="true-return thresholds of a window (the paper's Reacher bins)")
+    ap.add_argument("--reward-steps", type=int, default=1000)
+    ap.add_argument("--eval-every", type=int, default=2000)
+    ap.add_argument("--eval-episodes", type=int, default=10)
+    ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--jobs", type=int, default=1)
+    ap.add_argument("--run", nargs=2, metavar=("METHOD", "SEED"))
+    a = ap.parse_args()
+    gaps, bins = parse_list(a.gaps, int), parse_list(a.bins, float)
+    if a.run:
+        run_one(a.env, a.run[0], int(a.run[1]), a.steps, a.budget, a.per_round, gaps, a.window, bins,
+                a.reward_steps, a.eval_every, a.eval_episodes, a.out)
+        return
+    methods = parse_list(a.methods)
+    for m in methods:
+        if m not in METHODS:
+            raise SystemExit(f"unknown method {m}; methods: {', '.join(METHODS)}")
+    common = ["--env", a.env, "--steps", str(a.steps), "--budget", str(a.budget), "--per-round",
+              str(a.per_round), "--gaps", a.gaps, "--window", str(a.window), "--bins=" + a.bins,
+              "--reward-steps", str(a.reward_steps), "--eval-every", str(a.eval_every),
+              "--eval-episodes", str(a.eval_episodes), "--out", str(a.out)]
+    jobs = [[*common, "--run", m, str(s)] for s in parse_list(a.seeds, int) for m in methods
+            if not (a.out / "runs" / f"{m}_seed{s}.csv").exists()]
+    run_jobs(Path(__file__), jobs, a.jobs)
+    print(summarize(a.out, f"{a.env}: SAC with online ratings (budget {a.budget})"))
+
+
+if __name__ == "__main__":
+    main()
