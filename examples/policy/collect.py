@@ -28,7 +28,7 @@ from common import one_thread
 def rollouts(policy_fn, env_name: str, episodes: int, noise: float, horizon: int, seed: int, rng):
     import gymnasium as gym
 
-    env = gym.make(env_name, max_episode_steps=horizon)
+    env = gym.make(env_name) if horizon is None else gym.make(env_name, max_episode_steps=horizon)
     low, high = env.action_space.low, env.action_space.high
     out = []
     for k in range(episodes):
@@ -55,7 +55,8 @@ def main() -> None:
     ap.add_argument("--snapshots", type=int, default=6)
     ap.add_argument("--noise", default="0,0.2,0.5,1.0", help="action noise std, as fractions of the half range")
     ap.add_argument("--episodes", type=int, default=25, help="per snapshot and noise level")
-    ap.add_argument("--horizon", type=int, default=1000, help="episode step limit of the rollouts")
+    ap.add_argument("--horizon", type=int, default=None,
+                    help="episode step limit of the rollouts (default: the task's own)")
     ap.add_argument("--classes", type=int, default=4)
     ap.add_argument("--per-class", type=int, default=75)
     ap.add_argument("--seed", type=int, default=0)

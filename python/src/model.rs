@@ -526,10 +526,10 @@ impl Model {
             }
         })
         .py()?;
-        Ok(out
-            .into_iter()
-            .map(|o| o.expect("every trajectory computed"))
-            .collect())
+        // Every slot was filled (an error returns above).
+        out.into_iter().collect::<Option<Vec<T>>>().ok_or_else(|| {
+            pyo3::exceptions::PyRuntimeError::new_err("r4: a trajectory was skipped")
+        })
     }
 }
 

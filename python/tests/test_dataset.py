@@ -125,3 +125,20 @@ def test_load_errors(tmp_path):
     r4.Dataset(obs, act, ratings, lengths).save(p)
     with pytest.raises(r4.DataError, match="input limit"):
         r4.Dataset.load(p, max_input_bytes=100)
+
+
+def test_csv_as_the_cli_reads_it(r4_bin, tmp_path):
+    import json
+    import subprocess
+    from conftest import ROOT
+
+    path = ROOT / "r4-train" / "tests" / "data" / "example.csv"
+    ds = r4.Dataset.load(path)
+    assert len(ds) > 0 and ds.num_classes >= 2
+    out = subprocess.run([str(r4_bin), "certify", str(path), "--json"], capture_output=True, text=True,
+                         check=True)
+    assert json.loads(out.stdout)["trajectories"] == len(ds)
+    bad = tmp_path / "bad.csv"
+    bad.write_text(path.read_text().replace("\n", "\nnot,a,row\n", 1))
+    with pytest.raises(r4.DataError, match="line"):
+        r4.Dataset.load(bad)
