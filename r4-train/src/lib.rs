@@ -18,6 +18,7 @@
 //!
 //! | module | holds |
 //! |---|---|
+//! | [`convert`] | a model as ONNX, as a C array, as numpy weights |
 //! | [`data`] | `Dataset`, bounded NPZ (own `.npy` parser) and CSV readers, validation, NPZ/NPY writers |
 //! | [`sampler`] | class-stratified groups and their target ranks |
 //! | [`train`] | settings, the step engine, members, ensembles, export |
@@ -50,6 +51,7 @@
 
 #[cfg(feature = "certify")]
 pub mod certify;
+pub mod convert;
 pub mod data;
 pub mod eval;
 pub mod experiment;

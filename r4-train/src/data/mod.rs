@@ -47,7 +47,7 @@ pub use self::csv::{MAX_LINE_BYTES, load_csv, load_csv_with};
 pub use error::DataError;
 pub use npy::MAX_HEADER_BYTES;
 pub use npz::{load_npz, load_npz_with};
-pub use write::{write_dataset_npz, write_npy_f32};
+pub use write::{encode_npy_f32, encode_npy_f64, write_dataset_npz, write_npy_f32};
 
 /// The default [`LoadOptions::max_input_bytes`]: 4 GiB.
 pub const DEFAULT_MAX_INPUT_BYTES: u64 = 4 << 30;

@@ -49,6 +49,16 @@ pub fn write_dataset_npz(path: &Path, ds: &Dataset, thresholds: &[f64]) -> io::R
     })
 }
 
+/// The bytes of a float32 `.npy` of `shape` (row-major values).
+pub fn encode_npy_f32(shape: &[u64], v: &[f32]) -> Vec<u8> {
+    encode_f32(shape, v)
+}
+
+/// The bytes of a float64 `.npy` of `shape` (row-major values).
+pub fn encode_npy_f64(shape: &[u64], v: &[f64]) -> Vec<u8> {
+    encode_f64(shape, v)
+}
+
 /// Writes a float32 `.npy` of the given shape (row-major).
 pub fn write_npy_f32(path: &Path, shape: &[u64], data: &[f32]) -> io::Result<()> {
     let bytes = encode_f32(shape, data);

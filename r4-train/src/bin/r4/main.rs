@@ -13,6 +13,7 @@ mod common;
 mod demo;
 mod eval;
 mod experiment;
+mod export;
 mod gen_data;
 mod inspect;
 mod relabel;
@@ -49,6 +50,9 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Write the model as ONNX, as a C array (firmware without a file
+    /// system) or as numpy weights.
+    Export(export::ExportArgs),
     /// Write per-step rewards of every trajectory as float32 .npy [N, H].
     Relabel(relabel::RelabelArgs),
     /// The main job on built-in data: generate, train, evaluate, export, reload.
@@ -65,6 +69,7 @@ fn main() -> ExitCode {
         Command::Certify(a) => certify::run(a),
         Command::Experiment(a) => experiment::run(a),
         Command::Inspect { model, json } => inspect::run(&model, json),
+        Command::Export(a) => export::run(a),
         Command::Relabel(a) => relabel::run(a),
         Command::Demo(a) => demo::run(a),
         Command::Gen(a) => gen_data::run(a),
