@@ -36,9 +36,11 @@ def r4_lib() -> Path:
     return _built("R4_LIB", "libr4.so")
 
 
-def run(cmd: list, **kw) -> subprocess.CompletedProcess:
+def run(cmd: list, ok=(0,), **kw) -> subprocess.CompletedProcess:
+    """Runs a command; its exit status must be one of `ok` (`r4 certify`
+    exits 1 for INFEASIBLE)."""
     p = subprocess.run([str(c) for c in cmd], capture_output=True, text=True, **kw)
-    if p.returncode != 0:
+    if p.returncode not in ok:
         raise AssertionError(f"{cmd} failed ({p.returncode}):\n{p.stdout}\n{p.stderr}")
     return p
 

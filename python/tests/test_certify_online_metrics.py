@@ -26,8 +26,10 @@ def _without_timing(d):
     (["--state-only", "--constant", "--gamma", "0.9"], {"state_only": True, "constant": True, "gamma": 0.9}),
 ])
 def test_certify_matches_cli(flags, kw, arm_npz, r4_bin):
-    cli = json.loads(run([r4_bin, "certify", arm_npz, "--json", *flags]).stdout)
+    p = run([r4_bin, "certify", "--data", arm_npz, "--json", *flags], ok=(0, 1))
+    cli = json.loads(p.stdout)
     mine = r4.certify(r4.Dataset.load(arm_npz), **kw)
+    assert p.returncode == (0 if mine["feasible"] else 1)
     assert set(mine) == set(cli)
     assert _without_timing(mine) == _without_timing(cli)
 
@@ -46,7 +48,8 @@ def test_certify_linear_model(tmp_path, r4_bin):
     m = with_model["membership"]
     assert set(m) >= {"inside", "violating_pairs", "total_pairs", "w"}
     lin.save(tmp_path / "lin.r4")
-    cli = json.loads(run([r4_bin, "certify", p, "--json", "--constant", "--model", tmp_path / "lin.r4"]).stdout)
+    cli = json.loads(run([r4_bin, "certify", p, "--json", "--constant", "--model", tmp_path / "lin.r4"],
+                         ok=(0, 1)).stdout)
     assert _without_timing(cli) == _without_timing(with_model)
     deep = r4.train(ds, hidden=[4], ensemble=1, steps=5, progress=False)
     with pytest.raises(r4.CertifyError, match="hidden"):

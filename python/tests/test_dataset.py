@@ -135,8 +135,8 @@ def test_csv_as_the_cli_reads_it(r4_bin, tmp_path):
     path = ROOT / "r4-train" / "tests" / "data" / "example.csv"
     ds = r4.Dataset.load(path)
     assert len(ds) > 0 and ds.num_classes >= 2
-    out = subprocess.run([str(r4_bin), "certify", str(path), "--json"], capture_output=True, text=True,
-                         check=True)
+    out = subprocess.run([str(r4_bin), "certify", str(path), "--json"], capture_output=True, text=True)
+    assert out.returncode in (0, 1), out.stderr
     assert json.loads(out.stdout)["trajectories"] == len(ds)
     bad = tmp_path / "bad.csv"
     bad.write_text(path.read_text().replace("\n", "\nnot,a,row\n", 1))

@@ -44,6 +44,13 @@ def test_same_model_as_r4_train(opts, flags, arm_npz, r4_bin, tmp_path):
     assert rep["train"]["config"] == cli_report["train"]["config"]
     assert rep["train"]["best_step"] == cli_report["train"]["best_step"]
     assert rep["model"] is None and rep["data"] is None
+    # The reports name settings as the CLI does.
+    cfg = rep["train"]["config"]
+    assert cfg["loss"] == opts.get("loss", "rmse")
+    assert cfg["soft_rank"] == opts.get("soft_rank", "pav-l2")
+    assert cfg["hidden"] == ([] if opts.get("linear") else opts.get("hidden", [100, 100]))
+    inspect = json.loads(run([r4_bin, "inspect", out, "--json"]).stdout)
+    assert inspect["activation"] == "relu" and inspect["soft_rank"]["kind"] == cfg["soft_rank"]
 
 
 def test_arrays_and_file_train_alike(arm_npz):

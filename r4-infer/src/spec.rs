@@ -11,7 +11,10 @@ use crate::error::InferError;
 pub const MAX_MEMBERS: u32 = 256;
 
 /// Hidden-layer activation.
+// Names in JSON are the CLI's (`relu`, `pav-l2`); the model file stores the
+// variant index (postcard), so the names are not part of the format.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
 #[non_exhaustive]
 pub enum Activation {
     /// `max(x, 0)`.
@@ -20,6 +23,7 @@ pub enum Activation {
 
 /// The soft-rank operator a model was trained with.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
 #[non_exhaustive]
 pub enum SoftRankKind {
     /// Permutahedron projection, L2 regularisation (the R4 paper's default).

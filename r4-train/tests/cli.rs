@@ -4,7 +4,7 @@
 #[path = "common/cli.rs"]
 mod cli_util;
 mod common;
-use cli_util::r4;
+use cli_util::{r4, r4_code};
 
 #[test]
 fn gen_train_inspect_eval_relabel() {
@@ -190,13 +190,22 @@ fn certify_text_json_and_model_membership() {
     // Built-in arm data: the arm's reward is not linear in [s, a].
     let (ok, out, err) = r4(&["gen", "--n", "60", "--seed", "2", "--out", &s("arm.npz")]);
     assert!(ok, "{out}{err}");
-    let (ok, out, err) = r4(&["certify", &s("arm.npz"), "--json"]);
-    assert!(ok, "{out}{err}");
-    let j: serde_json::Value = serde_json::from_str(&out).unwrap();
+    // Exit status: 0 FEASIBLE, 1 INFEASIBLE, 2 error; `--data` and the
+    // positional form read the same file.
+    let (code, out, err) = r4_code(&["certify", "--data", &s("arm.npz"), "--json"]);
+    let j: serde_json::Value = serde_json::from_str(&out).unwrap_or_else(|_| panic!("{out}{err}"));
     for key in ["feasible", "margin", "w", "thresholds", "conflicts"] {
         assert!(j.get(key).is_some(), "missing {key}: {out}");
     }
     let feasible = j["feasible"].as_bool().unwrap();
+    assert_eq!(code, Some(if feasible { 0 } else { 1 }), "{err}");
+    let (code2, out2, _) = r4_code(&["certify", &s("arm.npz"), "--json"]);
+    assert_eq!(code2, code);
+    let j2: serde_json::Value = serde_json::from_str(&out2).unwrap();
+    assert_eq!(j2["feasible"], j["feasible"]);
+    assert_eq!(r4_code(&["certify", "--data", "/no/such.npz"]).0, Some(2));
+    let (code, _, _) = r4_code(&["certify", "--data", &s("arm.npz"), &s("arm.npz")]);
+    assert_eq!(code, Some(2), "both forms at once is a usage error");
     if !feasible {
         assert_eq!(j["margin"].as_f64().unwrap(), 0.0);
         let c = j["conflicts"].as_array().unwrap();
@@ -226,8 +235,8 @@ fn certify_text_json_and_model_membership() {
         "--quiet",
     ]);
     assert!(ok, "{out}{err}");
-    let (ok, out, err) = r4(&["certify", &s("arm.npz"), "--model", &s("lin.r4"), "--json"]);
-    assert!(ok, "{out}{err}");
+    let (code, out, err) = r4_code(&["certify", &s("arm.npz"), "--model", &s("lin.r4"), "--json"]);
+    assert!(matches!(code, Some(0 | 1)), "{out}{err}");
     let j: serde_json::Value = serde_json::from_str(&out).unwrap();
     let m = &j["membership"];
     assert!(m["violating_pairs"].as_u64().unwrap() <= m["total_pairs"].as_u64().unwrap());
@@ -236,8 +245,8 @@ fn certify_text_json_and_model_membership() {
         j["w"].as_array().unwrap().len()
     );
     // Text output names the verdict.
-    let (ok, out, err) = r4(&["certify", &s("arm.npz"), "--state-only", "--constant"]);
-    assert!(ok, "{out}{err}");
+    let (code, out, err) = r4_code(&["certify", &s("arm.npz"), "--state-only", "--constant"]);
+    assert!(matches!(code, Some(0 | 1)), "{out}{err}");
     assert!(
         out.contains("FEASIBLE") || out.contains("INFEASIBLE"),
         "{out}"

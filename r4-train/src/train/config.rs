@@ -127,11 +127,14 @@ impl Default for TrainConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 pub enum Loss {
     /// R4: ranking mean squared error over differentiable soft ranks.
+    #[serde(rename = "rmse")]
     Rmse,
     /// Rating-based RL (White et al., AAAI 2024): see [`crate::losses::rbrl`].
+    #[serde(rename = "rbrl")]
     Rbrl,
     /// Bradley–Terry on preferences derived from the ratings (every
     /// cross-class pair in a group): see [`crate::losses::bradley_terry`].
+    #[serde(rename = "bt")]
     BradleyTerry,
 }
 

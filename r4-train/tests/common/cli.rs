@@ -14,3 +14,17 @@ pub fn r4(args: &[&str]) -> (bool, String, String) {
         String::from_utf8_lossy(&out.stderr).into_owned(),
     )
 }
+
+/// Runs the `r4` binary: (exit code, stdout, stderr).
+#[allow(dead_code)] // not every test crate that includes this file uses it
+pub fn r4_code(args: &[&str]) -> (Option<i32>, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_r4"))
+        .args(args)
+        .output()
+        .expect("run r4");
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}

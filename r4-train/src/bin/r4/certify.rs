@@ -13,7 +13,15 @@ use crate::common::{InputArgs, load_model};
 #[command(allow_negative_numbers = true)]
 pub struct CertifyArgs {
     /// Rated trajectories (.npz or .csv).
-    data: PathBuf,
+    #[arg(
+        long = "data",
+        value_name = "DATA",
+        required_unless_present = "data_pos"
+    )]
+    data_flag: Option<PathBuf>,
+    /// The same, as a positional argument (kept for older scripts).
+    #[arg(value_name = "DATA_FILE", conflicts_with = "data_flag", hide = true)]
+    data_pos: Option<PathBuf>,
     /// Features from the state only (φ = s instead of [s, a]).
     #[arg(long)]
     state_only: bool,
@@ -43,10 +51,21 @@ pub struct CertifyArgs {
     show: usize,
     #[command(flatten)]
     input: InputArgs,
+    #[arg(skip)]
+    data: PathBuf,
+}
+
+/// The verdict, for the exit status: 0 feasible, 1 infeasible (2: errors).
+pub enum Verdict {
+    /// A linear reward respects every rating.
+    Feasible,
+    /// No linear reward does.
+    Infeasible,
 }
 
 /// `r4 certify`.
-pub fn run(a: CertifyArgs) -> Result<()> {
+pub fn run(mut a: CertifyArgs) -> Result<Verdict> {
+    a.data = a.data_flag.take().or(a.data_pos.take()).unwrap_or_default();
     let data = a.input.load(&a.data)?;
     let opts = ReportOptions {
         features: FeatureConfig {
@@ -71,7 +90,7 @@ pub fn run(a: CertifyArgs) -> Result<()> {
             j["membership"]["model"] = serde_json::json!(a.model);
         }
         println!("{}", serde_json::to_string_pretty(&j)?);
-        return Ok(());
+        return Ok(verdict(rep.cert.feasible));
     }
     let (f, cert, soft_result) = (&rep.features, &rep.cert, &rep.soft);
     let member = rep
@@ -174,7 +193,15 @@ pub fn run(a: CertifyArgs) -> Result<()> {
         cert.stats.seconds,
         cert.stats.status
     );
-    Ok(())
+    Ok(verdict(cert.feasible))
+}
+
+fn verdict(feasible: bool) -> Verdict {
+    if feasible {
+        Verdict::Feasible
+    } else {
+        Verdict::Infeasible
+    }
 }
 
 fn names_summary(names: &[String]) -> String {

@@ -20,9 +20,9 @@ pub fn run(path: &Path, json: bool) -> Result<()> {
             "file": path, "bytes": bytes.len(), "format_version": r4_infer::FORMAT_VERSION,
             "obs_dim": s.obs_dim, "act_dim": s.act_dim, "uses_action": s.uses_action,
             "layers": widths, "parameters_per_member": shape.param_count(), "members": s.members,
-            "activation": format!("{:?}", s.activation), "gamma": s.gamma, "num_classes": s.num_classes,
+            "activation": s.activation, "gamma": s.gamma, "num_classes": s.num_classes,
             "output_scale": s.output_scale, "output_shift": s.output_shift,
-            "soft_rank": { "kind": format!("{:?}", s.soft_rank.kind), "eps": s.soft_rank.eps, "zscore": s.soft_rank.zscore },
+            "soft_rank": { "kind": s.soft_rank.kind, "eps": s.soft_rank.eps, "zscore": s.soft_rank.zscore },
             "train": { "steps": s.train.steps, "batch": s.train.batch, "lr": s.train.lr, "l2": s.train.l2, "seed": s.train.seed, "trajectories": s.train.trajectories },
         });
         println!("{}", serde_json::to_string_pretty(&j)?);

@@ -39,6 +39,7 @@ enum Command {
     /// Can a linear reward respect the ratings? The LP certificate: a
     /// separating w with its margin, or the ratings that contradict each
     /// other; with --model, whether a linear model is inside the feasible set.
+    /// Exit status: 0 FEASIBLE, 1 INFEASIBLE, 2 error.
     Certify(certify::CertifyArgs),
     /// The paper's claims: label noise, number of classes, baselines (CSV + SVG).
     Experiment(experiment::ExperimentArgs),
@@ -66,7 +67,11 @@ fn main() -> ExitCode {
     let r = match cli.command {
         Command::Train(a) => train::run(a),
         Command::Eval(a) => eval::run(a),
-        Command::Certify(a) => certify::run(a),
+        Command::Certify(a) => match certify::run(a) {
+            Ok(certify::Verdict::Feasible) => Ok(()),
+            Ok(certify::Verdict::Infeasible) => return ExitCode::from(1),
+            Err(e) => Err(e),
+        },
         Command::Experiment(a) => experiment::run(a),
         Command::Inspect { model, json } => inspect::run(&model, json),
         Command::Export(a) => export::run(a),
@@ -87,7 +92,9 @@ fn main() -> ExitCode {
                 }
             }
             eprintln!("r4: error: {}", common::flags_in(&msg));
-            ExitCode::FAILURE
+            // 2 for every error (as clap's usage errors); `certify` uses 1
+            // for INFEASIBLE.
+            ExitCode::from(2)
         }
     }
 }
