@@ -9,15 +9,17 @@ once `--per-round` episodes exist and then at the steps a
 `r4.FeedbackSchedule` gives (`--gaps`), `--per-round` windows of
 `--window` steps are picked from the last 50 episodes (stratified by
 predicted return; best-predicted or uniform windows) and rated by a
-simulated teacher that thresholds the window's true return (`--bins`);
+simulated teacher that thresholds the window's true return (`--bins`: by
+default bins 5 wide from -60 to -5, 13 classes);
 before each reward update the optimiser restarts and the update takes
 `--reward-steps × labels / budget` steps, as theirs does; then the whole
 replay buffer is relabelled. `true` is the same loop on the task's reward.
 
 Differences from the authors' script, all stated in docs/policy.md: Gymnasium
-MuJoCo instead of DeepMind Control, 100 SAC random warm-up steps, one
-threshold set (they switch from fine to coarse bins at 40 labels, for DMC's
-0–1000 returns; there is none for Reacher).
+MuJoCo instead of DeepMind Control, 100 SAC random warm-up steps, and fine
+bins throughout (they use fine bins until 40 labels, then coarse ones; with
+the paper's coarse Reacher bins alone every early window falls in the worst
+class and no reward is ever learned: results/reacher_online_coarse_bins).
 
     python examples/policy/online.py --env Reacher-v5 --seeds 0-4 --steps 20000 \\
         --out results/reacher_online --jobs 2
@@ -138,8 +140,9 @@ def main() -> None:
     ap.add_argument("--gaps", default="1000,1000,1000,2000,2000,2000,2000,3000",
                     help="steps between feedback rounds, after the first (the last repeats)")
     ap.add_argument("--window", type=int, default=50)
-    ap.add_argument("--bins", default="-40,-25,-10",
-                    help="true-return thresholds of a window (the paper's Reacher bins)")
+    ap.add_argument("--bins", default="-60,-55,-50,-45,-40,-35,-30,-25,-20,-15,-10,-5",
+                    help="true-return thresholds of a window (default: fine bins of 5, 13 classes; "
+                         "the paper's coarse Reacher bins are -40,-25,-10)")
     ap.add_argument("--reward-steps", type=int, default=1000)
     ap.add_argument("--eval-every", type=int, default=2000)
     ap.add_argument("--eval-episodes", type=int, default=10)
