@@ -116,35 +116,45 @@ impl Model {
         let rows: usize = lead.iter().product();
         let obs_vals = obs.values();
         check_finite("obs", &obs.shape, &obs_vals)?;
-        let act_vals = if self.uses_action() {
-            let ad = self.inner.spec().act_dim as usize;
-            let act = act.ok_or_else(|| {
-                data(format!(
-                    "the model takes actions ({ad} values per step) but `act` is None"
-                ))
-            })?;
-            let mut want = lead.to_vec();
-            want.push(ad);
-            if act.shape != want {
-                return Err(data(format!(
-                    "`act` has shape {}; with `obs` of shape {} the model needs {}",
-                    fmt_shape(&act.shape),
-                    fmt_shape(&obs.shape),
-                    fmt_shape(&want)
-                )));
-            }
-            let v = act.values();
-            check_finite("act", &act.shape, &v)?;
-            v
-        } else {
-            std::borrow::Cow::Borrowed(&[][..])
-        };
+        let act_vals = self.act_values(obs, act)?;
+        if let Some(a) = act.filter(|_| self.uses_action()) {
+            check_finite("act", &a.shape, &act_vals)?;
+        }
         Ok(Rows {
             obs: obs_vals,
             act: act_vals,
             lead: lead.to_vec(),
             rows,
         })
+    }
+
+    /// The action values for `obs` (`[..., D]`): `[..., A]` with the same
+    /// leading axes when the model reads actions, else empty (`act` ignored).
+    fn act_values<'a>(
+        &self,
+        obs: &Input<'_>,
+        act: Option<&'a Input<'_>>,
+    ) -> PyResult<std::borrow::Cow<'a, [f32]>> {
+        if !self.uses_action() {
+            return Ok(std::borrow::Cow::Borrowed(&[][..]));
+        }
+        let ad = self.inner.spec().act_dim as usize;
+        let act = act.ok_or_else(|| {
+            data(format!(
+                "the model takes actions ({ad} values per step) but `act` is None"
+            ))
+        })?;
+        let mut want = obs.shape[..obs.ndim() - 1].to_vec();
+        want.push(ad);
+        if act.shape != want {
+            return Err(data(format!(
+                "`act` has shape {}; with `obs` of shape {} the model needs {}",
+                fmt_shape(&act.shape),
+                fmt_shape(&obs.shape),
+                fmt_shape(&want)
+            )));
+        }
+        Ok(act.values())
     }
 
     fn lengths(&self, lengths: &Bound<'_, PyAny>, n: usize, h: usize) -> PyResult<Vec<usize>> {
@@ -457,28 +467,12 @@ impl Model {
                 obs.shape.last().copied().unwrap_or(0)
             )));
         }
-        let lead = &obs.shape[..obs.ndim() - 1];
         let ov = obs.values();
-        let (av, ad) = if self.uses_action() {
-            let ad = self.inner.spec().act_dim as usize;
-            let a = act.ok_or_else(|| {
-                data(format!(
-                    "the model takes actions ({ad} values per step) but `act` is None"
-                ))
-            })?;
-            let mut want = lead.to_vec();
-            want.push(ad);
-            if a.shape != want {
-                return Err(data(format!(
-                    "`act` has shape {}; with `obs` of shape {} the model needs {}",
-                    fmt_shape(&a.shape),
-                    fmt_shape(&obs.shape),
-                    fmt_shape(&want)
-                )));
-            }
-            (a.values(), ad)
+        let av = self.act_values(obs, act)?;
+        let ad = if self.uses_action() {
+            self.inner.spec().act_dim as usize
         } else {
-            (std::borrow::Cow::Borrowed(&[][..]), 0)
+            0
         };
         // Only the steps within each length are inputs.
         for (i, &len) in lens.iter().enumerate() {

@@ -75,27 +75,33 @@ impl Msg {
     }
 }
 
-/// A float32 initializer (TensorProto) of `dims`.
-fn tensor_f32(name: &str, dims: &[usize], v: &[f32]) -> Msg {
+/// An initializer (TensorProto) of `dims` and ONNX `data_type`, its values
+/// as little-endian bytes.
+fn tensor(name: &str, dims: &[usize], data_type: i64, raw: Vec<u8>) -> Msg {
     let mut t = Msg::default();
     for &d in dims {
         t.int(1, d as i64);
     }
-    t.int(2, FLOAT).str(8, name);
-    let raw: Vec<u8> = v.iter().flat_map(|x| x.to_le_bytes()).collect();
-    t.bytes(9, &raw);
+    t.int(2, data_type).str(8, name).bytes(9, &raw);
     t
 }
 
+fn tensor_f32(name: &str, dims: &[usize], v: &[f32]) -> Msg {
+    tensor(
+        name,
+        dims,
+        FLOAT,
+        v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+    )
+}
+
 fn tensor_i64(name: &str, dims: &[usize], v: &[i64]) -> Msg {
-    let mut t = Msg::default();
-    for &d in dims {
-        t.int(1, d as i64);
-    }
-    t.int(2, INT64).str(8, name);
-    let raw: Vec<u8> = v.iter().flat_map(|x| x.to_le_bytes()).collect();
-    t.bytes(9, &raw);
-    t
+    tensor(
+        name,
+        dims,
+        INT64,
+        v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+    )
 }
 
 /// A NodeProto.
