@@ -131,6 +131,86 @@ pub fn relabel(model: &Model<'_>, ds: &Dataset, threads: usize) -> Result<Vec<f3
     Ok(out)
 }
 
+/// Per-step rewards of every step, in the dataset's flat step order
+/// (`total_steps` values), split over `threads` by rows: the bits do not
+/// depend on the thread count.
+pub fn step_rewards(
+    model: &Model<'_>,
+    ds: &Dataset,
+    threads: usize,
+) -> Result<Vec<f32>, EvalError> {
+    check_dims(model, ds)?;
+    let steps = ds.total_steps();
+    let mut out = vec![0.0f32; steps];
+    let threads = crate::par::threads_or_all(threads).clamp(1, steps.max(1));
+    let chunk = steps.div_ceil(threads).max(1);
+    let ad = if model.act_dim() == 0 { 0 } else { ds.act_dim };
+    let mut parts: Vec<(&mut [f32], Result<(), EvalError>)> =
+        out.chunks_mut(chunk).map(|p| (p, Ok(()))).collect();
+    crate::par::for_each_mut(&mut parts, threads, |c, (part, result)| {
+        let a = c * chunk;
+        let b = a + part.len();
+        if let Err(source) = model.reward_batch(
+            &ds.obs[a * ds.obs_dim..b * ds.obs_dim],
+            &ds.act[a * ad..b * ad],
+            part,
+        ) {
+            // Name the trajectory of the first step that failed.
+            let row = (a..b)
+                .find(|&r| {
+                    model
+                        .reward(
+                            &ds.obs[r * ds.obs_dim..(r + 1) * ds.obs_dim],
+                            &ds.act[r * ad..(r + 1) * ad],
+                        )
+                        .is_err()
+                })
+                .unwrap_or(a);
+            let trajectory = ds.offsets.partition_point(|&o| o <= row).saturating_sub(1);
+            *result = Err(EvalError::Infer { trajectory, source });
+        }
+    });
+    parts.into_iter().try_for_each(|(_, r)| r)?;
+    Ok(out)
+}
+
+/// Per-step rewards in the input's own layout, with the shape: `[N, H]`
+/// for trajectories, or the step shape (`[T]`, `[T, envs]`) of data read
+/// from flat step arrays (a replay buffer), so they can be written back
+/// beside it. Steps no trajectory holds are 0.
+///
+/// ```
+/// use r4_train::train::{TrainConfig, train};
+/// let (ds, _) = r4_train::sim::arm::generate(8, 2, 0);
+/// let cfg = TrainConfig { steps: 2, hidden: vec![4], ensemble: 1, ..TrainConfig::default() };
+/// let bytes = r4_infer::encode(&train(&cfg, &ds, None, &|_, _, _| {})?.parts())?;
+/// let model = r4_infer::OwnedModel::from_bytes(&bytes)?;
+/// let (shape, r) = r4_train::eval::relabel_as_input(&model.model(), &ds, 1)?;
+/// assert_eq!(shape, vec![8, ds.horizon]);
+/// assert_eq!(r.len(), 8 * ds.horizon);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+pub fn relabel_as_input(
+    model: &Model<'_>,
+    ds: &Dataset,
+    threads: usize,
+) -> Result<(Vec<usize>, Vec<f32>), EvalError> {
+    match &ds.layout {
+        Some(l) if l.rows.len() == ds.total_steps() => {
+            let r = step_rewards(model, ds, threads)?;
+            let mut out = vec![0.0f32; l.shape.iter().product()];
+            for (&row, &x) in l.rows.iter().zip(&r) {
+                out[row] = x;
+            }
+            Ok((l.shape.clone(), out))
+        }
+        _ => Ok((
+            vec![ds.len(), ds.horizon.max(1)],
+            relabel(model, ds, threads)?,
+        )),
+    }
+}
+
 /// Metrics of a model on a dataset, with the predicted returns.
 pub fn evaluate(
     model: &Model<'_>,

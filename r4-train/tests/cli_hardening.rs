@@ -287,7 +287,8 @@ fn hostile_inputs_are_refused_with_bounded_memory() {
         ],
         "declares",
     );
-    // One rating of 4294967295.
+    // One rating of 4294967295: refused with --strict; without it, a short
+    // warning naming the unused levels, and the classes re-indexed.
     let mut m = common::rated_members(8, 4, 2, 1, false);
     let r: Vec<i64> = vec![0, 1, 2, 3, 0, 1, 2, 4_294_967_295];
     m[3].1 = common::npy_bytes("<i8", false, &[8], &common::i64_bytes(&r));
@@ -300,9 +301,28 @@ fn hostile_inputs_are_refused_with_bounded_memory() {
             "--out",
             &p("r.r4"),
             "--quiet",
+            "--strict",
         ],
-        "4294967295",
+        "(and 4294967283 more) of the scale 0..=4294967295 have no trajectory (--strict)",
     );
+    let (ok, _, err) = r4(&[
+        "train",
+        "--data",
+        &p("rating.npz"),
+        "--out",
+        &p("reindexed.r4"),
+        "--quiet",
+        "--steps",
+        "2",
+        "--ensemble",
+        "1",
+    ]);
+    assert!(ok, "{err}");
+    assert!(
+        err.contains("warning") && err.contains("4294967295→4"),
+        "{err}"
+    );
+    assert!(err.len() < 600, "warning of {} bytes", err.len());
     // Sizes that cannot fit.
     refused(
         &["gen", "--n", "1152921504606846976", "--out", &p("g.npz")],

@@ -127,11 +127,12 @@ fn npz_errors_name_file_trajectory_and_step() {
     })
     .unwrap_err();
     assert!(e.contains("trajectory 1") && e.contains("rating -1"), "{e}");
-    let e = load_with("gap.npz", |a| {
+    // An unused level is re-indexed (with a warning, see `rating_scales`).
+    let ds = load_with("gap.npz", |a| {
         set(a, "rating", Arr::I(vec![4], vec![0, 1, 3, 3]))
     })
-    .unwrap_err();
-    assert!(e.contains("class 2 has no trajectory"), "{e}");
+    .unwrap();
+    assert_eq!((ds.ratings, ds.num_classes), (vec![0, 1, 2, 2], 3));
     let e = load_with("one.npz", |a| {
         set(a, "rating", Arr::I(vec![4], vec![0, 0, 0, 0]))
     })
@@ -146,7 +147,7 @@ fn npz_errors_name_file_trajectory_and_step() {
     .unwrap_err();
     assert!(e.contains("no trajectories"), "{e}");
     let e = load_with("norating.npz", |a| a.retain(|(n, _)| *n != "rating")).unwrap_err();
-    assert!(e.contains("missing array \"rating\""), "{e}");
+    assert!(e.contains("no ratings"), "{e}");
     let tmp = common::tempdir();
     let p = tmp.path().join("junk.npz");
     std::fs::write(&p, b"not a zip").unwrap();
@@ -207,8 +208,8 @@ fn csv_errors_name_file_trajectory_and_step() {
     );
     let e = csv("short.csv", &format!("{head}a,0,1\n")).unwrap_err();
     assert!(e.contains("short.csv"), "{e}");
-    let e = csv("gap.csv", &format!("{head}a,0,1,1\nb,2,0,0\n")).unwrap_err();
-    assert!(e.contains("class 1 has no trajectory"), "{e}");
+    let ds = csv("gap.csv", &format!("{head}a,0,1,1\nb,2,0,0\n")).unwrap();
+    assert_eq!(ds.ratings, vec![0, 1]);
     let e = csv("single.csv", &format!("{head}a,0,1,1\n")).unwrap_err();
     assert!(e.contains("at least 2 classes"), "{e}");
     let e = csv("empty.csv", head).unwrap_err();

@@ -54,6 +54,7 @@ fn shapes_are_checked_before_anything_is_decompressed() {
     write_zip(&p, &rated_members(64, 50, 10, 2, false), true);
     let small = LoadOptions {
         max_input_bytes: 10_000,
+        ..LoadOptions::default()
     };
     let e = Dataset::load_with(&p, &small).unwrap_err().to_string();
     assert!(
@@ -99,22 +100,28 @@ fn oversized_and_hostile_headers_are_refused_and_not_echoed() {
 }
 
 #[test]
-fn a_huge_rating_is_refused_without_allocating_for_its_classes() {
+fn a_huge_rating_is_reindexed_without_allocating_for_its_classes() {
     let tmp = common::tempdir();
     let mut m = rated_members(8, 4, 2, 1, false);
     let r: Vec<i64> = vec![0, 1, 2, 3, 0, 1, 2, 4_294_967_295];
     m[3].1 = npy_bytes("<i8", false, &[8], &common::i64_bytes(&r));
     let p = tmp.path().join("r.npz");
     write_zip(&p, &m, true);
-    let e = Dataset::load(&p).unwrap_err().to_string();
-    assert!(
-        e.contains("4294967295") && e.contains("trajectory 7"),
-        "{e}"
-    );
+    let (ds, w) = Dataset::load_with_warnings(&p, &LoadOptions::default()).unwrap();
+    assert_eq!(ds.num_classes, 5);
+    assert_eq!(ds.ratings[7], 4);
+    assert!(w.len() == 1 && w[0].contains("4294967295→4"), "{w:?}");
+    let strict = LoadOptions {
+        strict: true,
+        ..LoadOptions::default()
+    };
+    let e = Dataset::load_with(&p, &strict).unwrap_err().to_string();
+    assert!(e.contains("4294967283 more") && e.contains("strict"), "{e}");
     let csv = tmp.path().join("r.csv");
     std::fs::write(&csv, "trajectory,rating,obs_0\na,0,1\nb,4294967295,2\n").unwrap();
-    let e = Dataset::load(&csv).unwrap_err().to_string();
-    assert!(e.contains("class 1 has no trajectory"), "{e}");
+    let e = Dataset::load_with(&csv, &strict).unwrap_err().to_string();
+    assert!(e.contains("level"), "{e}");
+    assert_eq!(Dataset::load(&csv).unwrap().ratings, vec![0, 1]);
 }
 
 #[test]
@@ -135,6 +142,7 @@ fn devices_and_folders_are_not_read_without_bound() {
         std::os::unix::fs::symlink("/dev/zero", &link).unwrap();
         let opts = LoadOptions {
             max_input_bytes: 1 << 20,
+            ..LoadOptions::default()
         };
         // /dev/zero is one endless header line: the reader stops at the limit,
         // and at the longest line a CSV may hold even with the default limit.

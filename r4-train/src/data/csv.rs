@@ -8,7 +8,7 @@ use std::io::Read;
 use std::path::Path;
 
 use super::npy::quote;
-use super::{DataError, Dataset, LoadOptions, RawTrajectory};
+use super::{DataError, Dataset, LoadOptions, RawTrajectory, Steps};
 
 /// Longest line accepted: far above any real row (1024 observation and
 /// action columns of 30 characters are 60 KB), far below what an endless
@@ -95,8 +95,17 @@ fn indexed(
     Ok(cols.into_iter().map(|(_, c)| c).collect())
 }
 
-/// Loads a `.csv` file, reading at most `opts.max_input_bytes` bytes.
+/// Loads a `.csv` file, reading at most `opts.max_input_bytes` bytes
+/// (warnings are dropped: see [`Dataset::load_with_warnings`]).
 pub fn load_csv_with(path: &Path, opts: &LoadOptions) -> Result<Dataset, DataError> {
+    load(path, opts, &mut Vec::new())
+}
+
+pub(crate) fn load(
+    path: &Path,
+    opts: &LoadOptions,
+    warnings: &mut Vec<String>,
+) -> Result<Dataset, DataError> {
     let file = super::open_bounded(path, opts)?;
     let limit = opts.max_input_bytes;
     let mut rdr = ::csv::ReaderBuilder::new()
@@ -115,9 +124,8 @@ pub fn load_csv_with(path: &Path, opts: &LoadOptions) -> Result<Dataset, DataErr
             .position(|h| names.iter().any(|n| h.eq_ignore_ascii_case(n)))
     };
     let id_col = find(&["trajectory", "traj", "episode", "id"])
-        .ok_or_else(|| DataError::new(path, "no trajectory column (header `trajectory`)"))?;
-    let rating_col =
-        find(&["rating", "class"]).ok_or_else(|| DataError::new(path, "no `rating` column"))?;
+        .ok_or_else(|| DataError::new(path, "no trajectory column (header \"trajectory\")"))?;
+    let rating_col = find(&["rating", "class"]);
     let tr_col = find(&["true_return"]);
     let obs_cols = indexed(&headers, "obs_", path)?;
     let act_cols = indexed(&headers, "act_", path)?;
@@ -126,6 +134,7 @@ pub fn load_csv_with(path: &Path, opts: &LoadOptions) -> Result<Dataset, DataErr
     }
     let name = |c: usize| headers.get(c).unwrap_or("").to_string();
     let mut index: HashMap<String, usize> = HashMap::new();
+    let mut ids: Vec<String> = Vec::new();
     let mut trajs: Vec<RawTrajectory> = Vec::new();
     let mut current: Option<usize> = None;
     let mut rec = ::csv::StringRecord::new();
@@ -163,6 +172,7 @@ pub fn load_csv_with(path: &Path, opts: &LoadOptions) -> Result<Dataset, DataErr
             None => {
                 trajs.push((Vec::new(), Vec::new(), i64::MIN, None));
                 index.insert(id.to_string(), trajs.len() - 1);
+                ids.push(id.to_string());
                 trajs.len() - 1
             }
         };
@@ -182,40 +192,42 @@ pub fn load_csv_with(path: &Path, opts: &LoadOptions) -> Result<Dataset, DataErr
                 .at(t, Some(step))
             })
         };
-        let rating = num(rating_col, "rating")?;
-        if rating.fract() != 0.0 {
-            return Err(DataError::new(
-                path,
-                format!(
-                    "line {line}, column {}: rating {rating} is not an integer",
-                    name(rating_col)
-                ),
-            )
-            .at(t, Some(step)));
+        if let Some(rating_col) = rating_col {
+            let rating = num(rating_col, "rating")?;
+            if rating.fract() != 0.0 {
+                return Err(DataError::new(
+                    path,
+                    format!(
+                        "line {line}, column {}: rating {rating} is not an integer",
+                        name(rating_col)
+                    ),
+                )
+                .at(t, Some(step)));
+            }
+            if rating.abs() >= 9.0e15 {
+                return Err(DataError::new(
+                    path,
+                    format!(
+                        "line {line}, column {}: rating {rating:e} is out of range",
+                        name(rating_col)
+                    ),
+                )
+                .at(t, Some(step)));
+            }
+            let rating = rating as i64;
+            if trajs[t].2 != i64::MIN && trajs[t].2 != rating {
+                return Err(DataError::new(
+                    path,
+                    format!(
+                        "line {line}, column {}: rating {rating} differs from the trajectory's earlier rating {}",
+                        name(rating_col),
+                        trajs[t].2
+                    ),
+                )
+                .at(t, Some(step)));
+            }
+            trajs[t].2 = rating;
         }
-        if !(0.0..=u32::MAX as f64).contains(&rating) {
-            return Err(DataError::new(
-                path,
-                format!(
-                    "line {line}, column {}: rating {rating:e} is not a class index 0..n-1",
-                    name(rating_col)
-                ),
-            )
-            .at(t, Some(step)));
-        }
-        let rating = rating as i64;
-        if trajs[t].2 != i64::MIN && trajs[t].2 != rating {
-            return Err(DataError::new(
-                path,
-                format!(
-                    "line {line}, column {}: rating {rating} differs from the trajectory's earlier rating {}",
-                    name(rating_col),
-                    trajs[t].2
-                ),
-            )
-            .at(t, Some(step)));
-        }
-        trajs[t].2 = rating;
         for &c in &obs_cols {
             let v = num(c, "obs")?;
             trajs[t].0.push(v as f32);
@@ -244,5 +256,29 @@ pub fn load_csv_with(path: &Path, opts: &LoadOptions) -> Result<Dataset, DataErr
     if trajs.is_empty() {
         return Err(DataError::new(path, "no rows"));
     }
-    Dataset::from_trajectories(path, obs_cols.len(), act_cols.len(), trajs)
+    let (od, ad) = (obs_cols.len(), act_cols.len());
+    let mut steps = Steps {
+        obs_dim: od,
+        act_dim: ad,
+        obs: Vec::new(),
+        act: Vec::new(),
+        offsets: vec![0],
+        ratings: rating_col.map(|_| Vec::with_capacity(trajs.len())),
+        ids: Some(ids),
+        true_return: tr_col.map(|_| Vec::with_capacity(trajs.len())),
+        horizon: None,
+        layout: None,
+    };
+    for (o, a, r, ret) in trajs {
+        steps.obs.extend_from_slice(&o);
+        steps.act.extend_from_slice(&a);
+        steps.offsets.push(steps.obs.len() / od);
+        if let Some(v) = steps.ratings.as_mut() {
+            v.push(r);
+        }
+        if let (Some(v), Some(x)) = (steps.true_return.as_mut(), ret) {
+            v.push(x);
+        }
+    }
+    super::assemble(path, steps, opts, warnings)
 }

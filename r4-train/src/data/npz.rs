@@ -4,27 +4,49 @@
 //! `obs` and `act` are decoded straight into the flat layout (padding
 //! skipped, C or Fortran order), so one decoded copy exists; every member is
 //! read to its end, so the archive's CRC-32 is verified.
+//!
+//! Two layouts are read: padded `[N, H, d]` arrays, and flat step arrays cut
+//! into episodes by markers (see [`super::flat`]).
 
 use std::fs::File;
 use std::io::Read;
 use std::path::Path;
 
+use super::flat::{self, Markers};
 use super::npy::{Header, Values, read_header};
-use super::{DataError, Dataset, LoadOptions};
+use super::ratings::as_rating;
+use super::{DataError, Dataset, FlatLayout, LoadOptions, Steps};
 
 type Archive = zip::ZipArchive<File>;
 
-fn member_name(zip: &Archive, name: &str) -> Option<String> {
-    let with = format!("{name}.npy");
-    zip.file_names()
-        .find(|n| *n == with || *n == name)
-        .map(str::to_owned)
+/// Accepted names of each array, first preferred.
+const OBS: &[&str] = &["obs", "observations"];
+const ACT: &[&str] = &["act", "actions"];
+const RATING: &[&str] = &["rating", "ratings"];
+const LEN: &[&str] = &["len", "lengths"];
+const TRUE_RETURN: &[&str] = &["true_return"];
+const REWARDS: &[&str] = &["rewards", "reward"];
+
+/// The archive member holding one of `names`, and the name found.
+fn member_name(zip: &Archive, names: &[&str]) -> Option<(String, String)> {
+    names.iter().find_map(|name| {
+        let with = format!("{name}.npy");
+        zip.file_names()
+            .find(|n| *n == with || n == name)
+            .map(|m| (m.to_owned(), (*name).to_owned()))
+    })
 }
 
-/// The header of array `name` (and its declared uncompressed size), or
-/// `None` when the archive has no such array.
-fn header(zip: &mut Archive, file: &Path, name: &str) -> Result<Option<Header>, DataError> {
-    let Some(member) = member_name(zip, name) else {
+/// An array present in the archive: its member, its name, its header.
+struct Array {
+    member: String,
+    name: String,
+    h: Header,
+}
+
+/// The header of the first of `names` the archive holds, or `None`.
+fn array(zip: &mut Archive, file: &Path, names: &[&str]) -> Result<Option<Array>, DataError> {
+    let Some((member, name)) = member_name(zip, names) else {
         return Ok(None);
     };
     let bad = |m: String| DataError::new(file, format!("array {name:?}: {m}"));
@@ -41,20 +63,20 @@ fn header(zip: &mut Archive, file: &Path, name: &str) -> Result<Option<Header>, 
             h.shape, h.dtype.size
         )));
     }
-    Ok(Some(h))
+    drop(f);
+    Ok(Some(Array { member, name, h }))
 }
 
-/// Streams the values of array `name` into `sink(position, value)` in
-/// storage order, then checks that the member ends there (and its CRC).
+/// Streams the values of `a` into `sink` in storage order, then checks that
+/// the member ends there (and its CRC).
 fn read_values(
     zip: &mut Archive,
     file: &Path,
-    name: &str,
-    mut sink: impl FnMut(&mut Values<&mut zip::read::ZipFile<'_>>) -> std::io::Result<()>,
+    a: &Array,
+    sink: impl FnOnce(&mut Values<&mut zip::read::ZipFile<'_>>) -> std::io::Result<()>,
 ) -> Result<(), DataError> {
-    let bad = |m: String| DataError::new(file, format!("array {name:?}: {m}"));
-    let member = member_name(zip, name).ok_or_else(|| bad("missing".into()))?;
-    let mut f = zip.by_name(&member).map_err(|e| bad(e.to_string()))?;
+    let bad = |m: String| DataError::new(file, format!("array {:?}: {m}", a.name));
+    let mut f = zip.by_name(&a.member).map_err(|e| bad(e.to_string()))?;
     let h = read_header(&mut f).map_err(bad)?;
     let mut values = Values::new(&mut f, &h);
     sink(&mut values).map_err(|e| bad(format!("cannot read its values: {e}")))?;
@@ -67,12 +89,25 @@ fn read_values(
     }
 }
 
-/// The values of a 1-D array of `n` entries.
-fn vector(zip: &mut Archive, file: &Path, name: &str, n: usize) -> Result<Vec<f64>, DataError> {
-    let mut out = Vec::with_capacity(n);
-    read_values(zip, file, name, |v| {
-        for _ in 0..n {
-            out.push(v.next_value()?);
+/// All values of `a` in C order (a 1-D or 2-D array).
+fn values_c(zip: &mut Archive, file: &Path, a: &Array) -> Result<Vec<f64>, DataError> {
+    let n = a.h.elements as usize;
+    let mut out = vec![0.0; n];
+    let (rows, cols) = match a.h.shape[..] {
+        [r, c] => (r as usize, c as usize),
+        _ => (n, 1),
+    };
+    read_values(zip, file, a, |v| {
+        if a.h.fortran && cols > 1 {
+            for c in 0..cols {
+                for r in 0..rows {
+                    out[r * cols + c] = v.next_value()?;
+                }
+            }
+        } else {
+            for x in out.iter_mut() {
+                *x = v.next_value()?;
+            }
         }
         Ok(())
     })?;
@@ -80,50 +115,63 @@ fn vector(zip: &mut Archive, file: &Path, name: &str, n: usize) -> Result<Vec<f6
 }
 
 fn as_int(x: f64, file: &Path, name: &str, i: usize) -> Result<i64, DataError> {
-    if x.is_finite() && x.fract() == 0.0 && x.abs() < 9.0e15 {
-        Ok(x as i64)
-    } else {
-        Err(DataError::new(file, format!("array {name:?} holds {x}, not an integer")).at(i, None))
-    }
+    as_rating(x).map_err(|_| {
+        DataError::new(file, format!("array {name:?} holds {x}, not an integer")).at(i, None)
+    })
 }
 
-/// Reads the `[N, H, dim]` array `name` into the flat layout given by `lens`
-/// and `offsets` (steps `t >= lens[i]` skipped).
-fn steps(
+/// Decodes `a` (shape `[leading.., d]`, C or Fortran order) into `total`
+/// rows of `d` values: source row `r` (C order over the leading axes) goes
+/// to row `rows[r]`, or nowhere when that is `usize::MAX`.
+fn rows_into(
     zip: &mut Archive,
     file: &Path,
-    name: &str,
-    h: &Header,
-    lens: &[usize],
-    offsets: &[usize],
+    a: &Array,
+    rows: &[usize],
+    total: usize,
 ) -> Result<Vec<f32>, DataError> {
-    let (n, hor, d) = (
-        h.shape[0] as usize,
-        h.shape[1] as usize,
-        h.shape[2] as usize,
-    );
-    let total = *offsets.last().unwrap_or(&0);
+    let shape = &a.h.shape;
+    let d = shape[shape.len() - 1] as usize;
+    let lead: Vec<usize> = shape[..shape.len() - 1]
+        .iter()
+        .map(|&x| x as usize)
+        .collect();
+    let src_rows: usize = lead.iter().product();
+    debug_assert_eq!(src_rows, rows.len());
     let mut out = vec![0.0f32; total * d];
-    read_values(zip, file, name, |v| {
-        if h.fortran {
+    read_values(zip, file, a, |v| {
+        if a.h.fortran && lead.len() == 2 {
+            // First index fastest: (k, a1, a0) loops, row = a0 * A1 + a1.
+            let (a0n, a1n) = (lead[0], lead[1]);
             for k in 0..d {
-                for t in 0..hor {
-                    for i in 0..n {
+                for a1 in 0..a1n {
+                    for a0 in 0..a0n {
                         let x = v.next_value()?;
-                        if t < lens[i] {
-                            out[(offsets[i] + t) * d + k] = x as f32;
+                        let dst = rows[a0 * a1n + a1];
+                        if dst != usize::MAX {
+                            out[dst * d + k] = x as f32;
                         }
                     }
                 }
             }
+        } else if a.h.fortran {
+            for k in 0..d {
+                for &dst in rows {
+                    let x = v.next_value()?;
+                    if dst != usize::MAX {
+                        out[dst * d + k] = x as f32;
+                    }
+                }
+            }
         } else {
-            for i in 0..n {
-                for t in 0..hor {
-                    for k in 0..d {
-                        let x = v.next_value()?;
-                        if t < lens[i] {
-                            out[(offsets[i] + t) * d + k] = x as f32;
-                        }
+            for &dst in rows {
+                if dst == usize::MAX {
+                    for _ in 0..d {
+                        v.next_value()?;
+                    }
+                } else {
+                    for x in &mut out[dst * d..(dst + 1) * d] {
+                        *x = v.next_value()? as f32;
                     }
                 }
             }
@@ -139,60 +187,64 @@ pub fn load_npz(path: &Path) -> Result<Dataset, DataError> {
     load_npz_with(path, &LoadOptions::default())
 }
 
-/// Loads an `.npz` file with the given limits.
+/// Loads an `.npz` file with the given options (warnings, such as re-indexed
+/// rating levels, are dropped: see [`Dataset::load_with_warnings`]).
 pub fn load_npz_with(path: &Path, opts: &LoadOptions) -> Result<Dataset, DataError> {
-    let file = super::open_bounded(path, opts)?;
-    let mut zip = zip::ZipArchive::new(file)
-        .map_err(|e| DataError::new(path, format!("cannot open as npz: {e}")))?;
-    let missing = |n: &str| DataError::new(path, format!("missing array {n:?}"));
-    let obs_h = header(&mut zip, path, "obs")?.ok_or_else(|| missing("obs"))?;
-    if obs_h.shape.len() != 3 {
-        return Err(DataError::new(
+    load(path, opts, &mut Vec::new())
+}
+
+/// Every array the loader may read, with its header.
+struct Found {
+    obs: Array,
+    act: Option<Array>,
+    rating: Option<Array>,
+    len: Option<Array>,
+    true_return: Option<Array>,
+    rewards: Option<Array>,
+    markers: Vec<(flat::Marker, Array)>,
+}
+
+fn find(zip: &mut Archive, path: &Path, opts: &LoadOptions) -> Result<Found, DataError> {
+    let obs = array(zip, path, OBS)?.ok_or_else(|| {
+        DataError::new(
             path,
-            format!("obs must be [N, H, obs_dim], has shape {:?}", obs_h.shape),
-        ));
-    }
-    let (n, h, od) = (obs_h.shape[0], obs_h.shape[1], obs_h.shape[2]);
-    let act_h = header(&mut zip, path, "act")?;
-    if let Some(a) = &act_h {
-        if a.shape.len() != 3 || a.shape[0] != n || a.shape[1] != h {
-            return Err(DataError::new(
-                path,
-                format!(
-                    "act must be [N, H, act_dim] = [{n}, {h}, _] like obs, has shape {:?}",
-                    a.shape
-                ),
-            ));
+            format!(
+                "missing array \"obs\" (or \"observations\"); the archive holds {:?}",
+                zip.file_names()
+                    .map(|n| n.trim_end_matches(".npy"))
+                    .take(12)
+                    .collect::<Vec<_>>()
+            ),
+        )
+    })?;
+    let mut markers = Vec::new();
+    for &(kind, name) in flat::MARKERS {
+        if let Some(a) = array(zip, path, &[name])? {
+            markers.push((kind, a));
         }
     }
-    let vec_header = |zip: &mut Archive, name: &str, required: bool| {
-        let hd = match header(zip, path, name)? {
-            Some(hd) => hd,
-            None if required => return Err(missing(name)),
-            None => return Ok(None),
-        };
-        if hd.shape != [n] {
-            return Err(DataError::new(
-                path,
-                format!("{name} must have shape [{n}], has {:?}", hd.shape),
-            ));
-        }
-        Ok(Some(hd))
+    let found = Found {
+        obs,
+        act: array(zip, path, ACT)?,
+        rating: array(zip, path, RATING)?,
+        len: array(zip, path, LEN)?,
+        true_return: array(zip, path, TRUE_RETURN)?,
+        rewards: array(zip, path, REWARDS)?,
+        markers,
     };
-    let rating_h = vec_header(&mut zip, "rating", true)?;
-    let len_h = vec_header(&mut zip, "len", false)?;
-    let tr_h = vec_header(&mut zip, "true_return", false)?;
-    // Everything that will be decompressed, before any of it is.
+    // Everything that may be decompressed, before any of it is.
     let decoded: u64 = [
-        Some(&obs_h),
-        act_h.as_ref(),
-        rating_h.as_ref(),
-        len_h.as_ref(),
-        tr_h.as_ref(),
+        Some(&found.obs),
+        found.act.as_ref(),
+        found.rating.as_ref(),
+        found.len.as_ref(),
+        found.true_return.as_ref(),
+        found.rewards.as_ref(),
     ]
     .into_iter()
     .flatten()
-    .map(|hd| hd.data_bytes().unwrap_or(u64::MAX))
+    .chain(found.markers.iter().map(|(_, a)| a))
+    .map(|a| a.h.data_bytes().unwrap_or(u64::MAX))
     .fold(0u64, u64::saturating_add);
     if decoded > opts.max_input_bytes {
         return Err(DataError::new(
@@ -203,6 +255,90 @@ pub fn load_npz_with(path: &Path, opts: &LoadOptions) -> Result<Dataset, DataErr
             ),
         ));
     }
+    Ok(found)
+}
+
+/// One integer per trajectory from the 1-D array `a`, or why not.
+fn per_trajectory(
+    zip: &mut Archive,
+    path: &Path,
+    a: &Array,
+    n: usize,
+    what: &str,
+) -> Result<Vec<f64>, DataError> {
+    if a.h.shape != [n as u64] {
+        return Err(DataError::new(
+            path,
+            format!(
+                "{} must have shape [{n}], one per {what}, has {:?}",
+                a.name, a.h.shape
+            ),
+        ));
+    }
+    values_c(zip, path, a)
+}
+
+pub(crate) fn load(
+    path: &Path,
+    opts: &LoadOptions,
+    warnings: &mut Vec<String>,
+) -> Result<Dataset, DataError> {
+    let file = super::open_bounded(path, opts)?;
+    let mut zip = zip::ZipArchive::new(file)
+        .map_err(|e| DataError::new(path, format!("cannot open as npz: {e}")))?;
+    let f = find(&mut zip, path, opts)?;
+    let flat_layout = !f.markers.is_empty() || f.obs.h.shape.len() == 2;
+    let mut steps = if flat_layout {
+        flat_steps(&mut zip, path, &f)?
+    } else {
+        padded_steps(&mut zip, path, &f)?
+    };
+    let n = steps.offsets.len() - 1;
+    let per = if flat_layout {
+        "episode the step arrays mark"
+    } else {
+        "trajectory"
+    };
+    if let Some(a) = &f.rating {
+        let raw = per_trajectory(&mut zip, path, a, n, per)?;
+        steps.ratings = Some(
+            raw.into_iter()
+                .enumerate()
+                .map(|(i, x)| as_int(x, path, &a.name, i))
+                .collect::<Result<_, _>>()?,
+        );
+    }
+    if let Some(a) = &f.true_return {
+        steps.true_return = Some(per_trajectory(&mut zip, path, a, n, per)?);
+    }
+    super::assemble(path, steps, opts, warnings)
+}
+
+/// `[N, H, d]` arrays with optional lengths.
+fn padded_steps(zip: &mut Archive, path: &Path, f: &Found) -> Result<Steps, DataError> {
+    let sh = &f.obs.h.shape;
+    if sh.len() != 3 {
+        return Err(DataError::new(
+            path,
+            format!(
+                "{} must be [N, H, obs_dim] (or flat [T, obs_dim] with episode ends), has shape {sh:?}",
+                f.obs.name
+            ),
+        ));
+    }
+    let (n, h, od) = (sh[0], sh[1], sh[2]);
+    if let Some(a) = &f.act {
+        let s = &a.h.shape;
+        if s.len() != 3 || s[0] != n || s[1] != h {
+            return Err(DataError::new(
+                path,
+                format!(
+                    "{} must be [N, H, act_dim] = [{n}, {h}, _] like {}, has shape {s:?}",
+                    a.name, f.obs.name
+                ),
+            ));
+        }
+    }
     if n == 0 {
         return Err(DataError::new(path, "no trajectories"));
     }
@@ -210,29 +346,13 @@ pub fn load_npz_with(path: &Path, opts: &LoadOptions) -> Result<Dataset, DataErr
         return Err(DataError::new(path, "obs_dim is 0"));
     }
     let (n, h) = (n as usize, h as usize);
-    let ratings = vector(&mut zip, path, "rating", n)?
-        .into_iter()
-        .enumerate()
-        .map(|(i, x)| as_int(x, path, "rating", i))
-        .collect::<Result<Vec<i64>, _>>()?;
-    if let Some((i, r)) = ratings
-        .iter()
-        .enumerate()
-        .find(|&(_, &r)| r < 0 || r as u64 >= n as u64)
-    {
-        return Err(DataError::new(
-            path,
-            format!("rating {r} is not a class index 0..n-1 with n at most the {n} trajectories"),
-        )
-        .at(i, None));
-    }
-    let lens: Vec<usize> = match len_h {
+    let lens: Vec<usize> = match &f.len {
         None => vec![h; n],
-        Some(_) => {
-            let raw = vector(&mut zip, path, "len", n)?;
+        Some(a) => {
+            let raw = per_trajectory(zip, path, a, n, "trajectory")?;
             let mut lens = Vec::with_capacity(n);
             for (i, x) in raw.into_iter().enumerate() {
-                let l = as_int(x, path, "len", i)?;
+                let l = as_int(x, path, &a.name, i)?;
                 if l < 1 || l as u64 > h as u64 {
                     return Err(
                         DataError::new(path, format!("length {l} out of range 1..={h}"))
@@ -244,33 +364,193 @@ pub fn load_npz_with(path: &Path, opts: &LoadOptions) -> Result<Dataset, DataErr
             lens
         }
     };
-    let true_return = match tr_h {
-        None => None,
-        Some(_) => Some(vector(&mut zip, path, "true_return", n)?),
-    };
     let mut offsets = Vec::with_capacity(n + 1);
     offsets.push(0usize);
     for &l in &lens {
         offsets.push(offsets[offsets.len() - 1] + l);
     }
-    let obs = steps(&mut zip, path, "obs", &obs_h, &lens, &offsets)?;
-    let (ad, act) = match &act_h {
+    let total = offsets[n];
+    let mut rows = vec![usize::MAX; n * h];
+    for i in 0..n {
+        for t in 0..lens[i] {
+            rows[i * h + t] = offsets[i] + t;
+        }
+    }
+    let obs = rows_into(zip, path, &f.obs, &rows, total)?;
+    let (act_dim, act) = match &f.act {
         None => (0, Vec::new()),
         Some(a) => (
-            a.shape[2] as usize,
-            steps(&mut zip, path, "act", a, &lens, &offsets)?,
+            a.h.shape[2] as usize,
+            rows_into(zip, path, a, &rows, total)?,
         ),
     };
-    let mut ds = Dataset::from_flat(
-        path,
-        od as usize,
-        ad,
+    Ok(Steps {
+        obs_dim: od as usize,
+        act_dim,
         obs,
         act,
         offsets,
-        ratings.into_iter().map(|r| r as u32).collect(),
+        ratings: None,
+        ids: None,
+        true_return: None,
+        horizon: Some(h),
+        layout: None,
+    })
+}
+
+/// Flat step arrays `[T, d]` (or `[T, E, d]`, `E` environments) cut into
+/// episodes by markers or lengths.
+fn flat_steps(zip: &mut Archive, path: &Path, f: &Found) -> Result<Steps, DataError> {
+    let osh = &f.obs.h.shape;
+    if osh.len() != 2 && osh.len() != 3 {
+        return Err(DataError::new(
+            path,
+            format!(
+                "flat {} must be [T, obs_dim] or [T, envs, obs_dim], has shape {osh:?}",
+                f.obs.name
+            ),
+        ));
+    }
+    let lead_obs = &osh[..osh.len() - 1];
+    let envs = if osh.len() == 3 { osh[1] as usize } else { 1 };
+    // The steps: actions' rows when there are actions, else observations'.
+    let steps_shape: Vec<u64> = match &f.act {
+        Some(a) => {
+            let s = &a.h.shape;
+            if s.len() != osh.len() || (osh.len() == 3 && s[1] != osh[1]) {
+                return Err(DataError::new(
+                    path,
+                    format!(
+                        "{} has shape {s:?}, which does not match {} {osh:?}",
+                        a.name, f.obs.name
+                    ),
+                ));
+            }
+            s[..s.len() - 1].to_vec()
+        }
+        None => lead_obs.to_vec(),
+    };
+    let m = steps_shape[0] as usize;
+    let mut marks = Markers::new(m, envs);
+    for (kind, a) in &f.markers {
+        if a.h.shape != steps_shape {
+            return Err(DataError::new(
+                path,
+                format!(
+                    "{} has shape {:?}, but the steps are {steps_shape:?}",
+                    a.name, a.h.shape
+                ),
+            ));
+        }
+        let v = values_c(zip, path, a)?;
+        marks.add(*kind, &v);
+    }
+    let episodes = match &f.len {
+        Some(a) if f.markers.is_empty() => {
+            if envs != 1 {
+                return Err(DataError::new(
+                    path,
+                    format!(
+                        "{} with several environments needs episode markers, not lengths",
+                        f.obs.name
+                    ),
+                ));
+            }
+            let k = a.h.shape.first().copied().unwrap_or(0) as usize;
+            let raw = per_trajectory(zip, path, a, k, "episode")?;
+            let mut lens = Vec::with_capacity(k);
+            for (i, x) in raw.into_iter().enumerate() {
+                let l = as_int(x, path, &a.name, i)?;
+                if l < 1 {
+                    return Err(DataError::new(path, format!("length {l} is below 1")).at(i, None));
+                }
+                lens.push(l as usize);
+            }
+            flat::from_lengths(&lens, m).map_err(|e| DataError::new(path, e))?
+        }
+        None if f.markers.is_empty() => {
+            return Err(DataError::new(
+                path,
+                format!(
+                    "{} is flat ({osh:?}) but the archive marks no episode ends: give \"terminals\"/\"timeouts\", \"terminations\"/\"truncations\", \"dones\", \"episode_starts\" or \"len\"",
+                    f.obs.name
+                ),
+            ));
+        }
+        _ => marks.episodes(),
+    };
+    if episodes.is_empty() {
+        return Err(DataError::new(path, "no steps"));
+    }
+    // Observation rows: one per step, or one more per episode (Minari's
+    // final observation), which is dropped.
+    let obs_rows = lead_obs[0] as usize;
+    let extra = if obs_rows == m {
+        false
+    } else if envs == 1 && obs_rows == m + episodes.len() {
+        true
+    } else {
+        return Err(DataError::new(
+            path,
+            format!(
+                "{} has {obs_rows} rows for {m} steps in {} episodes: expected {m} (or {} with a final observation per episode)",
+                f.obs.name,
+                episodes.len(),
+                m + episodes.len()
+            ),
+        ));
+    };
+    let layout = flat::layout(&episodes, m, envs);
+    let total = layout.rows.len();
+    let step_rows = flat::dest_rows(&layout.rows, m * envs);
+    let obs_map = if extra {
+        flat::dest_rows_with_final(&episodes, obs_rows)
+    } else {
+        step_rows.clone()
+    };
+    let obs_dim = osh[osh.len() - 1] as usize;
+    if obs_dim == 0 {
+        return Err(DataError::new(path, "obs_dim is 0"));
+    }
+    let obs = rows_into(zip, path, &f.obs, &obs_map, total)?;
+    let (act_dim, act) = match &f.act {
+        None => (0, Vec::new()),
+        Some(a) => (
+            *a.h.shape.last().unwrap_or(&0) as usize,
+            rows_into(zip, path, a, &step_rows, total)?,
+        ),
+    };
+    let mut offsets = Vec::with_capacity(episodes.len() + 1);
+    offsets.push(0);
+    for e in &episodes {
+        offsets.push(offsets[offsets.len() - 1] + e.len);
+    }
+    // Undiscounted episode returns from per-step rewards, for evaluation.
+    let true_return = match &f.rewards {
+        Some(a) if f.true_return.is_none() && a.h.shape == steps_shape => {
+            let r = values_c(zip, path, a)?;
+            Some(
+                episodes
+                    .iter()
+                    .map(|e| (0..e.len).map(|t| r[(e.start + t) * envs + e.env]).sum())
+                    .collect(),
+            )
+        }
+        _ => None,
+    };
+    Ok(Steps {
+        obs_dim,
+        act_dim,
+        obs,
+        act,
+        offsets,
+        ratings: None,
+        ids: None,
         true_return,
-    )?;
-    ds.horizon = h;
-    Ok(ds)
+        horizon: None,
+        layout: Some(FlatLayout {
+            shape: steps_shape.iter().map(|&x| x as usize).collect(),
+            rows: layout.rows,
+        }),
+    })
 }

@@ -219,6 +219,7 @@ pub fn generate(n: usize, classes: usize, seed: u64) -> (Dataset, Vec<f64>) {
         ratings,
         true_return: Some(returns),
         horizon: HORIZON,
+        layout: None,
     };
     (ds, thresholds)
 }

@@ -72,6 +72,9 @@ pub fn train_with_stop(
             });
         }
     }
+    if !data.is_rated() {
+        return Err(TrainError::Unrated);
+    }
     if !cfg.state_only && data.act_dim == 0 {
         return Err(TrainError::NoActions);
     }

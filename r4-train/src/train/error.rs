@@ -19,6 +19,11 @@ pub enum TrainError {
         /// The test data's size.
         found: usize,
     },
+    /// The data has no ratings to learn from.
+    #[error(
+        "the training data is unrated: give ratings (a \"rating\" array or column, or a ratings file)"
+    )]
+    Unrated,
     /// Actions are inputs but the data has none.
     #[error("the data has no actions: train on the state only (`state_only`)")]
     NoActions,

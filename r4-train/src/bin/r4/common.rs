@@ -115,27 +115,68 @@ mod tests {
     }
 }
 
-/// The input limit every command that reads data takes.
-#[derive(clap::Args, Debug, Clone, Copy)]
+/// How every command that reads data reads it.
+#[derive(clap::Args, Debug, Clone)]
 pub struct InputArgs {
     /// Most bytes read from a data file, and most bytes its arrays may
     /// decompress to.
     #[arg(long, default_value_t = r4_train::data::DEFAULT_MAX_INPUT_BYTES)]
     pub max_input_bytes: u64,
+    /// Ratings of the --data trajectories from a CSV with the columns
+    /// trajectory,rating (0-based index for NPZ data, the trajectory label
+    /// for CSV data); they replace the data's own.
+    #[arg(long, value_name = "CSV")]
+    pub ratings: Option<PathBuf>,
+    /// The lowest level of the rating scale (1 for ratings 1..n).
+    #[arg(
+        long,
+        default_value_t = 0,
+        value_name = "LEVEL",
+        allow_hyphen_values = true
+    )]
+    pub rating_base: i64,
+    /// Refuse rating levels no trajectory has, and trajectories the
+    /// --ratings file leaves out, instead of warning.
+    #[arg(long)]
+    pub strict: bool,
 }
 
 impl InputArgs {
-    /// The loader's limits.
-    pub fn options(&self) -> r4_train::data::LoadOptions {
+    /// The loader's options for the file `--ratings` rates.
+    pub fn options(&self, require_ratings: bool) -> r4_train::data::LoadOptions {
         r4_train::data::LoadOptions {
             max_input_bytes: self.max_input_bytes,
+            rating_base: self.rating_base,
+            strict: self.strict,
+            ratings: self.ratings.clone(),
+            require_ratings,
         }
     }
 
-    /// Loads rated trajectories within the limit.
+    /// Loads rated trajectories (`--data`), printing the loader's warnings.
     pub fn load(&self, p: &Path) -> Result<Dataset> {
-        Ok(Dataset::load_with(p, &self.options())?)
+        load_reporting(p, &self.options(true))
     }
+
+    /// Loads trajectories that may be unrated (a replay buffer).
+    pub fn load_maybe_unrated(&self, p: &Path) -> Result<Dataset> {
+        load_reporting(p, &self.options(false))
+    }
+
+    /// Loads another rated file (`--test`) with its own ratings file.
+    pub fn load_other(&self, p: &Path, ratings: Option<&Path>) -> Result<Dataset> {
+        let mut o = self.options(true);
+        o.ratings = ratings.map(Path::to_path_buf);
+        load_reporting(p, &o)
+    }
+}
+
+fn load_reporting(p: &Path, o: &r4_train::data::LoadOptions) -> Result<Dataset> {
+    let (ds, warnings) = Dataset::load_with_warnings(p, o)?;
+    for w in warnings {
+        eprintln!("r4: warning: {}", flags_in(&w));
+    }
+    Ok(ds)
 }
 
 /// What identifies a file: its device and inode when it exists, else the

@@ -47,7 +47,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
         &outputs,
     )?;
     let model = load_model(&a.model)?;
-    let data = a.input.load(&a.data)?;
+    let data = a.input.load_maybe_unrated(&a.data)?;
     let (metrics, pred) = eval::evaluate(&model.model(), &data, a.threads)?;
     // The metrics first: a picture that cannot be written loses nothing else.
     if a.json {

@@ -9,7 +9,9 @@ use r4_train::eval;
 
 use crate::common::{InputArgs, check_io, load_model};
 
-/// Write per-step rewards of every trajectory as float32 .npy [N, H].
+/// Write per-step rewards of every trajectory as float32 .npy: [N, H] for
+/// trajectories, or the input's step shape ([T] or [T, envs]) for flat step
+/// arrays such as a replay buffer. Ratings are not needed.
 #[derive(Args)]
 #[command(allow_negative_numbers = true)]
 pub struct RelabelArgs {
@@ -34,15 +36,19 @@ pub fn run(a: RelabelArgs) -> Result<()> {
     let (model, data, out, threads) = (&a.model, &a.data, &a.out, a.threads);
     check_io(&[("--model", model), ("--data", data)], &[("--out", out)])?;
     let model = load_model(model)?;
-    let ds = a.input.load(data)?;
-    let r = eval::relabel(&model.model(), &ds, threads)?;
-    write_npy_f32(out, &[ds.len() as u64, ds.horizon.max(1) as u64], &r)
-        .with_context(|| format!("cannot write {}", out.display()))?;
+    let ds = a.input.load_maybe_unrated(data)?;
+    let (shape, r) = eval::relabel_as_input(&model.model(), &ds, threads)?;
+    let dims: Vec<u64> = shape.iter().map(|&d| d as u64).collect();
+    write_npy_f32(out, &dims, &r).with_context(|| format!("cannot write {}", out.display()))?;
     println!(
-        "wrote {} ({} × {} float32 rewards)",
+        "wrote {} ({} float32 rewards of {} trajectories)",
         out.display(),
-        ds.len(),
-        ds.horizon.max(1)
+        shape
+            .iter()
+            .map(|d| d.to_string())
+            .collect::<Vec<_>>()
+            .join(" × "),
+        ds.len()
     );
     Ok(())
 }

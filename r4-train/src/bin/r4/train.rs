@@ -122,6 +122,9 @@ pub struct TrainArgs {
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
+    /// Ratings of the --test trajectories (like --ratings for --data).
+    #[arg(long, value_name = "CSV", requires = "test")]
+    test_ratings: Option<PathBuf>,
     #[command(flatten)]
     input: InputArgs,
 }
@@ -184,7 +187,11 @@ pub fn run(a: TrainArgs) -> Result<()> {
         ],
     )?;
     let data = a.input.load(&a.data)?;
-    let test = a.test.as_deref().map(|t| a.input.load(t)).transpose()?;
+    let test = a
+        .test
+        .as_deref()
+        .map(|t| a.input.load_other(t, a.test_ratings.as_deref()))
+        .transpose()?;
     if !a.quiet {
         eprintln!(
             "r4: {} trajectories ({} steps, {} classes: {:?}) from {}",
