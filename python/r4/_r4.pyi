@@ -87,7 +87,14 @@ class Dataset:
         """obs [N, H, D], act [N, H, A] or None, ratings [N] (classes 0..K-1, higher is
         better), lengths [N] (default H), true_return [N] (evaluation only)."""
     @staticmethod
-    def load(path: _Path, max_input_bytes: Optional[int] = None) -> Dataset:
+    def load(
+        path: _Path,
+        max_input_bytes: Optional[int] = None,
+        ratings: Optional[_Path] = None,
+        rating_base: int = 0,
+        strict: bool = False,
+        require_ratings: bool = True,
+    ) -> Dataset:
         """Reads an .npz or .csv file as r4 train --data does."""
     def save(self, path: _Path) -> None:
         """Writes an .npz file that r4 and Dataset.load read back unchanged."""

@@ -144,16 +144,38 @@ impl Dataset {
         Ok(Self::wrap(ds.py()?))
     }
 
-    /// Reads an `.npz` or `.csv` file as `r4 train --data` does (refusing
-    /// inputs above `max_input_bytes`, default 4 GiB).
+    /// Reads an `.npz` (padded or flat step arrays) or `.csv` file as
+    /// `r4 train --data` does: `ratings` a `trajectory,rating` CSV that
+    /// replaces the data's own, `rating_base` the scale's lowest level,
+    /// `strict` refuses unused levels and unrated trajectories instead of
+    /// warning (`UserWarning`), `require_ratings=False` loads unrated data,
+    /// `max_input_bytes` (default 4 GiB) bounds what is read.
     #[staticmethod]
-    #[pyo3(signature = (path, max_input_bytes=None))]
-    fn load(py: Python<'_>, path: PathBuf, max_input_bytes: Option<u64>) -> PyResult<Self> {
-        let mut opts = LoadOptions::default();
+    #[pyo3(signature = (path, max_input_bytes=None, ratings=None, rating_base=0, strict=false, require_ratings=true))]
+    fn load(
+        py: Python<'_>,
+        path: PathBuf,
+        max_input_bytes: Option<u64>,
+        ratings: Option<PathBuf>,
+        rating_base: i64,
+        strict: bool,
+        require_ratings: bool,
+    ) -> PyResult<Self> {
+        let mut opts = LoadOptions {
+            ratings,
+            rating_base,
+            strict,
+            require_ratings,
+            ..LoadOptions::default()
+        };
         if let Some(m) = max_input_bytes {
             opts.max_input_bytes = m;
         }
-        let ds = py.detach(|| Inner::load_with(&path, &opts)).py()?;
+        let (ds, warnings) = py.detach(|| Inner::load_with_warnings(&path, &opts)).py()?;
+        for w in warnings {
+            let msg = std::ffi::CString::new(w).unwrap_or_default();
+            PyErr::warn(py, &py.get_type::<pyo3::exceptions::PyUserWarning>(), &msg, 1)?;
+        }
         Ok(Self::wrap(ds))
     }
 

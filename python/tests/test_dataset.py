@@ -142,3 +142,32 @@ def test_csv_as_the_cli_reads_it(r4_bin, tmp_path):
     bad.write_text(path.read_text().replace("\n", "\nnot,a,row\n", 1))
     with pytest.raises(r4.DataError, match="line"):
         r4.Dataset.load(bad)
+
+
+def test_flat_step_arrays_ratings_files_and_scales(tmp_path):
+    """A D4RL/Minari-style flat file, a separate 1-based ratings CSV, and a
+    warning (not an error) for an unused level."""
+    obs, act, ratings, lengths, ret = synthetic(seed=3)
+    padded = r4.Dataset(obs, act, ratings, lengths, ret)
+    steps_o = np.concatenate([obs[i, : lengths[i]] for i in range(len(lengths))])
+    steps_a = np.concatenate([act[i, : lengths[i]] for i in range(len(lengths))])
+    terminals = np.zeros(len(steps_o), dtype=bool)
+    terminals[np.cumsum(lengths) - 1] = True
+    flat = tmp_path / "flat.npz"
+    np.savez(flat, observations=steps_o, actions=steps_a, terminals=terminals)
+    with pytest.raises(r4.DataError, match="no ratings"):
+        r4.Dataset.load(flat)
+    unrated = r4.Dataset.load(flat, require_ratings=False)
+    assert len(unrated) == len(lengths) and unrated.num_classes == 0
+    csv = tmp_path / "ratings.csv"
+    csv.write_text("trajectory,rating\n" + "".join(f"{i},{r + 1}\n" for i, r in enumerate(ratings)))
+    ds = r4.Dataset.load(flat, ratings=csv, rating_base=1, strict=True)
+    a, b = ds.to_arrays(), padded.to_arrays()
+    for k in ("obs", "act", "ratings", "lengths"):
+        np.testing.assert_array_equal(a[k], b[k])
+    # Read as 0-based, level 0 is unused: a warning, and the same classes.
+    with pytest.warns(UserWarning, match="rating_base"):
+        ds = r4.Dataset.load(flat, ratings=csv)
+    np.testing.assert_array_equal(ds.to_arrays()["ratings"], ratings)
+    with pytest.raises(r4.DataError, match="strict"):
+        r4.Dataset.load(flat, ratings=csv, strict=True)
