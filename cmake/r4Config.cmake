@@ -30,9 +30,12 @@ if(NOT TARGET r4::r4)
     INTERFACE_LINK_LIBRARIES "Threads::Threads;m;dl;rt;util")
 endif()
 if(NOT TARGET r4::r4_shared AND EXISTS "${_r4_libdir}/libr4.so")
+  # The file the symlinks lead to, and the ABI name programs record.
+  get_filename_component(_r4_so "${_r4_libdir}/libr4.so" REALPATH)
   add_library(r4::r4_shared SHARED IMPORTED)
   set_target_properties(r4::r4_shared PROPERTIES
-    IMPORTED_LOCATION "${_r4_libdir}/libr4.so"
+    IMPORTED_LOCATION "${_r4_so}"
+    IMPORTED_SONAME "libr4.so.0"
     INTERFACE_INCLUDE_DIRECTORIES "${_r4_include}")
 endif()
 set(r4_FOUND TRUE)

@@ -4,6 +4,10 @@
 //   float r = model.reward(obs, act);                        // obs/act: any contiguous float range
 //   auto res = model.try_reward(obs, act);                   // non-throwing: res.ok(), res.value, res.status
 //
+// Without any heap use (r4_model_init), in memory the caller owns:
+//   static std::byte storage[64 * 1024];
+//   r4::Model m = r4::Model::in_place(bytes, len, storage);  // or a std::span<std::byte> in C++20
+//
 // RAII: the model is freed when the Model goes out of scope. Reward calls are
 // real-time safe (no allocation, lock or system call) and may run
 // concurrently on one Model from several threads.
@@ -14,6 +18,7 @@
 #include <cstdint>
 #include <stdexcept>
 #include <string>
+#include <type_traits>
 #include <utility>
 #include <vector>
 
@@ -54,6 +59,20 @@ struct FloatSpan {
   FloatSpan(const float (&a)[N]) noexcept : data(a), size(N) {}  // NOLINT
 };
 
+/// Writable caller memory: build from any contiguous range of bytes
+/// (std::vector<std::byte>, std::array<unsigned char, N>, std::span<std::byte> in C++20, a C array).
+struct ByteSpan {
+  void* data = nullptr;
+  std::size_t size = 0;
+  ByteSpan() = default;
+  ByteSpan(void* d, std::size_t n) noexcept : data(d), size(n) {}
+  template <typename C, typename = decltype(std::declval<C&>().data()),
+            typename = std::enable_if_t<sizeof(*std::declval<C&>().data()) == 1>>
+  ByteSpan(C& c) noexcept : data(static_cast<void*>(c.data())), size(c.size()) {}  // NOLINT: implicit by design
+  template <typename B, std::size_t N, typename = std::enable_if_t<sizeof(B) == 1>>
+  ByteSpan(B (&a)[N]) noexcept : data(static_cast<void*>(a)), size(N) {}  // NOLINT
+};
+
 inline void check(r4_status s) {
   if (s != R4_OK) throw Error(s);
 }
@@ -79,6 +98,32 @@ class Model {
     r4_model* m = nullptr;
     Result<Model> r;
     r.status = r4_model_from_file(path.c_str(), &m);
+    if (r.ok()) r.value = Model(m);
+    return r;
+  }
+
+  /// Bytes of caller memory `in_place` needs for the model in `bytes` (validates it). Throws Error.
+  static std::size_t required_size(const std::uint8_t* bytes, std::size_t len) {
+    std::size_t n = 0;
+    check(r4_model_required_size(bytes, len, &n));
+    return n;
+  }
+  /// Builds the model inside `storage` with no heap allocation (r4_model_init): `storage` must
+  /// outlive the Model and not be used otherwise meanwhile; `bytes` may be released afterwards.
+  /// Too little storage throws Error(R4_BUFFER_TOO_SMALL): ask `required_size`.
+  static Model in_place(const std::uint8_t* bytes, std::size_t len, ByteSpan storage) {
+    r4_model* m = nullptr;
+    check(r4_model_init(bytes, len, storage.data, storage.size, &m));
+    return Model(m);
+  }
+  static Model in_place(const std::vector<std::uint8_t>& bytes, ByteSpan storage) {
+    return in_place(bytes.data(), bytes.size(), storage);
+  }
+  /// Non-throwing `in_place`.
+  static Result<Model> try_in_place(const std::uint8_t* bytes, std::size_t len, ByteSpan storage) noexcept {
+    r4_model* m = nullptr;
+    Result<Model> r;
+    r.status = r4_model_init(bytes, len, storage.data, storage.size, &m);
     if (r.ok()) r.value = Model(m);
     return r;
   }

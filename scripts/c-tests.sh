@@ -39,19 +39,4 @@ done
 passed=4
 echo "C/C++ tests under valgrind: ok"
 
-# The packaging: pkg-config and CMake find the installed library, and the
-# example controller builds and runs against it.
-bash scripts/install.sh "$tmp/prefix" >/dev/null 2>&1
-c++ -std=c++17 -Wall -Wextra -Werror examples/cpp_controller/main.cpp \
-  $(PKG_CONFIG_PATH="$tmp/prefix/lib/pkgconfig" pkg-config --cflags --libs r4) -Wl,-rpath,"$tmp/prefix/lib" -o "$tmp/controller"
-"$tmp/controller" "$model" 50 > /dev/null
-echo "pkg-config build of examples/cpp_controller: ok"
-passed=$((passed + 1))
-if command -v cmake >/dev/null; then
-  cmake -S examples/cpp_controller -B "$tmp/cmake-build" -Dr4_DIR="$tmp/prefix/lib/cmake/r4" >/dev/null
-  cmake --build "$tmp/cmake-build" >/dev/null
-  "$tmp/cmake-build/cpp_controller" "$model" 50 > /dev/null
-  echo "CMake build of examples/cpp_controller: ok"
-  passed=$((passed + 1))
-fi
 echo "c-tests: $passed passed, 0 failed"

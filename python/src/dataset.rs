@@ -174,7 +174,12 @@ impl Dataset {
         let (ds, warnings) = py.detach(|| Inner::load_with_warnings(&path, &opts)).py()?;
         for w in warnings {
             let msg = std::ffi::CString::new(w).unwrap_or_default();
-            PyErr::warn(py, &py.get_type::<pyo3::exceptions::PyUserWarning>(), &msg, 1)?;
+            PyErr::warn(
+                py,
+                &py.get_type::<pyo3::exceptions::PyUserWarning>(),
+                &msg,
+                1,
+            )?;
         }
         Ok(Self::wrap(ds))
     }

@@ -7,7 +7,10 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <cstddef>
+#include <cstdint>
 #include <fstream>
+#include <iterator>
 #include <iostream>
 #include <limits>
 #include <vector>
@@ -78,6 +81,29 @@ int main(int argc, char** argv) {
     threw = e.status() == R4_IO_ERROR;
   }
   CHECK(threw);
+  // In caller memory, no heap: the same bits; too little memory is an error.
+  {
+    std::ifstream f(argv[1], std::ios::binary);
+    const std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+    std::vector<std::byte> storage(r4::Model::required_size(bytes.data(), bytes.size()));
+    const r4::Model placed = r4::Model::in_place(bytes, storage);
+    for (std::size_t i = 0; i < rows; i++) {
+      const r4::FloatSpan o(obs.data() + i * info.obs_dim, info.obs_dim);
+      const r4::FloatSpan a(act.data() + i * info.act_dim, info.act_dim);
+      CHECK(bits(placed.reward(o, a)) == bits(model.reward(o, a)));
+    }
+    unsigned char small[16];
+    auto tight = r4::Model::try_in_place(bytes.data(), bytes.size(), small);
+    CHECK(!tight.ok() && tight.status == R4_BUFFER_TOO_SMALL);
+    threw = false;
+    try {
+      std::vector<std::byte> little(storage.size() - 1);
+      (void)r4::Model::in_place(bytes, little);
+    } catch (const r4::Error& e) {
+      threw = e.status() == R4_BUFFER_TOO_SMALL;
+    }
+    CHECK(threw);
+  }
   r4::Model moved = std::move(model);
   CHECK(!model && moved);
   CHECK(std::strlen(r4::version()) > 0);
