@@ -346,3 +346,27 @@ fn baseline_losses_and_experiment_command() {
     let (ok, _, err) = r4(&["experiment", "baselines", "--no-arm", "--out", &s("exp")]);
     assert!(!ok && err.contains("no tasks"), "{err}");
 }
+
+#[test]
+fn progress_off_a_terminal_is_plain_lines() {
+    let tmp = common::tempdir();
+    let s = |p: &str| tmp.path().join(p).to_string_lossy().into_owned();
+    let (ok, _, err) = r4(&["gen", "--n", "24", "--out", &s("d.npz")]);
+    assert!(ok, "{err}");
+    // stderr is a pipe here: lines every 5%, with elapsed time and ETA.
+    let (ok, _, err) = r4(&[
+        "train", "--data", &s("d.npz"), "--out", &s("m.r4"), "--steps", "40", "--hidden", "4",
+        "--ensemble", "3", "--eval-every", "10", "--threads", "2",
+    ]);
+    assert!(ok, "{err}");
+    let lines: Vec<&str> = err.lines().filter(|l| l.starts_with("r4: training")).collect();
+    assert_eq!(lines.len(), 20, "{err}");
+    assert!(lines[19].contains("100% (120/120 steps; members: 3 done"), "{err}");
+    assert!(lines.iter().all(|l| l.contains("elapsed, ETA")), "{err}");
+    assert!(!err.contains('\r') && !err.contains('\x1b'), "{err:?}");
+    let (ok, _, err) = r4(&[
+        "train", "--data", &s("d.npz"), "--out", &s("q.r4"), "--steps", "5", "--hidden", "4",
+        "--quiet",
+    ]);
+    assert!(ok && err.is_empty(), "{err}");
+}

@@ -4,7 +4,6 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use indicatif::{ProgressBar, ProgressStyle};
 use r4_infer::OwnedModel;
 use r4_train::data::Dataset;
 use r4_train::metrics::Metrics;
@@ -44,36 +43,17 @@ pub fn flags_in(msg: &str) -> String {
     out
 }
 
-/// A progress bar over `total` steps (hidden when `quiet`).
-pub fn progress_bar(total: u64, quiet: bool) -> ProgressBar {
-    if quiet {
-        return ProgressBar::hidden();
-    }
-    let pb = ProgressBar::new(total);
-    pb.set_style(
-        ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} steps {msg}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar())
-            .progress_chars("=> "),
-    );
-    pb
-}
-
-/// Trains with a progress bar.
+/// Trains with progress on stderr (bars on a terminal, lines otherwise).
 pub fn run_training(
     cfg: &TrainConfig,
     data: &Dataset,
     test: Option<&Dataset>,
     quiet: bool,
 ) -> Result<Trained> {
-    let pb = progress_bar((cfg.steps * cfg.ensemble) as u64, quiet);
-    let cb = |_m: usize, _s: usize, msg: &str| {
-        pb.inc(1);
-        if !msg.is_empty() {
-            pb.set_message(msg.to_string());
-        }
-    };
+    let progress = crate::progress::Progress::new(cfg.ensemble, cfg.steps, quiet);
+    let cb = |m: usize, s: usize, msg: &str| progress.report(m, s, msg);
     let t = train(cfg, data, test, &cb);
-    pb.finish_and_clear();
+    progress.finish();
     Ok(t?)
 }
 

@@ -16,6 +16,7 @@ mod experiment;
 mod export;
 mod gen_data;
 mod inspect;
+mod progress;
 mod relabel;
 mod train;
 
