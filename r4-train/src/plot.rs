@@ -1,11 +1,17 @@
 //! The evaluation picture: predicted return against rating class (left) and,
-//! when the data has it, against the true return (right), as SVG.
+//! when the data has it, against the true return (right), coloured by class
+//! with a legend, the metrics in the title; as SVG or PNG. Experiment
+//! pictures (SVG). Text is drawn with the bundled DejaVu Sans subset
+//! (`assets/`), so no system font is needed.
 
 use std::path::Path;
+use std::sync::OnceLock;
 
+use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use crate::data::Dataset;
+use crate::metrics::Metrics;
 
 /// Why a picture could not be made or written.
 #[derive(Debug, thiserror::Error)]
@@ -28,15 +34,95 @@ fn fail(e: impl std::fmt::Display) -> PlotError {
     PlotError::Draw(e.to_string())
 }
 
-/// Writes the SVG text atomically (a full disk leaves the old file, not a
+/// The bundled font (a subset of DejaVu Sans: Latin-1, Greek, arrows and a
+/// few symbols; `assets/DejaVuSans-LICENSE.txt`).
+static FONT: &[u8] = include_bytes!("../assets/DejaVuSans-subset.ttf");
+
+/// Registers the bundled font as `sans-serif` once per process.
+fn fonts() -> Result<(), PlotError> {
+    static OK: OnceLock<bool> = OnceLock::new();
+    let ok = *OK.get_or_init(|| {
+        [FontStyle::Normal, FontStyle::Bold]
+            .into_iter()
+            .all(|style| plotters::style::register_font("sans-serif", style, FONT).is_ok())
+    });
+    if ok {
+        Ok(())
+    } else {
+        Err(PlotError::Draw("the bundled font cannot be read".into()))
+    }
+}
+
+/// Picture formats.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Format {
+    /// Scalable vector graphics.
+    Svg,
+    /// A PNG bitmap.
+    Png,
+}
+
+impl Format {
+    /// The format a path's extension names (`.png`, else SVG).
+    pub fn of(path: &Path) -> Self {
+        match path.extension().and_then(|e| e.to_str()) {
+            Some(e) if e.eq_ignore_ascii_case("png") => Self::Png,
+            _ => Self::Svg,
+        }
+    }
+}
+
+/// Writes `bytes` atomically (a full disk leaves the old file, not a
 /// truncated one).
-fn save(path: &Path, svg: &str) -> Result<(), PlotError> {
-    r4_infer::write_atomic(path, |f| std::io::Write::write_all(f, svg.as_bytes())).map_err(
-        |source| PlotError::Io {
+fn save(path: &Path, bytes: &[u8]) -> Result<(), PlotError> {
+    r4_infer::write_atomic(path, |f| std::io::Write::write_all(f, bytes)).map_err(|source| {
+        PlotError::Io {
             path: path.to_path_buf(),
             source,
-        },
-    )
+        }
+    })
+}
+
+fn png_bytes(rgb: &[u8], (w, h): (u32, u32)) -> Result<Vec<u8>, PlotError> {
+    let mut out = Vec::new();
+    let mut enc = png::Encoder::new(&mut out, w, h);
+    enc.set_color(png::ColorType::Rgb);
+    enc.set_depth(png::BitDepth::Eight);
+    let mut wr = enc.write_header().map_err(fail)?;
+    wr.write_image_data(rgb).map_err(fail)?;
+    wr.finish().map_err(fail)?;
+    Ok(out)
+}
+
+/// Draws with `draw` on a `size` canvas and writes it to `path` as `format`.
+fn render(
+    path: &Path,
+    format: Format,
+    size: (u32, u32),
+    draw: impl Fn(&DrawingArea<SVGBackend<'_>, Shift>) -> Result<(), PlotError>,
+    draw_bitmap: impl Fn(&DrawingArea<BitMapBackend<'_>, Shift>) -> Result<(), PlotError>,
+) -> Result<(), PlotError> {
+    fonts()?;
+    match format {
+        Format::Svg => {
+            let mut svg = String::new();
+            {
+                let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+                draw(&root)?;
+                root.present().map_err(fail)?;
+            }
+            save(path, svg.as_bytes())
+        }
+        Format::Png => {
+            let mut rgb = vec![0u8; size.0 as usize * size.1 as usize * 3];
+            {
+                let root = BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area();
+                draw_bitmap(&root)?;
+                root.present().map_err(fail)?;
+            }
+            save(path, &png_bytes(&rgb, size)?)
+        }
+    }
 }
 
 fn range(v: impl Iterator<Item = f64>) -> (f64, f64) {
@@ -50,36 +136,112 @@ fn range(v: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
-/// Writes the picture of `pred` (one predicted return per trajectory of `ds`)
-/// to `path` (SVG).
-pub fn write_svg(path: &Path, ds: &Dataset, pred: &[f64], title: &str) -> Result<(), PlotError> {
-    let mut svg = String::new();
-    draw_eval(&mut svg, ds, pred, title)?;
-    save(path, &svg)
+/// Class colours, worst to best.
+const CLASS_COLOURS: [RGBColor; 8] = [
+    RGBColor(200, 30, 30),
+    RGBColor(230, 140, 0),
+    RGBColor(40, 150, 40),
+    RGBColor(30, 90, 200),
+    RGBColor(150, 40, 170),
+    RGBColor(0, 160, 170),
+    RGBColor(120, 60, 0),
+    RGBColor(60, 60, 60),
+];
+
+fn class_colour(c: u32) -> RGBColor {
+    CLASS_COLOURS[c as usize % CLASS_COLOURS.len()]
 }
 
-fn draw_eval(svg: &mut String, ds: &Dataset, pred: &[f64], title: &str) -> Result<(), PlotError> {
+/// The title line: `title`, then the metrics that exist.
+pub fn eval_title(title: &str, m: &Metrics) -> String {
+    let mut parts = vec![title.to_string()];
+    if let Some(a) = m.pairwise_accuracy {
+        parts.push(format!("pairwise accuracy {a:.3}"));
+    }
+    if let Some(t) = m.tau_b {
+        parts.push(format!("TAC (tau-b) {t:.3}"));
+    }
+    parts.join(" — ")
+}
+
+/// Writes the picture of `pred` (one predicted return per trajectory of `ds`)
+/// to `path` as SVG, with `title` and the metrics in the title line.
+pub fn write_svg(path: &Path, ds: &Dataset, pred: &[f64], title: &str) -> Result<(), PlotError> {
+    write_eval(path, Format::Svg, ds, pred, title)
+}
+
+/// Writes the evaluation picture as `format`; `title` is drawn as given
+/// (see [`eval_title`] for one with the metrics).
+///
+/// ```
+/// use r4_train::plot::{Format, eval_title, write_eval};
+/// let (ds, _) = r4_train::sim::arm::generate(12, 3, 0);
+/// let pred = ds.true_return.clone().unwrap();
+/// let m = r4_train::metrics::Metrics::of(&pred, &ds);
+/// let dir = tempfile::tempdir()?;
+/// let p = dir.path().join("eval.png");
+/// write_eval(&p, Format::Png, &ds, &pred, &eval_title("truth", &m))?;
+/// assert!(std::fs::read(&p)?.starts_with(b"\x89PNG"));
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+pub fn write_eval(
+    path: &Path,
+    format: Format,
+    ds: &Dataset,
+    pred: &[f64],
+    title: &str,
+) -> Result<(), PlotError> {
     let panels = if ds.true_return.is_some() { 2 } else { 1 };
-    let root = SVGBackend::with_string(svg, (520 * panels as u32, 420)).into_drawing_area();
+    render(
+        path,
+        format,
+        (560 * panels as u32, 440),
+        |root| draw_eval(root, ds, pred, title),
+        |root| draw_eval(root, ds, pred, title),
+    )
+}
+
+fn draw_eval<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    ds: &Dataset,
+    pred: &[f64],
+    title: &str,
+) -> Result<(), PlotError> {
+    let panels = if ds.true_return.is_some() { 2 } else { 1 };
     root.fill(&WHITE).map_err(fail)?;
-    let root = root.titled(title, ("sans-serif", 18)).map_err(fail)?;
+    let root = root.titled(title, ("sans-serif", 16)).map_err(fail)?;
     let areas = root.split_evenly((1, panels));
     let (ylo, yhi) = range(pred.iter().copied());
-    let k = ds.num_classes as f64;
+    let k = ds.num_classes.max(1);
+    let rated = ds.is_rated();
     {
         let mut chart = ChartBuilder::on(&areas[0])
             .margin(12)
             .x_label_area_size(36)
             .y_label_area_size(60)
-            .caption("predicted return by rating class", ("sans-serif", 14))
-            .build_cartesian_2d(-0.5..k - 0.5, ylo..yhi)
+            .caption(
+                if rated {
+                    "predicted return by rating class"
+                } else {
+                    "predicted return (unrated data)"
+                },
+                ("sans-serif", 14),
+            )
+            .build_cartesian_2d(-0.5..k as f64 - 0.5, ylo..yhi)
             .map_err(fail)?;
         chart
             .configure_mesh()
-            .x_desc("rating class")
+            .x_desc(if rated { "rating class" } else { "" })
             .y_desc("predicted return")
-            .x_labels(ds.num_classes.max(2))
-            .x_label_formatter(&|x| format!("{:.0}", x))
+            .x_labels(k.max(2))
+            .x_label_formatter(&|x| {
+                let i = x.round();
+                if (x - i).abs() < 1e-6 && rated {
+                    format!("{i:.0}")
+                } else {
+                    String::new()
+                }
+            })
             .draw()
             .map_err(fail)?;
         // Deterministic jitter so points of one class do not overlap.
@@ -90,10 +252,12 @@ fn draw_eval(svg: &mut String, ds: &Dataset, pred: &[f64], title: &str) -> Resul
             .map(|(i, (&p, &c))| {
                 let jitter =
                     (((i as u64).wrapping_mul(2654435761) % 1000) as f64 / 1000.0 - 0.5) * 0.5;
-                (c as f64 + jitter, p)
+                (c as f64 + jitter, p, c)
             });
         chart
-            .draw_series(pts.map(|(x, y)| Circle::new((x, y), 2, BLUE.mix(0.5).filled())))
+            .draw_series(
+                pts.map(|(x, y, c)| Circle::new((x, y), 2, class_colour(c).mix(0.6).filled())),
+            )
             .map_err(fail)?;
     }
     if let Some(tr) = &ds.true_return {
@@ -111,27 +275,41 @@ fn draw_eval(svg: &mut String, ds: &Dataset, pred: &[f64], title: &str) -> Resul
             .y_desc("predicted return")
             .draw()
             .map_err(fail)?;
-        let palette = [
-            BLUE,
-            GREEN,
-            RGBColor(230, 140, 0),
-            RED,
-            MAGENTA,
-            CYAN,
-            BLACK,
-            RGBColor(120, 60, 0),
-        ];
-        chart
-            .draw_series(tr.iter().zip(pred).zip(&ds.ratings).map(|((&x, &y), &c)| {
-                Circle::new(
-                    (x, y),
-                    2,
-                    palette[c as usize % palette.len()].mix(0.6).filled(),
+        if rated {
+            // One series per class, so that the legend names each.
+            for c in 0..ds.num_classes as u32 {
+                let colour = class_colour(c);
+                let n = ds.ratings.iter().filter(|&&r| r == c).count();
+                chart
+                    .draw_series(
+                        tr.iter()
+                            .zip(pred)
+                            .zip(&ds.ratings)
+                            .filter(|(_, r)| **r == c)
+                            .map(|((&x, &y), _)| Circle::new((x, y), 2, colour.mix(0.6).filled())),
+                    )
+                    .map_err(fail)?
+                    .label(format!("class {c} ({n})"))
+                    .legend(move |(x, y)| Circle::new((x + 6, y), 4, colour.filled()));
+            }
+            chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::UpperLeft)
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK.mix(0.4))
+                .label_font(("sans-serif", 12))
+                .draw()
+                .map_err(fail)?;
+        } else {
+            chart
+                .draw_series(
+                    tr.iter()
+                        .zip(pred)
+                        .map(|(&x, &y)| Circle::new((x, y), 2, BLUE.mix(0.6).filled())),
                 )
-            }))
-            .map_err(fail)?;
+                .map_err(fail)?;
+        }
     }
-    root.present().map_err(fail)?;
     Ok(())
 }
 
@@ -153,9 +331,10 @@ pub fn write_experiment_svg(
     x_desc: Option<&str>,
     sums: &[crate::experiment::Summary],
 ) -> Result<(), PlotError> {
+    fonts()?;
     let mut svg = String::new();
     draw_experiment(&mut svg, title, x_desc, sums)?;
-    save(path, &svg)
+    save(path, svg.as_bytes())
 }
 
 fn draw_experiment(

@@ -355,18 +355,101 @@ fn progress_off_a_terminal_is_plain_lines() {
     assert!(ok, "{err}");
     // stderr is a pipe here: lines every 5%, with elapsed time and ETA.
     let (ok, _, err) = r4(&[
-        "train", "--data", &s("d.npz"), "--out", &s("m.r4"), "--steps", "40", "--hidden", "4",
-        "--ensemble", "3", "--eval-every", "10", "--threads", "2",
+        "train",
+        "--data",
+        &s("d.npz"),
+        "--out",
+        &s("m.r4"),
+        "--steps",
+        "40",
+        "--hidden",
+        "4",
+        "--ensemble",
+        "3",
+        "--eval-every",
+        "10",
+        "--threads",
+        "2",
     ]);
     assert!(ok, "{err}");
-    let lines: Vec<&str> = err.lines().filter(|l| l.starts_with("r4: training")).collect();
+    let lines: Vec<&str> = err
+        .lines()
+        .filter(|l| l.starts_with("r4: training"))
+        .collect();
     assert_eq!(lines.len(), 20, "{err}");
-    assert!(lines[19].contains("100% (120/120 steps; members: 3 done"), "{err}");
+    assert!(
+        lines[19].contains("100% (120/120 steps; members: 3 done"),
+        "{err}"
+    );
     assert!(lines.iter().all(|l| l.contains("elapsed, ETA")), "{err}");
     assert!(!err.contains('\r') && !err.contains('\x1b'), "{err:?}");
     let (ok, _, err) = r4(&[
-        "train", "--data", &s("d.npz"), "--out", &s("q.r4"), "--steps", "5", "--hidden", "4",
+        "train",
+        "--data",
+        &s("d.npz"),
+        "--out",
+        &s("q.r4"),
+        "--steps",
+        "5",
+        "--hidden",
+        "4",
         "--quiet",
     ]);
     assert!(ok && err.is_empty(), "{err}");
+}
+
+#[test]
+fn eval_pictures_have_a_legend_and_the_metrics_as_svg_or_png() {
+    let tmp = common::tempdir();
+    let s = |p: &str| tmp.path().join(p).to_string_lossy().into_owned();
+    assert!(r4(&["gen", "--n", "30", "--classes", "3", "--out", &s("d.npz")]).0);
+    let (ok, _, err) = r4(&[
+        "train",
+        "--data",
+        &s("d.npz"),
+        "--out",
+        &s("m.r4"),
+        "--steps",
+        "10",
+        "--hidden",
+        "4",
+        "--quiet",
+    ]);
+    assert!(ok, "{err}");
+    let (ok, out, err) = r4(&["eval", "--model", &s("m.r4"), "--data", &s("d.npz")]);
+    assert!(ok, "{err}");
+    assert!(out.contains("m.r4.eval.svg"), "{out}");
+    let svg = std::fs::read_to_string(s("m.r4.eval.svg")).unwrap();
+    for needle in ["class 0 (", "class 2 (", "pairwise accuracy", "TAC (tau-b)"] {
+        assert!(svg.contains(needle), "{needle} missing from the SVG");
+    }
+    // PNG by flag (default name) or by the --plot extension.
+    let (ok, out, err) = r4(&[
+        "eval",
+        "--model",
+        &s("m.r4"),
+        "--data",
+        &s("d.npz"),
+        "--format",
+        "png",
+    ]);
+    assert!(ok && out.contains("m.r4.eval.png"), "{out}{err}");
+    let (ok, _, err) = r4(&[
+        "eval",
+        "--model",
+        &s("m.r4"),
+        "--data",
+        &s("d.npz"),
+        "--plot",
+        &s("p.png"),
+    ]);
+    assert!(ok, "{err}");
+    for p in ["m.r4.eval.png", "p.png"] {
+        let bytes = std::fs::read(s(p)).unwrap();
+        assert!(bytes.starts_with(b"\x89PNG\r\n\x1a\n"), "{p}");
+        // Width and height from the IHDR chunk: two panels side by side.
+        let w = u32::from_be_bytes(bytes[16..20].try_into().unwrap());
+        let h = u32::from_be_bytes(bytes[20..24].try_into().unwrap());
+        assert_eq!((w, h), (1120, 440), "{p}");
+    }
 }

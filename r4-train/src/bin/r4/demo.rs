@@ -134,7 +134,12 @@ pub fn run(a: DemoArgs) -> Result<()> {
     let (m_test, pred) = eval::evaluate(&model, &test_ds, 0)?;
     let (m_train, _) = eval::evaluate(&model, &train_ds, 0)?;
     let plot_path = dir.join("eval.svg");
-    plot::write_svg(&plot_path, &test_ds, &pred, "r4 demo: held-out rollouts")?;
+    plot::write_svg(
+        &plot_path,
+        &test_ds,
+        &pred,
+        &plot::eval_title("r4 demo: held-out rollouts", &m_test),
+    )?;
     println!("4. eval     train: {}", fmt_metrics(&m_train));
     println!("             test:  {}", fmt_metrics(&m_test));
     println!("             picture: {}", plot_path.display());

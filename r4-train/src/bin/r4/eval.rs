@@ -8,6 +8,15 @@ use r4_train::{eval, plot};
 
 use crate::common::{InputArgs, check_io, fmt_metrics, load_model, with_ext};
 
+/// Picture formats.
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum PlotFormat {
+    /// Scalable vector graphics.
+    Svg,
+    /// PNG bitmap.
+    Png,
+}
+
 #[derive(Args)]
 #[command(allow_negative_numbers = true)]
 pub struct EvalArgs {
@@ -20,9 +29,12 @@ pub struct EvalArgs {
     /// Print JSON.
     #[arg(long)]
     json: bool,
-    /// Picture [default: MODEL with extension .eval.svg].
+    /// Picture [default: MODEL with extension .eval.svg or .eval.png].
     #[arg(long, conflicts_with = "no_plot")]
     plot: Option<PathBuf>,
+    /// Picture format [default: from the --plot extension, else svg].
+    #[arg(long, value_enum, conflicts_with = "no_plot")]
+    format: Option<PlotFormat>,
     /// Print the metrics only; draw no picture.
     #[arg(long)]
     no_plot: bool,
@@ -35,10 +47,22 @@ pub struct EvalArgs {
 
 /// `r4 eval`.
 pub fn run(a: EvalArgs) -> Result<()> {
+    let format = match (a.format, &a.plot) {
+        (Some(PlotFormat::Png), _) => plot::Format::Png,
+        (Some(PlotFormat::Svg), _) => plot::Format::Svg,
+        (None, Some(p)) => plot::Format::of(p),
+        (None, None) => plot::Format::Svg,
+    };
     let plot_path = (!a.no_plot).then(|| {
-        a.plot
-            .clone()
-            .unwrap_or_else(|| with_ext(&a.model, ".eval.svg"))
+        a.plot.clone().unwrap_or_else(|| {
+            with_ext(
+                &a.model,
+                match format {
+                    plot::Format::Png => ".eval.png",
+                    plot::Format::Svg => ".eval.svg",
+                },
+            )
+        })
     });
     let outputs: Vec<(&str, &std::path::Path)> =
         plot_path.iter().map(|p| ("--plot", p.as_path())).collect();
@@ -61,11 +85,21 @@ pub fn run(a: EvalArgs) -> Result<()> {
         println!("{} trajectories: {}", data.len(), fmt_metrics(&metrics));
     }
     if let Some(p) = &plot_path {
-        plot::write_svg(
+        let name = |p: &std::path::Path| {
+            p.file_name().map_or_else(
+                || p.display().to_string(),
+                |n| n.to_string_lossy().into_owned(),
+            )
+        };
+        plot::write_eval(
             p,
+            format,
             &data,
             &pred,
-            &format!("{} on {}", a.model.display(), a.data.display()),
+            &plot::eval_title(
+                &format!("{} on {}", name(&a.model), name(&a.data)),
+                &metrics,
+            ),
         )?;
         if !a.json {
             println!("picture: {}", p.display());

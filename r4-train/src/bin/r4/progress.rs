@@ -173,8 +173,16 @@ mod tests {
         assert!(lines[0].contains("elapsed, ETA"));
         assert!(lines[19].contains("100% (200/200 steps; members: 2 done, 0 running"));
         assert!(lines[19].contains("[val 0.9]"));
-        assert!(lines.iter().all(|l| !l.contains('\r') && !l.contains('\x1b')));
-        assert!(Progress::with_terminal(2, 100, true, false).line(0, 50, "").is_none());
+        assert!(
+            lines
+                .iter()
+                .all(|l| !l.contains('\r') && !l.contains('\x1b'))
+        );
+        assert!(
+            Progress::with_terminal(2, 100, true, false)
+                .line(0, 50, "")
+                .is_none()
+        );
     }
 
     #[test]
