@@ -65,11 +65,13 @@
 //! ```
 #![no_std]
 #![deny(missing_docs)]
-#![forbid(unsafe_code)]
+#![deny(unsafe_code)]
 
 #[cfg(feature = "std")]
 extern crate std;
 
+#[cfg(feature = "std")]
+pub mod dispatch;
 pub mod error;
 #[cfg(feature = "std")]
 pub mod file;

@@ -157,18 +157,57 @@ impl<'s> Model<'s> {
     /// assert!(model.reward(&[0.1], &[0.3]).is_err());          // wrong length
     /// assert!(model.reward(&[f32::NAN, 0.2], &[0.3]).is_err()); // NaN input
     /// ```
-    #[inline(always)]
+    ///
+    /// With the `std` feature the call runs the build for the widest vector
+    /// unit the CPU has (AVX-512 or AVX2, detected once; see
+    /// [`crate::dispatch`]), with the same bits as every other build.
+    #[inline]
     pub fn reward(&self, obs: &[f32], act: &[f32]) -> Result<f32, InferError> {
-        self.with_scratch(obs, act, |a, b| {
-            let mut sum = 0.0f32;
-            for k in 0..self.members() {
-                sum += self.member(k)?.forward_parts(obs, act, a, b)?;
-            }
-            self.finish(if self.members() == 1 {
-                sum
-            } else {
-                sum / self.members() as f32
-            })
+        #[cfg(feature = "std")]
+        {
+            crate::dispatch::reward(crate::dispatch::Isa::best(), self, obs, act)
+        }
+        #[cfg(not(feature = "std"))]
+        {
+            self.reward_portable::<32>(obs, act)
+        }
+    }
+
+    /// [`Self::reward`] in the build the caller is compiled for, with `C`
+    /// outputs per register block (the bits do not depend on `C`).
+    #[cfg(not(feature = "std"))]
+    #[inline(always)]
+    pub(crate) fn reward_portable<const C: usize>(
+        &self,
+        obs: &[f32],
+        act: &[f32],
+    ) -> Result<f32, InferError> {
+        self.with_scratch(obs, act, |a, b| self.reward_in::<C>(obs, act, a, b))
+    }
+
+    /// [`Self::reward`] in caller scratch `a`, `b` (each at least
+    /// [`MlpShape::widest`] floats).
+    #[inline(always)]
+    pub(crate) fn reward_in<const C: usize>(
+        &self,
+        obs: &[f32],
+        act: &[f32],
+        a: &mut [f32],
+        b: &mut [f32],
+    ) -> Result<f32, InferError> {
+        check_input("observation", self.obs_dim(), obs)?;
+        check_input("action", self.act_dim(), act)?;
+        let mut sum = 0.0f32;
+        let mut out = [0.0f32; 1];
+        for k in 0..self.members() {
+            self.member(k)?
+                .forward_rows::<1, C>(obs, act, a, b, &mut out)?;
+            sum += out[0];
+        }
+        self.finish(if self.members() == 1 {
+            sum
+        } else {
+            sum / self.members() as f32
         })
     }
 
@@ -219,12 +258,56 @@ impl<'s> Model<'s> {
     /// `act` (`rows × act_dim`): the same bits as [`Self::reward`] row by row.
     /// All inputs are checked before anything is written; only an overflowing
     /// reward can stop it part-way.
-    #[inline(always)]
+    ///
+    /// Rows go through the network in blocks (four rows at a time for
+    /// layers up to 256 wide), so each weight loaded serves every row of the
+    /// block. With the `std` feature the widest vector unit is used, as for
+    /// [`Self::reward`].
+    #[inline]
     pub fn reward_batch(
         &self,
         obs: &[f32],
         act: &[f32],
         out: &mut [f32],
+    ) -> Result<(), InferError> {
+        #[cfg(feature = "std")]
+        {
+            crate::dispatch::reward_batch(crate::dispatch::Isa::best(), self, obs, act, out)
+        }
+        #[cfg(not(feature = "std"))]
+        {
+            self.reward_batch_portable::<2, 16>(obs, act, out)
+        }
+    }
+
+    /// [`Self::reward_batch`] in the caller's build: blocks of up to `R`
+    /// rows (fewer for wide layers, so the scratch stays within two buffers
+    /// of `MAX_WIDTH` floats), `C` outputs per register block.
+    #[cfg(not(feature = "std"))]
+    #[inline(always)]
+    pub(crate) fn reward_batch_portable<const R: usize, const C: usize>(
+        &self,
+        obs: &[f32],
+        act: &[f32],
+        out: &mut [f32],
+    ) -> Result<(), InferError> {
+        let need = R * self.shape.widest();
+        r4_core::mlp::with_scratch(need.min(r4_core::mlp::MAX_WIDTH), |a, b| {
+            self.reward_batch_in::<R, C>(obs, act, out, a, b)
+        })
+    }
+
+    /// [`Self::reward_batch`] in caller scratch `a`, `b` (each at least
+    /// [`MlpShape::widest`] floats): blocks of up to `R` rows (4 or 2, as
+    /// many as the scratch holds), `C` outputs per register block.
+    #[inline(always)]
+    pub(crate) fn reward_batch_in<const R: usize, const C: usize>(
+        &self,
+        obs: &[f32],
+        act: &[f32],
+        out: &mut [f32],
+        a: &mut [f32],
+        b: &mut [f32],
     ) -> Result<(), InferError> {
         let rows = out.len();
         let (od, ad) = (self.obs_dim(), self.act_dim());
@@ -246,19 +329,58 @@ impl<'s> Model<'s> {
         };
         check("batch observations", od, obs)?;
         check("batch actions", ad, act)?;
-        // The same arithmetic as `reward`, written without closures so that it
-        // inlines completely into the C ABI's vector-width-specific builds;
-        // one pair of scratch buffers serves every row (8 KiB of stack).
-        let k = self.members();
-        let mut a = [0.0f32; r4_core::mlp::MAX_WIDTH];
-        let mut b = [0.0f32; r4_core::mlp::MAX_WIDTH];
-        for (r, o) in out.iter_mut().enumerate() {
-            let (so, sa) = (&obs[r * od..(r + 1) * od], &act[r * ad..(r + 1) * ad]);
-            let mut sum = 0.0f32;
-            for m in 0..k {
-                sum += self.member(m)?.forward_parts(so, sa, &mut a, &mut b)?;
+        let widest = self.shape.widest();
+        let room = a.len().min(b.len());
+        let block = if R >= 4 && 4 * widest <= room {
+            4
+        } else if R >= 2 && 2 * widest <= room {
+            2
+        } else {
+            1
+        };
+        let mut r = 0;
+        while r < rows {
+            let n = if block == 4 && r + 4 <= rows {
+                4
+            } else if block >= 2 && r + 2 <= rows {
+                2
+            } else {
+                1
+            };
+            let (so, sa) = (&obs[r * od..(r + n) * od], &act[r * ad..(r + n) * ad]);
+            let o = &mut out[r..r + n];
+            match n {
+                4 => self.rows_into::<4, C>(so, sa, a, b, o)?,
+                2 => self.rows_into::<2, C>(so, sa, a, b, o)?,
+                _ => self.rows_into::<1, C>(so, sa, a, b, o)?,
             }
-            *o = self.finish(if k == 1 { sum } else { sum / k as f32 })?;
+            r += n;
+        }
+        Ok(())
+    }
+
+    /// `N` rows: every member in order, summed per row, then the mean.
+    #[inline(always)]
+    fn rows_into<const N: usize, const C: usize>(
+        &self,
+        obs: &[f32],
+        act: &[f32],
+        a: &mut [f32],
+        b: &mut [f32],
+        out: &mut [f32],
+    ) -> Result<(), InferError> {
+        let k = self.members();
+        let mut sum = [0.0f32; N];
+        let mut one = [0.0f32; N];
+        for m in 0..k {
+            self.member(m)?
+                .forward_rows::<N, C>(obs, act, a, b, &mut one)?;
+            for (s, v) in sum.iter_mut().zip(&one) {
+                *s += v;
+            }
+        }
+        for (o, s) in out.iter_mut().zip(sum) {
+            *o = self.finish(if k == 1 { s } else { s / k as f32 })?;
         }
         Ok(())
     }

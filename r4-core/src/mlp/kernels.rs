@@ -55,6 +55,138 @@ fn dense_block<const C: usize>(
     out[c0..c0 + C].copy_from_slice(&acc);
 }
 
+/// `R` rows of [`dense`] at once: row `r` reads `x[r * stride..][..n_in]`
+/// and writes `out[r * stride..][..n_out]`. Each weight row segment loaded
+/// serves every row of the block, and each output is summed in the same
+/// order as [`dense`] (bias first, then `j` ascending), so the bits are those
+/// of `R` calls of [`dense`], for every `R` and block width `C`.
+#[inline(always)]
+pub(crate) fn dense_rows<const R: usize, const C: usize>(
+    x: &[f32],
+    n_in: usize,
+    w: &[f32],
+    b: &[f32],
+    out: &mut [f32],
+    stride: usize,
+    relu: bool,
+) {
+    let n_out = b.len();
+    let mut c0 = 0;
+    while c0 + C <= n_out {
+        rows_block::<R, C>(x, n_in, w, b, out, stride, c0, relu);
+        c0 += C;
+    }
+    if C > 8 {
+        while c0 + 8 <= n_out {
+            rows_block::<R, 8>(x, n_in, w, b, out, stride, c0, relu);
+            c0 += 8;
+        }
+    }
+    // The last outputs in one block, so that their sums run side by side
+    // instead of one dependency chain after another.
+    match n_out - c0 {
+        0 => {}
+        1 => rows_block::<R, 1>(x, n_in, w, b, out, stride, c0, relu),
+        2 => rows_block::<R, 2>(x, n_in, w, b, out, stride, c0, relu),
+        3 => rows_block::<R, 3>(x, n_in, w, b, out, stride, c0, relu),
+        4 => rows_block::<R, 4>(x, n_in, w, b, out, stride, c0, relu),
+        5 => rows_block::<R, 5>(x, n_in, w, b, out, stride, c0, relu),
+        6 => rows_block::<R, 6>(x, n_in, w, b, out, stride, c0, relu),
+        7 => rows_block::<R, 7>(x, n_in, w, b, out, stride, c0, relu),
+        _ => {
+            while c0 < n_out {
+                rows_block::<R, 1>(x, n_in, w, b, out, stride, c0, relu);
+                c0 += 1;
+            }
+        }
+    }
+}
+
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn rows_block<const R: usize, const C: usize>(
+    x: &[f32],
+    n_in: usize,
+    w: &[f32],
+    b: &[f32],
+    out: &mut [f32],
+    stride: usize,
+    c0: usize,
+    relu: bool,
+) {
+    let n_out = b.len();
+    if R == 0 || c0 + C > n_out || x.len() < (R - 1) * stride + n_in {
+        return;
+    }
+    let xr: [&[f32]; R] = core::array::from_fn(|r| &x[r * stride..r * stride + n_in]);
+    let mut acc = [[0.0f32; C]; R];
+    for a in acc.iter_mut() {
+        a.copy_from_slice(&b[c0..c0 + C]);
+    }
+    for j in 0..n_in {
+        let row: &[f32; C] = match w[j * n_out + c0..j * n_out + c0 + C].try_into() {
+            Ok(r) => r,
+            Err(_) => return,
+        };
+        for r in 0..R {
+            let xj = xr[r][j];
+            for k in 0..C {
+                acc[r][k] += xj * row[k];
+            }
+        }
+    }
+    for (r, a) in acc.iter_mut().enumerate() {
+        if relu {
+            // `a < 0` is false for NaN, so NaN propagates instead of being
+            // silently mapped to zero.
+            for v in a.iter_mut() {
+                if *v < 0.0 {
+                    *v = 0.0;
+                }
+            }
+        }
+        out[r * stride + c0..r * stride + c0 + C].copy_from_slice(a);
+    }
+}
+
+/// `R` rows of [`walk`] on a runtime shape: row `r`'s normalised input is
+/// `b[r * stride..][..inputs]`, `a` and `b` hold at least `R * stride`
+/// floats (`stride` at least the widest layer), and `out[r]` receives row
+/// `r`'s output, with the bits of [`walk`].
+#[inline(always)]
+pub(crate) fn walk_rows<const R: usize, const C: usize>(
+    shape: &MlpShape,
+    params: &[f32],
+    a: &mut [f32],
+    b: &mut [f32],
+    stride: usize,
+    output_scale: f32,
+    out: &mut [f32; R],
+) {
+    let n_in = shape.inputs();
+    let hidden = shape.hidden();
+    let mut offset = 0;
+    let mut fan_in = n_in;
+    for (l, &fan_out) in hidden.iter().enumerate() {
+        let w = &params[offset..offset + fan_in * fan_out];
+        let bias = &params[offset + fan_in * fan_out..offset + fan_in * fan_out + fan_out];
+        // Layer 0 reads b and writes a, layer 1 reads a and writes b, ...
+        if l % 2 == 0 {
+            dense_rows::<R, C>(b, fan_in, w, bias, a, stride, true);
+        } else {
+            dense_rows::<R, C>(a, fan_in, w, bias, b, stride, true);
+        }
+        offset += fan_in * fan_out + fan_out;
+        fan_in = fan_out;
+    }
+    let h: &[f32] = if hidden.len() % 2 == 1 { a } else { b };
+    let wo = &params[offset..offset + fan_in];
+    let bo = params[offset + fan_in];
+    for (r, o) in out.iter_mut().enumerate() {
+        *o = output_scale * dot_out(&h[r * stride..r * stride + fan_in], wo, bo);
+    }
+}
+
 /// `b + w · x` with the documented eight-way partial sums.
 #[inline(always)]
 pub(crate) fn dot_out(x: &[f32], w: &[f32], b: f32) -> f32 {

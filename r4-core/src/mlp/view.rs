@@ -1,7 +1,7 @@
 //! A runtime-shaped MLP over borrowed slices.
 
 use super::MlpShape;
-use super::kernels::{normalize, walk, with_scratch};
+use super::kernels::{normalize, walk, walk_rows, with_scratch};
 use crate::error::MlpError;
 
 /// A runtime-shaped MLP over borrowed slices (no copy, no allocation).
@@ -111,6 +111,76 @@ impl<'a> MlpView<'a> {
     pub fn forward(&self, x: &[f32]) -> Result<f32, MlpError> {
         check_len("input", self.shape.inputs(), x.len())?;
         with_scratch(self.shape.widest(), |a, b| self.forward_parts(x, &[], a, b))
+    }
+
+    /// `R` rows at once, each split like [`Self::forward_parts`]: `head` holds
+    /// `R` rows of its width and `tail` `R` rows of the rest of the input;
+    /// `a` and `b` at least `R ×` [`MlpShape::widest`] floats each. `out[r]`
+    /// receives row `r`'s output with the bits of `forward_parts` on that
+    /// row: every weight loaded serves all `R` rows, and each output sums in
+    /// the same order. `C` is the number of outputs kept in registers per
+    /// row (a tuning choice that never changes the result).
+    ///
+    /// ```
+    /// use r4_core::mlp::{MlpShape, MlpView};
+    /// let shape = MlpShape::new(3, &[5])?;
+    /// let params: Vec<f32> = (0..shape.param_count()).map(|i| (i as f32 * 0.37).sin()).collect();
+    /// let (mean, inv_std) = ([0.0; 3], [1.0; 3]);
+    /// let net = MlpView::new(shape, &params, &mean, &inv_std, 1.0)?;
+    /// let rows = [0.1f32, 0.2, 0.3, -1.0, 0.5, 2.0];
+    /// let (mut a, mut b) = ([0.0f32; 10], [0.0f32; 10]);
+    /// let mut out = [0.0f32; 2];
+    /// net.forward_rows::<2, 8>(&rows, &[], &mut a, &mut b, &mut out)?;
+    /// assert_eq!(out[1].to_bits(), net.forward(&rows[3..])?.to_bits());
+    /// # Ok::<(), r4_core::MlpError>(())
+    /// ```
+    #[inline(always)]
+    pub fn forward_rows<const R: usize, const C: usize>(
+        &self,
+        head: &[f32],
+        tail: &[f32],
+        a: &mut [f32],
+        b: &mut [f32],
+        out: &mut [f32; R],
+    ) -> Result<(), MlpError> {
+        let n_in = self.shape.inputs();
+        check_len("input", R * n_in, head.len() + tail.len())?;
+        if head.len() % R.max(1) != 0 {
+            return Err(MlpError::LengthMismatch {
+                what: "input rows",
+                expected: R * (head.len() / R.max(1)),
+                found: head.len(),
+            });
+        }
+        let (nh, nt) = (head.len() / R.max(1), tail.len() / R.max(1));
+        let need = R * self.shape.widest();
+        check_len("scratch", need, a.len().min(b.len()).min(need))?;
+        let stride = self.shape.widest();
+        for r in 0..R {
+            let row = &mut b[r * stride..r * stride + n_in];
+            normalize(
+                &head[r * nh..(r + 1) * nh],
+                &self.mean[..nh],
+                &self.inv_std[..nh],
+                &mut row[..nh],
+            );
+            normalize(
+                &tail[r * nt..(r + 1) * nt],
+                &self.mean[nh..],
+                &self.inv_std[nh..],
+                &mut row[nh..],
+            );
+        }
+        walk_rows::<R, C>(
+            &self.shape,
+            self.params,
+            a,
+            b,
+            stride,
+            self.output_scale,
+            out,
+        );
+        Ok(())
     }
 
     /// Evaluates the model on the input `[head, tail]` (say observation and

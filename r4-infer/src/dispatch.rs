@@ -1,0 +1,198 @@
+//! Run-time choice of the vector unit (feature `std`): the reward paths are
+//! compiled once per instruction set, and [`Isa::best`] (detected once per
+//! process, then one relaxed atomic load) picks the widest this CPU has.
+//!
+//! Every build computes the same bits: the kernels sum each output in a
+//! fixed order, and Rust never contracts `a * b + c` into a fused
+//! multiply-add, so AVX2 and AVX-512 only change how many lanes and rows are
+//! in flight (tests check every build against the portable one). Without
+//! `std` the portable build runs, vectorised for whatever features the
+//! target enables at compile time.
+//!
+//! This module holds the crate's only `unsafe`: the calls into the
+//! `#[target_feature]` builds, each made after checking that the CPU has
+//! the feature.
+#![allow(unsafe_code)]
+
+use core::sync::atomic::{AtomicU8, Ordering};
+
+use crate::error::InferError;
+use crate::model::Model;
+
+/// A build of the reward kernels.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Isa {
+    /// The target's baseline (SSE2 on x86-64, NEON on aarch64).
+    Baseline,
+    /// AVX2 (x86-64).
+    Avx2,
+    /// AVX-512F (x86-64).
+    Avx512,
+}
+
+/// Every build, narrowest first.
+pub const ALL: [Isa; 3] = [Isa::Baseline, Isa::Avx2, Isa::Avx512];
+
+static BEST: AtomicU8 = AtomicU8::new(0);
+
+impl Isa {
+    /// Whether this CPU can run the build.
+    ///
+    /// ```
+    /// use r4_infer::dispatch::Isa;
+    /// assert!(Isa::Baseline.available());
+    /// assert!(Isa::best().available());
+    /// ```
+    pub fn available(self) -> bool {
+        match self {
+            Self::Baseline => true,
+            #[cfg(target_arch = "x86_64")]
+            Self::Avx2 => std::arch::is_x86_feature_detected!("avx2"),
+            #[cfg(target_arch = "x86_64")]
+            Self::Avx512 => std::arch::is_x86_feature_detected!("avx512f"),
+            #[cfg(not(target_arch = "x86_64"))]
+            _ => false,
+        }
+    }
+
+    /// The widest build this CPU runs (detected on the first call).
+    #[inline]
+    pub fn best() -> Self {
+        match BEST.load(Ordering::Relaxed) {
+            1 => Self::Baseline,
+            2 => Self::Avx2,
+            3 => Self::Avx512,
+            _ => {
+                let best = [Self::Avx512, Self::Avx2]
+                    .into_iter()
+                    .find(|i| i.available())
+                    .unwrap_or(Self::Baseline);
+                BEST.store(best as u8 + 1, Ordering::Relaxed);
+                best
+            }
+        }
+    }
+}
+
+// Each build is a `#[target_feature]` function per scratch size `W` (the
+// scratch lives in its frame, so the stack a call takes follows the model's
+// width, as in the portable path), with its register blocking: `C` outputs
+// per block, `R` rows per block (the result never depends on them; chosen
+// with `examples/kernel_timing.rs`).
+
+/// The scratch size `W` for `need` floats: the next power of two from 64, at
+/// most `MAX_WIDTH`.
+macro_rules! sized {
+    ($need:expr, $f:ident, $($arg:expr),*) => {{
+        match $need {
+            0..=64 => $f::<64>($($arg),*),
+            65..=128 => $f::<128>($($arg),*),
+            129..=256 => $f::<256>($($arg),*),
+            257..=512 => $f::<512>($($arg),*),
+            _ => $f::<{ r4_core::mlp::MAX_WIDTH }>($($arg),*),
+        }
+    }};
+}
+
+macro_rules! builds {
+    ($reward:ident, $batch:ident, $feature:literal, $c1:literal, $rows:literal, $c:literal) => {
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = $feature)]
+        #[inline(never)]
+        fn $reward<const W: usize>(
+            m: &Model<'_>,
+            obs: &[f32],
+            act: &[f32],
+        ) -> Result<f32, InferError> {
+            let (mut a, mut b) = ([0.0f32; W], [0.0f32; W]);
+            m.reward_in::<$c1>(obs, act, &mut a, &mut b)
+        }
+
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = $feature)]
+        #[inline(never)]
+        fn $batch<const W: usize>(
+            m: &Model<'_>,
+            obs: &[f32],
+            act: &[f32],
+            out: &mut [f32],
+        ) -> Result<(), InferError> {
+            let (mut a, mut b) = ([0.0f32; W], [0.0f32; W]);
+            m.reward_batch_in::<$rows, $c>(obs, act, out, &mut a, &mut b)
+        }
+    };
+}
+
+builds!(reward_avx2, batch_avx2, "avx2", 32, 4, 8);
+builds!(reward_avx512, batch_avx512, "avx512f", 96, 4, 48);
+
+#[inline(never)]
+fn reward_baseline<const W: usize>(
+    m: &Model<'_>,
+    obs: &[f32],
+    act: &[f32],
+) -> Result<f32, InferError> {
+    let (mut a, mut b) = ([0.0f32; W], [0.0f32; W]);
+    m.reward_in::<32>(obs, act, &mut a, &mut b)
+}
+
+#[inline(never)]
+fn batch_baseline<const W: usize>(
+    m: &Model<'_>,
+    obs: &[f32],
+    act: &[f32],
+    out: &mut [f32],
+) -> Result<(), InferError> {
+    let (mut a, mut b) = ([0.0f32; W], [0.0f32; W]);
+    m.reward_batch_in::<2, 16>(obs, act, out, &mut a, &mut b)
+}
+
+/// Whether `isa` may run: it is the detected best (the common case, one
+/// atomic load), or the CPU reports it.
+#[inline]
+fn runs(isa: Isa) -> bool {
+    isa == Isa::best() || isa.available()
+}
+
+/// [`Model::reward`] with the given build (the baseline where this CPU
+/// cannot run it).
+#[inline]
+pub fn reward(isa: Isa, m: &Model<'_>, obs: &[f32], act: &[f32]) -> Result<f32, InferError> {
+    #[cfg(target_arch = "x86_64")]
+    if isa != Isa::Baseline && runs(isa) {
+        let w = m.shape().widest();
+        return match isa {
+            // SAFETY: the CPU supports AVX-512F (`runs`).
+            Isa::Avx512 => unsafe { sized!(w, reward_avx512, m, obs, act) },
+            // SAFETY: the CPU supports AVX2 (`runs`).
+            _ => unsafe { sized!(w, reward_avx2, m, obs, act) },
+        };
+    }
+    let _ = isa;
+    sized!(m.shape().widest(), reward_baseline, m, obs, act)
+}
+
+/// [`Model::reward_batch`] with the given build (the baseline where this
+/// CPU cannot run it).
+#[inline]
+pub fn reward_batch(
+    isa: Isa,
+    m: &Model<'_>,
+    obs: &[f32],
+    act: &[f32],
+    out: &mut [f32],
+) -> Result<(), InferError> {
+    #[cfg(target_arch = "x86_64")]
+    if isa != Isa::Baseline && runs(isa) {
+        // Room for 4 rows of the widest layer where that fits.
+        let w = 4 * m.shape().widest();
+        return match isa {
+            // SAFETY: the CPU supports AVX-512F (`runs`).
+            Isa::Avx512 => unsafe { sized!(w, batch_avx512, m, obs, act, out) },
+            // SAFETY: the CPU supports AVX2 (`runs`).
+            _ => unsafe { sized!(w, batch_avx2, m, obs, act, out) },
+        };
+    }
+    let _ = isa;
+    sized!(2 * m.shape().widest(), batch_baseline, m, obs, act, out)
+}

@@ -1,0 +1,116 @@
+//! Every build of the reward kernels (baseline, AVX2, AVX-512 where the CPU
+//! has them) gives the bits of r4-core's single-row reference walk
+//! (`MlpView::forward`), for every block remainder (1..=9 rows, blocks of 4)
+//! and for layer widths that are not multiples of any vector length, wide
+//! enough to take the 2-row and 1-row block paths.
+#![cfg(feature = "std")]
+
+use r4_infer::dispatch::{ALL, Isa, reward, reward_batch};
+use r4_infer::{ModelParts, ModelSpec, OwnedModel, encode};
+
+fn lcg(s: &mut u32) -> f32 {
+    *s = s.wrapping_mul(1664525).wrapping_add(1013904223);
+    (*s >> 8) as f32 / (1u32 << 24) as f32 - 0.5
+}
+
+fn model(obs: u32, act: u32, hidden: &[u32], members: u32, seed: u32) -> Vec<u8> {
+    let mut spec = ModelSpec::new(obs, act, act > 0, hidden).unwrap();
+    spec.members = members;
+    spec.output_scale = 1.7;
+    spec.output_shift = 0.25;
+    let d = spec.input_dim();
+    let p = spec.params_per_member().unwrap() * members as usize;
+    let mut s = seed;
+    let params: Vec<f32> = (0..p).map(|_| lcg(&mut s) * 0.6).collect();
+    let mean: Vec<f32> = (0..d).map(|_| lcg(&mut s)).collect();
+    let inv: Vec<f32> = (0..d).map(|_| 1.0 + lcg(&mut s)).collect();
+    encode(&ModelParts {
+        spec,
+        input_mean: &mean,
+        input_inv_std: &inv,
+        params: &params,
+    })
+    .unwrap()
+}
+
+/// The reference: each member's `MlpView::forward` on the concatenated
+/// input, summed in member order, as `Model::reward` documents.
+fn reference(m: &r4_infer::Model<'_>, obs: &[f32], act: &[f32]) -> f32 {
+    let x: Vec<f32> = obs.iter().chain(act).copied().collect();
+    let k = m.members();
+    let mut sum = 0.0f32;
+    for i in 0..k {
+        sum += m.member(i).unwrap().forward(&x).unwrap();
+    }
+    (if k == 1 { sum } else { sum / k as f32 }) + m.spec().output_shift
+}
+
+#[test]
+fn every_build_every_remainder_every_width_is_bit_identical() {
+    let shapes: &[(u32, u32, &[u32], u32)] = &[
+        (12, 2, &[100, 100], 1),
+        (10, 2, &[7], 3),
+        (5, 0, &[13, 9, 31], 2),
+        (3, 1, &[], 2),
+        (17, 4, &[257], 1),
+        (9, 3, &[600, 33], 1),
+    ];
+    let builds: Vec<Isa> = ALL.into_iter().filter(|i| i.available()).collect();
+    eprintln!("builds on this CPU: {builds:?}");
+    for (si, &(od, ad, hidden, members)) in shapes.iter().enumerate() {
+        let bytes = model(od, ad, hidden, members, 11 + si as u32);
+        let owned = OwnedModel::from_bytes(&bytes).unwrap();
+        let m = owned.model();
+        let (od, ad) = (od as usize, m.act_dim());
+        let mut s = 99u32 + si as u32;
+        for rows in 1..=9usize {
+            let obs: Vec<f32> = (0..rows * od).map(|_| 3.0 * lcg(&mut s)).collect();
+            let act: Vec<f32> = (0..rows * ad).map(|_| 3.0 * lcg(&mut s)).collect();
+            let want: Vec<u32> = (0..rows)
+                .map(|r| {
+                    reference(&m, &obs[r * od..(r + 1) * od], &act[r * ad..(r + 1) * ad]).to_bits()
+                })
+                .collect();
+            for &isa in &builds {
+                let mut out = vec![0.0f32; rows];
+                reward_batch(isa, &m, &obs, &act, &mut out).unwrap();
+                let got: Vec<u32> = out.iter().map(|v| v.to_bits()).collect();
+                assert_eq!(got, want, "{isa:?} batch, shape {si}, {rows} rows");
+                for r in 0..rows {
+                    let one = reward(
+                        isa,
+                        &m,
+                        &obs[r * od..(r + 1) * od],
+                        &act[r * ad..(r + 1) * ad],
+                    )
+                    .unwrap();
+                    assert_eq!(
+                        one.to_bits(),
+                        want[r],
+                        "{isa:?} single, shape {si}, row {r}"
+                    );
+                }
+            }
+            // The public entry points (dispatched) agree too.
+            let mut out = vec![0.0f32; rows];
+            m.reward_batch(&obs, &act, &mut out).unwrap();
+            assert_eq!(out.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), want);
+        }
+    }
+}
+
+#[test]
+fn a_build_the_cpu_lacks_falls_back_to_the_baseline() {
+    let bytes = model(4, 1, &[8], 1, 3);
+    let owned = OwnedModel::from_bytes(&bytes).unwrap();
+    let m = owned.model();
+    let (obs, act) = ([0.1f32, 0.2, 0.3, 0.4], [0.5f32]);
+    let base = reward(Isa::Baseline, &m, &obs, &act).unwrap();
+    for isa in ALL {
+        assert_eq!(
+            reward(isa, &m, &obs, &act).unwrap().to_bits(),
+            base.to_bits()
+        );
+    }
+    assert!(Isa::best().available());
+}
