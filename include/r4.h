@@ -163,6 +163,35 @@ enum r4_status r4_reward_batch(const struct r4_model *model,
                                size_t rows,
                                float *out);
 
+// Like `r4_reward_batch` on the host's fastest arithmetic: fused
+// multiply-adds where the CPU has them (AVX-512 or AVX2 with FMA), so the
+// rewards differ from `r4_reward`'s in the last bits (within 1e-5 of
+// max(1, |r|), see the README). For host-side relabelling where
+// bit-identity with the device does not matter. Real-time safe.
+//
+// # Safety
+// As for `r4_reward_batch`.
+enum r4_status r4_reward_batch_fast(const struct r4_model *model,
+                                    const float *obs,
+                                    const float *act,
+                                    size_t rows,
+                                    float *out);
+
+// `r4_reward_batch` (or, with `fast` non-zero, `r4_reward_batch_fast`) on
+// `threads` threads (0: every core): the rows are split into contiguous
+// parts, one per thread, so the rewards do not depend on the thread count.
+// Starts threads: not for a real-time loop.
+//
+// # Safety
+// As for `r4_reward_batch`.
+enum r4_status r4_reward_batch_mt(const struct r4_model *model,
+                                  const float *obs,
+                                  const float *act,
+                                  size_t rows,
+                                  float *out,
+                                  size_t threads,
+                                  int32_t fast);
+
 // Ensemble mean and standard deviation (epistemic uncertainty) for one
 // (observation, action). Outputs are written only on success.
 //

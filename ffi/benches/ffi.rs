@@ -73,7 +73,23 @@ fn bench(c: &mut Criterion) {
             })
         },
     );
-    for isa in [r4::batch::Isa::Avx512, r4::batch::Isa::Baseline] {
+    g.bench_function("r4_reward_batch_fast (FMA)", |b| {
+        // SAFETY: live model, arrays of the stated sizes.
+        b.iter(|| unsafe {
+            r4_reward_batch_fast(m, obs.as_ptr(), act.as_ptr(), rows, out.as_mut_ptr())
+        })
+    });
+    g.bench_function("r4_reward_batch_mt (2 threads)", |b| {
+        // SAFETY: live model, arrays of the stated sizes.
+        b.iter(|| unsafe {
+            r4_reward_batch_mt(m, obs.as_ptr(), act.as_ptr(), rows, out.as_mut_ptr(), 2, 0)
+        })
+    });
+    for isa in [
+        r4::batch::Isa::Avx512,
+        r4::batch::Isa::Avx2,
+        r4::batch::Isa::Baseline,
+    ] {
         g.bench_function(format!("{isa:?} build"), |b| {
             b.iter(|| r4::batch::rewards_with(isa, &model, &obs, &act, &mut out).unwrap())
         });

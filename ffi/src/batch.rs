@@ -73,3 +73,124 @@ pub unsafe extern "C" fn r4_reward_batch(
         Ok(rewards(&m, o, a, dst)?)
     })
 }
+
+/// Like `r4_reward_batch` on the host's fastest arithmetic: fused
+/// multiply-adds where the CPU has them (AVX-512 or AVX2 with FMA), so the
+/// rewards differ from `r4_reward`'s in the last bits (within 1e-5 of
+/// max(1, |r|), see the README). For host-side relabelling where
+/// bit-identity with the device does not matter. Real-time safe.
+///
+/// # Safety
+/// As for `r4_reward_batch`.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn r4_reward_batch_fast(
+    model: *const r4_model,
+    obs: *const f32,
+    act: *const f32,
+    rows: usize,
+    out: *mut f32,
+) -> r4_status {
+    // SAFETY: per the contract, forwarded unchanged.
+    unsafe { batch_entry(model, obs, act, rows, out, 1, true) }
+}
+
+/// `r4_reward_batch` (or, with `fast` non-zero, `r4_reward_batch_fast`) on
+/// `threads` threads (0: every core): the rows are split into contiguous
+/// parts, one per thread, so the rewards do not depend on the thread count.
+/// Starts threads: not for a real-time loop.
+///
+/// # Safety
+/// As for `r4_reward_batch`.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn r4_reward_batch_mt(
+    model: *const r4_model,
+    obs: *const f32,
+    act: *const f32,
+    rows: usize,
+    out: *mut f32,
+    threads: usize,
+    fast: i32,
+) -> r4_status {
+    // SAFETY: per the contract, forwarded unchanged.
+    unsafe { batch_entry(model, obs, act, rows, out, threads, fast != 0) }
+}
+
+/// Rows of a batch per thread below which one thread does it all.
+const ROWS_PER_THREAD: usize = 4096;
+
+/// The checks of `r4_reward_batch`, then the rows on `threads` threads.
+///
+/// # Safety
+/// As for `r4_reward_batch`.
+unsafe fn batch_entry(
+    model: *const r4_model,
+    obs: *const f32,
+    act: *const f32,
+    rows: usize,
+    out: *mut f32,
+    threads: usize,
+    fast: bool,
+) -> r4_status {
+    guard(|| {
+        // SAFETY: per the contract.
+        let m = unsafe { model_ref(model) }?.model();
+        let (no, na) = (
+            count::<f32>(rows, m.obs_dim())?,
+            count::<f32>(rows, m.act_dim())?,
+        );
+        count::<f32>(rows, 1)?;
+        non_null([out.is_null() && rows > 0])?;
+        // SAFETY: the caller guarantees the stated sizes.
+        let (o, a) = unsafe { (slice(obs, no)?, slice(act, na)?) };
+        if rows == 0 {
+            return Ok(());
+        }
+        if o.iter().chain(a).any(|v| !v.is_finite()) {
+            return Err(R4_NON_FINITE_INPUT);
+        }
+        // SAFETY: `out` is non-null with room for `rows` floats per the
+        // contract, and `rows` floats span at most isize::MAX bytes (checked).
+        let dst = unsafe { std::slice::from_raw_parts_mut(out, rows) };
+        let run = |o: &[f32], a: &[f32], d: &mut [f32]| {
+            if fast {
+                m.reward_batch_fast(o, a, d)
+            } else {
+                rewards(&m, o, a, d)
+            }
+        };
+        let threads = if threads == 0 {
+            std::thread::available_parallelism().map_or(1, |n| n.get())
+        } else {
+            threads
+        }
+        .clamp(1, rows.div_ceil(ROWS_PER_THREAD).max(1));
+        if threads == 1 {
+            return Ok(run(o, a, dst)?);
+        }
+        let (od, ad) = (m.obs_dim(), m.act_dim());
+        let chunk = rows.div_ceil(threads);
+        let results: Vec<Result<(), InferError>> = std::thread::scope(|s| {
+            let handles: Vec<_> = dst
+                .chunks_mut(chunk)
+                .enumerate()
+                .map(|(i, d)| {
+                    let (r0, n) = (i * chunk, d.len());
+                    let (oc, ac) = (&o[r0 * od..(r0 + n) * od], &a[r0 * ad..(r0 + n) * ad]);
+                    let run = &run;
+                    s.spawn(move || run(oc, ac, d))
+                })
+                .collect();
+            handles
+                .into_iter()
+                .map(|h| {
+                    h.join()
+                        .unwrap_or(Err(InferError::Malformed("worker panicked")))
+                })
+                .collect()
+        });
+        for r in results {
+            r?;
+        }
+        Ok(())
+    })
+}

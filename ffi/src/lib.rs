@@ -54,7 +54,7 @@ mod reward;
 mod status;
 mod storage;
 
-pub use batch::r4_reward_batch;
+pub use batch::{r4_reward_batch, r4_reward_batch_fast, r4_reward_batch_mt};
 pub use reward::{r4_return, r4_reward, r4_reward_ensemble};
 pub use status::{r4_status, r4_status_message, r4_version};
 pub use storage::{

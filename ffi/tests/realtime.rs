@@ -223,3 +223,93 @@ fn concurrent_rewards_on_one_model() {
     // SAFETY: model from r4_model_from_bytes.
     unsafe { r4_model_free(m) };
 }
+
+#[test]
+fn threaded_batches_give_the_single_thread_bits_and_fast_stays_within_its_bound() {
+    for members in [2u32] {
+        let bytes = model_bytes(members);
+        let mut m: *mut r4_model = std::ptr::null_mut();
+        // SAFETY: valid bytes and out-pointer.
+        assert_eq!(
+            unsafe { r4_model_from_bytes(bytes.as_ptr(), bytes.len(), &mut m) },
+            r4_status::R4_OK
+        );
+        // Enough rows for up to 4 threads of 4096 rows, and a ragged last part.
+        let rows = 12_301;
+        let (obs, act) = inputs(rows);
+        let mut one = vec![0.0f32; rows];
+        // SAFETY: live model, arrays of the stated sizes.
+        let st = unsafe { r4_reward_batch(m, obs.as_ptr(), act.as_ptr(), rows, one.as_mut_ptr()) };
+        assert_eq!(st, r4_status::R4_OK);
+        for threads in [0usize, 1, 3, 7] {
+            let mut out = vec![0.0f32; rows];
+            // SAFETY: as above.
+            let st = unsafe {
+                r4_reward_batch_mt(
+                    m,
+                    obs.as_ptr(),
+                    act.as_ptr(),
+                    rows,
+                    out.as_mut_ptr(),
+                    threads,
+                    0,
+                )
+            };
+            assert_eq!(st, r4_status::R4_OK);
+            assert!(
+                out.iter()
+                    .zip(&one)
+                    .all(|(a, b)| a.to_bits() == b.to_bits()),
+                "{threads} threads"
+            );
+        }
+        let mut fast = vec![0.0f32; rows];
+        // SAFETY: as above.
+        let st =
+            unsafe { r4_reward_batch_fast(m, obs.as_ptr(), act.as_ptr(), rows, fast.as_mut_ptr()) };
+        assert_eq!(st, r4_status::R4_OK);
+        let worst = fast
+            .iter()
+            .zip(&one)
+            .map(|(a, b)| (a - b).abs() / b.abs().max(1.0))
+            .fold(0.0f32, f32::max);
+        assert!(worst <= 1e-5, "fast path deviates by {worst}");
+        let mut fast_mt = vec![0.0f32; rows];
+        // SAFETY: as above.
+        let st = unsafe {
+            r4_reward_batch_mt(
+                m,
+                obs.as_ptr(),
+                act.as_ptr(),
+                rows,
+                fast_mt.as_mut_ptr(),
+                2,
+                1,
+            )
+        };
+        assert_eq!(st, r4_status::R4_OK);
+        assert!(
+            fast_mt
+                .iter()
+                .zip(&fast)
+                .all(|(a, b)| a.to_bits() == b.to_bits())
+        );
+        // Refusals: NaN input leaves `out` alone; a null output is refused.
+        let mut bad = obs.clone();
+        bad[77] = f32::NAN;
+        let mut out = vec![7.0f32; rows];
+        // SAFETY: as above.
+        let st = unsafe {
+            r4_reward_batch_mt(m, bad.as_ptr(), act.as_ptr(), rows, out.as_mut_ptr(), 2, 1)
+        };
+        assert_eq!(st, r4_status::R4_NON_FINITE_INPUT);
+        assert!(out.iter().all(|&v| v == 7.0));
+        // SAFETY: a null output with rows > 0 must be refused, not written.
+        let st = unsafe {
+            r4_reward_batch_fast(m, obs.as_ptr(), act.as_ptr(), rows, std::ptr::null_mut())
+        };
+        assert_eq!(st, r4_status::R4_NULL_POINTER);
+        // SAFETY: model from r4_model_from_bytes.
+        unsafe { r4_model_free(m) };
+    }
+}

@@ -49,7 +49,12 @@ class Model:
         output_scale, output_shift, soft_rank, eps, zscore, steps, batch, lr, l2, seed,
         trajectories."""
     def reward(
-        self, obs: _Floats, act: Optional[_Floats] = None, lengths: Optional[_Ints] = None
+        self,
+        obs: _Floats,
+        act: Optional[_Floats] = None,
+        lengths: Optional[_Ints] = None,
+        fast: bool = False,
+        threads: Optional[int] = None,
     ) -> Union[np.float32, npt.NDArray[np.float32]]:
         """Per-step rewards: obs [D], [N, D] or [N, H, D] gives float32 of shape [], [N] or
         [N, H]; act matches obs with the action size last (ignored by state-only models).

@@ -56,8 +56,21 @@ fn par_rows<T: Send>(
     out: &mut [T],
     f: impl Fn(usize, &mut [T]) -> Result<(), InferError> + Sync,
 ) -> Result<(), InferError> {
+    par_rows_on(out, 0, f)
+}
+
+/// [`par_rows`] on `threads` threads (0: all cores).
+fn par_rows_on<T: Send>(
+    out: &mut [T],
+    threads: usize,
+    f: impl Fn(usize, &mut [T]) -> Result<(), InferError> + Sync,
+) -> Result<(), InferError> {
     let rows = out.len();
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let threads = if threads == 0 {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    } else {
+        threads
+    };
     if rows < PARALLEL_ROWS || threads == 1 {
         return f(0, out);
     }
@@ -289,13 +302,20 @@ impl Model {
     /// matches `obs` with the action size last (ignored by state-only
     /// models). With `lengths` (for `[N, H, D]`), steps past each length are
     /// 0 and are not read.
-    #[pyo3(signature = (obs, act=None, lengths=None))]
+    ///
+    /// Batches run on all cores (`threads` sets how many; the result does
+    /// not depend on it). `fast=True` uses fused multiply-adds where the CPU
+    /// has them: faster for relabelling on the host, not bit-identical to
+    /// the device path (within 1e-5 of max(1, |r|)).
+    #[pyo3(signature = (obs, act=None, lengths=None, fast=false, threads=None))]
     fn reward<'py>(
         &self,
         py: Python<'py>,
         obs: &Bound<'py, PyAny>,
         act: Option<&Bound<'py, PyAny>>,
         lengths: Option<&Bound<'py, PyAny>>,
+        fast: bool,
+        threads: Option<usize>,
     ) -> PyResult<Bound<'py, PyAny>> {
         let obs = Input::extract(obs, "obs")?;
         let act = act
@@ -314,15 +334,17 @@ impl Model {
         let mut out = vec![0.0f32; r.rows];
         let (od, ad) = (self.obs_dim(), r.act.len() / r.rows.max(1));
         py.detach(|| {
-            par_rows(&mut out, |start, chunk| {
+            par_rows_on(&mut out, threads.unwrap_or(0), |start, chunk| {
                 let n = chunk.len();
-                ffi::batch::rewards_with(
-                    ffi::batch::Isa::best(),
-                    &m,
+                let (o, a) = (
                     &r.obs[start * od..(start + n) * od],
                     &r.act[start * ad..(start + n) * ad],
-                    chunk,
-                )
+                );
+                if fast {
+                    m.reward_batch_fast(o, a, chunk)
+                } else {
+                    ffi::batch::rewards_with(ffi::batch::Isa::best(), &m, o, a, chunk)
+                }
             })
         })
         .py()?;

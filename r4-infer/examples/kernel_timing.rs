@@ -7,7 +7,7 @@
 use std::hint::black_box;
 use std::time::Instant;
 
-use r4_infer::dispatch::{ALL, reward, reward_batch};
+use r4_infer::dispatch::{ALL, reward, reward_batch, reward_batch_fast};
 use r4_infer::{ModelParts, ModelSpec, OwnedModel, encode};
 
 fn main() {
@@ -37,6 +37,23 @@ fn main() {
     let obs: Vec<f32> = (0..rows * 10).map(|_| next()).collect();
     let act: Vec<f32> = (0..rows * 2).map(|_| next()).collect();
     let mut out = vec![0.0f32; rows];
+    let mut exact = vec![0.0f32; rows];
+    reward_batch(r4_infer::dispatch::Isa::best(), &m, &obs, &act, &mut exact).unwrap();
+    let mut best = f64::INFINITY;
+    for _ in 0..5 {
+        let t = Instant::now();
+        reward_batch_fast(&m, &obs, &act, &mut out).unwrap();
+        best = best.min(t.elapsed().as_secs_f64());
+    }
+    let dev = out
+        .iter()
+        .zip(&exact)
+        .map(|(a, b)| (a - b).abs() / b.abs().max(1.0))
+        .fold(0.0f32, f32::max);
+    println!(
+        "fast (FMA): batch of {rows} rows {best:.3} s ({:.1} GFLOP/s); largest deviation from exact {dev:.2e} of max(1, |r|)",
+        flops * rows as f64 / best / 1e9
+    );
     for isa in ALL.into_iter().filter(|i| i.available()) {
         let mut best = f64::INFINITY;
         for _ in 0..5 {

@@ -118,7 +118,7 @@ macro_rules! builds {
             out: &mut [f32],
         ) -> Result<(), InferError> {
             let (mut a, mut b) = ([0.0f32; W], [0.0f32; W]);
-            m.reward_batch_in::<$rows, $c>(obs, act, out, &mut a, &mut b)
+            m.reward_batch_in::<r4_core::mlp::Exact, $rows, $c>(obs, act, out, &mut a, &mut b)
         }
     };
 }
@@ -144,7 +144,7 @@ fn batch_baseline<const W: usize>(
     out: &mut [f32],
 ) -> Result<(), InferError> {
     let (mut a, mut b) = ([0.0f32; W], [0.0f32; W]);
-    m.reward_batch_in::<2, 16>(obs, act, out, &mut a, &mut b)
+    m.reward_batch_in::<r4_core::mlp::Exact, 2, 16>(obs, act, out, &mut a, &mut b)
 }
 
 /// Whether `isa` may run: it is the detected best (the common case, one
@@ -195,4 +195,76 @@ pub fn reward_batch(
     }
     let _ = isa;
     sized!(2 * m.shape().widest(), batch_baseline, m, obs, act, out)
+}
+
+/// `acc + x * w` in one rounding (`f32::mul_add`: one instruction in the
+/// FMA builds below).
+struct Fused;
+
+impl r4_core::mlp::MulAdd for Fused {
+    #[inline(always)]
+    fn mul_add(acc: f32, x: f32, w: f32) -> f32 {
+        x.mul_add(w, acc)
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,fma")]
+#[inline(never)]
+fn fast_avx512<const W: usize>(
+    m: &Model<'_>,
+    obs: &[f32],
+    act: &[f32],
+    out: &mut [f32],
+) -> Result<(), InferError> {
+    let (mut a, mut b) = ([0.0f32; W], [0.0f32; W]);
+    m.reward_batch_in::<Fused, 2, 96>(obs, act, out, &mut a, &mut b)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline(never)]
+fn fast_avx2<const W: usize>(
+    m: &Model<'_>,
+    obs: &[f32],
+    act: &[f32],
+    out: &mut [f32],
+) -> Result<(), InferError> {
+    let (mut a, mut b) = ([0.0f32; W], [0.0f32; W]);
+    m.reward_batch_in::<Fused, 4, 8>(obs, act, out, &mut a, &mut b)
+}
+
+/// Whether the fused path has a build for this CPU.
+pub fn fast_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("fma")
+            && (Isa::Avx512.available() || Isa::Avx2.available())
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// [`Model::reward_batch_fast`]: the fused multiply-add build for this CPU,
+/// or the exact path where there is none.
+pub fn reward_batch_fast(
+    m: &Model<'_>,
+    obs: &[f32],
+    act: &[f32],
+    out: &mut [f32],
+) -> Result<(), InferError> {
+    #[cfg(target_arch = "x86_64")]
+    if fast_available() {
+        let w = 4 * m.shape().widest();
+        return if Isa::Avx512.available() {
+            // SAFETY: the CPU supports AVX-512F and FMA (checked above).
+            unsafe { sized!(w, fast_avx512, m, obs, act, out) }
+        } else {
+            // SAFETY: the CPU supports AVX2 and FMA (checked above).
+            unsafe { sized!(w, fast_avx2, m, obs, act, out) }
+        };
+    }
+    reward_batch(Isa::best(), m, obs, act, out)
 }

@@ -280,6 +280,23 @@ impl<'s> Model<'s> {
         }
     }
 
+    /// Like [`Self::reward_batch`], on the host's fastest arithmetic: fused
+    /// multiply-adds where the CPU has them (AVX-512 or AVX2 with FMA), so
+    /// results differ from the exact path in the last bits (the largest
+    /// deviation measured on realistic inputs is documented in the README
+    /// and checked by a test: within 1e-5 of max(1, |reward|)). For
+    /// host-side relabelling where bit-identity with the device does not
+    /// matter; without FMA it is the exact path.
+    #[cfg(feature = "std")]
+    pub fn reward_batch_fast(
+        &self,
+        obs: &[f32],
+        act: &[f32],
+        out: &mut [f32],
+    ) -> Result<(), InferError> {
+        crate::dispatch::reward_batch_fast(self, obs, act, out)
+    }
+
     /// [`Self::reward_batch`] in the caller's build: blocks of up to `R`
     /// rows (fewer for wide layers, so the scratch stays within two buffers
     /// of `MAX_WIDTH` floats), `C` outputs per register block.
@@ -293,7 +310,7 @@ impl<'s> Model<'s> {
     ) -> Result<(), InferError> {
         let need = R * self.shape.widest();
         r4_core::mlp::with_scratch(need.min(r4_core::mlp::MAX_WIDTH), |a, b| {
-            self.reward_batch_in::<R, C>(obs, act, out, a, b)
+            self.reward_batch_in::<r4_core::mlp::Exact, R, C>(obs, act, out, a, b)
         })
     }
 
@@ -301,7 +318,7 @@ impl<'s> Model<'s> {
     /// [`MlpShape::widest`] floats): blocks of up to `R` rows (4 or 2, as
     /// many as the scratch holds), `C` outputs per register block.
     #[inline(always)]
-    pub(crate) fn reward_batch_in<const R: usize, const C: usize>(
+    pub(crate) fn reward_batch_in<M: r4_core::mlp::MulAdd, const R: usize, const C: usize>(
         &self,
         obs: &[f32],
         act: &[f32],
@@ -350,9 +367,9 @@ impl<'s> Model<'s> {
             let (so, sa) = (&obs[r * od..(r + n) * od], &act[r * ad..(r + n) * ad]);
             let o = &mut out[r..r + n];
             match n {
-                4 => self.rows_into::<4, C>(so, sa, a, b, o)?,
-                2 => self.rows_into::<2, C>(so, sa, a, b, o)?,
-                _ => self.rows_into::<1, C>(so, sa, a, b, o)?,
+                4 => self.rows_into::<M, 4, C>(so, sa, a, b, o)?,
+                2 => self.rows_into::<M, 2, C>(so, sa, a, b, o)?,
+                _ => self.rows_into::<M, 1, C>(so, sa, a, b, o)?,
             }
             r += n;
         }
@@ -361,7 +378,7 @@ impl<'s> Model<'s> {
 
     /// `N` rows: every member in order, summed per row, then the mean.
     #[inline(always)]
-    fn rows_into<const N: usize, const C: usize>(
+    fn rows_into<M: r4_core::mlp::MulAdd, const N: usize, const C: usize>(
         &self,
         obs: &[f32],
         act: &[f32],
@@ -374,7 +391,7 @@ impl<'s> Model<'s> {
         let mut one = [0.0f32; N];
         for m in 0..k {
             self.member(m)?
-                .forward_rows::<N, C>(obs, act, a, b, &mut one)?;
+                .forward_rows_with::<M, N, C>(obs, act, a, b, &mut one)?;
             for (s, v) in sum.iter_mut().zip(&one) {
                 *s += v;
             }

@@ -116,18 +116,24 @@ pub fn returns(model: &Model<'_>, ds: &Dataset, threads: usize) -> Result<Vec<f6
 /// Per-step rewards as an `[N, H]` row-major array (`H` = the data's
 /// horizon), zeros past each trajectory's length.
 pub fn relabel(model: &Model<'_>, ds: &Dataset, threads: usize) -> Result<Vec<f32>, EvalError> {
-    check_dims(model, ds)?;
+    relabel_with(model, ds, threads, false)
+}
+
+/// [`relabel`], on the fused multiply-add path when `fast`
+/// ([`Model::reward_batch_fast`]: not bit-identical to the device).
+pub fn relabel_with(
+    model: &Model<'_>,
+    ds: &Dataset,
+    threads: usize,
+    fast: bool,
+) -> Result<Vec<f32>, EvalError> {
+    let r = step_rewards_with(model, ds, threads, fast)?;
     let h = ds.horizon.max(1);
     let mut out = vec![0.0f32; ds.len() * h];
-    par_trajectories(ds.len(), h, &mut out, threads, |i, o| {
+    for i in 0..ds.len() {
         let (a, b) = (ds.offsets[i], ds.offsets[i + 1]);
-        // One batch call per trajectory: the same bits as the C ABI's r4_reward.
-        model.reward_batch(
-            &ds.obs[a * ds.obs_dim..b * ds.obs_dim],
-            traj_act(model, ds, a, b),
-            &mut o[..b - a],
-        )
-    })?;
+        out[i * h..i * h + (b - a)].copy_from_slice(&r[a..b]);
+    }
     Ok(out)
 }
 
@@ -138,6 +144,16 @@ pub fn step_rewards(
     model: &Model<'_>,
     ds: &Dataset,
     threads: usize,
+) -> Result<Vec<f32>, EvalError> {
+    step_rewards_with(model, ds, threads, false)
+}
+
+/// [`step_rewards`], on the fused multiply-add path when `fast`.
+pub fn step_rewards_with(
+    model: &Model<'_>,
+    ds: &Dataset,
+    threads: usize,
+    fast: bool,
 ) -> Result<Vec<f32>, EvalError> {
     check_dims(model, ds)?;
     let steps = ds.total_steps();
@@ -150,11 +166,16 @@ pub fn step_rewards(
     crate::par::for_each_mut(&mut parts, threads, |c, (part, result)| {
         let a = c * chunk;
         let b = a + part.len();
-        if let Err(source) = model.reward_batch(
+        let (o, x) = (
             &ds.obs[a * ds.obs_dim..b * ds.obs_dim],
             &ds.act[a * ad..b * ad],
-            part,
-        ) {
+        );
+        let done = if fast {
+            model.reward_batch_fast(o, x, part)
+        } else {
+            model.reward_batch(o, x, part)
+        };
+        if let Err(source) = done {
             // Name the trajectory of the first step that failed.
             let row = (a..b)
                 .find(|&r| {
@@ -195,9 +216,19 @@ pub fn relabel_as_input(
     ds: &Dataset,
     threads: usize,
 ) -> Result<(Vec<usize>, Vec<f32>), EvalError> {
+    relabel_as_input_with(model, ds, threads, false)
+}
+
+/// [`relabel_as_input`], on the fused multiply-add path when `fast`.
+pub fn relabel_as_input_with(
+    model: &Model<'_>,
+    ds: &Dataset,
+    threads: usize,
+    fast: bool,
+) -> Result<(Vec<usize>, Vec<f32>), EvalError> {
     match &ds.layout {
         Some(l) if l.rows.len() == ds.total_steps() => {
-            let r = step_rewards(model, ds, threads)?;
+            let r = step_rewards_with(model, ds, threads, fast)?;
             let mut out = vec![0.0f32; l.shape.iter().product()];
             for (&row, &x) in l.rows.iter().zip(&r) {
                 out[row] = x;

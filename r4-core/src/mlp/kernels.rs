@@ -6,6 +6,26 @@ use super::MlpShape;
 
 const BLOCK: usize = 32;
 
+/// How a kernel forms `acc + x * w`: [`Exact`] rounds the product and the
+/// sum separately (the bit-identical path every build shares); a host-side
+/// caller may supply a fused multiply-add (one rounding, faster where the
+/// CPU has FMA, and not bit-identical to [`Exact`]).
+pub trait MulAdd {
+    /// `acc + x * w`.
+    fn mul_add(acc: f32, x: f32, w: f32) -> f32;
+}
+
+/// `acc + x * w` with two roundings: the reference arithmetic.
+#[derive(Debug, Clone, Copy)]
+pub struct Exact;
+
+impl MulAdd for Exact {
+    #[inline(always)]
+    fn mul_add(acc: f32, x: f32, w: f32) -> f32 {
+        acc + x * w
+    }
+}
+
 /// `out[k] = relu?(b[k] + Σ_j x[j] * w[j * n_out + k])`, summing `j` in order.
 #[inline(always)]
 pub(crate) fn dense(x: &[f32], w: &[f32], b: &[f32], out: &mut [f32], relu: bool) {
@@ -61,7 +81,7 @@ fn dense_block<const C: usize>(
 /// order as [`dense`] (bias first, then `j` ascending), so the bits are those
 /// of `R` calls of [`dense`], for every `R` and block width `C`.
 #[inline(always)]
-pub(crate) fn dense_rows<const R: usize, const C: usize>(
+pub(crate) fn dense_rows<M: MulAdd, const R: usize, const C: usize>(
     x: &[f32],
     n_in: usize,
     w: &[f32],
@@ -73,12 +93,12 @@ pub(crate) fn dense_rows<const R: usize, const C: usize>(
     let n_out = b.len();
     let mut c0 = 0;
     while c0 + C <= n_out {
-        rows_block::<R, C>(x, n_in, w, b, out, stride, c0, relu);
+        rows_block::<M, R, C>(x, n_in, w, b, out, stride, c0, relu);
         c0 += C;
     }
     if C > 8 {
         while c0 + 8 <= n_out {
-            rows_block::<R, 8>(x, n_in, w, b, out, stride, c0, relu);
+            rows_block::<M, R, 8>(x, n_in, w, b, out, stride, c0, relu);
             c0 += 8;
         }
     }
@@ -86,16 +106,16 @@ pub(crate) fn dense_rows<const R: usize, const C: usize>(
     // instead of one dependency chain after another.
     match n_out - c0 {
         0 => {}
-        1 => rows_block::<R, 1>(x, n_in, w, b, out, stride, c0, relu),
-        2 => rows_block::<R, 2>(x, n_in, w, b, out, stride, c0, relu),
-        3 => rows_block::<R, 3>(x, n_in, w, b, out, stride, c0, relu),
-        4 => rows_block::<R, 4>(x, n_in, w, b, out, stride, c0, relu),
-        5 => rows_block::<R, 5>(x, n_in, w, b, out, stride, c0, relu),
-        6 => rows_block::<R, 6>(x, n_in, w, b, out, stride, c0, relu),
-        7 => rows_block::<R, 7>(x, n_in, w, b, out, stride, c0, relu),
+        1 => rows_block::<M, R, 1>(x, n_in, w, b, out, stride, c0, relu),
+        2 => rows_block::<M, R, 2>(x, n_in, w, b, out, stride, c0, relu),
+        3 => rows_block::<M, R, 3>(x, n_in, w, b, out, stride, c0, relu),
+        4 => rows_block::<M, R, 4>(x, n_in, w, b, out, stride, c0, relu),
+        5 => rows_block::<M, R, 5>(x, n_in, w, b, out, stride, c0, relu),
+        6 => rows_block::<M, R, 6>(x, n_in, w, b, out, stride, c0, relu),
+        7 => rows_block::<M, R, 7>(x, n_in, w, b, out, stride, c0, relu),
         _ => {
             while c0 < n_out {
-                rows_block::<R, 1>(x, n_in, w, b, out, stride, c0, relu);
+                rows_block::<M, R, 1>(x, n_in, w, b, out, stride, c0, relu);
                 c0 += 1;
             }
         }
@@ -104,7 +124,7 @@ pub(crate) fn dense_rows<const R: usize, const C: usize>(
 
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn rows_block<const R: usize, const C: usize>(
+fn rows_block<M: MulAdd, const R: usize, const C: usize>(
     x: &[f32],
     n_in: usize,
     w: &[f32],
@@ -131,7 +151,7 @@ fn rows_block<const R: usize, const C: usize>(
         for r in 0..R {
             let xj = xr[r][j];
             for k in 0..C {
-                acc[r][k] += xj * row[k];
+                acc[r][k] = M::mul_add(acc[r][k], xj, row[k]);
             }
         }
     }
@@ -154,7 +174,7 @@ fn rows_block<const R: usize, const C: usize>(
 /// floats (`stride` at least the widest layer), and `out[r]` receives row
 /// `r`'s output, with the bits of [`walk`].
 #[inline(always)]
-pub(crate) fn walk_rows<const R: usize, const C: usize>(
+pub(crate) fn walk_rows<M: MulAdd, const R: usize, const C: usize>(
     shape: &MlpShape,
     params: &[f32],
     a: &mut [f32],
@@ -172,9 +192,9 @@ pub(crate) fn walk_rows<const R: usize, const C: usize>(
         let bias = &params[offset + fan_in * fan_out..offset + fan_in * fan_out + fan_out];
         // Layer 0 reads b and writes a, layer 1 reads a and writes b, ...
         if l % 2 == 0 {
-            dense_rows::<R, C>(b, fan_in, w, bias, a, stride, true);
+            dense_rows::<M, R, C>(b, fan_in, w, bias, a, stride, true);
         } else {
-            dense_rows::<R, C>(a, fan_in, w, bias, b, stride, true);
+            dense_rows::<M, R, C>(a, fan_in, w, bias, b, stride, true);
         }
         offset += fan_in * fan_out + fan_out;
         fan_in = fan_out;
@@ -183,23 +203,29 @@ pub(crate) fn walk_rows<const R: usize, const C: usize>(
     let wo = &params[offset..offset + fan_in];
     let bo = params[offset + fan_in];
     for (r, o) in out.iter_mut().enumerate() {
-        *o = output_scale * dot_out(&h[r * stride..r * stride + fan_in], wo, bo);
+        *o = output_scale * dot_out_with::<M>(&h[r * stride..r * stride + fan_in], wo, bo);
     }
 }
 
 /// `b + w · x` with the documented eight-way partial sums.
 #[inline(always)]
 pub(crate) fn dot_out(x: &[f32], w: &[f32], b: f32) -> f32 {
+    dot_out_with::<Exact>(x, w, b)
+}
+
+/// [`dot_out`] with the multiply-add `M`.
+#[inline(always)]
+pub(crate) fn dot_out_with<M: MulAdd>(x: &[f32], w: &[f32], b: f32) -> f32 {
     let mut acc = [0.0f32; 8];
     let mut xc = x.chunks_exact(8);
     let mut wc = w.chunks_exact(8);
     for (xs, ws) in (&mut xc).zip(&mut wc) {
         for k in 0..8 {
-            acc[k] += xs[k] * ws[k];
+            acc[k] = M::mul_add(acc[k], xs[k], ws[k]);
         }
     }
     for (k, (xv, wv)) in xc.remainder().iter().zip(wc.remainder()).enumerate() {
-        acc[k] += xv * wv;
+        acc[k] = M::mul_add(acc[k], *xv, *wv);
     }
     (((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]))) + b
 }

@@ -68,7 +68,7 @@ mod shape;
 mod view;
 
 pub use fixed::{Activations, Mlp};
-pub use kernels::with_scratch;
+pub use kernels::{Exact, MulAdd, with_scratch};
 pub use shape::{LayerSpan, MlpShape};
 pub use view::MlpView;
 

@@ -1,7 +1,7 @@
 //! A runtime-shaped MLP over borrowed slices.
 
 use super::MlpShape;
-use super::kernels::{normalize, walk, walk_rows, with_scratch};
+use super::kernels::{Exact, MulAdd, normalize, walk, walk_rows, with_scratch};
 use crate::error::MlpError;
 
 /// A runtime-shaped MLP over borrowed slices (no copy, no allocation).
@@ -143,6 +143,21 @@ impl<'a> MlpView<'a> {
         b: &mut [f32],
         out: &mut [f32; R],
     ) -> Result<(), MlpError> {
+        self.forward_rows_with::<Exact, R, C>(head, tail, a, b, out)
+    }
+
+    /// [`Self::forward_rows`] with the multiply-add `M` of every layer and
+    /// the output: [`Exact`] is `forward_rows`; a fused multiply-add gives a
+    /// faster host-side path whose results differ in the last bits.
+    #[inline(always)]
+    pub fn forward_rows_with<M: MulAdd, const R: usize, const C: usize>(
+        &self,
+        head: &[f32],
+        tail: &[f32],
+        a: &mut [f32],
+        b: &mut [f32],
+        out: &mut [f32; R],
+    ) -> Result<(), MlpError> {
         let n_in = self.shape.inputs();
         check_len("input", R * n_in, head.len() + tail.len())?;
         if head.len() % R.max(1) != 0 {
@@ -171,7 +186,7 @@ impl<'a> MlpView<'a> {
                 &mut row[nh..],
             );
         }
-        walk_rows::<R, C>(
+        walk_rows::<M, R, C>(
             &self.shape,
             self.params,
             a,
