@@ -144,6 +144,20 @@ def test_large_batch_releases_the_gil_and_matches(model):
         assert np.array_equal(model.reward(o, a), big)
 
 
+def test_threads_and_the_fast_path(model):
+    rng = np.random.default_rng(2)
+    d, a = model.info["obs_dim"], model.info["act_dim"]
+    obs = rng.normal(size=(40_000, d)).astype(np.float32)
+    act = rng.normal(size=(40_000, a)).astype(np.float32)
+    exact = model.reward(obs, act)
+    for t in (1, 2, 3):
+        assert np.array_equal(model.reward(obs, act, threads=t), exact)
+    fast = model.reward(obs, act, fast=True)
+    # Fused multiply-adds: not bit-identical, within the documented bound.
+    assert np.max(np.abs(fast - exact) / np.maximum(1.0, np.abs(exact))) <= 1e-5
+    assert np.array_equal(model.reward(obs, act, fast=True, threads=1), fast)
+
+
 @pytest.mark.parametrize("case", [
     "nan obs", "inf act", "wrong obs dim", "wrong act dim", "int dtype", "object array",
     "4-d", "act missing", "act rows differ", "ragged list", "bool dtype", "string",

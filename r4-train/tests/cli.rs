@@ -453,3 +453,59 @@ fn eval_pictures_have_a_legend_and_the_metrics_as_svg_or_png() {
         assert_eq!((w, h), (1120, 440), "{p}");
     }
 }
+
+#[test]
+fn relabel_fast_stays_within_its_bound_and_reports_its_times() {
+    let tmp = common::tempdir();
+    let s = |p: &str| tmp.path().join(p).to_string_lossy().into_owned();
+    assert!(r4(&["gen", "--n", "30", "--out", &s("d.npz")]).0);
+    let (ok, _, err) = r4(&[
+        "train",
+        "--data",
+        &s("d.npz"),
+        "--out",
+        &s("m.r4"),
+        "--steps",
+        "10",
+        "--hidden",
+        "16,16",
+        "--quiet",
+    ]);
+    assert!(ok, "{err}");
+    let read = |p: &str| -> Vec<f32> {
+        let bytes = std::fs::read(s(p)).unwrap();
+        npyz::NpyFile::new(&bytes[..]).unwrap().into_vec().unwrap()
+    };
+    let (ok, out, err) = r4(&[
+        "relabel",
+        "--model",
+        &s("m.r4"),
+        "--data",
+        &s("d.npz"),
+        "--out",
+        &s("e.npy"),
+    ]);
+    assert!(ok, "{err}");
+    assert!(out.contains("times: load") && out.contains("save"), "{out}");
+    let (ok, out, err) = r4(&[
+        "relabel",
+        "--model",
+        &s("m.r4"),
+        "--data",
+        &s("d.npz"),
+        "--out",
+        &s("f.npy"),
+        "--fast",
+        "--threads",
+        "1",
+    ]);
+    assert!(ok && out.contains("fast"), "{out}{err}");
+    let (e, f) = (read("e.npy"), read("f.npy"));
+    assert_eq!(e.len(), f.len());
+    let worst = e
+        .iter()
+        .zip(&f)
+        .map(|(a, b)| (a - b).abs() / a.abs().max(1.0))
+        .fold(0.0f32, f32::max);
+    assert!(worst <= 1e-5, "{worst}");
+}
