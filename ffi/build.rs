@@ -5,8 +5,9 @@
 //!
 //! Programs linked against the build folder's `libr4.so` look for
 //! `libr4.so.0` beside it at run time, so the build also leaves the symlink
-//! `libr4.so.0 -> libr4.so` in the profile folder (`target/release`): the
-//! build folder works like an installed tree.
+//! `libr4.so.0 -> libr4.so` in the profile folder (`target/release`) and in
+//! its `deps/` (where test builds leave the library): the build folder works
+//! like an installed tree.
 
 use std::path::{Path, PathBuf};
 
@@ -26,6 +27,7 @@ fn main() {
     };
     if let Some(profile) = out.ancestors().nth(3) {
         link_soname(profile);
+        link_soname(&profile.join("deps"));
     }
 }
 
