@@ -7,6 +7,7 @@
 //! model.r4 ─> r4_model_from_bytes / r4_model_from_file / r4_model_init (caller memory)   storage.rs
 //!         ─> r4_reward / r4_reward_ensemble / r4_return                                 reward.rs
 //!         ─> r4_reward_batch (AVX-512 / AVX2 / baseline, chosen at run time)            batch.rs
+//!            r4_reward_batch_mt (threads, same bits), r4_reward_batch_fast (FMA)
 //!         ─> control loop, replay buffer
 //! ```
 //!
@@ -16,7 +17,7 @@
 //! | `boundary.rs` | the panic and argument boundary: `guard` (an `Err` or a panic becomes a status), pointer and size checks |
 //! | `storage.rs` | [`r4_model`]: owned or in caller memory; constructors, free, info |
 //! | `reward.rs` | one step's reward, ensemble spread, a trajectory's return |
-//! | `batch.rs` | many rows, with run-time vector-unit dispatch |
+//! | `batch.rs` | many rows, on r4-infer's run-time vector-unit dispatch; threaded and fused multiply-add variants |
 //!
 //! Conventions (after rustls-ffi):
 //!
@@ -39,7 +40,7 @@
 //! |---|---|---|
 //! | `r4_reward` | 2 KiB | 9 KiB |
 //! | `r4_reward_ensemble` | 3 KiB | 10 KiB |
-//! | `r4_reward_batch` | 9 KiB | 9 KiB |
+//! | `r4_reward_batch` | 6 KiB | 10 KiB |
 //! | `r4_return` | 2 KiB | 9 KiB |
 //!
 //! so a thread with 10 KiB of stack to spare can call any of them (the test

@@ -9,8 +9,14 @@
 //! model.r4 bytes ──> decode ──> ModelRef ──┬─> to_fixed::<I,H,L,P>() ──> r4_core::Mlp (fixed size)
 //!                                          ├─> load_into(&mut [f32]) ──> Model (runtime shape, copied)
 //!                                          └─> borrow() ──────────────> Model (runtime shape, zero-copy)
-//! Model ──> reward(s, a), reward_ensemble(s, a) -> (mean, std), trajectory_return(..)
+//! Model ──> reward(s, a), reward_batch(rows), reward_ensemble(s, a) -> (mean, std), trajectory_return(..)
 //! ```
+//!
+//! With `std`, `reward` and `reward_batch` run the build of the row-blocked
+//! kernels for the widest vector unit the CPU has (AVX-512, AVX2 or the
+//! baseline; [`dispatch`], detected once), every build with the same bits;
+//! `reward_batch_fast` is the opt-in fused multiply-add path for host-side
+//! relabelling. Without `std` the portable build runs.
 //!
 //! ## Byte layout, format version 1
 //!
