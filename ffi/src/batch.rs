@@ -49,29 +49,8 @@ pub unsafe extern "C" fn r4_reward_batch(
     rows: usize,
     out: *mut f32,
 ) -> r4_status {
-    guard(|| {
-        // SAFETY: per the contract.
-        let m = unsafe { model_ref(model) }?.model();
-        let (no, na) = (
-            count::<f32>(rows, m.obs_dim())?,
-            count::<f32>(rows, m.act_dim())?,
-        );
-        count::<f32>(rows, 1)?;
-        non_null([out.is_null() && rows > 0])?;
-        // SAFETY: the caller guarantees the stated sizes.
-        let (o, a) = unsafe { (slice(obs, no)?, slice(act, na)?) };
-        if rows == 0 {
-            return Ok(());
-        }
-        // Validate every input first so that `out` is untouched on error.
-        if o.iter().chain(a).any(|v| !v.is_finite()) {
-            return Err(R4_NON_FINITE_INPUT);
-        }
-        // SAFETY: `out` is non-null with room for `rows` floats per the
-        // contract, and `rows` floats span at most isize::MAX bytes (checked).
-        let dst = unsafe { std::slice::from_raw_parts_mut(out, rows) };
-        Ok(rewards(&m, o, a, dst)?)
-    })
+    // SAFETY: per the contract, forwarded unchanged; one thread starts nothing.
+    unsafe { batch_entry(model, obs, act, rows, out, 1, false) }
 }
 
 /// Like `r4_reward_batch` on the host's fastest arithmetic: fused
@@ -151,46 +130,60 @@ unsafe fn batch_entry(
         // SAFETY: `out` is non-null with room for `rows` floats per the
         // contract, and `rows` floats span at most isize::MAX bytes (checked).
         let dst = unsafe { std::slice::from_raw_parts_mut(out, rows) };
-        let run = |o: &[f32], a: &[f32], d: &mut [f32]| {
-            if fast {
-                m.reward_batch_fast(o, a, d)
-            } else {
-                rewards(&m, o, a, d)
-            }
-        };
-        let threads = if threads == 0 {
-            std::thread::available_parallelism().map_or(1, |n| n.get())
-        } else {
-            threads
-        }
-        .clamp(1, rows.div_ceil(ROWS_PER_THREAD).max(1));
-        if threads == 1 {
-            return Ok(run(o, a, dst)?);
-        }
-        let (od, ad) = (m.obs_dim(), m.act_dim());
-        let chunk = rows.div_ceil(threads);
-        let results: Vec<Result<(), InferError>> = std::thread::scope(|s| {
-            let handles: Vec<_> = dst
-                .chunks_mut(chunk)
-                .enumerate()
-                .map(|(i, d)| {
-                    let (r0, n) = (i * chunk, d.len());
-                    let (oc, ac) = (&o[r0 * od..(r0 + n) * od], &a[r0 * ad..(r0 + n) * ad]);
-                    let run = &run;
-                    s.spawn(move || run(oc, ac, d))
-                })
-                .collect();
-            handles
-                .into_iter()
-                .map(|h| {
-                    h.join()
-                        .unwrap_or(Err(InferError::Malformed("worker panicked")))
-                })
-                .collect()
-        });
-        for r in results {
-            r?;
-        }
-        Ok(())
+        Ok(rewards_threaded(&m, o, a, dst, threads, fast)?)
     })
+}
+
+/// Rewards of `out.len()` rows on `threads` threads (0: every core), the
+/// rows split into contiguous parts so that the bits do not depend on the
+/// count; the exact path, or the fused multiply-add one when `fast`. One
+/// thread (or fewer than two parts' worth of rows) runs on the caller's
+/// thread and starts nothing.
+pub fn rewards_threaded(
+    m: &Model<'_>,
+    obs: &[f32],
+    act: &[f32],
+    out: &mut [f32],
+    threads: usize,
+    fast: bool,
+) -> Result<(), InferError> {
+    let rows = out.len();
+    let run = |o: &[f32], a: &[f32], d: &mut [f32]| {
+        if fast {
+            m.reward_batch_fast(o, a, d)
+        } else {
+            rewards(m, o, a, d)
+        }
+    };
+    let threads = if threads == 0 {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    } else {
+        threads
+    }
+    .clamp(1, rows.div_ceil(ROWS_PER_THREAD).max(1));
+    if threads == 1 {
+        return run(obs, act, out);
+    }
+    let (od, ad) = (m.obs_dim(), m.act_dim());
+    let chunk = rows.div_ceil(threads);
+    let results: Vec<Result<(), InferError>> = std::thread::scope(|s| {
+        let handles: Vec<_> = out
+            .chunks_mut(chunk)
+            .enumerate()
+            .map(|(i, d)| {
+                let (r0, n) = (i * chunk, d.len());
+                let (oc, ac) = (&obs[r0 * od..(r0 + n) * od], &act[r0 * ad..(r0 + n) * ad]);
+                let run = &run;
+                s.spawn(move || run(oc, ac, d))
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| {
+                h.join()
+                    .unwrap_or(Err(InferError::Malformed("worker panicked")))
+            })
+            .collect()
+    });
+    results.into_iter().collect()
 }

@@ -56,21 +56,8 @@ fn par_rows<T: Send>(
     out: &mut [T],
     f: impl Fn(usize, &mut [T]) -> Result<(), InferError> + Sync,
 ) -> Result<(), InferError> {
-    par_rows_on(out, 0, f)
-}
-
-/// [`par_rows`] on `threads` threads (0: all cores).
-fn par_rows_on<T: Send>(
-    out: &mut [T],
-    threads: usize,
-    f: impl Fn(usize, &mut [T]) -> Result<(), InferError> + Sync,
-) -> Result<(), InferError> {
     let rows = out.len();
-    let threads = if threads == 0 {
-        std::thread::available_parallelism().map_or(1, |n| n.get())
-    } else {
-        threads
-    };
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
     if rows < PARALLEL_ROWS || threads == 1 {
         return f(0, out);
     }
@@ -332,20 +319,8 @@ impl Model {
             return Ok(f32_scalar(py, v)?.into_bound(py));
         }
         let mut out = vec![0.0f32; r.rows];
-        let (od, ad) = (self.obs_dim(), r.act.len() / r.rows.max(1));
         py.detach(|| {
-            par_rows_on(&mut out, threads.unwrap_or(0), |start, chunk| {
-                let n = chunk.len();
-                let (o, a) = (
-                    &r.obs[start * od..(start + n) * od],
-                    &r.act[start * ad..(start + n) * ad],
-                );
-                if fast {
-                    m.reward_batch_fast(o, a, chunk)
-                } else {
-                    ffi::batch::rewards_with(ffi::batch::Isa::best(), &m, o, a, chunk)
-                }
-            })
+            ffi::batch::rewards_threaded(&m, &r.obs, &r.act, &mut out, threads.unwrap_or(0), fast)
         })
         .py()?;
         Self::reshape(py, out, &r.lead)

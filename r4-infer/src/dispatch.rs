@@ -94,6 +94,26 @@ macro_rules! sized {
     }};
 }
 
+/// One `#[target_feature]` batch build: multiply-add `$madd`, `$rows` rows ×
+/// `$c` outputs per register block.
+macro_rules! batch_build {
+    ($batch:ident, $feature:literal, $madd:ty, $rows:literal, $c:literal) => {
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = $feature)]
+        #[inline(never)]
+        fn $batch<const W: usize>(
+            m: &Model<'_>,
+            obs: &[f32],
+            act: &[f32],
+            out: &mut [f32],
+        ) -> Result<(), InferError> {
+            let (mut a, mut b) = ([0.0f32; W], [0.0f32; W]);
+            m.reward_batch_in::<$madd, $rows, $c>(obs, act, out, &mut a, &mut b)
+        }
+    };
+}
+
+/// The single-reward and exact batch builds for one instruction set.
 macro_rules! builds {
     ($reward:ident, $batch:ident, $feature:literal, $c1:literal, $rows:literal, $c:literal) => {
         #[cfg(target_arch = "x86_64")]
@@ -108,18 +128,7 @@ macro_rules! builds {
             m.reward_in::<$c1>(obs, act, &mut a, &mut b)
         }
 
-        #[cfg(target_arch = "x86_64")]
-        #[target_feature(enable = $feature)]
-        #[inline(never)]
-        fn $batch<const W: usize>(
-            m: &Model<'_>,
-            obs: &[f32],
-            act: &[f32],
-            out: &mut [f32],
-        ) -> Result<(), InferError> {
-            let (mut a, mut b) = ([0.0f32; W], [0.0f32; W]);
-            m.reward_batch_in::<r4_core::mlp::Exact, $rows, $c>(obs, act, out, &mut a, &mut b)
-        }
+        batch_build!($batch, $feature, r4_core::mlp::Exact, $rows, $c);
     };
 }
 
@@ -208,31 +217,8 @@ impl r4_core::mlp::MulAdd for Fused {
     }
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,fma")]
-#[inline(never)]
-fn fast_avx512<const W: usize>(
-    m: &Model<'_>,
-    obs: &[f32],
-    act: &[f32],
-    out: &mut [f32],
-) -> Result<(), InferError> {
-    let (mut a, mut b) = ([0.0f32; W], [0.0f32; W]);
-    m.reward_batch_in::<Fused, 2, 96>(obs, act, out, &mut a, &mut b)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-#[inline(never)]
-fn fast_avx2<const W: usize>(
-    m: &Model<'_>,
-    obs: &[f32],
-    act: &[f32],
-    out: &mut [f32],
-) -> Result<(), InferError> {
-    let (mut a, mut b) = ([0.0f32; W], [0.0f32; W]);
-    m.reward_batch_in::<Fused, 4, 8>(obs, act, out, &mut a, &mut b)
-}
+batch_build!(fast_avx512, "avx512f,fma", Fused, 2, 96);
+batch_build!(fast_avx2, "avx2,fma", Fused, 4, 8);
 
 /// Whether the fused path has a build for this CPU.
 pub fn fast_available() -> bool {

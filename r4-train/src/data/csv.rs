@@ -41,6 +41,18 @@ impl<R: Read> Read for LineLimit<R> {
     }
 }
 
+/// Header names of the trajectory column (any case), in step and ratings CSVs.
+pub(crate) const TRAJECTORY_COLUMNS: &[&str] = &["trajectory", "traj", "episode", "id"];
+/// Header names of the rating column (any case).
+pub(crate) const RATING_COLUMNS: &[&str] = &["rating", "class"];
+
+/// The first column whose header is one of `names`, ignoring case.
+pub(crate) fn column(headers: &::csv::StringRecord, names: &[&str]) -> Option<usize> {
+    headers
+        .iter()
+        .position(|h| names.iter().any(|n| h.eq_ignore_ascii_case(n)))
+}
+
 /// Loads a `.csv` file (see [the data module](super)) with the default
 /// [`LoadOptions`].
 pub fn load_csv(path: &Path) -> Result<Dataset, DataError> {
@@ -118,15 +130,10 @@ pub(crate) fn load(
         .headers()
         .map_err(|e| DataError::new(path, format!("cannot read header: {e}")))?
         .clone();
-    let find = |names: &[&str]| {
-        headers
-            .iter()
-            .position(|h| names.iter().any(|n| h.eq_ignore_ascii_case(n)))
-    };
-    let id_col = find(&["trajectory", "traj", "episode", "id"])
+    let id_col = column(&headers, TRAJECTORY_COLUMNS)
         .ok_or_else(|| DataError::new(path, "no trajectory column (header \"trajectory\")"))?;
-    let rating_col = find(&["rating", "class"]);
-    let tr_col = find(&["true_return"]);
+    let rating_col = column(&headers, RATING_COLUMNS);
+    let tr_col = column(&headers, &["true_return"]);
     let obs_cols = indexed(&headers, "obs_", path)?;
     let act_cols = indexed(&headers, "act_", path)?;
     if obs_cols.is_empty() {

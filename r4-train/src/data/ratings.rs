@@ -7,6 +7,7 @@ use std::collections::HashMap;
 use std::io::Read;
 use std::path::Path;
 
+use super::csv::{RATING_COLUMNS, TRAJECTORY_COLUMNS, column};
 use super::npy::quote;
 use super::{DataError, LoadOptions};
 
@@ -140,14 +141,9 @@ pub(crate) fn read_file(
         .headers()
         .map_err(|e| DataError::new(path, format!("cannot read header: {e}")))?
         .clone();
-    let find = |names: &[&str]| {
-        headers
-            .iter()
-            .position(|h| names.iter().any(|n| h.eq_ignore_ascii_case(n)))
-    };
     let (Some(id_col), Some(r_col)) = (
-        find(&["trajectory", "traj", "episode", "id"]),
-        find(&["rating", "class"]),
+        column(&headers, TRAJECTORY_COLUMNS),
+        column(&headers, RATING_COLUMNS),
     ) else {
         return Err(DataError::new(
             path,
