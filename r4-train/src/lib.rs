@@ -32,6 +32,7 @@
 //! | [`sim`] | built-in simulators |
 //! | [`par`] | deterministic parallel loops |
 //! | `plot` | SVG pictures (feature `plot`) |
+//! | `studio` | the rating studio: a local web app to rate, train and export (feature `studio`) |
 //!
 //! Features: `cli` (the `r4` binary: clap, indicatif, anyhow; implies `plot`
 //! and `certify`), `certify` (clarabel), `plot` (plotters); all default. As a
@@ -64,6 +65,8 @@ pub mod par;
 pub mod plot;
 pub mod sampler;
 pub mod sim;
+#[cfg(feature = "studio")]
+pub mod studio;
 pub mod train;
 
 pub use r4_core;

@@ -70,7 +70,7 @@ mod write;
 pub use self::csv::{MAX_LINE_BYTES, load_csv, load_csv_with};
 pub use error::DataError;
 pub use npy::MAX_HEADER_BYTES;
-pub use npz::{load_npz, load_npz_with};
+pub use npz::{Frames, load_npz, load_npz_with, read_frames};
 pub use write::{encode_npy_f32, encode_npy_f64, write_dataset_npz, write_npy_f32};
 
 /// The default [`LoadOptions::max_input_bytes`]: 4 GiB.

@@ -18,6 +18,7 @@ mod gen_data;
 mod inspect;
 mod progress;
 mod relabel;
+mod studio;
 mod train;
 
 #[derive(Parser)]
@@ -61,6 +62,8 @@ enum Command {
     Demo(demo::DemoArgs),
     /// Generate rated rollouts of a built-in environment as .npz.
     Gen(gen_data::GenArgs),
+    /// The rating studio: rate trajectories in a browser, train while rating.
+    Studio(studio::StudioArgs),
 }
 
 fn main() -> ExitCode {
@@ -79,6 +82,7 @@ fn main() -> ExitCode {
         Command::Relabel(a) => relabel::run(a),
         Command::Demo(a) => demo::run(a),
         Command::Gen(a) => gen_data::run(a),
+        Command::Studio(a) => studio::run(a),
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,105 @@
+//! `r4 studio`: the rating studio (see `r4_train::studio`).
+
+use std::net::IpAddr;
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::Args;
+use r4_train::studio::{Studio, StudioConfig};
+use r4_train::train::TrainConfig;
+
+/// Rate trajectories in a browser, train and check reward models while
+/// rating, export the ratings. Prints a URL with an access token.
+#[derive(Args)]
+pub struct StudioArgs {
+    /// Rollouts to rate (.npz or .csv; ratings in it are not shown). An NPZ
+    /// may hold `frames [N, H, h, w, 3]` uint8 for playback.
+    #[arg(long)]
+    data: PathBuf,
+    /// Project folder: project.json, the ratings journal, models/, export/
+    /// (created when missing).
+    #[arg(long)]
+    project: PathBuf,
+    /// Rating classes of a new project (default 3).
+    #[arg(long)]
+    classes: Option<u32>,
+    /// Class labels of a new project, lowest first, comma-separated.
+    #[arg(long, value_delimiter = ',')]
+    labels: Option<Vec<String>>,
+    /// Port (0: any free port).
+    #[arg(long, default_value_t = 8000)]
+    port: u16,
+    /// Address to serve on. Anything but a loopback address lets other
+    /// machines reach the studio (they still need the token).
+    #[arg(long, default_value = "127.0.0.1")]
+    bind: IpAddr,
+    /// Folder of videos named by trajectory index (`7.mp4`, `7.webm`).
+    #[arg(long)]
+    videos: Option<PathBuf>,
+    /// The rater name the page starts with.
+    #[arg(long, default_value = "rater")]
+    rater: String,
+    /// Optimiser steps per member of the Train button (changeable on the page).
+    #[arg(long, default_value_t = 1500)]
+    steps: usize,
+    /// Ensemble members.
+    #[arg(long, default_value_t = 4)]
+    ensemble: usize,
+    /// Hidden widths.
+    #[arg(long, value_delimiter = ',', default_value = "100,100")]
+    hidden: Vec<usize>,
+    /// Training threads (0: all cores).
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// Seed of training, the held-out split and the random order.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Most bytes read from the data file (and its frames).
+    #[arg(long, default_value_t = r4_train::data::DEFAULT_MAX_INPUT_BYTES)]
+    max_input_bytes: u64,
+}
+
+/// `r4 studio`.
+pub fn run(a: StudioArgs) -> Result<()> {
+    let mut cfg = StudioConfig::new(&a.data, &a.project);
+    cfg.classes = a.classes;
+    cfg.labels = a.labels;
+    cfg.port = a.port;
+    cfg.bind = a.bind;
+    cfg.videos = a.videos;
+    cfg.rater = a.rater;
+    cfg.seed = a.seed;
+    cfg.load.max_input_bytes = a.max_input_bytes;
+    cfg.train = TrainConfig {
+        steps: a.steps,
+        ensemble: a.ensemble,
+        hidden: a.hidden,
+        threads: a.threads,
+        seed: a.seed,
+        ..TrainConfig::default()
+    };
+    let studio = Studio::open(cfg).context("cannot open the studio")?;
+    for w in studio.warnings() {
+        eprintln!("warning: {w}");
+    }
+    if let Some(r) = studio.recovery() {
+        eprintln!("warning: {r}");
+    }
+    let r = studio.ratings();
+    let (_, rated) = r.counts();
+    let project = studio.project().clone();
+    let server = studio.bind()?;
+    println!(
+        "r4 studio: {} trajectories, {} rated, project {} ({} classes: {})",
+        r.len(),
+        rated,
+        project.dir.display(),
+        project.classes,
+        project.labels.join(", ")
+    );
+    println!("open {}", server.url());
+    use std::io::Write;
+    std::io::stdout().flush().ok();
+    server.run()?;
+    Ok(())
+}

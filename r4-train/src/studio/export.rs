@@ -1,0 +1,104 @@
+//! Export: the ratings joined with the rollouts, as `r4 train` reads them.
+//!
+//! `export/` in the project folder gets
+//! * `ratings.npz`: the rated trajectories with their combined ratings
+//!   (padded layout; `true_return` when the data has it);
+//! * `ratings.csv`: the same as a step CSV (`trajectory,obs_*,act_*,rating`);
+//! * `labels.csv`: `trajectory,rating` by index into the data file, for
+//!   `r4 train --data <the data> --ratings labels.csv`;
+//! * `raters.csv`: every rating that stands, `trajectory,rater,rating,time_ms`.
+
+use std::io::Write;
+
+use serde_json::{Value, json};
+
+use super::{RequestError, Studio, StudioError};
+use crate::data::write_dataset_npz;
+
+fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
+
+/// Writes the export files; returns their names and counts.
+pub(crate) fn write(studio: &Studio) -> Result<Value, RequestError> {
+    let (combined, standing) = {
+        let b = studio.lock();
+        let standing: Vec<(usize, String, u32, u64)> = b
+            .ratings
+            .standing()
+            .into_iter()
+            .map(|(t, r, g)| (t, r.to_string(), g.rating, g.time_ms))
+            .collect();
+        (b.ratings.combined_all(), standing)
+    };
+    let idx: Vec<usize> = (0..combined.len())
+        .filter(|&i| combined[i].is_some())
+        .collect();
+    if idx.is_empty() {
+        return Err(RequestError::Bad("nothing is rated yet".into()));
+    }
+    let data = &studio.data;
+    let mut ds = data.subset(&idx);
+    ds.ratings = idx.iter().map(|&i| combined[i].unwrap_or(0)).collect();
+    ds.num_classes = studio.project.classes as usize;
+    let dir = studio.project.export_dir();
+    let fail = |p: &std::path::Path, e: std::io::Error| RequestError::Failed(StudioError::io(p, e));
+    std::fs::create_dir_all(&dir).map_err(|e| fail(&dir, e))?;
+    let npz = dir.join("ratings.npz");
+    write_dataset_npz(&npz, &ds, &[]).map_err(|e| fail(&npz, e))?;
+
+    let mut steps = String::from("trajectory");
+    for k in 0..data.obs_dim {
+        steps.push_str(&format!(",obs_{k}"));
+    }
+    for k in 0..data.act_dim {
+        steps.push_str(&format!(",act_{k}"));
+    }
+    steps.push_str(",rating");
+    if data.true_return.is_some() {
+        steps.push_str(",true_return");
+    }
+    steps.push('\n');
+    for (row, &i) in idx.iter().enumerate() {
+        for t in data.offsets[i]..data.offsets[i + 1] {
+            steps.push_str(&i.to_string());
+            for v in &data.obs[t * data.obs_dim..(t + 1) * data.obs_dim] {
+                steps.push_str(&format!(",{v}"));
+            }
+            for v in &data.act[t * data.act_dim..(t + 1) * data.act_dim] {
+                steps.push_str(&format!(",{v}"));
+            }
+            steps.push_str(&format!(",{}", ds.ratings[row]));
+            if let Some(tr) = &data.true_return {
+                steps.push_str(&format!(",{}", tr[i]));
+            }
+            steps.push('\n');
+        }
+    }
+    let mut labels = String::from("trajectory,rating\n");
+    for &i in &idx {
+        labels.push_str(&format!("{i},{}\n", combined[i].unwrap_or(0)));
+    }
+    let mut raters = String::from("trajectory,rater,rating,time_ms\n");
+    for (t, r, g, time) in &standing {
+        raters.push_str(&format!("{t},{},{g},{time}\n", csv_field(r)));
+    }
+    for (name, text) in [
+        ("ratings.csv", &steps),
+        ("labels.csv", &labels),
+        ("raters.csv", &raters),
+    ] {
+        let p = dir.join(name);
+        r4_infer::write_atomic(&p, |f| f.write_all(text.as_bytes())).map_err(|e| fail(&p, e))?;
+    }
+    Ok(json!({
+        "folder": dir.display().to_string(),
+        "files": ["ratings.npz", "ratings.csv", "labels.csv", "raters.csv"],
+        "trajectories": idx.len(),
+        "ratings": standing.len(),
+    }))
+}

@@ -1,0 +1,617 @@
+//! The studio's HTTP server.
+//!
+//! * Every request must carry the token: the `X-R4-Token` header, or a
+//!   `token` query parameter on GETs (the first page load, images, the event
+//!   stream). It is compared in constant time.
+//! * The `Host` header must name the bound address (`127.0.0.1:PORT`,
+//!   `localhost:PORT`, or the `--bind` address): a DNS-rebinding page whose
+//!   host resolves to 127.0.0.1 is refused.
+//! * Requests that change anything are POSTs with a JSON body (at most
+//!   [`MAX_BODY_BYTES`]) and the token in the header, never in the URL. No
+//!   CORS headers are sent, so another origin cannot read any answer.
+//! * Responses are `no-store`, `nosniff`, `no-referrer`, and the page runs
+//!   under a content security policy allowing only its own scripts.
+
+use std::convert::Infallible;
+use std::net::SocketAddr;
+use std::sync::Arc;
+
+use axum::Router;
+use axum::body::Body;
+use axum::extract::{DefaultBodyLimit, Json, Path as UrlPath, Query, Request, State};
+use axum::http::{HeaderMap, HeaderValue, Method, StatusCode, header};
+use axum::middleware::{self, Next};
+use axum::response::sse::{Event, KeepAlive, Sse};
+use axum::response::{IntoResponse, Response};
+use axum::routing::{get, post};
+use serde::Deserialize;
+use serde_json::{Value, json};
+
+use super::next::Strategy;
+use super::{RequestError, Studio, StudioError, training};
+
+/// Largest request body accepted.
+pub const MAX_BODY_BYTES: usize = 64 * 1024;
+
+const INDEX_HTML: &str = include_str!("assets/index.html");
+const STUDIO_JS: &str = include_str!("assets/studio.js");
+const STUDIO_CSS: &str = include_str!("assets/studio.css");
+const UPLOT_JS: &str = include_str!("assets/uPlot.iife.min.js");
+const UPLOT_CSS: &str = include_str!("assets/uPlot.min.css");
+
+#[derive(Clone)]
+struct App {
+    studio: Arc<Studio>,
+    token: Arc<str>,
+    hosts: Arc<Vec<String>>,
+}
+
+/// A bound studio server.
+pub struct Server {
+    listener: std::net::TcpListener,
+    app: App,
+    addr: SocketAddr,
+}
+
+fn random_token() -> Result<String, StudioError> {
+    let mut b = [0u8; 24];
+    getrandom::fill(&mut b).map_err(|e| {
+        StudioError::Config(format!("no operating-system randomness for the token: {e}"))
+    })?;
+    Ok(b.iter().map(|x| format!("{x:02x}")).collect())
+}
+
+/// Equal in constant time (for equal lengths; the length is not secret).
+fn same(a: &[u8], b: &[u8]) -> bool {
+    if a.len() != b.len() {
+        return false;
+    }
+    a.iter().zip(b).fold(0u8, |acc, (x, y)| acc | (x ^ y)) == 0
+}
+
+impl Server {
+    pub(crate) fn bind(studio: Arc<Studio>) -> Result<Self, StudioError> {
+        let cfg = &studio.cfg;
+        let want = SocketAddr::new(cfg.bind, cfg.port);
+        let listener = std::net::TcpListener::bind(want).map_err(|e| StudioError::Bind {
+            addr: want.to_string(),
+            source: e,
+        })?;
+        let addr = listener.local_addr().map_err(|e| StudioError::Bind {
+            addr: want.to_string(),
+            source: e,
+        })?;
+        listener
+            .set_nonblocking(true)
+            .map_err(|e| StudioError::Bind {
+                addr: addr.to_string(),
+                source: e,
+            })?;
+        let token: Arc<str> = match &cfg.token {
+            Some(t) => t.as_str().into(),
+            None => random_token()?.into(),
+        };
+        let port = addr.port();
+        let mut hosts = vec![format!("{}", SocketAddr::new(cfg.bind, port))];
+        if cfg.bind.is_loopback() {
+            hosts.push(format!("127.0.0.1:{port}"));
+            hosts.push(format!("localhost:{port}"));
+            hosts.push(format!("[::1]:{port}"));
+        }
+        Ok(Self {
+            listener,
+            app: App {
+                studio,
+                token,
+                hosts: Arc::new(hosts),
+            },
+            addr,
+        })
+    }
+
+    /// The address served.
+    pub fn addr(&self) -> SocketAddr {
+        self.addr
+    }
+
+    /// The URL to open, with the token.
+    pub fn url(&self) -> String {
+        format!("http://{}/?token={}", self.addr, self.app.token)
+    }
+
+    /// The access token.
+    pub fn token(&self) -> &str {
+        &self.app.token
+    }
+
+    /// Serves until the process ends.
+    pub fn run(self) -> Result<(), StudioError> {
+        let addr = self.addr.to_string();
+        let bind_err = |e: std::io::Error| StudioError::Bind {
+            addr: addr.clone(),
+            source: e,
+        };
+        let rt = tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(2)
+            .enable_io()
+            .enable_time()
+            .thread_name("r4-studio-http")
+            .build()
+            .map_err(bind_err)?;
+        rt.block_on(async move {
+            let listener = tokio::net::TcpListener::from_std(self.listener).map_err(bind_err)?;
+            axum::serve(listener, router(self.app))
+                .await
+                .map_err(bind_err)
+        })
+    }
+}
+
+fn router(app: App) -> Router {
+    Router::new()
+        .route("/", get(index))
+        .route("/assets/{name}", get(asset))
+        .route("/api/state", get(state))
+        .route("/api/traj/{i}", get(trajectory))
+        .route("/api/traj/{i}/frame/{t}", get(frame))
+        .route("/api/traj/{i}/video", get(video))
+        .route("/api/next", get(next))
+        .route("/api/rate", post(rate))
+        .route("/api/undo", post(undo))
+        .route("/api/train", post(train))
+        .route("/api/train/cancel", post(cancel))
+        .route("/api/train/status", get(train_status))
+        .route("/api/events", get(events))
+        .route("/api/models/{file}", get(model_file))
+        .route("/api/agreement", get(agreement))
+        .route("/api/export", post(export))
+        .route("/api/export/{file}", get(export_file))
+        .layer(DefaultBodyLimit::max(MAX_BODY_BYTES))
+        .layer(middleware::from_fn_with_state(app.clone(), guard))
+        .with_state(app)
+}
+
+fn error(status: StatusCode, msg: impl Into<String>) -> Response {
+    let mut r = (status, Json(json!({ "error": msg.into() }))).into_response();
+    harden(r.headers_mut());
+    r
+}
+
+fn harden(h: &mut HeaderMap) {
+    h.insert(header::CACHE_CONTROL, HeaderValue::from_static("no-store"));
+    h.insert(
+        header::X_CONTENT_TYPE_OPTIONS,
+        HeaderValue::from_static("nosniff"),
+    );
+    h.insert(
+        header::REFERRER_POLICY,
+        HeaderValue::from_static("no-referrer"),
+    );
+    h.insert(header::X_FRAME_OPTIONS, HeaderValue::from_static("DENY"));
+}
+
+/// The token of a request: the header, or (GET only) the query parameter.
+fn request_token<'a>(req: &'a Request) -> Option<&'a str> {
+    if let Some(v) = req.headers().get("x-r4-token") {
+        return v.to_str().ok();
+    }
+    if req.method() != Method::GET {
+        return None;
+    }
+    req.uri()
+        .query()?
+        .split('&')
+        .find_map(|kv| kv.strip_prefix("token="))
+}
+
+async fn guard(State(app): State<App>, req: Request, next: Next) -> Response {
+    let host = req
+        .headers()
+        .get(header::HOST)
+        .and_then(|h| h.to_str().ok())
+        .map(|h| h.to_ascii_lowercase());
+    if !host.is_some_and(|h| app.hosts.iter().any(|a| *a == h)) {
+        return error(
+            StatusCode::FORBIDDEN,
+            "this Host is not the address r4 studio serves on",
+        );
+    }
+    let ok = request_token(&req).is_some_and(|t| same(t.as_bytes(), app.token.as_bytes()));
+    if !ok {
+        let why = if req.method() == Method::GET {
+            "missing or wrong token: open the URL r4 studio printed"
+        } else {
+            "missing or wrong token: requests that change anything need the X-R4-Token header"
+        };
+        return error(StatusCode::UNAUTHORIZED, why);
+    }
+    if req.method() == Method::POST {
+        let json_body = req
+            .headers()
+            .get(header::CONTENT_TYPE)
+            .and_then(|v| v.to_str().ok())
+            .is_some_and(|v| v.starts_with("application/json"));
+        if !json_body {
+            return error(
+                StatusCode::UNSUPPORTED_MEDIA_TYPE,
+                "POST bodies must be application/json",
+            );
+        }
+    }
+    let mut resp = next.run(req).await;
+    harden(resp.headers_mut());
+    resp
+}
+
+fn request_error(e: RequestError) -> Response {
+    match e {
+        RequestError::Bad(m) => error(StatusCode::BAD_REQUEST, m),
+        RequestError::Busy(m) => error(StatusCode::CONFLICT, m),
+        RequestError::Failed(e) => {
+            error(StatusCode::INTERNAL_SERVER_ERROR, format!("not saved: {e}"))
+        }
+    }
+}
+
+async fn blocking<T: Send + 'static>(
+    f: impl FnOnce() -> Result<T, RequestError> + Send + 'static,
+) -> Result<T, Response> {
+    match tokio::task::spawn_blocking(f).await {
+        Ok(r) => r.map_err(request_error),
+        Err(e) => Err(error(StatusCode::INTERNAL_SERVER_ERROR, e.to_string())),
+    }
+}
+
+async fn index(State(app): State<App>) -> Response {
+    let html = INDEX_HTML.replace("{{TOKEN}}", &app.token);
+    let mut r = ([(header::CONTENT_TYPE, "text/html; charset=utf-8")], html).into_response();
+    r.headers_mut().insert(
+        header::CONTENT_SECURITY_POLICY,
+        HeaderValue::from_static(
+            "default-src 'self'; script-src 'self'; style-src 'self' 'unsafe-inline'; img-src 'self' data: blob:; media-src 'self'; connect-src 'self'; frame-ancestors 'none'; base-uri 'none'; form-action 'none'",
+        ),
+    );
+    r
+}
+
+async fn asset(UrlPath(name): UrlPath<String>) -> Response {
+    let (body, kind) = match name.as_str() {
+        "studio.js" => (STUDIO_JS, "text/javascript; charset=utf-8"),
+        "studio.css" => (STUDIO_CSS, "text/css; charset=utf-8"),
+        "uPlot.iife.min.js" => (UPLOT_JS, "text/javascript; charset=utf-8"),
+        "uPlot.min.css" => (UPLOT_CSS, "text/css; charset=utf-8"),
+        _ => return error(StatusCode::NOT_FOUND, "no such asset"),
+    };
+    ([(header::CONTENT_TYPE, kind)], body).into_response()
+}
+
+async fn state(State(app): State<App>) -> Response {
+    let s = &app.studio;
+    let (counts, rated, raters, per_rater) = {
+        let b = s.lock();
+        let (counts, rated) = b.ratings.counts();
+        let raters = b.ratings.raters().to_vec();
+        let standing = b.ratings.standing();
+        let per: Vec<(String, usize)> = raters
+            .iter()
+            .map(|r| (r.clone(), standing.iter().filter(|x| x.1 == r).count()))
+            .collect();
+        (counts, rated, raters, per)
+    };
+    Json(json!({
+        "data": s.cfg.data.file_name().map(|n| n.to_string_lossy().into_owned()),
+        "project": s.project.dir.display().to_string(),
+        "trajectories": s.data.len(),
+        "classes": s.project.classes,
+        "labels": s.project.labels,
+        "counts": counts,
+        "rated": rated,
+        "raters": raters,
+        "per_rater": per_rater,
+        "rater": s.cfg.rater,
+        "recovery": s.recovery.as_ref().map(|r| r.to_string()),
+        "warnings": s.warnings,
+        "view": s.view,
+        "training": *s.jobs.status.borrow(),
+        "versions": s.project.versions(),
+        "default_steps": s.cfg.train.steps,
+        "has_true_return": s.data.true_return.is_some(),
+    }))
+    .into_response()
+}
+
+fn traj_index(app: &App, i: &str) -> Result<usize, Response> {
+    i.parse::<usize>()
+        .ok()
+        .filter(|&i| i < app.studio.data.len())
+        .ok_or_else(|| {
+            error(
+                StatusCode::NOT_FOUND,
+                format!(
+                    "no trajectory {i:?} (the data holds {})",
+                    app.studio.data.len()
+                ),
+            )
+        })
+}
+
+async fn trajectory(State(app): State<App>, UrlPath(i): UrlPath<String>) -> Response {
+    let i = match traj_index(&app, &i) {
+        Ok(i) => i,
+        Err(r) => return r,
+    };
+    let ds = &app.studio.data;
+    let (a, b) = (ds.offsets[i], ds.offsets[i + 1]);
+    let chan = |v: &[f32], d: usize| -> Vec<Vec<f32>> {
+        (0..d)
+            .map(|k| (a..b).map(|t| v[t * d + k]).collect())
+            .collect()
+    };
+    let ratings: Vec<Value> = app
+        .studio
+        .lock()
+        .ratings
+        .of(i)
+        .into_iter()
+        .map(|(r, g)| json!({ "rater": r, "rating": g.rating, "time_ms": g.time_ms, "seq": g.seq }))
+        .collect();
+    Json(json!({
+        "traj": i,
+        "len": b - a,
+        "obs": chan(&ds.obs, ds.obs_dim),
+        "act": chan(&ds.act, ds.act_dim),
+        "ratings": ratings,
+    }))
+    .into_response()
+}
+
+async fn frame(State(app): State<App>, UrlPath((i, t)): UrlPath<(String, usize)>) -> Response {
+    let i = match traj_index(&app, &i) {
+        Ok(i) => i,
+        Err(r) => return r,
+    };
+    let Some(f) = app.studio.frames.as_ref() else {
+        return error(StatusCode::NOT_FOUND, "the data has no frames");
+    };
+    let Some(rgb) = f.frame(i, t) else {
+        return error(StatusCode::NOT_FOUND, "no such frame");
+    };
+    let mut png = Vec::new();
+    {
+        let mut enc = png::Encoder::new(&mut png, f.width as u32, f.height as u32);
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        let res = enc.write_header().and_then(|mut w| w.write_image_data(rgb));
+        if let Err(e) = res {
+            return error(StatusCode::INTERNAL_SERVER_ERROR, e.to_string());
+        }
+    }
+    ([(header::CONTENT_TYPE, "image/png")], png).into_response()
+}
+
+async fn video(State(app): State<App>, UrlPath(i): UrlPath<String>) -> Response {
+    let i = match traj_index(&app, &i) {
+        Ok(i) => i,
+        Err(r) => return r,
+    };
+    let Some(dir) = app.studio.cfg.videos.clone() else {
+        return error(StatusCode::NOT_FOUND, "no --videos folder was given");
+    };
+    // Only `<index>.mp4` / `<index>.webm` inside the folder given.
+    for (ext, kind) in [("mp4", "video/mp4"), ("webm", "video/webm")] {
+        let p = dir.join(format!("{i}.{ext}"));
+        if let Ok(bytes) = tokio::fs::read(&p).await {
+            return ([(header::CONTENT_TYPE, kind)], bytes).into_response();
+        }
+    }
+    error(
+        StatusCode::NOT_FOUND,
+        format!("no video {i}.mp4 or {i}.webm in the --videos folder"),
+    )
+}
+
+#[derive(Deserialize)]
+struct NextQuery {
+    strategy: Option<Strategy>,
+    rater: Option<String>,
+    after: Option<usize>,
+    skip: Option<String>,
+}
+
+async fn next(State(app): State<App>, Query(q): Query<NextQuery>) -> Response {
+    let rater = q.rater.unwrap_or_else(|| app.studio.cfg.rater.clone());
+    let skip: Vec<usize> = q
+        .skip
+        .as_deref()
+        .unwrap_or("")
+        .split(',')
+        .filter_map(|s| s.parse().ok())
+        .take(10_000)
+        .collect();
+    let studio = Arc::clone(&app.studio);
+    let strategy = q.strategy.unwrap_or_default();
+    let after = q.after;
+    match tokio::task::spawn_blocking(move || studio.next_for(strategy, &rater, after, &skip)).await
+    {
+        Ok(Some((i, why))) => Json(json!({ "traj": i, "reason": why })).into_response(),
+        Ok(None) => {
+            Json(json!({ "traj": null, "reason": "every trajectory is rated" })).into_response()
+        }
+        Err(e) => error(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()),
+    }
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RateBody {
+    traj: usize,
+    rating: u32,
+    rater: String,
+}
+
+async fn rate(State(app): State<App>, Json(body): Json<RateBody>) -> Response {
+    let studio = Arc::clone(&app.studio);
+    let r = blocking(move || {
+        let seq = studio.rate(body.traj, body.rating, &body.rater)?;
+        let (counts, rated) = studio.lock().ratings.counts();
+        Ok(json!({ "saved": true, "seq": seq, "counts": counts, "rated": rated }))
+    })
+    .await;
+    match r {
+        Ok(v) => Json(v).into_response(),
+        Err(e) => e,
+    }
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct UndoBody {
+    rater: String,
+}
+
+async fn undo(State(app): State<App>, Json(body): Json<UndoBody>) -> Response {
+    let studio = Arc::clone(&app.studio);
+    let r = blocking(move || {
+        let undone = studio.undo(&body.rater)?;
+        let (counts, rated) = studio.lock().ratings.counts();
+        Ok(json!({
+            "undone": undone.map(|(t, r)| json!({ "traj": t, "rating": r })),
+            "counts": counts,
+            "rated": rated,
+        }))
+    })
+    .await;
+    match r {
+        Ok(v) => Json(v).into_response(),
+        Err(e) => e,
+    }
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TrainBody {
+    steps: Option<usize>,
+}
+
+async fn train(State(app): State<App>, Json(body): Json<TrainBody>) -> Response {
+    let studio = Arc::clone(&app.studio);
+    match blocking(move || training::start(&studio, body.steps)).await {
+        Ok(()) => (StatusCode::ACCEPTED, Json(json!({ "started": true }))).into_response(),
+        Err(e) => e,
+    }
+}
+
+async fn cancel(State(app): State<App>, Json(_): Json<Value>) -> Response {
+    Json(json!({ "cancelling": app.studio.jobs.cancel() })).into_response()
+}
+
+async fn train_status(State(app): State<App>) -> Response {
+    Json(app.studio.jobs.status.borrow().clone()).into_response()
+}
+
+async fn events(State(app): State<App>) -> Response {
+    let rx = app.studio.jobs.status.subscribe();
+    let stream = futures_util::stream::unfold((rx, true), |(mut rx, first)| async move {
+        if !first && rx.changed().await.is_err() {
+            return None;
+        }
+        let s = rx.borrow_and_update().clone();
+        let ev = Event::default()
+            .event("training")
+            .json_data(&s)
+            .unwrap_or_default();
+        Some((Ok::<_, Infallible>(ev), (rx, false)))
+    });
+    Sse::new(stream)
+        .keep_alive(KeepAlive::default())
+        .into_response()
+}
+
+/// `model-NNNN.{r4,json,svg}` only.
+fn model_name_ok(name: &str) -> Option<&'static str> {
+    let rest = name.strip_prefix("model-")?;
+    let (num, ext) = rest.split_once('.')?;
+    if num.len() != 4 || !num.bytes().all(|b| b.is_ascii_digit()) {
+        return None;
+    }
+    match ext {
+        "r4" => Some("application/octet-stream"),
+        "json" => Some("application/json"),
+        "svg" => Some("image/svg+xml"),
+        _ => None,
+    }
+}
+
+async fn model_file(State(app): State<App>, UrlPath(file): UrlPath<String>) -> Response {
+    let Some(kind) = model_name_ok(&file) else {
+        return error(StatusCode::NOT_FOUND, "no such model file");
+    };
+    let p = app.studio.project.models_dir().join(&file);
+    match tokio::fs::read(&p).await {
+        Ok(b) => {
+            let mut r = ([(header::CONTENT_TYPE, kind)], b).into_response();
+            if kind == "image/svg+xml" {
+                // An SVG opened on its own must not run anything.
+                r.headers_mut().insert(
+                    header::CONTENT_SECURITY_POLICY,
+                    HeaderValue::from_static("default-src 'none'; style-src 'unsafe-inline'"),
+                );
+            }
+            r
+        }
+        Err(_) => error(StatusCode::NOT_FOUND, "no such model file"),
+    }
+}
+
+async fn agreement(State(app): State<App>) -> Response {
+    let s = &app.studio;
+    let (raters, cur) = {
+        let b = s.lock();
+        let cur: Vec<Vec<Option<u32>>> = b
+            .ratings
+            .current()
+            .into_iter()
+            .map(|row| row.into_iter().map(|g| g.map(|g| g.rating)).collect())
+            .collect();
+        (b.ratings.raters().to_vec(), cur)
+    };
+    let a = super::agreement::agreement(&raters, &cur, s.project.classes as usize, 20);
+    Json(a).into_response()
+}
+
+/// The files an export writes, and their types.
+const EXPORT_FILES: [(&str, &str); 4] = [
+    ("ratings.npz", "application/octet-stream"),
+    ("labels.csv", "text/csv; charset=utf-8"),
+    ("ratings.csv", "text/csv; charset=utf-8"),
+    ("raters.csv", "text/csv; charset=utf-8"),
+];
+
+async fn export(State(app): State<App>, Json(_): Json<Value>) -> Response {
+    let studio = Arc::clone(&app.studio);
+    match blocking(move || super::export::write(&studio)).await {
+        Ok(v) => Json(v).into_response(),
+        Err(e) => e,
+    }
+}
+
+async fn export_file(State(app): State<App>, UrlPath(file): UrlPath<String>) -> Response {
+    let Some(&(name, kind)) = EXPORT_FILES.iter().find(|(n, _)| *n == file) else {
+        return error(StatusCode::NOT_FOUND, "no such export file");
+    };
+    let p = app.studio.project.export_dir().join(name);
+    match tokio::fs::read(&p).await {
+        Ok(b) => {
+            let disposition = format!("attachment; filename=\"{name}\"");
+            let mut r = ([(header::CONTENT_TYPE, kind)], Body::from(b)).into_response();
+            if let Ok(v) = HeaderValue::from_str(&disposition) {
+                r.headers_mut().insert(header::CONTENT_DISPOSITION, v);
+            }
+            r
+        }
+        Err(_) => error(
+            StatusCode::NOT_FOUND,
+            "not exported yet: press Export first",
+        ),
+    }
+}

@@ -1,0 +1,443 @@
+//! The rating studio (`r4 studio`): a local web application in which people
+//! rate rollouts, and r4 trains and checks reward models while they rate.
+//!
+//! ```text
+//! rollouts.npz ─> Studio::open ─> project/ (project.json, journal.r4j, models/, export/)
+//!                     │
+//!   browser ── token, Host check ──> http (axum) ──> rate / undo ──> journal (fsync) ──> ratings
+//!                     │                           └─> next (order, random, informative)
+//!                     │                           └─> train (background thread) ──> SSE progress
+//!                     │                                  └─> models/model-NNNN.r4 + .json + .svg
+//!                     └─> agreement (tau-b, Krippendorff's alpha), export (NPZ, CSV)
+//! ```
+//!
+//! | module | holds |
+//! |---|---|
+//! | [`journal`] | the append-only, checksummed, fsynced ratings journal and its recovery |
+//! | [`ratings`] | what the records make: each rater's current ratings, undo, the combined rating |
+//! | [`agreement`] | tau-b between raters, Krippendorff's alpha (ordinal), disagreements |
+//! | `project` | the project folder: its settings, the data's fingerprint, model versions |
+//! | `next` | which trajectory to show next |
+//! | `training` | the background training job and what it reports |
+//! | `http` | the server: routes, token and Host checks, body limits, the embedded page |
+//!
+//! Everything the server reads is the data file and the project folder given
+//! on the command line (and `--videos` when given); the page and its
+//! JavaScript (uPlot, vendored) are compiled in.
+//!
+//! ```no_run
+//! use r4_train::studio::{Studio, StudioConfig};
+//! let cfg = StudioConfig::new("rollouts.npz", "ratings/");
+//! let studio = Studio::open(cfg)?;
+//! let server = studio.bind()?;
+//! println!("{}", server.url());
+//! server.run()?;
+//! # Ok::<(), r4_train::studio::StudioError>(())
+//! ```
+
+pub mod agreement;
+mod export;
+mod http;
+pub mod journal;
+mod next;
+mod project;
+pub mod ratings;
+mod training;
+
+use std::net::{IpAddr, Ipv4Addr};
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+
+use crate::data::{DataError, Dataset, Frames, LoadOptions};
+use crate::train::TrainConfig;
+
+pub use http::Server;
+pub use next::Strategy;
+pub use project::Project;
+
+use journal::{Journal, Record, Recovery};
+use ratings::Ratings;
+
+/// Longest rater name, in bytes.
+pub const MAX_RATER_BYTES: usize = 64;
+/// Most classes a project may have.
+pub const MAX_CLASSES: u32 = 20;
+
+/// What went wrong in the studio.
+#[derive(Debug, thiserror::Error)]
+pub enum StudioError {
+    /// The data file could not be read.
+    #[error(transparent)]
+    Data(#[from] DataError),
+    /// A file of the project could not be read or written.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The error.
+        source: std::io::Error,
+    },
+    /// The journal is damaged in a way that recovery must not guess about.
+    #[error("journal {}: {message}", path.display())]
+    Journal {
+        /// The journal.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+    /// The project folder does not fit the data or the settings.
+    #[error("project {}: {message}", path.display())]
+    Project {
+        /// The project folder.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+    /// A setting is out of range.
+    #[error("{0}")]
+    Config(String),
+    /// The server could not start.
+    #[error("cannot serve on {addr}: {source}")]
+    Bind {
+        /// The address.
+        addr: String,
+        /// The error.
+        source: std::io::Error,
+    },
+}
+
+impl StudioError {
+    pub(crate) fn io(path: &Path, source: std::io::Error) -> Self {
+        Self::Io {
+            path: path.to_path_buf(),
+            source,
+        }
+    }
+}
+
+/// Settings of a studio.
+#[derive(Debug, Clone)]
+pub struct StudioConfig {
+    /// The rollouts (`.npz` or `.csv`; ratings in it are not shown).
+    pub data: PathBuf,
+    /// The project folder (created when missing).
+    pub project: PathBuf,
+    /// Rating classes of a new project (default 3); an existing project keeps
+    /// its own and refuses a different number.
+    pub classes: Option<u32>,
+    /// Class labels of a new project (default `bad, ok, good` for 3,
+    /// `1..n` otherwise).
+    pub labels: Option<Vec<String>>,
+    /// Address to serve on (default 127.0.0.1).
+    pub bind: IpAddr,
+    /// Port (0: any free port).
+    pub port: u16,
+    /// Input limits of the data file.
+    pub load: LoadOptions,
+    /// Folder of per-trajectory videos (`<index>.mp4` or `.webm`).
+    pub videos: Option<PathBuf>,
+    /// Training settings of the Train button (its steps can be changed on
+    /// the page).
+    pub train: TrainConfig,
+    /// Seed of the random order and of the held-out split.
+    pub seed: u64,
+    /// The access token (default: 32 random bytes, hex).
+    pub token: Option<String>,
+    /// The rater name the page starts with.
+    pub rater: String,
+}
+
+impl StudioConfig {
+    /// Defaults for `data` and `project`.
+    pub fn new(data: impl Into<PathBuf>, project: impl Into<PathBuf>) -> Self {
+        Self {
+            data: data.into(),
+            project: project.into(),
+            classes: None,
+            labels: None,
+            bind: IpAddr::V4(Ipv4Addr::LOCALHOST),
+            port: 8000,
+            load: LoadOptions {
+                require_ratings: false,
+                ..LoadOptions::default()
+            },
+            videos: None,
+            train: TrainConfig::default(),
+            seed: 0,
+            token: None,
+            rater: "rater".into(),
+        }
+    }
+}
+
+/// How the page shows a trajectory.
+#[derive(Debug, Clone, serde::Serialize)]
+pub(crate) struct View {
+    obs_names: Vec<String>,
+    act_names: Vec<String>,
+    /// The observations follow Reacher's layout: draw the arm.
+    arm: bool,
+    frames: bool,
+    videos: bool,
+}
+
+/// The journal and what it holds, under one lock.
+pub(crate) struct Book {
+    journal: Journal,
+    ratings: Ratings,
+}
+
+/// A studio: the data, the project and its ratings, ready to serve.
+pub struct Studio {
+    pub(crate) cfg: StudioConfig,
+    pub(crate) data: Dataset,
+    pub(crate) frames: Option<Frames>,
+    pub(crate) view: View,
+    pub(crate) project: Project,
+    pub(crate) book: Mutex<Book>,
+    pub(crate) recovery: Option<Recovery>,
+    pub(crate) warnings: Vec<String>,
+    pub(crate) jobs: training::Jobs,
+}
+
+fn is_reacher_layout(ds: &Dataset) -> bool {
+    if ds.obs_dim != 10 || ds.act_dim != 2 || ds.total_steps() == 0 {
+        return false;
+    }
+    let steps = ds.total_steps();
+    let stride = (steps / 64).max(1);
+    (0..steps).step_by(stride).all(|t| {
+        let o = &ds.obs[t * 10..t * 10 + 10];
+        (o[0] * o[0] + o[2] * o[2] - 1.0).abs() < 1e-3
+            && (o[1] * o[1] + o[3] * o[3] - 1.0).abs() < 1e-3
+    })
+}
+
+impl Studio {
+    /// Loads the data, opens (or creates) the project and replays its
+    /// journal; a damaged journal tail is set aside and reported
+    /// ([`Studio::recovery`]).
+    pub fn open(cfg: StudioConfig) -> Result<Self, StudioError> {
+        if cfg.rater.is_empty() || cfg.rater.len() > MAX_RATER_BYTES {
+            return Err(StudioError::Config(format!(
+                "a rater name must have 1 to {MAX_RATER_BYTES} bytes"
+            )));
+        }
+        if let Some(t) = &cfg.token
+            && (t.len() < 16 || !t.bytes().all(|b| b.is_ascii_alphanumeric()))
+        {
+            return Err(StudioError::Config(
+                "a token must have at least 16 letters or digits".into(),
+            ));
+        }
+        cfg.train
+            .validate()
+            .map_err(|e| StudioError::Config(format!("training settings: {e}")))?;
+        let (data, warnings) = Dataset::load_with_warnings(&cfg.data, &cfg.load)?;
+        if data.is_empty() {
+            return Err(StudioError::Data(DataError::new(
+                &cfg.data,
+                "holds no trajectories",
+            )));
+        }
+        let frames = if cfg
+            .data
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("npz"))
+        {
+            crate::data::read_frames(&cfg.data, cfg.load.max_input_bytes)?
+        } else {
+            None
+        };
+        if let Some(f) = &frames
+            && (f.n != data.len() || f.horizon < data.horizon)
+        {
+            return Err(StudioError::Data(DataError::new(
+                &cfg.data,
+                format!(
+                    "frames has {} trajectories of {} frames, but the data has {} of up to {} steps",
+                    f.n,
+                    f.horizon,
+                    data.len(),
+                    data.horizon
+                ),
+            )));
+        }
+        if let Some(v) = &cfg.videos
+            && !v.is_dir()
+        {
+            return Err(StudioError::Config(format!(
+                "--videos {}: not a folder",
+                v.display()
+            )));
+        }
+        let arm = is_reacher_layout(&data);
+        const REACHER: [&str; 10] = [
+            "cos θ1",
+            "cos θ2",
+            "sin θ1",
+            "sin θ2",
+            "target x",
+            "target y",
+            "θ̇1",
+            "θ̇2",
+            "tip − target x",
+            "tip − target y",
+        ];
+        let view = View {
+            obs_names: (0..data.obs_dim)
+                .map(|k| {
+                    if arm {
+                        REACHER[k].to_string()
+                    } else {
+                        format!("obs {k}")
+                    }
+                })
+                .collect(),
+            act_names: (0..data.act_dim).map(|k| format!("act {k}")).collect(),
+            arm,
+            frames: frames.is_some(),
+            videos: cfg.videos.is_some(),
+        };
+        let project = Project::open_or_create(&cfg, &data)?;
+        let journal_path = project.journal_path();
+        let (journal, records, recovery) = Journal::open(&journal_path)?;
+        let mut ratings = Ratings::new(data.len(), project.classes);
+        for r in &records {
+            ratings.apply(r).map_err(|m| StudioError::Journal {
+                path: journal_path.clone(),
+                message: format!("record {}: {m}", r.seq),
+            })?;
+        }
+        let jobs = training::Jobs::new(&project);
+        Ok(Self {
+            cfg,
+            data,
+            frames,
+            view,
+            project,
+            book: Mutex::new(Book { journal, ratings }),
+            recovery,
+            warnings,
+            jobs,
+        })
+    }
+
+    /// The damaged journal tail set aside when the project was opened.
+    pub fn recovery(&self) -> Option<&Recovery> {
+        self.recovery.as_ref()
+    }
+
+    /// The loader's warnings about the data.
+    pub fn warnings(&self) -> &[String] {
+        &self.warnings
+    }
+
+    /// The project.
+    pub fn project(&self) -> &Project {
+        &self.project
+    }
+
+    /// A copy of the ratings as they stand.
+    pub fn ratings(&self) -> Ratings {
+        self.lock().ratings.clone()
+    }
+
+    pub(crate) fn lock(&self) -> std::sync::MutexGuard<'_, Book> {
+        // A panic while holding the lock cannot leave the book half-changed:
+        // records are applied only after they are on disk.
+        self.book.lock().unwrap_or_else(|p| p.into_inner())
+    }
+
+    /// Records `rater`'s rating of `traj`, synced to disk before it returns.
+    /// Returns the record's number.
+    pub fn rate(&self, traj: usize, rating: u32, rater: &str) -> Result<u64, RequestError> {
+        check_rater(rater)?;
+        let mut b = self.lock();
+        let rec = Record::rate(b.journal.next_seq(), traj, rating, rater, now_ms());
+        b.ratings.check(&rec).map_err(RequestError::Bad)?;
+        b.journal.append(&rec).map_err(RequestError::Failed)?;
+        b.ratings.apply(&rec).map_err(RequestError::Bad)?;
+        Ok(rec.seq)
+    }
+
+    /// Takes back `rater`'s latest rating that stands; returns the
+    /// trajectory and class it had, or `None` when nothing is left to undo.
+    pub fn undo(&self, rater: &str) -> Result<Option<(usize, u32)>, RequestError> {
+        check_rater(rater)?;
+        let mut b = self.lock();
+        let Some(target) = b.ratings.last_standing(rater) else {
+            return Ok(None);
+        };
+        let rec = Record::undo(b.journal.next_seq(), target, rater, now_ms());
+        b.ratings.check(&rec).map_err(RequestError::Bad)?;
+        b.journal.append(&rec).map_err(RequestError::Failed)?;
+        b.ratings.apply(&rec).map_err(RequestError::Bad)?;
+        Ok(b.ratings.record(target))
+    }
+
+    /// The rated trajectories as a dataset (combined ratings, classes that
+    /// nobody used left out and the rest re-indexed in order), with the
+    /// trajectory index of each row in the data file.
+    pub fn rated_dataset(&self) -> Result<(Dataset, Vec<usize>), RequestError> {
+        let combined = self.lock().ratings.combined_all();
+        let idx: Vec<usize> = (0..combined.len())
+            .filter(|&i| combined[i].is_some())
+            .collect();
+        if idx.is_empty() {
+            return Err(RequestError::Bad("nothing is rated yet".into()));
+        }
+        let mut used = vec![false; self.project.classes as usize];
+        for &i in &idx {
+            used[combined[i].unwrap_or(0) as usize] = true;
+        }
+        let mut remap = vec![0u32; used.len()];
+        let mut k = 0;
+        for (c, &u) in used.iter().enumerate() {
+            remap[c] = k;
+            k += u as u32;
+        }
+        let mut ds = self.data.subset(&idx);
+        ds.ratings = idx
+            .iter()
+            .map(|&i| remap[combined[i].unwrap_or(0) as usize])
+            .collect();
+        ds.num_classes = k as usize;
+        Ok((ds, idx))
+    }
+
+    /// Binds the server (see [`Server`]).
+    pub fn bind(self) -> Result<Server, StudioError> {
+        Server::bind(Arc::new(self))
+    }
+}
+
+/// A request the studio refused or could not carry out.
+#[derive(Debug, thiserror::Error)]
+pub enum RequestError {
+    /// The request is wrong (HTTP 400).
+    #[error("{0}")]
+    Bad(String),
+    /// Something is busy (HTTP 409).
+    #[error("{0}")]
+    Busy(String),
+    /// Writing failed: nothing was acknowledged (HTTP 500).
+    #[error(transparent)]
+    Failed(StudioError),
+}
+
+fn check_rater(r: &str) -> Result<(), RequestError> {
+    if r.is_empty() || r.len() > MAX_RATER_BYTES || r.chars().any(|c| c.is_control()) {
+        return Err(RequestError::Bad(format!(
+            "a rater name must have 1 to {MAX_RATER_BYTES} bytes and no control characters"
+        )));
+    }
+    Ok(())
+}
+
+fn now_ms() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_millis() as u64)
+        .unwrap_or(0)
+}

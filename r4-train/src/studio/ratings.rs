@@ -1,0 +1,298 @@
+//! The ratings as the journal's records make them: each rater's current
+//! rating of each trajectory, undo, and one combined rating per trajectory.
+//!
+//! A rater's current rating of a trajectory is their latest rating of it
+//! that has not been undone; undo takes back the rater's latest rating that
+//! still stands (the one before it, if any, stands again). With several
+//! raters the combined rating is the lower median of their current ratings.
+//!
+//! ```
+//! use r4_train::studio::journal::Record;
+//! use r4_train::studio::ratings::Ratings;
+//! let mut r = Ratings::new(10, 3);
+//! r.apply(&Record::rate(0, 4, 2, "ann", 0)).unwrap();
+//! r.apply(&Record::rate(1, 4, 0, "bob", 0)).unwrap();
+//! r.apply(&Record::rate(2, 4, 1, "cy", 0)).unwrap();
+//! assert_eq!(r.combined(4), Some(1));
+//! assert_eq!(r.last_standing("cy"), Some(2));
+//! ```
+
+use std::collections::BTreeMap;
+
+use super::journal::{Op, Record};
+
+/// One rating as it stands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub struct Given {
+    /// Class.
+    pub rating: u32,
+    /// The journal record that gave it.
+    pub seq: u64,
+    /// When, in milliseconds since the Unix epoch.
+    pub time_ms: u64,
+}
+
+/// Every rating record, and what stands.
+#[derive(Debug, Clone)]
+pub struct Ratings {
+    n: usize,
+    classes: u32,
+    /// Rating records: (seq, traj, rater, rating, time, undone).
+    log: Vec<Entry>,
+    by_seq: BTreeMap<u64, usize>,
+    raters: Vec<String>,
+}
+
+#[derive(Debug, Clone)]
+struct Entry {
+    seq: u64,
+    traj: usize,
+    rater: usize,
+    rating: u32,
+    time_ms: u64,
+    undone: bool,
+}
+
+impl Ratings {
+    /// No ratings yet, for `n` trajectories and `classes` classes.
+    pub fn new(n: usize, classes: u32) -> Self {
+        Self {
+            n,
+            classes,
+            log: Vec::new(),
+            by_seq: BTreeMap::new(),
+            raters: Vec::new(),
+        }
+    }
+
+    fn rater_id(&mut self, name: &str) -> usize {
+        match self.raters.iter().position(|r| r == name) {
+            Some(k) => k,
+            None => {
+                self.raters.push(name.to_string());
+                self.raters.len() - 1
+            }
+        }
+    }
+
+    /// Checks that `rec` can be applied, without applying it.
+    pub fn check(&self, rec: &Record) -> Result<(), String> {
+        match rec.op {
+            Op::Rate { traj, rating } => {
+                if traj >= self.n {
+                    return Err(format!(
+                        "trajectory {traj} does not exist (the data holds {})",
+                        self.n
+                    ));
+                }
+                if rating >= self.classes {
+                    return Err(format!(
+                        "rating {rating} is not a class (classes are 0..{})",
+                        self.classes
+                    ));
+                }
+            }
+            Op::Undo { undoes } => {
+                let Some(&k) = self.by_seq.get(&undoes) else {
+                    return Err(format!("record {undoes} is not a rating"));
+                };
+                let e = &self.log[k];
+                if e.undone {
+                    return Err(format!("record {undoes} was already undone"));
+                }
+                if self.raters[e.rater] != rec.rater {
+                    return Err(format!("record {undoes} is another rater's"));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Applies one journal record (checked first).
+    pub fn apply(&mut self, rec: &Record) -> Result<(), String> {
+        self.check(rec)?;
+        match rec.op {
+            Op::Rate { traj, rating } => {
+                let rater = self.rater_id(&rec.rater);
+                self.by_seq.insert(rec.seq, self.log.len());
+                self.log.push(Entry {
+                    seq: rec.seq,
+                    traj,
+                    rater,
+                    rating,
+                    time_ms: rec.time_ms,
+                    undone: false,
+                });
+            }
+            Op::Undo { undoes } => {
+                let k = self.by_seq[&undoes];
+                self.log[k].undone = true;
+            }
+        }
+        Ok(())
+    }
+
+    /// The record number of `rater`'s latest rating that still stands.
+    pub fn last_standing(&self, rater: &str) -> Option<u64> {
+        let id = self.raters.iter().position(|r| r == rater)?;
+        self.log
+            .iter()
+            .rev()
+            .find(|e| e.rater == id && !e.undone)
+            .map(|e| e.seq)
+    }
+
+    /// The trajectory and class of rating record `seq`.
+    pub fn record(&self, seq: u64) -> Option<(usize, u32)> {
+        self.by_seq
+            .get(&seq)
+            .map(|&k| (self.log[k].traj, self.log[k].rating))
+    }
+
+    /// Every rater's current rating of each trajectory: `[traj][rater]`.
+    pub fn current(&self) -> Vec<Vec<Option<Given>>> {
+        let mut cur = vec![vec![None; self.raters.len()]; self.n];
+        for e in self.log.iter().filter(|e| !e.undone) {
+            cur[e.traj][e.rater] = Some(Given {
+                rating: e.rating,
+                seq: e.seq,
+                time_ms: e.time_ms,
+            });
+        }
+        cur
+    }
+
+    /// The current ratings of trajectory `traj`, by rater name.
+    pub fn of(&self, traj: usize) -> Vec<(String, Given)> {
+        let mut by: Vec<Option<Given>> = vec![None; self.raters.len()];
+        for e in self.log.iter().filter(|e| !e.undone && e.traj == traj) {
+            by[e.rater] = Some(Given {
+                rating: e.rating,
+                seq: e.seq,
+                time_ms: e.time_ms,
+            });
+        }
+        by.into_iter()
+            .enumerate()
+            .filter_map(|(k, g)| g.map(|g| (self.raters[k].clone(), g)))
+            .collect()
+    }
+
+    /// The combined rating of `traj`: the lower median of the raters'
+    /// current ratings, `None` when nobody rated it.
+    pub fn combined(&self, traj: usize) -> Option<u32> {
+        let mut v: Vec<u32> = self.of(traj).into_iter().map(|(_, g)| g.rating).collect();
+        v.sort_unstable();
+        (!v.is_empty()).then(|| v[(v.len() - 1) / 2])
+    }
+
+    /// The combined rating of every trajectory.
+    pub fn combined_all(&self) -> Vec<Option<u32>> {
+        self.current()
+            .into_iter()
+            .map(|row| {
+                let mut v: Vec<u32> = row.into_iter().flatten().map(|g| g.rating).collect();
+                v.sort_unstable();
+                (!v.is_empty()).then(|| v[(v.len() - 1) / 2])
+            })
+            .collect()
+    }
+
+    /// Whether `rater` has a current rating of `traj`.
+    pub fn rated_by(&self, traj: usize, rater: &str) -> bool {
+        self.of(traj).iter().any(|(r, _)| r == rater)
+    }
+
+    /// The set of trajectories `rater` has rated (current ratings).
+    pub fn rated_set(&self, rater: &str) -> Vec<bool> {
+        let Some(id) = self.raters.iter().position(|r| r == rater) else {
+            return vec![false; self.n];
+        };
+        self.current().iter().map(|row| row[id].is_some()).collect()
+    }
+
+    /// Rater names, in order of first rating.
+    pub fn raters(&self) -> &[String] {
+        &self.raters
+    }
+
+    /// Number of trajectories.
+    pub fn len(&self) -> usize {
+        self.n
+    }
+
+    /// Whether the data holds no trajectories.
+    pub fn is_empty(&self) -> bool {
+        self.n == 0
+    }
+
+    /// Classes.
+    pub fn classes(&self) -> u32 {
+        self.classes
+    }
+
+    /// Trajectories per combined class, and how many are rated.
+    pub fn counts(&self) -> (Vec<usize>, usize) {
+        let mut c = vec![0usize; self.classes as usize];
+        let mut rated = 0;
+        for r in self.combined_all().into_iter().flatten() {
+            c[r as usize] += 1;
+            rated += 1;
+        }
+        (c, rated)
+    }
+
+    /// Every rating that stands, in journal order: (traj, rater, given).
+    pub fn standing(&self) -> Vec<(usize, &str, Given)> {
+        let cur = self.current();
+        let mut out = Vec::new();
+        for (t, row) in cur.iter().enumerate() {
+            for (k, g) in row.iter().enumerate() {
+                if let Some(g) = g {
+                    out.push((t, self.raters[k].as_str(), *g));
+                }
+            }
+        }
+        out.sort_by_key(|x| x.2.seq);
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn undo_restores_the_earlier_rating() {
+        let mut r = Ratings::new(5, 3);
+        r.apply(&Record::rate(0, 1, 0, "a", 0)).unwrap();
+        r.apply(&Record::rate(1, 1, 2, "a", 0)).unwrap();
+        assert_eq!(r.combined(1), Some(2));
+        r.apply(&Record::undo(2, 1, "a", 0)).unwrap();
+        assert_eq!(r.combined(1), Some(0));
+        assert_eq!(r.last_standing("a"), Some(0));
+        r.apply(&Record::undo(3, 0, "a", 0)).unwrap();
+        assert_eq!(r.combined(1), None);
+        assert_eq!(r.last_standing("a"), None);
+        assert!(r.apply(&Record::undo(4, 0, "a", 0)).is_err());
+    }
+
+    #[test]
+    fn bad_records_are_refused() {
+        let mut r = Ratings::new(5, 3);
+        assert!(r.apply(&Record::rate(0, 5, 0, "a", 0)).is_err());
+        assert!(r.apply(&Record::rate(0, 0, 3, "a", 0)).is_err());
+        r.apply(&Record::rate(0, 0, 1, "a", 0)).unwrap();
+        assert!(r.apply(&Record::undo(1, 0, "b", 0)).is_err());
+    }
+
+    #[test]
+    fn counts_use_the_combined_rating() {
+        let mut r = Ratings::new(3, 2);
+        r.apply(&Record::rate(0, 0, 1, "a", 0)).unwrap();
+        r.apply(&Record::rate(1, 0, 0, "b", 0)).unwrap();
+        r.apply(&Record::rate(2, 2, 1, "b", 0)).unwrap();
+        assert_eq!(r.counts(), (vec![1, 1], 2));
+        assert!(r.rated_by(2, "b") && !r.rated_by(2, "a"));
+    }
+}
