@@ -17,7 +17,7 @@ use std::net::SocketAddr;
 use std::sync::Arc;
 
 use axum::Router;
-use axum::body::Body;
+use axum::body::Body as HttpBody;
 use axum::extract::{DefaultBodyLimit, Json, Path as UrlPath, Query, Request, State};
 use axum::http::{HeaderMap, HeaderValue, Method, StatusCode, header};
 use axum::middleware::{self, Next};
@@ -126,6 +126,30 @@ impl Server {
 
     /// Serves until the process ends.
     pub fn run(self) -> Result<(), StudioError> {
+        self.run_until(std::future::pending())
+    }
+
+    /// Serves on a thread of its own until [`Running::stop`].
+    pub fn spawn(self) -> Result<Running, StudioError> {
+        let (tx, rx) = tokio::sync::oneshot::channel::<()>();
+        let thread = std::thread::Builder::new()
+            .name("r4-studio".into())
+            .spawn(move || {
+                self.run_until(async {
+                    rx.await.ok();
+                })
+            })
+            .map_err(|e| StudioError::Config(format!("cannot start the server thread: {e}")))?;
+        Ok(Running {
+            stop: Some(tx),
+            thread: Some(thread),
+        })
+    }
+
+    fn run_until(
+        self,
+        stop: impl std::future::Future<Output = ()> + Send + 'static,
+    ) -> Result<(), StudioError> {
         let addr = self.addr.to_string();
         let bind_err = |e: std::io::Error| StudioError::Bind {
             addr: addr.clone(),
@@ -141,9 +165,31 @@ impl Server {
         rt.block_on(async move {
             let listener = tokio::net::TcpListener::from_std(self.listener).map_err(bind_err)?;
             axum::serve(listener, router(self.app))
+                .with_graceful_shutdown(stop)
                 .await
                 .map_err(bind_err)
         })
+    }
+}
+
+/// A server running on its own thread (see [`Server::spawn`]).
+pub struct Running {
+    stop: Option<tokio::sync::oneshot::Sender<()>>,
+    thread: Option<std::thread::JoinHandle<Result<(), StudioError>>>,
+}
+
+impl Running {
+    /// Stops accepting connections, lets open requests finish, and waits for
+    /// the server thread.
+    pub fn stop(mut self) -> Result<(), StudioError> {
+        if let Some(tx) = self.stop.take() {
+            tx.send(()).ok();
+        }
+        match self.thread.take().map(|t| t.join()) {
+            Some(Ok(r)) => r,
+            Some(Err(_)) => Err(StudioError::Config("the server thread panicked".into())),
+            None => Ok(()),
+        }
     }
 }
 
@@ -191,7 +237,7 @@ fn harden(h: &mut HeaderMap) {
 }
 
 /// The token of a request: the header, or (GET only) the query parameter.
-fn request_token<'a>(req: &'a Request) -> Option<&'a str> {
+fn request_token(req: &Request) -> Option<&str> {
     if let Some(v) = req.headers().get("x-r4-token") {
         return v.to_str().ok();
     }
@@ -210,7 +256,7 @@ async fn guard(State(app): State<App>, req: Request, next: Next) -> Response {
         .get(header::HOST)
         .and_then(|h| h.to_str().ok())
         .map(|h| h.to_ascii_lowercase());
-    if !host.is_some_and(|h| app.hosts.iter().any(|a| *a == h)) {
+    if !host.is_some_and(|h| app.hosts.contains(&h)) {
         return error(
             StatusCode::FORBIDDEN,
             "this Host is not the address r4 studio serves on",
@@ -241,6 +287,25 @@ async fn guard(State(app): State<App>, req: Request, next: Next) -> Response {
     let mut resp = next.run(req).await;
     harden(resp.headers_mut());
     resp
+}
+
+/// A JSON body whose rejections (too large, malformed, wrong fields) are
+/// answered as JSON errors like every other error.
+struct Body<T>(T);
+
+impl<T, S> axum::extract::FromRequest<S> for Body<T>
+where
+    T: serde::de::DeserializeOwned,
+    S: Send + Sync,
+{
+    type Rejection = Response;
+
+    async fn from_request(req: Request, state: &S) -> Result<Self, Self::Rejection> {
+        match Json::<T>::from_request(req, state).await {
+            Ok(Json(v)) => Ok(Body(v)),
+            Err(e) => Err(error(e.status(), e.body_text())),
+        }
+    }
 }
 
 fn request_error(e: RequestError) -> Response {
@@ -449,7 +514,7 @@ struct RateBody {
     rater: String,
 }
 
-async fn rate(State(app): State<App>, Json(body): Json<RateBody>) -> Response {
+async fn rate(State(app): State<App>, Body(body): Body<RateBody>) -> Response {
     let studio = Arc::clone(&app.studio);
     let r = blocking(move || {
         let seq = studio.rate(body.traj, body.rating, &body.rater)?;
@@ -469,7 +534,7 @@ struct UndoBody {
     rater: String,
 }
 
-async fn undo(State(app): State<App>, Json(body): Json<UndoBody>) -> Response {
+async fn undo(State(app): State<App>, Body(body): Body<UndoBody>) -> Response {
     let studio = Arc::clone(&app.studio);
     let r = blocking(move || {
         let undone = studio.undo(&body.rater)?;
@@ -493,7 +558,7 @@ struct TrainBody {
     steps: Option<usize>,
 }
 
-async fn train(State(app): State<App>, Json(body): Json<TrainBody>) -> Response {
+async fn train(State(app): State<App>, Body(body): Body<TrainBody>) -> Response {
     let studio = Arc::clone(&app.studio);
     match blocking(move || training::start(&studio, body.steps)).await {
         Ok(()) => (StatusCode::ACCEPTED, Json(json!({ "started": true }))).into_response(),
@@ -501,7 +566,7 @@ async fn train(State(app): State<App>, Json(body): Json<TrainBody>) -> Response 
     }
 }
 
-async fn cancel(State(app): State<App>, Json(_): Json<Value>) -> Response {
+async fn cancel(State(app): State<App>, Body(_): Body<Value>) -> Response {
     Json(json!({ "cancelling": app.studio.jobs.cancel() })).into_response()
 }
 
@@ -587,7 +652,7 @@ const EXPORT_FILES: [(&str, &str); 4] = [
     ("raters.csv", "text/csv; charset=utf-8"),
 ];
 
-async fn export(State(app): State<App>, Json(_): Json<Value>) -> Response {
+async fn export(State(app): State<App>, Body(_): Body<Value>) -> Response {
     let studio = Arc::clone(&app.studio);
     match blocking(move || super::export::write(&studio)).await {
         Ok(v) => Json(v).into_response(),
@@ -603,7 +668,7 @@ async fn export_file(State(app): State<App>, UrlPath(file): UrlPath<String>) -> 
     match tokio::fs::read(&p).await {
         Ok(b) => {
             let disposition = format!("attachment; filename=\"{name}\"");
-            let mut r = ([(header::CONTENT_TYPE, kind)], Body::from(b)).into_response();
+            let mut r = ([(header::CONTENT_TYPE, kind)], HttpBody::from(b)).into_response();
             if let Ok(v) = HeaderValue::from_str(&disposition) {
                 r.headers_mut().insert(header::CONTENT_DISPOSITION, v);
             }

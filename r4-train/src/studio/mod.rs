@@ -51,7 +51,7 @@ use std::sync::{Arc, Mutex};
 use crate::data::{DataError, Dataset, Frames, LoadOptions};
 use crate::train::TrainConfig;
 
-pub use http::Server;
+pub use http::{MAX_BODY_BYTES, Running, Server};
 pub use next::Strategy;
 pub use project::Project;
 
@@ -355,9 +355,9 @@ impl Studio {
         check_rater(rater)?;
         let mut b = self.lock();
         let rec = Record::rate(b.journal.next_seq(), traj, rating, rater, now_ms());
-        b.ratings.check(&rec).map_err(RequestError::Bad)?;
+        b.ratings.check(&rec).map_err(|e| RequestError::Bad(e.to_string()))?;
         b.journal.append(&rec).map_err(RequestError::Failed)?;
-        b.ratings.apply(&rec).map_err(RequestError::Bad)?;
+        b.ratings.apply(&rec).map_err(|e| RequestError::Bad(e.to_string()))?;
         Ok(rec.seq)
     }
 
@@ -370,9 +370,9 @@ impl Studio {
             return Ok(None);
         };
         let rec = Record::undo(b.journal.next_seq(), target, rater, now_ms());
-        b.ratings.check(&rec).map_err(RequestError::Bad)?;
+        b.ratings.check(&rec).map_err(|e| RequestError::Bad(e.to_string()))?;
         b.journal.append(&rec).map_err(RequestError::Failed)?;
-        b.ratings.apply(&rec).map_err(RequestError::Bad)?;
+        b.ratings.apply(&rec).map_err(|e| RequestError::Bad(e.to_string()))?;
         Ok(b.ratings.record(target))
     }
 

@@ -58,7 +58,7 @@ impl Studio {
 
     fn random_pick(&self, rated: &[bool], skip: &[usize]) -> Option<(usize, &'static str)> {
         let mut perm: Vec<usize> = (0..rated.len()).collect();
-        perm.shuffle(&mut ChaCha8Rng::seed_from_u64(self.cfg.seed ^ 0x57ad_10));
+        perm.shuffle(&mut ChaCha8Rng::seed_from_u64(self.cfg.seed ^ 0x0057_ad10));
         perm.into_iter()
             .find(|&i| !rated[i] && !skip.contains(&i))
             .map(|i| (i, "random"))

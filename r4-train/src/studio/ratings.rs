@@ -32,6 +32,36 @@ pub struct Given {
     pub time_ms: u64,
 }
 
+/// Why a record cannot be applied.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum RecordError {
+    /// The trajectory index is past the data.
+    #[error("trajectory {traj} does not exist (the data holds {n})")]
+    NoTrajectory {
+        /// The index given.
+        traj: usize,
+        /// Trajectories in the data.
+        n: usize,
+    },
+    /// The rating is not a class.
+    #[error("rating {rating} is not a class (classes are 0..{classes})")]
+    NoClass {
+        /// The rating given.
+        rating: u32,
+        /// Classes of the project.
+        classes: u32,
+    },
+    /// An undo names a record that is not a rating.
+    #[error("record {0} is not a rating")]
+    NotARating(u64),
+    /// An undo names a rating already undone.
+    #[error("record {0} was already undone")]
+    AlreadyUndone(u64),
+    /// An undo names another rater's rating.
+    #[error("record {0} is another rater's")]
+    OtherRater(u64),
+}
+
 /// Every rating record, and what stands.
 #[derive(Debug, Clone)]
 pub struct Ratings {
@@ -76,32 +106,29 @@ impl Ratings {
     }
 
     /// Checks that `rec` can be applied, without applying it.
-    pub fn check(&self, rec: &Record) -> Result<(), String> {
+    pub fn check(&self, rec: &Record) -> Result<(), RecordError> {
         match rec.op {
             Op::Rate { traj, rating } => {
                 if traj >= self.n {
-                    return Err(format!(
-                        "trajectory {traj} does not exist (the data holds {})",
-                        self.n
-                    ));
+                    return Err(RecordError::NoTrajectory { traj, n: self.n });
                 }
                 if rating >= self.classes {
-                    return Err(format!(
-                        "rating {rating} is not a class (classes are 0..{})",
-                        self.classes
-                    ));
+                    return Err(RecordError::NoClass {
+                        rating,
+                        classes: self.classes,
+                    });
                 }
             }
             Op::Undo { undoes } => {
                 let Some(&k) = self.by_seq.get(&undoes) else {
-                    return Err(format!("record {undoes} is not a rating"));
+                    return Err(RecordError::NotARating(undoes));
                 };
                 let e = &self.log[k];
                 if e.undone {
-                    return Err(format!("record {undoes} was already undone"));
+                    return Err(RecordError::AlreadyUndone(undoes));
                 }
                 if self.raters[e.rater] != rec.rater {
-                    return Err(format!("record {undoes} is another rater's"));
+                    return Err(RecordError::OtherRater(undoes));
                 }
             }
         }
@@ -109,7 +136,7 @@ impl Ratings {
     }
 
     /// Applies one journal record (checked first).
-    pub fn apply(&mut self, rec: &Record) -> Result<(), String> {
+    pub fn apply(&mut self, rec: &Record) -> Result<(), RecordError> {
         self.check(rec)?;
         match rec.op {
             Op::Rate { traj, rating } => {

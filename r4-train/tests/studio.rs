@@ -1,0 +1,579 @@
+//! The rating studio's HTTP API, over real sockets: ratings, undo, export,
+//! training, token and Host checks, body limits, paths outside the project,
+//! concurrent raters, and journal recovery after a truncated write.
+#![cfg(feature = "studio")]
+
+use std::io::{BufRead, BufReader, Read, Write};
+use std::net::{SocketAddr, TcpStream};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use r4_train::data::{Dataset, write_dataset_npz};
+use r4_train::studio::{Running, Studio, StudioConfig};
+use r4_train::train::TrainConfig;
+use serde_json::{Value, json};
+
+const TOKEN: &str = "0123456789abcdef0123456789abcdef";
+
+struct Live {
+    addr: SocketAddr,
+    running: Option<Running>,
+}
+
+impl Live {
+    fn stop(mut self) {
+        self.running.take().unwrap().stop().unwrap();
+    }
+}
+
+fn data(dir: &Path, n: usize) -> (PathBuf, Dataset) {
+    let (ds, th) = r4_train::sim::arm::generate(n, 3, 7);
+    let p = dir.join("arm.npz");
+    write_dataset_npz(&p, &ds, &th).unwrap();
+    (p, ds)
+}
+
+fn config(data: &Path, project: &Path) -> StudioConfig {
+    let mut cfg = StudioConfig::new(data, project);
+    cfg.port = 0;
+    cfg.token = Some(TOKEN.into());
+    cfg.train = TrainConfig {
+        steps: 40,
+        hidden: vec![8],
+        ensemble: 2,
+        threads: 1,
+        eval_every: 20,
+        ..TrainConfig::default()
+    };
+    cfg
+}
+
+fn start(cfg: StudioConfig) -> Live {
+    let server = Studio::open(cfg).unwrap().bind().unwrap();
+    let addr = server.addr();
+    Live {
+        addr,
+        running: Some(server.spawn().unwrap()),
+    }
+}
+
+/// One HTTP/1.1 request; returns the status and the body.
+fn raw(addr: SocketAddr, request: &[u8]) -> (u16, Vec<u8>) {
+    let mut s = TcpStream::connect(addr).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(60))).unwrap();
+    s.write_all(request).unwrap();
+    let mut out = Vec::new();
+    s.read_to_end(&mut out).unwrap();
+    let text = String::from_utf8_lossy(&out);
+    let status: u16 = text
+        .split_whitespace()
+        .nth(1)
+        .and_then(|c| c.parse().ok())
+        .unwrap_or_else(|| panic!("no status in {text:?}"));
+    let at = out
+        .windows(4)
+        .position(|w| w == b"\r\n\r\n")
+        .map_or(out.len(), |k| k + 4);
+    (status, out[at..].to_vec())
+}
+
+fn request(
+    addr: SocketAddr,
+    method: &str,
+    path: &str,
+    host: Option<&str>,
+    headers: &[(&str, &str)],
+    body: &[u8],
+) -> (u16, Vec<u8>) {
+    let host = host.map_or_else(|| addr.to_string(), str::to_string);
+    let mut req = format!(
+        "{method} {path} HTTP/1.1\r\nHost: {host}\r\nConnection: close\r\nContent-Length: {}\r\n",
+        body.len()
+    );
+    for (k, v) in headers {
+        req.push_str(&format!("{k}: {v}\r\n"));
+    }
+    req.push_str("\r\n");
+    let mut bytes = req.into_bytes();
+    bytes.extend_from_slice(body);
+    raw(addr, &bytes)
+}
+
+fn get(addr: SocketAddr, path: &str) -> (u16, Value) {
+    let (s, b) = request(addr, "GET", path, None, &[("X-R4-Token", TOKEN)], b"");
+    (s, serde_json::from_slice(&b).unwrap_or(Value::Null))
+}
+
+fn post(addr: SocketAddr, path: &str, body: Value) -> (u16, Value) {
+    let b = body.to_string();
+    let (s, b) = request(
+        addr,
+        "POST",
+        path,
+        None,
+        &[("X-R4-Token", TOKEN), ("Content-Type", "application/json")],
+        b.as_bytes(),
+    );
+    (s, serde_json::from_slice(&b).unwrap_or(Value::Null))
+}
+
+#[test]
+fn every_request_needs_the_token_and_the_right_host() {
+    let dir = tempfile::tempdir().unwrap();
+    let (p, _) = data(dir.path(), 12);
+    let live = start(config(&p, &dir.path().join("proj")));
+    let a = live.addr;
+    let port = a.port();
+    // No token, a wrong token, a token of the wrong length.
+    for h in [
+        vec![],
+        vec![("X-R4-Token", "0123456789abcdef0123456789abcdeX")],
+        vec![("X-R4-Token", "x")],
+    ] {
+        let (s, b) = request(a, "GET", "/api/state", None, &h, b"");
+        assert_eq!(s, 401, "{}", String::from_utf8_lossy(&b));
+    }
+    // The page and its assets need it too.
+    assert_eq!(request(a, "GET", "/", None, &[], b"").0, 401);
+    assert_eq!(
+        request(a, "GET", "/assets/studio.js", None, &[], b"").0,
+        401
+    );
+    let (s, page) = request(a, "GET", &format!("/?token={TOKEN}"), None, &[], b"");
+    assert_eq!(s, 200);
+    assert!(String::from_utf8_lossy(&page).contains("r4 studio"));
+    // The query token is for GETs only: a POST needs the header.
+    let (s, _) = request(
+        a,
+        "POST",
+        &format!("/api/rate?token={TOKEN}"),
+        None,
+        &[("Content-Type", "application/json")],
+        br#"{"traj":0,"rating":0,"rater":"a"}"#,
+    );
+    assert_eq!(s, 401);
+    // DNS rebinding: a foreign Host is refused even with the token.
+    for host in [
+        "evil.example:80",
+        "attacker.test",
+        &format!("127.0.0.2:{port}"),
+    ] {
+        let (s, _) = request(
+            a,
+            "GET",
+            "/api/state",
+            Some(host),
+            &[("X-R4-Token", TOKEN)],
+            b"",
+        );
+        assert_eq!(s, 403, "{host}");
+    }
+    let (s, _) = request(
+        a,
+        "GET",
+        "/api/state",
+        Some(&format!("localhost:{port}")),
+        &[("X-R4-Token", TOKEN)],
+        b"",
+    );
+    assert_eq!(s, 200);
+    // POSTs must be JSON (a cross-site form cannot send that without CORS).
+    let (s, _) = request(
+        a,
+        "POST",
+        "/api/rate",
+        None,
+        &[("X-R4-Token", TOKEN), ("Content-Type", "text/plain")],
+        br#"{"traj":0,"rating":0,"rater":"a"}"#,
+    );
+    assert_eq!(s, 415);
+    // State-changing routes do not answer GETs.
+    assert_eq!(get(a, "/api/rate").0, 405);
+    // No CORS headers, ever.
+    let (_, head) = raw(
+        a,
+        format!(
+            "OPTIONS /api/rate HTTP/1.1\r\nHost: {a}\r\nOrigin: http://evil.example\r\nX-R4-Token: {TOKEN}\r\nConnection: close\r\n\r\n"
+        )
+        .as_bytes(),
+    );
+    assert!(
+        !String::from_utf8_lossy(&head)
+            .to_ascii_lowercase()
+            .contains("access-control")
+    );
+    // Oversized bodies are refused before they are read.
+    let big = format!(
+        r#"{{"rater":"{}"}}"#,
+        "a".repeat(r4_train::studio::MAX_BODY_BYTES)
+    );
+    let (s, b) = request(
+        a,
+        "POST",
+        "/api/undo",
+        None,
+        &[("X-R4-Token", TOKEN), ("Content-Type", "application/json")],
+        big.as_bytes(),
+    );
+    assert_eq!(s, 413);
+    assert!(serde_json::from_slice::<Value>(&b).unwrap()["error"].is_string());
+    // Nothing outside the fixed names is served.
+    for path in [
+        "/api/models/..%2Fproject.json",
+        "/api/models/model-0001.txt",
+        "/api/export/..%2Fjournal.r4j",
+        "/api/export/project.json",
+        "/assets/..%2F..%2FCargo.toml",
+        "/api/traj/99/frame/0",
+        "/api/traj/-1",
+    ] {
+        assert_eq!(get(a, path).0, 404, "{path}");
+    }
+    live.stop();
+}
+
+#[test]
+fn ratings_undo_and_a_restart() {
+    let dir = tempfile::tempdir().unwrap();
+    let (p, _) = data(dir.path(), 12);
+    let proj = dir.path().join("proj");
+    let live = start(config(&p, &proj));
+    let a = live.addr;
+    for (t, r) in [(0, 0), (1, 2), (2, 1), (1, 1)] {
+        let (s, v) = post(
+            a,
+            "/api/rate",
+            json!({ "traj": t, "rating": r, "rater": "ann" }),
+        );
+        assert_eq!(s, 200, "{v}");
+        assert_eq!(v["saved"], true);
+    }
+    let (_, st) = get(a, "/api/state");
+    assert_eq!(st["rated"], 3);
+    assert_eq!(st["counts"], json!([1, 2, 0]));
+    // Undo takes back ann's latest (trajectory 1 → 1); her earlier 2 stands again.
+    let (_, u) = post(a, "/api/undo", json!({ "rater": "ann" }));
+    assert_eq!(u["undone"], json!({ "traj": 1, "rating": 1 }));
+    let (_, t1) = get(a, "/api/traj/1");
+    assert_eq!(t1["ratings"][0]["rating"], 2);
+    assert_eq!(
+        post(a, "/api/undo", json!({ "rater": "nobody" })).1["undone"],
+        Value::Null
+    );
+    // Bad ratings are refused with a reason.
+    for body in [
+        json!({ "traj": 12, "rating": 0, "rater": "ann" }),
+        json!({ "traj": 0, "rating": 3, "rater": "ann" }),
+        json!({ "traj": 0, "rating": 0, "rater": "" }),
+        json!({ "traj": 0, "rating": 0, "rater": "x".repeat(65) }),
+    ] {
+        let (s, v) = post(a, "/api/rate", body.clone());
+        assert_eq!(s, 400, "{body}: {v}");
+        assert!(v["error"].is_string());
+    }
+    let (s, _) = post(
+        a,
+        "/api/rate",
+        json!({ "traj": 0, "rating": 0, "rater": "a", "x": 1 }),
+    );
+    assert_eq!(s, 422);
+    let (s, _) = request(
+        a,
+        "POST",
+        "/api/rate",
+        None,
+        &[("X-R4-Token", TOKEN), ("Content-Type", "application/json")],
+        b"{not json",
+    );
+    assert_eq!(s, 400);
+    // Next in order skips what ann rated.
+    assert_eq!(get(a, "/api/next?strategy=order&rater=ann").1["traj"], 3);
+    assert_eq!(get(a, "/api/next?strategy=order&rater=bob").1["traj"], 0);
+    let r1 = get(a, "/api/next?strategy=random&rater=ann").1["traj"].clone();
+    assert_eq!(get(a, "/api/next?strategy=random&rater=ann").1["traj"], r1);
+    live.stop();
+
+    // A restart finds every acknowledged rating.
+    let live = start(config(&p, &proj));
+    let (_, st) = get(live.addr, "/api/state");
+    assert_eq!(st["rated"], 3);
+    assert_eq!(st["recovery"], Value::Null);
+    assert_eq!(get(live.addr, "/api/traj/1").1["ratings"][0]["rating"], 2);
+    live.stop();
+
+    // The project refuses other data and other classes.
+    let (other, _) = {
+        let d2 = dir.path().join("other");
+        std::fs::create_dir(&d2).unwrap();
+        data(&d2, 13)
+    };
+    let err = Studio::open(config(&other, &proj))
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(err.contains("rates other data"), "{err}");
+    let mut four = config(&p, &proj);
+    four.classes = Some(4);
+    let err = Studio::open(four).err().unwrap().to_string();
+    assert!(err.contains("has 3 classes"), "{err}");
+}
+
+#[test]
+fn a_truncated_journal_write_is_recovered_and_reported() {
+    let dir = tempfile::tempdir().unwrap();
+    let (p, _) = data(dir.path(), 12);
+    let proj = dir.path().join("proj");
+    let live = start(config(&p, &proj));
+    for t in 0..6 {
+        assert_eq!(
+            post(
+                live.addr,
+                "/api/rate",
+                json!({ "traj": t, "rating": t % 3, "rater": "ann" })
+            )
+            .0,
+            200
+        );
+    }
+    live.stop();
+    // A crash in the middle of writing the last record.
+    let j = proj.join("journal.r4j");
+    let bytes = std::fs::read(&j).unwrap();
+    std::fs::write(&j, &bytes[..bytes.len() - 9]).unwrap();
+    let live = start(config(&p, &proj));
+    let (_, st) = get(live.addr, "/api/state");
+    assert_eq!(st["rated"], 5);
+    let note = st["recovery"].as_str().unwrap();
+    assert!(
+        note.contains("unfinished record") && note.contains("5 records"),
+        "{note}"
+    );
+    // The cut bytes are kept beside the journal.
+    let saved: Vec<_> = std::fs::read_dir(&proj)
+        .unwrap()
+        .flatten()
+        .filter(|e| {
+            e.file_name()
+                .to_string_lossy()
+                .starts_with("journal.corrupt-")
+        })
+        .collect();
+    assert_eq!(saved.len(), 1);
+    // Rating goes on after the recovered records.
+    assert_eq!(
+        post(
+            live.addr,
+            "/api/rate",
+            json!({ "traj": 5, "rating": 2, "rater": "ann" })
+        )
+        .0,
+        200
+    );
+    live.stop();
+    // A damaged record in the middle is refused, not skipped.
+    let mut bytes = std::fs::read(&j).unwrap();
+    bytes[30] ^= 0x04;
+    std::fs::write(&j, &bytes).unwrap();
+    let err = Studio::open(config(&p, &proj)).err().unwrap().to_string();
+    assert!(err.contains("damaged and valid records follow"), "{err}");
+}
+
+#[test]
+fn concurrent_raters_lose_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let (p, _) = data(dir.path(), 40);
+    let proj = dir.path().join("proj");
+    let live = start(config(&p, &proj));
+    let a = live.addr;
+    let threads: Vec<_> = (0..4)
+        .map(|k| {
+            std::thread::spawn(move || {
+                for t in 0..10 {
+                    let traj = k * 10 + t;
+                    let (s, v) = post(
+                        a,
+                        "/api/rate",
+                        json!({ "traj": traj, "rating": traj % 3, "rater": format!("tab{k}") }),
+                    );
+                    assert_eq!(s, 200, "{v}");
+                }
+            })
+        })
+        .collect();
+    for t in threads {
+        t.join().unwrap();
+    }
+    assert_eq!(get(a, "/api/state").1["rated"], 40);
+    live.stop();
+    let live = start(config(&p, &proj));
+    let (_, st) = get(live.addr, "/api/state");
+    assert_eq!(st["rated"], 40);
+    assert_eq!(st["raters"].as_array().unwrap().len(), 4);
+    live.stop();
+}
+
+fn wait_training(a: SocketAddr) -> Value {
+    let t0 = Instant::now();
+    loop {
+        let (_, s) = get(a, "/api/train/status");
+        if s["state"] != "running" {
+            return s;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(300),
+            "training did not finish"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+#[test]
+fn training_agreement_and_export() {
+    let dir = tempfile::tempdir().unwrap();
+    let (p, ds) = data(dir.path(), 36);
+    let proj = dir.path().join("proj");
+    let live = start(config(&p, &proj));
+    let a = live.addr;
+    // Nothing to train on yet.
+    assert_eq!(post(a, "/api/train", json!({})).0, 400);
+    assert_eq!(post(a, "/api/export", json!({})).0, 400);
+    for t in 0..30 {
+        let r = ds.ratings[t];
+        assert_eq!(
+            post(
+                a,
+                "/api/rate",
+                json!({ "traj": t, "rating": r, "rater": "ann" })
+            )
+            .0,
+            200
+        );
+    }
+    // Bob rates six, two of them differently.
+    for t in 0..6 {
+        let r = if t < 2 {
+            (ds.ratings[t] + 1) % 3
+        } else {
+            ds.ratings[t]
+        };
+        assert_eq!(
+            post(
+                a,
+                "/api/rate",
+                json!({ "traj": t, "rating": r, "rater": "bob" })
+            )
+            .0,
+            200
+        );
+    }
+    assert_eq!(post(a, "/api/train", json!({ "steps": 0 })).0, 400);
+    // The event stream sends the status at once.
+    let mut s = TcpStream::connect(a).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
+    write!(
+        s,
+        "GET /api/events?token={TOKEN} HTTP/1.1\r\nHost: {a}\r\n\r\n"
+    )
+    .unwrap();
+    let mut lines = BufReader::new(s).lines();
+    assert!(
+        lines
+            .by_ref()
+            .map_while(Result::ok)
+            .any(|l| l == "event: training")
+    );
+    // (An open stream would hold up the server's graceful stop.)
+    drop(lines);
+
+    let (st, v) = post(a, "/api/train", json!({ "steps": 40 }));
+    assert_eq!(st, 202, "{v}");
+    let done = wait_training(a);
+    assert_eq!(done["state"], "done", "{done}");
+    let r = &done["result"];
+    assert_eq!(r["version"], 1);
+    assert_eq!(r["model"], "models/model-0001.r4");
+    assert!(r["held_out"].as_u64().unwrap() >= 3);
+    assert!(r["held_out_pairwise_accuracy"].is_number());
+    assert!(r["tac_all"].is_number());
+    assert!(r["certificate"]["verdict"].is_string(), "{r}");
+    let (s, svg) = request(
+        a,
+        "GET",
+        "/api/models/model-0001.svg",
+        None,
+        &[("X-R4-Token", TOKEN)],
+        b"",
+    );
+    assert_eq!(s, 200);
+    assert!(String::from_utf8_lossy(&svg).contains("<svg"));
+    let model = std::fs::read(proj.join("models/model-0001.r4")).unwrap();
+    assert!(r4_infer::OwnedModel::from_bytes(&model).is_ok());
+    assert_eq!(
+        get(a, "/api/next?strategy=informative&rater=ann").1["reason"],
+        "largest ensemble disagreement"
+    );
+    // A second run gets the next version; a run while one is going is refused.
+    assert_eq!(post(a, "/api/train", json!({ "steps": 100000 })).0, 202);
+    assert_eq!(post(a, "/api/train", json!({})).0, 409);
+    // Rating goes on while training runs.
+    assert_eq!(
+        post(
+            a,
+            "/api/rate",
+            json!({ "traj": 30, "rating": 1, "rater": "ann" })
+        )
+        .0,
+        200
+    );
+    assert_eq!(
+        post(a, "/api/train/cancel", json!({})).1["cancelling"],
+        true
+    );
+    assert_eq!(wait_training(a)["state"], "cancelled");
+    assert_eq!(post(a, "/api/train", json!({ "steps": 20 })).0, 202);
+    let done = wait_training(a);
+    assert_eq!(done["result"]["version"], 2, "{done}");
+
+    let (_, ag) = get(a, "/api/agreement");
+    assert_eq!(ag["pairs"][0]["common"], 6);
+    assert_eq!(ag["multiply_rated"], 6);
+    assert!(ag["alpha"].is_number());
+    let dis: Vec<u64> = ag["disagreements"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|d| d["traj"].as_u64().unwrap())
+        .collect();
+    assert_eq!(dis, vec![0, 1]);
+
+    let (s, e) = post(a, "/api/export", json!({}));
+    assert_eq!(s, 200, "{e}");
+    assert_eq!(e["trajectories"], 31);
+    let out = proj.join("export");
+    let exported = Dataset::load(out.join("ratings.npz")).unwrap();
+    assert_eq!(exported.len(), 31);
+    let from_csv = Dataset::load(out.join("ratings.csv")).unwrap();
+    assert_eq!(from_csv.len(), 31);
+    assert_eq!(from_csv.obs, exported.obs);
+    // Combined ratings: lower median of ann's and bob's (equal to ann's
+    // except where bob rated lower).
+    for t in 0..30 {
+        let ann = ds.ratings[t];
+        let want = if t < 2 { ann.min((ann + 1) % 3) } else { ann };
+        assert_eq!(exported.ratings[t], want, "trajectory {t}");
+    }
+    let labels = std::fs::read_to_string(out.join("labels.csv")).unwrap();
+    assert!(labels.starts_with("trajectory,rating\n0,"));
+    let raters = std::fs::read_to_string(out.join("raters.csv")).unwrap();
+    assert_eq!(raters.lines().count(), 1 + 31 + 6);
+    let (s, b) = request(
+        a,
+        "GET",
+        "/api/export/labels.csv",
+        None,
+        &[("X-R4-Token", TOKEN)],
+        b"",
+    );
+    assert_eq!((s, b), (200, labels.into_bytes()));
+    live.stop();
+}
