@@ -293,8 +293,11 @@ fn ratings_undo_and_a_restart() {
     assert_eq!(get(a, "/api/next?strategy=random&rater=ann").1["traj"], r1);
     live.stop();
 
-    // A restart finds every acknowledged rating.
+    // A restart finds every acknowledged rating; while it runs, a second
+    // studio on the project is refused.
     let live = start(config(&p, &proj));
+    let err = Studio::open(config(&p, &proj)).err().unwrap().to_string();
+    assert!(err.contains("open in another r4 studio"), "{err}");
     let (_, st) = get(live.addr, "/api/state");
     assert_eq!(st["rated"], 3);
     assert_eq!(st["recovery"], Value::Null);
@@ -576,4 +579,87 @@ fn training_agreement_and_export() {
     );
     assert_eq!((s, b), (200, labels.into_bytes()));
     live.stop();
+}
+
+/// The `.npy` bytes of a uint8 array.
+fn npy_u8(shape: &[usize], v: &[u8]) -> Vec<u8> {
+    let dims: Vec<String> = shape.iter().map(|d| d.to_string()).collect();
+    let mut header = format!(
+        "{{'descr': '|u1', 'fortran_order': False, 'shape': ({},), }}",
+        dims.join(", ")
+    );
+    while (10 + header.len() + 1) % 64 != 0 {
+        header.push(' ');
+    }
+    header.push('\n');
+    let mut out = b"\x93NUMPY\x01\x00".to_vec();
+    out.extend_from_slice(&(header.len() as u16).to_le_bytes());
+    out.extend_from_slice(header.as_bytes());
+    out.extend_from_slice(v);
+    out
+}
+
+/// Adds `frames` to the NPZ at `p`.
+fn add_frames(p: &Path, shape: &[usize]) {
+    let n: usize = shape.iter().product();
+    let rgb: Vec<u8> = (0..n).map(|k| (k % 251) as u8).collect();
+    let f = std::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .open(p)
+        .unwrap();
+    let mut z = zip::ZipWriter::new_append(f).unwrap();
+    z.start_file("frames.npy", zip::write::FileOptions::default())
+        .unwrap();
+    z.write_all(&npy_u8(shape, &rgb)).unwrap();
+    z.finish().unwrap();
+}
+
+#[test]
+fn frames_and_videos_are_served() {
+    let dir = tempfile::tempdir().unwrap();
+    let (p, ds) = data(dir.path(), 6);
+    add_frames(&p, &[6, ds.horizon, 8, 10, 3]);
+    let videos = dir.path().join("videos");
+    std::fs::create_dir(&videos).unwrap();
+    std::fs::write(videos.join("2.webm"), b"not really a video").unwrap();
+    let mut cfg = config(&p, &dir.path().join("proj"));
+    cfg.videos = Some(videos);
+    let live = start(cfg);
+    let a = live.addr;
+    let (_, st) = get(a, "/api/state");
+    assert_eq!(st["view"]["frames"], true);
+    assert_eq!(st["view"]["arm"], true);
+    let (s, png) = request(
+        a,
+        "GET",
+        &format!("/api/traj/1/frame/3?token={TOKEN}"),
+        None,
+        &[],
+        b"",
+    );
+    assert_eq!(s, 200);
+    assert!(png.starts_with(b"\x89PNG"));
+    assert_eq!(get(a, &format!("/api/traj/1/frame/{}", ds.horizon)).0, 404);
+    let (s, v) = request(
+        a,
+        "GET",
+        "/api/traj/2/video",
+        None,
+        &[("X-R4-Token", TOKEN)],
+        b"",
+    );
+    assert_eq!((s, v), (200, b"not really a video".to_vec()));
+    assert_eq!(get(a, "/api/traj/3/video").0, 404);
+    live.stop();
+
+    // Frames that do not fit the data are refused when the studio opens.
+    let dir = tempfile::tempdir().unwrap();
+    let (p, ds) = data(dir.path(), 6);
+    add_frames(&p, &[5, ds.horizon, 4, 4, 3]);
+    let err = Studio::open(config(&p, &dir.path().join("proj")))
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(err.contains("frames has 5 trajectories"), "{err}");
 }

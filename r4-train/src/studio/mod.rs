@@ -198,6 +198,8 @@ pub struct Studio {
     pub(crate) recovery: Option<Recovery>,
     pub(crate) warnings: Vec<String>,
     pub(crate) jobs: training::Jobs,
+    /// Held while the studio exists.
+    _lock: std::fs::File,
 }
 
 fn is_reacher_layout(ds: &Dataset) -> bool {
@@ -300,6 +302,7 @@ impl Studio {
             videos: cfg.videos.is_some(),
         };
         let project = Project::open_or_create(&cfg, &data)?;
+        let lock = project.lock()?;
         let journal_path = project.journal_path();
         let (journal, records, recovery) = Journal::open(&journal_path)?;
         let mut ratings = Ratings::new(data.len(), project.classes);
@@ -320,6 +323,7 @@ impl Studio {
             recovery,
             warnings,
             jobs,
+            _lock: lock,
         })
     }
 
@@ -355,9 +359,13 @@ impl Studio {
         check_rater(rater)?;
         let mut b = self.lock();
         let rec = Record::rate(b.journal.next_seq(), traj, rating, rater, now_ms());
-        b.ratings.check(&rec).map_err(|e| RequestError::Bad(e.to_string()))?;
+        b.ratings
+            .check(&rec)
+            .map_err(|e| RequestError::Bad(e.to_string()))?;
         b.journal.append(&rec).map_err(RequestError::Failed)?;
-        b.ratings.apply(&rec).map_err(|e| RequestError::Bad(e.to_string()))?;
+        b.ratings
+            .apply(&rec)
+            .map_err(|e| RequestError::Bad(e.to_string()))?;
         Ok(rec.seq)
     }
 
@@ -370,9 +378,13 @@ impl Studio {
             return Ok(None);
         };
         let rec = Record::undo(b.journal.next_seq(), target, rater, now_ms());
-        b.ratings.check(&rec).map_err(|e| RequestError::Bad(e.to_string()))?;
+        b.ratings
+            .check(&rec)
+            .map_err(|e| RequestError::Bad(e.to_string()))?;
         b.journal.append(&rec).map_err(RequestError::Failed)?;
-        b.ratings.apply(&rec).map_err(|e| RequestError::Bad(e.to_string()))?;
+        b.ratings
+            .apply(&rec)
+            .map_err(|e| RequestError::Bad(e.to_string()))?;
         Ok(b.ratings.record(target))
     }
 

@@ -165,6 +165,37 @@ impl Project {
         })
     }
 
+    /// Takes the project's lock (`project/lock`, an advisory lock the
+    /// operating system drops when the process ends, even by `kill -9`), so
+    /// that two studios never append to one journal.
+    pub(crate) fn lock(&self) -> Result<std::fs::File, StudioError> {
+        use std::io::{Read, Seek, Write};
+        let p = self.dir.join("lock");
+        let io = |e: std::io::Error| StudioError::io(&p, e);
+        let mut f = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(&p)
+            .map_err(io)?;
+        if !fs4::fs_std::FileExt::try_lock_exclusive(&f).map_err(io)? {
+            let mut holder = String::new();
+            f.read_to_string(&mut holder).ok();
+            return Err(StudioError::Project {
+                path: self.dir.clone(),
+                message: format!(
+                    "it is open in another r4 studio (process {}); stop that one first",
+                    holder.trim()
+                ),
+            });
+        }
+        f.set_len(0).map_err(io)?;
+        f.rewind().map_err(io)?;
+        write!(f, "{}", std::process::id()).map_err(io)?;
+        Ok(f)
+    }
+
     /// The ratings journal.
     pub fn journal_path(&self) -> PathBuf {
         self.dir.join("journal.r4j")
