@@ -651,6 +651,21 @@ fn frames_and_videos_are_served() {
     );
     assert_eq!((s, v), (200, b"not really a video".to_vec()));
     assert_eq!(get(a, "/api/traj/3/video").0, 404);
+    // Ranges, for seeking.
+    let range = |r: &str| {
+        request(
+            a,
+            "GET",
+            "/api/traj/2/video",
+            None,
+            &[("X-R4-Token", TOKEN), ("Range", r)],
+            b"",
+        )
+    };
+    assert_eq!(range("bytes=4-9"), (206, b"really".to_vec()));
+    assert_eq!(range("bytes=-5"), (206, b"video".to_vec()));
+    assert_eq!(range("bytes=13-"), (206, b"video".to_vec()));
+    assert_eq!(range("bytes=40-50").0, 416);
     live.stop();
 
     // Frames that do not fit the data are refused when the studio opens.

@@ -454,7 +454,35 @@ async fn frame(State(app): State<App>, UrlPath((i, t)): UrlPath<(String, usize)>
     ([(header::CONTENT_TYPE, "image/png")], png).into_response()
 }
 
-async fn video(State(app): State<App>, UrlPath(i): UrlPath<String>) -> Response {
+/// The bytes `start..=end` a `Range: bytes=…` header asks of `len` bytes
+/// (one range; `None` for none or one that cannot be served).
+fn byte_range(h: &HeaderMap, len: u64) -> Option<(u64, u64)> {
+    let spec = h
+        .get(header::RANGE)?
+        .to_str()
+        .ok()?
+        .strip_prefix("bytes=")?;
+    let (a, b) = spec.split_once('-')?;
+    let (start, end) = if a.is_empty() {
+        let n: u64 = b.parse().ok()?;
+        (len.checked_sub(n.min(len))?, len.checked_sub(1)?)
+    } else {
+        let start: u64 = a.parse().ok()?;
+        let end = if b.is_empty() {
+            len.checked_sub(1)?
+        } else {
+            b.parse::<u64>().ok()?.min(len.checked_sub(1)?)
+        };
+        (start, end)
+    };
+    (start <= end && end < len).then_some((start, end))
+}
+
+async fn video(
+    State(app): State<App>,
+    UrlPath(i): UrlPath<String>,
+    headers: HeaderMap,
+) -> Response {
     let i = match traj_index(&app, &i) {
         Ok(i) => i,
         Err(r) => return r,
@@ -465,9 +493,37 @@ async fn video(State(app): State<App>, UrlPath(i): UrlPath<String>) -> Response 
     // Only `<index>.mp4` / `<index>.webm` inside the folder given.
     for (ext, kind) in [("mp4", "video/mp4"), ("webm", "video/webm")] {
         let p = dir.join(format!("{i}.{ext}"));
-        if let Ok(bytes) = tokio::fs::read(&p).await {
-            return ([(header::CONTENT_TYPE, kind)], bytes).into_response();
+        let Ok(bytes) = tokio::fs::read(&p).await else {
+            continue;
+        };
+        let len = bytes.len() as u64;
+        // Ranges, so that the browser can seek.
+        if headers.contains_key(header::RANGE) {
+            let Some((a, b)) = byte_range(&headers, len) else {
+                let mut r = error(StatusCode::RANGE_NOT_SATISFIABLE, "bad range");
+                if let Ok(v) = HeaderValue::from_str(&format!("bytes */{len}")) {
+                    r.headers_mut().insert(header::CONTENT_RANGE, v);
+                }
+                return r;
+            };
+            let part = bytes[a as usize..=b as usize].to_vec();
+            let mut r = (
+                StatusCode::PARTIAL_CONTENT,
+                [(header::CONTENT_TYPE, kind)],
+                part,
+            )
+                .into_response();
+            if let Ok(v) = HeaderValue::from_str(&format!("bytes {a}-{b}/{len}")) {
+                r.headers_mut().insert(header::CONTENT_RANGE, v);
+            }
+            r.headers_mut()
+                .insert(header::ACCEPT_RANGES, HeaderValue::from_static("bytes"));
+            return r;
         }
+        let mut r = ([(header::CONTENT_TYPE, kind)], bytes).into_response();
+        r.headers_mut()
+            .insert(header::ACCEPT_RANGES, HeaderValue::from_static("bytes"));
+        return r;
     }
     error(
         StatusCode::NOT_FOUND,
