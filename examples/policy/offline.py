@@ -27,7 +27,7 @@ from pathlib import Path
 
 from common import evaluate, one_thread, parse_list, run_jobs, summarize, write_csv
 
-METHODS = {"true": None, "r4": "rmse", "rbrl": "rbrl", "bt": "bt"}
+METHODS = {"true": None, "r4": "rmse", "rbrl": "rbrl-fixed", "bt": "bt"}
 
 
 def run_one(env_name: str, data: Path, method: str, seed: int, steps: int, eval_every: int,

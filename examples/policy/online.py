@@ -37,7 +37,7 @@ import numpy as np
 
 from common import evaluate, one_thread, parse_list, run_jobs, summarize, write_csv
 
-METHODS = {"true": None, "r4": "rmse", "rbrl": "rbrl", "bt": "bt"}
+METHODS = {"true": None, "r4": "rmse", "rbrl": "rbrl-fixed", "bt": "bt"}
 
 
 def run_one(env_name: str, method: str, seed: int, steps: int, budget: int, per_round: int,

@@ -82,12 +82,13 @@ fn apply_train(
 ) -> PyResult<bool> {
     match key {
         "loss" => {
-            let s: String = get(key, "\"rmse\", \"rbrl\" or \"bt\"", v)?;
+            let s: String = get(key, "\"rmse\", \"rbrl\", \"rbrl-fixed\" or \"bt\"", v)?;
             cfg.loss = match s.as_str() {
                 "rmse" => Loss::Rmse,
                 "rbrl" => Loss::Rbrl,
+                "rbrl-fixed" | "rbrl_fixed" => Loss::RbrlFixed,
                 "bt" | "bradley-terry" | "bradley_terry" => Loss::BradleyTerry,
-                _ => return Err(bad(key, "\"rmse\", \"rbrl\" or \"bt\"", v)),
+                _ => return Err(bad(key, "\"rmse\", \"rbrl\", \"rbrl-fixed\" or \"bt\"", v)),
             }
         }
         "steps" => cfg.steps = get(key, "a positive integer", v)?,

@@ -7,7 +7,7 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use r4_core::loss::{rmse, rmse_scratch_len};
 use r4_core::softrank::{Pav, Regularization, Sinkhorn, SinkhornConfig};
-use r4_train::losses::{RBRL_K, bradley_terry, rbrl};
+use r4_train::losses::{RBRL_K, bradley_terry, rbrl, rbrl_adaptive};
 use r4_train::train::SINKHORN_EPS;
 
 const GROUPS: usize = 64;
@@ -59,6 +59,9 @@ fn bench(c: &mut Criterion) {
         })
     });
     g.bench_function("rbrl", |b| {
+        b.iter(|| rbrl_adaptive(&returns, &classes, K, RBRL_K, &mut grad))
+    });
+    g.bench_function("rbrl_fixed", |b| {
         b.iter(|| rbrl(&returns, &classes, K, RBRL_K, &mut grad))
     });
     g.finish();

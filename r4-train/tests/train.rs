@@ -23,8 +23,11 @@ fn batched_step_gradient_matches_finite_differences() {
         (Loss::Rmse, SoftRankKind::PavKl, true, 0.9, 2),
         (Loss::Rmse, SoftRankKind::Sinkhorn, false, 0.95, 2),
         (Loss::BradleyTerry, SoftRankKind::PavL2, false, 0.9, 2),
-        (Loss::Rbrl, SoftRankKind::PavL2, false, 1.0, 1),
-        (Loss::Rbrl, SoftRankKind::PavL2, false, 0.95, 2),
+        // (`Loss::Rbrl` detaches its boundaries, as its reference does, so
+        // its step gradient is not the full derivative; its loss-level
+        // gradient is checked with the boundaries held, in losses::rbrl.)
+        (Loss::RbrlFixed, SoftRankKind::PavL2, false, 1.0, 1),
+        (Loss::RbrlFixed, SoftRankKind::PavL2, false, 0.95, 2),
     ] {
         let cfg = TrainConfig {
             loss,
@@ -45,7 +48,7 @@ fn batched_step_gradient_matches_finite_differences() {
         let sampler = Sampler::new(&ds.ratings, 4, 1);
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         let mut picks = Vec::new();
-        if loss == Loss::Rbrl {
+        if loss == Loss::RbrlFixed {
             // A uniform batch, with repeats and (seeded) class shares that vary.
             picks = (0..20).map(|_| rng.random_range(0..ds.len())).collect();
         } else {

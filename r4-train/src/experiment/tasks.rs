@@ -114,6 +114,17 @@ impl Method {
         }
     }
 
+    /// The RbRL variant with boundaries fixed at the class shares.
+    pub fn rbrl_fixed(base: &TrainConfig) -> Self {
+        Self {
+            name: "rbrl-fixed".into(),
+            cfg: TrainConfig {
+                loss: Loss::RbrlFixed,
+                ..base.clone()
+            },
+        }
+    }
+
     /// The Bradley–Terry baseline.
     pub fn bt(base: &TrainConfig) -> Self {
         Self {

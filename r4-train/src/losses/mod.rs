@@ -3,7 +3,11 @@
 //! * [`bradley_terry`]: preferences derived from ratings. Every pair from
 //!   different classes says the higher-rated trajectory is preferred:
 //!   `−log σ(R_hi − R_lo)`, averaged over pairs.
-//! * [`rbrl`]: rating-based RL (White et al., AAAI 2024). Returns are
+//! * [`rbrl_adaptive`]: rating-based RL as White et al. (AAAI 2024) wrote
+//!   it (`reward_model.py`): the boundaries are the sorted normalised
+//!   returns at the batch's cumulative class counts, detached, so they move
+//!   with the predictions ([`rbrl_bounds`]). This is `Loss::Rbrl`.
+//! * [`rbrl`]: the fixed-boundary variant (`Loss::RbrlFixed`). Returns are
 //!   normalised to `[0, 1]` within the batch, class `i` owns the interval
 //!   `[R̄_i, R̄_{i+1}]` whose width is its share of the batch, the logits are
 //!   `Q_i = −k (R̃ − R̄_i)(R̃ − R̄_{i+1})`, and the loss is the cross-entropy
@@ -18,7 +22,7 @@ mod bradley_terry;
 mod rbrl;
 
 pub use bradley_terry::bradley_terry;
-pub use rbrl::{RBRL_K, rbrl};
+pub use rbrl::{RBRL_K, rbrl, rbrl_adaptive, rbrl_bounds};
 
 #[cfg(test)]
 mod tests {

@@ -129,9 +129,14 @@ pub enum Loss {
     /// R4: ranking mean squared error over differentiable soft ranks.
     #[serde(rename = "rmse")]
     Rmse,
-    /// Rating-based RL (White et al., AAAI 2024): see [`crate::losses::rbrl`].
+    /// Rating-based RL as White et al. (AAAI 2024) wrote it: class boundaries
+    /// that follow the batch's predictions; see [`crate::losses::rbrl_adaptive`].
     #[serde(rename = "rbrl")]
     Rbrl,
+    /// A variant of RbRL with boundaries fixed at the batch's class shares;
+    /// see [`crate::losses::rbrl`].
+    #[serde(rename = "rbrl-fixed")]
+    RbrlFixed,
     /// Bradley–Terry on preferences derived from the ratings (every
     /// cross-class pair in a group): see [`crate::losses::bradley_terry`].
     #[serde(rename = "bt")]

@@ -236,11 +236,16 @@ impl<'a> StepEngine<'a> {
         let groups = picks.len() / n.max(1);
         let mut d_ret = vec![0.0f64; self.unique.len()];
         let mut loss = 0.0;
-        if self.loss == Loss::Rbrl {
+        if matches!(self.loss, Loss::Rbrl | Loss::RbrlFixed) {
             let r: Vec<f64> = picks.iter().map(|&t| returns[self.slot[t]]).collect();
             let c: Vec<u32> = picks.iter().map(|&t| self.ds.ratings[t]).collect();
             let mut g = vec![0.0; picks.len()];
-            loss = crate::losses::rbrl(&r, &c, self.ds.num_classes, crate::losses::RBRL_K, &mut g);
+            let f = if self.loss == Loss::Rbrl {
+                crate::losses::rbrl_adaptive
+            } else {
+                crate::losses::rbrl
+            };
+            loss = f(&r, &c, self.ds.num_classes, crate::losses::RBRL_K, &mut g);
             for (&t, &gv) in picks.iter().zip(&g) {
                 d_ret[self.slot[t]] += gv;
             }

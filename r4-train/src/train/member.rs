@@ -210,7 +210,7 @@ fn sample_picks(
     rng: &mut impl Rng,
     picks: &mut Vec<usize>,
 ) {
-    if cfg.loss == Loss::Rbrl {
+    if matches!(cfg.loss, Loss::Rbrl | Loss::RbrlFixed) {
         picks.clear();
         for _ in 0..cfg.batch * sampler.group_size() {
             picks.push(rng.random_range(0..n));

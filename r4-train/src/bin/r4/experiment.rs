@@ -121,6 +121,7 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
                 Method::r4_pav(&base),
                 Method::r4_sinkhorn(&base),
                 Method::rbrl(&base),
+                Method::rbrl_fixed(&base),
                 Method::bt(&base),
             ];
             let rows = experiment::baselines(&tasks, &methods, &seeds, a.threads, &progress)?;

@@ -13,8 +13,11 @@ use crate::common::{InputArgs, check_io, fmt_metrics, run_training, with_ext, wr
 enum LossArg {
     /// R4: ranking MSE over soft ranks.
     Rmse,
-    /// Rating-based RL (White et al. 2024), k = 30.
+    /// Rating-based RL as White et al. (2024) wrote it: k = 30, class
+    /// boundaries that follow the batch's predictions.
     Rbrl,
+    /// The RbRL variant with boundaries fixed at the batch's class shares.
+    RbrlFixed,
     /// Bradley–Terry on preferences derived from the ratings.
     Bt,
 }
@@ -24,6 +27,7 @@ impl LossArg {
         match self {
             Self::Rmse => Loss::Rmse,
             Self::Rbrl => Loss::Rbrl,
+            Self::RbrlFixed => Loss::RbrlFixed,
             Self::Bt => Loss::BradleyTerry,
         }
     }
