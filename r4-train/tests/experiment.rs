@@ -3,7 +3,8 @@
 #![cfg(feature = "plot")]
 
 use r4_train::experiment::{
-    self, Method, Task, add_noise, rerate, summarize, write_csv, write_summary_csv,
+    self, Method, NoiseModel, Task, add_noise, rerate, summarize, swap_noise, write_csv,
+    write_summary_csv,
 };
 use r4_train::plot::write_experiment_svg;
 use r4_train::train::TrainConfig;
@@ -44,6 +45,45 @@ fn noise_moves_the_stated_fraction_to_neighbouring_classes() {
         add_noise(&ds, 0.3, 1).ratings,
         add_noise(&ds, 0.3, 2).ratings
     );
+}
+
+#[test]
+fn swap_noise_keeps_class_sizes_and_swaps_neighbours_only() {
+    let (ds, _) = r4_train::sim::arm::generate(101, 4, 3);
+    for eta in [0.0, 0.1, 0.5, 0.8] {
+        let noisy = swap_noise(&ds, eta, 9);
+        assert_eq!(noisy.class_counts(), ds.class_counts(), "η {eta}");
+        let changed: Vec<(u32, u32)> = ds
+            .ratings
+            .iter()
+            .zip(&noisy.ratings)
+            .filter(|(a, b)| a != b)
+            .map(|(&a, &b)| (a, b))
+            .collect();
+        // At most two labels per swap change, and none at η = 0.
+        assert!(changed.len() <= 2 * (eta * 101.0_f64).floor() as usize);
+        if eta == 0.0 {
+            assert!(changed.is_empty());
+        } else {
+            assert!(!changed.is_empty());
+        }
+        assert_eq!(noisy.obs, ds.obs);
+    }
+    // One swap moves exactly two labels, between neighbouring classes.
+    let one = swap_noise(&ds, 1.0 / 101.0, 4);
+    let changed: Vec<(u32, u32)> = ds
+        .ratings
+        .iter()
+        .zip(&one.ratings)
+        .filter(|(a, b)| a != b)
+        .map(|(&a, &b)| (a, b))
+        .collect();
+    assert_eq!(changed.len(), 2);
+    assert_eq!(changed[0].0.abs_diff(changed[0].1), 1);
+    assert_eq!((changed[0].0, changed[0].1), (changed[1].1, changed[1].0));
+    assert_eq!(swap_noise(&ds, 0.3, 1), swap_noise(&ds, 0.3, 1));
+    assert_eq!(NoiseModel::Swap.apply(&ds, 0.3, 1), swap_noise(&ds, 0.3, 1));
+    assert_eq!(NoiseModel::Move.apply(&ds, 0.3, 1), add_noise(&ds, 0.3, 1));
 }
 
 #[test]
@@ -90,7 +130,16 @@ fn tiny_experiments_are_deterministic_and_write_files() {
     let tacs = |r: &[experiment::Row]| r.iter().map(|x| x.tac.to_bits()).collect::<Vec<_>>();
     assert_eq!(tacs(&a), tacs(&b), "thread count changed the results");
     assert!(a.iter().all(|r| (-1.0..=1.0).contains(&r.tac)));
-    let noise = experiment::noise(&tasks, &methods[..1], &[0.0, 0.5], &[0], 2, &quiet).unwrap();
+    let noise = experiment::noise(
+        &tasks,
+        &methods[..1],
+        experiment::NoiseModel::Swap,
+        &[0.0, 0.5],
+        &[0],
+        2,
+        &quiet,
+    )
+    .unwrap();
     assert_eq!(
         noise.iter().map(|r| r.x).collect::<Vec<_>>(),
         vec![0.0, 0.5]

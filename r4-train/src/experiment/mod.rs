@@ -1,8 +1,10 @@
 //! The R4 paper's claims, checkable with one command each (`r4 experiment
 //! noise|classes|baselines`).
 //!
-//! * **Label noise.** A fraction `η` of the training ratings is moved to a
-//!   neighbouring class. The test TAC of R4 and of RbRL is measured against
+//! * **Label noise.** `⌊η N⌋` pairs of training labels in neighbouring
+//!   classes are swapped, as the R4 paper's code does ([`NoiseModel::Swap`]),
+//!   or a fraction `η` of the ratings is moved to a neighbouring class
+//!   ([`NoiseModel::Move`]). The test TAC of R4 and of RbRL is measured against
 //!   `η`.
 //! * **Number of classes.** The same training returns are re-rated into `n`
 //!   equally filled classes, and the test TAC is measured against `n`.
@@ -34,7 +36,7 @@ mod runs;
 mod tasks;
 
 pub use output::{write_csv, write_summary_csv};
-pub use perturb::{add_noise, rerate};
+pub use perturb::{NoiseModel, add_noise, rerate, swap_noise};
 pub use runs::{Row, Summary, baselines, classes, noise, run_one, summarize};
 pub use tasks::{Method, Task};
 

@@ -7,6 +7,80 @@ use rand_chacha::ChaCha8Rng;
 use super::ExperimentError;
 use crate::data::Dataset;
 
+/// How label noise is made.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+pub enum NoiseModel {
+    /// The R4 paper's (IRLL/R4 `src/main.py`, `noisy_bins`): `⌊η N⌋` times,
+    /// pick a class uniformly, a neighbouring class (inward at the ends, up
+    /// or down at random otherwise) and one trajectory of each, and swap
+    /// their labels. Class sizes are kept; a later swap may undo an earlier
+    /// one. See [`swap_noise`].
+    #[default]
+    #[serde(rename = "swap")]
+    Swap,
+    /// `round(η N)` distinct trajectories each moved to a neighbouring class
+    /// (class sizes change). See [`add_noise`].
+    #[serde(rename = "move")]
+    Move,
+}
+
+impl NoiseModel {
+    /// `ds` with noise of strength `eta` made this way.
+    pub fn apply(self, ds: &Dataset, eta: f64, seed: u64) -> Dataset {
+        match self {
+            Self::Swap => swap_noise(ds, eta, seed),
+            Self::Move => add_noise(ds, eta, seed),
+        }
+    }
+}
+
+/// The R4 paper's label noise ([`NoiseModel::Swap`]): `⌊η N⌋` swaps of the
+/// labels of two trajectories in neighbouring classes.
+///
+/// ```
+/// use r4_train::experiment::swap_noise;
+/// let (ds, _) = r4_train::sim::arm::generate(40, 4, 1);
+/// let noisy = swap_noise(&ds, 0.25, 7);
+/// assert_eq!(noisy.class_counts(), ds.class_counts());
+/// assert_ne!(noisy.ratings, ds.ratings);
+/// ```
+pub fn swap_noise(ds: &Dataset, eta: f64, seed: u64) -> Dataset {
+    let mut out = ds.clone();
+    let k = ds.num_classes;
+    if k < 2 {
+        return out;
+    }
+    let swaps = (eta.clamp(0.0, 1.0) * ds.len() as f64).floor() as usize;
+    let mut members: Vec<Vec<usize>> = vec![Vec::new(); k];
+    for (i, &c) in ds.ratings.iter().enumerate() {
+        members[c as usize].push(i);
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5AA9_0015);
+    for _ in 0..swaps {
+        let src = rng.random_range(0..k);
+        let dst = if src == 0 {
+            1
+        } else if src == k - 1 {
+            src - 1
+        } else if rng.random_range(0.0..1.0) < 0.5 {
+            src + 1
+        } else {
+            src - 1
+        };
+        if members[src].is_empty() || members[dst].is_empty() {
+            continue;
+        }
+        let si = rng.random_range(0..members[src].len());
+        let di = rng.random_range(0..members[dst].len());
+        let (a, b) = (members[src][si], members[dst][di]);
+        members[src][si] = b;
+        members[dst][di] = a;
+        out.ratings[a] = dst as u32;
+        out.ratings[b] = src as u32;
+    }
+    out
+}
+
 /// Moves `round(η N)` ratings (chosen with `seed`) to a neighbouring class:
 /// up or down at random, inward at the ends.
 pub fn add_noise(ds: &Dataset, eta: f64, seed: u64) -> Dataset {

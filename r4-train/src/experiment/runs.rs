@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use serde::Serialize;
 
-use super::perturb::{add_noise, rerate};
+use super::perturb::{NoiseModel, rerate};
 use super::{ExperimentError, Method, Task};
 use crate::data::Dataset;
 use crate::metrics::kendall_tau_b;
@@ -191,6 +191,7 @@ fn run_jobs(
 pub fn noise(
     tasks: &[Task],
     methods: &[Method],
+    model: NoiseModel,
     etas: &[f64],
     seeds: &[u64],
     threads: usize,
@@ -203,7 +204,7 @@ pub fn noise(
         methods,
         jobs,
         threads,
-        &|j| Ok(add_noise(&tasks[j.task].train, j.x, j.seed)),
+        &|j| Ok(model.apply(&tasks[j.task].train, j.x, j.seed)),
         progress,
     )
 }

@@ -19,6 +19,14 @@ pub enum Which {
     Baselines,
 }
 
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum NoiseArg {
+    /// ⌊η N⌋ label swaps between neighbouring classes (class sizes kept).
+    Swap,
+    /// round(η N) ratings moved to a neighbouring class.
+    Move,
+}
+
 #[derive(Args)]
 #[command(allow_negative_numbers = true)]
 pub struct ExperimentArgs {
@@ -49,6 +57,11 @@ pub struct ExperimentArgs {
     /// Output folder (CSV of runs, CSV summary, SVG).
     #[arg(long, default_value = "r4-experiments")]
     out: PathBuf,
+    /// How label noise is made (noise): swap the labels of pairs of
+    /// trajectories in neighbouring classes, as the R4 paper's code does, or
+    /// move single ratings to a neighbouring class.
+    #[arg(long, value_enum, default_value = "swap")]
+    noise_model: NoiseArg,
     /// Runs in parallel (0: all cores); each run uses one thread.
     #[arg(long, default_value_t = 0)]
     threads: usize,
@@ -101,7 +114,12 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
                 bail!("noise fractions must be in [0, 1]");
             }
             let methods = [Method::r4_pav(&base), Method::rbrl(&base)];
-            let rows = experiment::noise(&tasks, &methods, &etas, &seeds, a.threads, &progress)?;
+            let model = match a.noise_model {
+                NoiseArg::Swap => experiment::NoiseModel::Swap,
+                NoiseArg::Move => experiment::NoiseModel::Move,
+            };
+            let rows =
+                experiment::noise(&tasks, &methods, model, &etas, &seeds, a.threads, &progress)?;
             ("noise", Some("fraction of ratings moved (η)"), rows)
         }
         Which::Classes => {
