@@ -341,6 +341,55 @@ fn baseline_losses_and_experiment_command() {
     for f in ["noise.csv", "noise_summary.csv", "noise.svg"] {
         assert!(d.join("exp").join(f).exists(), "{f} missing");
     }
+    // Every baseline, as ensembles of two, and the move noise model.
+    let (ok, out, err) = r4(&[
+        "experiment",
+        "baselines",
+        "--arm-trajectories",
+        "40",
+        "--steps",
+        "5",
+        "--batch",
+        "4",
+        "--seeds",
+        "1",
+        "--ensemble",
+        "2",
+        "--out",
+        &s("exp2"),
+        "--quiet",
+    ]);
+    assert!(ok, "{out}{err}");
+    for m in [
+        "r4-pav",
+        "r4-mini",
+        "r4-sinkhorn",
+        "rbrl",
+        "rbrl-fixed",
+        "bt",
+    ] {
+        assert!(out.contains(m), "{m} missing: {out}");
+    }
+    let (ok, out, err) = r4(&[
+        "experiment",
+        "noise",
+        "--arm-trajectories",
+        "40",
+        "--steps",
+        "5",
+        "--batch",
+        "4",
+        "--seeds",
+        "1",
+        "--values",
+        "0.5",
+        "--noise-model",
+        "move",
+        "--out",
+        &s("exp3"),
+        "--quiet",
+    ]);
+    assert!(ok, "{out}{err}");
     let (ok, _, err) = r4(&["experiment", "noise", "--values", "1.5", "--out", &s("exp")]);
     assert!(!ok && err.contains("[0, 1]"), "{err}");
     let (ok, _, err) = r4(&["experiment", "baselines", "--no-arm", "--out", &s("exp")]);

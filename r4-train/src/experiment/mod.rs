@@ -12,8 +12,9 @@
 //!   Bradley–Terry, over seeds.
 //!
 //! TAC (the Trajectory Alignment Coefficient) is the Kendall tau-b between
-//! predicted and true returns on the test set. Every run is a single-member
-//! model trained on one thread, so results do not depend on how many runs go
+//! predicted and true returns on the test set. Every run trains its method's
+//! ensemble (one member unless the base settings say otherwise, the same for
+//! every method) on one thread, so results do not depend on how many runs go
 //! in parallel. The same settings give the same numbers bit for bit.
 //!
 //! ```

@@ -166,7 +166,6 @@ fn run_jobs(
         let cfg = TrainConfig {
             seed: j.seed,
             threads: 1,
-            ensemble: 1,
             ..m.cfg.clone()
         };
         let ds = data(j)?;

@@ -73,7 +73,9 @@ impl Task {
 pub struct Method {
     /// Name in the CSV and plots.
     pub name: String,
-    /// Its settings (seed, threads and ensemble are set per run).
+    /// Its settings (seed and threads are set per run; every method built
+    /// from one base has the base's ensemble size, so ensembles are compared
+    /// with ensembles).
     pub cfg: TrainConfig,
 }
 
@@ -85,6 +87,20 @@ impl Method {
             cfg: TrainConfig {
                 loss: Loss::Rmse,
                 soft_rank: SoftRankKind::PavL2,
+                ..base.clone()
+            },
+        }
+    }
+
+    /// R4 with the paper's offline network (`models/mini.py` of IRLL/R4: one
+    /// hidden layer of 5 ReLU units).
+    pub fn r4_mini(base: &TrainConfig) -> Self {
+        Self {
+            name: "r4-mini".into(),
+            cfg: TrainConfig {
+                loss: Loss::Rmse,
+                soft_rank: SoftRankKind::PavL2,
+                hidden: vec![5],
                 ..base.clone()
             },
         }

@@ -57,6 +57,10 @@ pub struct ExperimentArgs {
     /// Output folder (CSV of runs, CSV summary, SVG).
     #[arg(long, default_value = "r4-experiments")]
     out: PathBuf,
+    /// Ensemble members of every method's model (the same for all, so
+    /// ensembles are compared with ensembles).
+    #[arg(long, default_value_t = 1)]
+    ensemble: usize,
     /// How label noise is made (noise): swap the labels of pairs of
     /// trajectories in neighbouring classes, as the R4 paper's code does, or
     /// move single ratings to a neighbouring class.
@@ -86,6 +90,7 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
     let base = TrainConfig {
         steps: a.steps,
         batch: a.batch,
+        ensemble: a.ensemble,
         ..TrainConfig::paper()
     };
     let seeds: Vec<u64> = (0..a
@@ -137,6 +142,7 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
         Which::Baselines => {
             let methods = [
                 Method::r4_pav(&base),
+                Method::r4_mini(&base),
                 Method::r4_sinkhorn(&base),
                 Method::rbrl(&base),
                 Method::rbrl_fixed(&base),
