@@ -2,7 +2,8 @@
 
 Run by scripts/browser-tests.sh (which installs Chromium, its driver and
 selenium). Environment: R4_BIN (the r4 command), R4_STUDIO_SCREENSHOTS (where
-the screenshot of each view goes).
+the screenshot of each view goes), CHROMIUM and CHROMEDRIVER (default
+/usr/bin/chromium and /usr/bin/chromedriver, Debian's).
 
 1. rate 20 trajectories with the keyboard (with one undo and re-rating);
 2. kill the server with SIGKILL, restart it, and find all 20 ratings, each
@@ -76,12 +77,13 @@ class Studio:
 
 def browser():
     opts = webdriver.ChromeOptions()
-    opts.binary_location = "/usr/bin/chromium"
+    opts.binary_location = os.environ.get("CHROMIUM", "/usr/bin/chromium")
     for a in ["--headless=new", "--no-sandbox", "--disable-dev-shm-usage",
               "--window-size=1400,1050", "--disable-gpu"]:
         opts.add_argument(a)
     # An explicit driver path: selenium must not try to download one.
-    d = webdriver.Chrome(service=Service("/usr/bin/chromedriver"), options=opts)
+    driver = os.environ.get("CHROMEDRIVER", "/usr/bin/chromedriver")
+    d = webdriver.Chrome(service=Service(driver), options=opts)
     d.set_script_timeout(10)
     d.set_page_load_timeout(60)
     return d
