@@ -233,6 +233,34 @@ fn every_request_needs_the_token_and_the_right_host() {
 }
 
 #[test]
+fn bound_to_every_interface_any_ip_host_passes_and_names_do_not() {
+    let dir = tempfile::tempdir().unwrap();
+    let (p, _) = data(dir.path(), 6);
+    let mut cfg = config(&p, &dir.path().join("proj"));
+    cfg.bind = "0.0.0.0".parse().unwrap();
+    let live = start(cfg);
+    let port = live.addr.port();
+    let a: SocketAddr = format!("127.0.0.1:{port}").parse().unwrap();
+    for (host, want) in [
+        (format!("10.1.2.3:{port}"), 200),
+        (format!("localhost:{port}"), 200),
+        (format!("10.1.2.3:{}", port.wrapping_add(1)), 403),
+        (format!("rebind.example:{port}"), 403),
+    ] {
+        let (s, _) = request(
+            a,
+            "GET",
+            "/api/state",
+            Some(&host),
+            &[("X-R4-Token", TOKEN)],
+            b"",
+        );
+        assert_eq!(s, want, "{host}");
+    }
+    live.stop();
+}
+
+#[test]
 fn ratings_undo_and_a_restart() {
     let dir = tempfile::tempdir().unwrap();
     let (p, _) = data(dir.path(), 12);

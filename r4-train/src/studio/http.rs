@@ -4,8 +4,9 @@
 //!   `token` query parameter on GETs (the first page load, images, the event
 //!   stream). It is compared in constant time.
 //! * The `Host` header must name the bound address (`127.0.0.1:PORT`,
-//!   `localhost:PORT`, or the `--bind` address): a DNS-rebinding page whose
-//!   host resolves to 127.0.0.1 is refused.
+//!   `localhost:PORT`, or the `--bind` address; bound to every interface,
+//!   any IP address with the port): a DNS-rebinding page, whose Host is a
+//!   name that resolves to the machine, is refused.
 //! * Requests that change anything are POSTs with a JSON body (at most
 //!   [`MAX_BODY_BYTES`]) and the token in the header, never in the URL. No
 //!   CORS headers are sent, so another origin cannot read any answer.
@@ -44,6 +45,9 @@ struct App {
     studio: Arc<Studio>,
     token: Arc<str>,
     hosts: Arc<Vec<String>>,
+    /// Bound to every interface (`0.0.0.0` / `::`): any IP-literal Host with
+    /// the port is the bound address (a DNS-rebinding page has a name).
+    any_ip: Option<u16>,
 }
 
 /// A bound studio server.
@@ -93,17 +97,19 @@ impl Server {
         };
         let port = addr.port();
         let mut hosts = vec![format!("{}", SocketAddr::new(cfg.bind, port))];
-        if cfg.bind.is_loopback() {
+        if cfg.bind.is_loopback() || cfg.bind.is_unspecified() {
             hosts.push(format!("127.0.0.1:{port}"));
             hosts.push(format!("localhost:{port}"));
             hosts.push(format!("[::1]:{port}"));
         }
+        let any_ip = cfg.bind.is_unspecified().then_some(port);
         Ok(Self {
             listener,
             app: App {
                 studio,
                 token,
                 hosts: Arc::new(hosts),
+                any_ip,
             },
             addr,
         })
@@ -256,7 +262,13 @@ async fn guard(State(app): State<App>, req: Request, next: Next) -> Response {
         .get(header::HOST)
         .and_then(|h| h.to_str().ok())
         .map(|h| h.to_ascii_lowercase());
-    if !host.is_some_and(|h| app.hosts.contains(&h)) {
+    let allowed = |h: &String| {
+        app.hosts.contains(h)
+            || app
+                .any_ip
+                .is_some_and(|port| h.parse::<SocketAddr>().is_ok_and(|a| a.port() == port))
+    };
+    if !host.is_some_and(|h| allowed(&h)) {
         return error(
             StatusCode::FORBIDDEN,
             "this Host is not the address r4 studio serves on",
