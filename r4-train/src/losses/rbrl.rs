@@ -3,6 +3,62 @@
 /// The RbRL steepness `k` of White et al.
 pub const RBRL_K: f64 = 30.0;
 
+/// The batch's min–max normalisation `R̃ = (R − min) / (max − min)`, with
+/// all-equal returns mapped to 0.
+struct MinMax {
+    imin: usize,
+    imax: usize,
+    min: f64,
+    range: f64,
+    /// Whether the returns differ (else `R̃ = 0` with no gradient).
+    spread: bool,
+}
+
+impl MinMax {
+    fn of(returns: &[f64]) -> Self {
+        let (mut imin, mut imax) = (0, 0);
+        for (i, &r) in returns.iter().enumerate() {
+            if r < returns[imin] {
+                imin = i;
+            }
+            if r > returns[imax] {
+                imax = i;
+            }
+        }
+        let range = returns[imax] - returns[imin];
+        let spread = range > 1e-12 * returns[imax].abs().max(returns[imin].abs()).max(1e-300);
+        Self {
+            imin,
+            imax,
+            min: returns[imin],
+            range,
+            spread,
+        }
+    }
+
+    fn normalise(&self, r: f64) -> f64 {
+        if self.spread {
+            (r - self.min) / self.range
+        } else {
+            0.0
+        }
+    }
+
+    /// Adds `∂loss/∂R` to `grad` given `d[i] = ∂loss/∂R̃_i` (through the
+    /// min and the max too).
+    fn backprop(&self, returns: &[f64], d: &[f64], grad: &mut [f64]) {
+        if !self.spread {
+            return;
+        }
+        for (i, &di) in d.iter().enumerate() {
+            let rt = self.normalise(returns[i]);
+            grad[i] += di / self.range;
+            grad[self.imin] += di * (rt - 1.0) / self.range;
+            grad[self.imax] += di * (-rt) / self.range;
+        }
+    }
+}
+
 /// Mean RbRL cross-entropy of a batch (`classes` in `0..num_classes`);
 /// `grad` receives `∂loss/∂returns` (through the min–max normalisation too).
 /// With all returns equal the normalised returns are taken as 0 and the
@@ -49,26 +105,12 @@ pub fn rbrl(returns: &[f64], classes: &[u32], num_classes: usize, k: f64, grad: 
         }
         s
     };
-    let (mut imin, mut imax) = (0, 0);
-    for (i, &r) in returns.iter().enumerate() {
-        if r < returns[imin] {
-            imin = i;
-        }
-        if r > returns[imax] {
-            imax = i;
-        }
-    }
-    let range = returns[imax] - returns[imin];
-    let normalised = range > 1e-12 * returns[imax].abs().max(returns[imin].abs()).max(1e-300);
+    let mm = MinMax::of(returns);
     let mut q = vec![0.0f64; bins.len()];
     let mut loss = 0.0;
     let mut d_rt = vec![0.0f64; n];
     for i in 0..n {
-        let rt = if normalised {
-            (returns[i] - returns[imin]) / range
-        } else {
-            0.0
-        };
+        let rt = mm.normalise(returns[i]);
         let mut qmax = f64::NEG_INFINITY;
         for (qb, &(_, a, b)) in q.iter_mut().zip(&bins) {
             *qb = -k * (rt - a) * (rt - b);
@@ -86,14 +128,7 @@ pub fn rbrl(returns: &[f64], classes: &[u32], num_classes: usize, k: f64, grad: 
         }
         d_rt[i] = d / n as f64;
     }
-    if normalised {
-        for i in 0..n {
-            let rt = (returns[i] - returns[imin]) / range;
-            grad[i] += d_rt[i] / range;
-            grad[imin] += d_rt[i] * (rt - 1.0) / range;
-            grad[imax] += d_rt[i] * (-rt) / range;
-        }
-    }
+    mm.backprop(returns, &d_rt, grad);
     loss / n as f64
 }
 
@@ -161,36 +196,11 @@ pub fn rbrl_adaptive(
     if n == 0 || num_classes == 0 {
         return 0.0;
     }
-    let (mut imin, mut imax) = (0, 0);
-    for (i, &r) in returns.iter().enumerate() {
-        if r < returns[imin] {
-            imin = i;
-        }
-        if r > returns[imax] {
-            imax = i;
-        }
-    }
-    let range = returns[imax] - returns[imin];
-    let normalised = range > 1e-12 * returns[imax].abs().max(returns[imin].abs()).max(1e-300);
-    let pred: Vec<f64> = returns
-        .iter()
-        .map(|&r| {
-            if normalised {
-                (r - returns[imin]) / range
-            } else {
-                0.0
-            }
-        })
-        .collect();
+    let mm = MinMax::of(returns);
+    let pred: Vec<f64> = returns.iter().map(|&r| mm.normalise(r)).collect();
     let bounds = rbrl_bounds(&pred, classes, num_classes);
     let (loss, d_pred) = rbrl_fixed_bounds(&pred, classes, &bounds, k);
-    if normalised {
-        for i in 0..n {
-            grad[i] += d_pred[i] / range;
-            grad[imin] += d_pred[i] * (pred[i] - 1.0) / range;
-            grad[imax] += d_pred[i] * (-pred[i]) / range;
-        }
-    }
+    mm.backprop(returns, &d_pred, grad);
     loss
 }
 

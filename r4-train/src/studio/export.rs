@@ -35,16 +35,8 @@ pub(crate) fn write(studio: &Studio) -> Result<Value, RequestError> {
             .collect();
         (b.ratings.combined_all(), standing)
     };
-    let idx: Vec<usize> = (0..combined.len())
-        .filter(|&i| combined[i].is_some())
-        .collect();
-    if idx.is_empty() {
-        return Err(RequestError::Bad("nothing is rated yet".into()));
-    }
+    let (ds, idx) = studio.rated_subset(&combined)?;
     let data = &studio.data;
-    let mut ds = data.subset(&idx);
-    ds.ratings = idx.iter().map(|&i| combined[i].unwrap_or(0)).collect();
-    ds.num_classes = studio.project.classes as usize;
     let dir = studio.project.export_dir();
     let fail = |p: &std::path::Path, e: std::io::Error| RequestError::Failed(StudioError::io(p, e));
     std::fs::create_dir_all(&dir).map_err(|e| fail(&dir, e))?;

@@ -187,6 +187,17 @@ pub(crate) struct Book {
     ratings: Ratings,
 }
 
+impl Book {
+    /// Checks `rec`, syncs it to the journal, then applies it: a record is
+    /// applied only once it is on disk.
+    fn commit(&mut self, rec: &Record) -> Result<(), RequestError> {
+        let bad = |e: ratings::RecordError| RequestError::Bad(e.to_string());
+        self.ratings.check(rec).map_err(bad)?;
+        self.journal.append(rec).map_err(RequestError::Failed)?;
+        self.ratings.apply(rec).map_err(bad)
+    }
+}
+
 /// A studio: the data, the project and its ratings, ready to serve.
 pub struct Studio {
     pub(crate) cfg: StudioConfig,
@@ -359,13 +370,7 @@ impl Studio {
         check_rater(rater)?;
         let mut b = self.lock();
         let rec = Record::rate(b.journal.next_seq(), traj, rating, rater, now_ms());
-        b.ratings
-            .check(&rec)
-            .map_err(|e| RequestError::Bad(e.to_string()))?;
-        b.journal.append(&rec).map_err(RequestError::Failed)?;
-        b.ratings
-            .apply(&rec)
-            .map_err(|e| RequestError::Bad(e.to_string()))?;
+        b.commit(&rec)?;
         Ok(rec.seq)
     }
 
@@ -378,13 +383,7 @@ impl Studio {
             return Ok(None);
         };
         let rec = Record::undo(b.journal.next_seq(), target, rater, now_ms());
-        b.ratings
-            .check(&rec)
-            .map_err(|e| RequestError::Bad(e.to_string()))?;
-        b.journal.append(&rec).map_err(RequestError::Failed)?;
-        b.ratings
-            .apply(&rec)
-            .map_err(|e| RequestError::Bad(e.to_string()))?;
+        b.commit(&rec)?;
         Ok(b.ratings.record(target))
     }
 
@@ -393,15 +392,10 @@ impl Studio {
     /// trajectory index of each row in the data file.
     pub fn rated_dataset(&self) -> Result<(Dataset, Vec<usize>), RequestError> {
         let combined = self.lock().ratings.combined_all();
-        let idx: Vec<usize> = (0..combined.len())
-            .filter(|&i| combined[i].is_some())
-            .collect();
-        if idx.is_empty() {
-            return Err(RequestError::Bad("nothing is rated yet".into()));
-        }
-        let mut used = vec![false; self.project.classes as usize];
-        for &i in &idx {
-            used[combined[i].unwrap_or(0) as usize] = true;
+        let (mut ds, idx) = self.rated_subset(&combined)?;
+        let mut used = vec![false; ds.num_classes];
+        for &r in &ds.ratings {
+            used[r as usize] = true;
         }
         let mut remap = vec![0u32; used.len()];
         let mut k = 0;
@@ -409,12 +403,28 @@ impl Studio {
             remap[c] = k;
             k += u as u32;
         }
-        let mut ds = self.data.subset(&idx);
-        ds.ratings = idx
-            .iter()
-            .map(|&i| remap[combined[i].unwrap_or(0) as usize])
-            .collect();
+        for r in ds.ratings.iter_mut() {
+            *r = remap[*r as usize];
+        }
         ds.num_classes = k as usize;
+        Ok((ds, idx))
+    }
+
+    /// The trajectories `combined` rates, with those ratings on the
+    /// project's scale, and their indices in the data file.
+    pub(crate) fn rated_subset(
+        &self,
+        combined: &[Option<u32>],
+    ) -> Result<(Dataset, Vec<usize>), RequestError> {
+        let idx: Vec<usize> = (0..combined.len())
+            .filter(|&i| combined[i].is_some())
+            .collect();
+        if idx.is_empty() {
+            return Err(RequestError::Bad("nothing is rated yet".into()));
+        }
+        let mut ds = self.data.subset(&idx);
+        ds.ratings = idx.iter().map(|&i| combined[i].unwrap_or(0)).collect();
+        ds.num_classes = self.project.classes as usize;
         Ok((ds, idx))
     }
 

@@ -208,20 +208,14 @@ impl Ratings {
     /// The combined rating of `traj`: the lower median of the raters'
     /// current ratings, `None` when nobody rated it.
     pub fn combined(&self, traj: usize) -> Option<u32> {
-        let mut v: Vec<u32> = self.of(traj).into_iter().map(|(_, g)| g.rating).collect();
-        v.sort_unstable();
-        (!v.is_empty()).then(|| v[(v.len() - 1) / 2])
+        lower_median(self.of(traj).into_iter().map(|(_, g)| g.rating).collect())
     }
 
     /// The combined rating of every trajectory.
     pub fn combined_all(&self) -> Vec<Option<u32>> {
         self.current()
             .into_iter()
-            .map(|row| {
-                let mut v: Vec<u32> = row.into_iter().flatten().map(|g| g.rating).collect();
-                v.sort_unstable();
-                (!v.is_empty()).then(|| v[(v.len() - 1) / 2])
-            })
+            .map(|row| lower_median(row.into_iter().flatten().map(|g| g.rating).collect()))
             .collect()
     }
 
@@ -283,6 +277,11 @@ impl Ratings {
         out.sort_by_key(|x| x.2.seq);
         out
     }
+}
+
+fn lower_median(mut v: Vec<u32>) -> Option<u32> {
+    v.sort_unstable();
+    (!v.is_empty()).then(|| v[(v.len() - 1) / 2])
 }
 
 #[cfg(test)]
