@@ -47,6 +47,50 @@ def rollouts(policy_fn, env_name: str, episodes: int, noise: float, horizon: int
     return out
 
 
+def sac_pool(env_name: str, sac_steps: int, snapshots: int, noises, episodes: int, horizon, seed: int, rng):
+    """Trains SAC on the task's reward for `sac_steps`, keeps `snapshots`
+    evenly spaced policies (the first untrained) and rolls each out
+    `episodes` times at every action-noise level: a list of (obs, act,
+    return) from random to expert."""
+    import gymnasium as gym
+    from stable_baselines3 import SAC
+
+    t0 = time.time()
+    env = gym.make(env_name)
+    agent = SAC("MlpPolicy", env, seed=seed, device="cpu", verbose=0)
+    snaps = [copy.deepcopy(agent.policy.state_dict())]
+    per = sac_steps // (snapshots - 1)
+    for _ in range(snapshots - 1):
+        agent.learn(per, reset_num_timesteps=False)
+        snaps.append(copy.deepcopy(agent.policy.state_dict()))
+    print(f"SAC {sac_steps} steps in {time.time() - t0:.0f} s", flush=True)
+    pool = []
+    for i, sd in enumerate(snaps):
+        agent.policy.load_state_dict(sd)
+        fn = lambda o: agent.predict(o, deterministic=True)[0]
+        for j, nz in enumerate(noises):
+            pool += rollouts(fn, env_name, episodes, nz, horizon, 10_000 * (i + 1) + 100 * j, rng)
+    return pool
+
+
+def save_npz(path: Path, pool, pick, ratings, thresholds) -> None:
+    """Writes the trajectories `pick` of `pool` in r4's NPZ layout (zero
+    padded to the longest)."""
+    h = max(len(pool[i][0]) for i in pick)
+    n = len(pick)
+    d, k = pool[0][0].shape[1], pool[0][1].shape[1]
+    obs = np.zeros((n, h, d), np.float32)
+    act = np.zeros((n, h, k), np.float32)
+    lens = np.zeros(n, np.int64)
+    for r, i in enumerate(pick):
+        o, ac, _ = pool[i]
+        obs[r, : len(o)], act[r, : len(o)], lens[r] = o, ac, len(o)
+    returns = np.array([pool[i][2] for i in pick])
+    path.parent.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(path, obs=obs, act=act, len=lens, rating=np.asarray(ratings)[pick].astype(np.int64),
+                        true_return=returns, thresholds=np.asarray(thresholds, np.float64))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--env", default="Reacher-v5")
@@ -65,26 +109,10 @@ def main() -> None:
         print(f"{a.out} exists: kept")
         return
     one_thread()
-    import gymnasium as gym
-    from stable_baselines3 import SAC
-
     t0 = time.time()
     rng = np.random.default_rng(a.seed)
-    env = gym.make(a.env)
-    agent = SAC("MlpPolicy", env, seed=a.seed, device="cpu", verbose=0)
-    snaps = [copy.deepcopy(agent.policy.state_dict())]
-    per = a.sac_steps // (a.snapshots - 1)
-    for _ in range(a.snapshots - 1):
-        agent.learn(per, reset_num_timesteps=False)
-        snaps.append(copy.deepcopy(agent.policy.state_dict()))
-    print(f"SAC {a.sac_steps} steps in {time.time() - t0:.0f} s")
-    pool = []
     noises = [float(x) for x in a.noise.split(",")]
-    for i, sd in enumerate(snaps):
-        agent.policy.load_state_dict(sd)
-        fn = lambda o: agent.predict(o, deterministic=True)[0]
-        for j, nz in enumerate(noises):
-            pool += rollouts(fn, a.env, a.episodes, nz, a.horizon, 10_000 * (i + 1) + 100 * j, rng)
+    pool = sac_pool(a.env, a.sac_steps, a.snapshots, noises, a.episodes, a.horizon, a.seed, rng)
     returns = np.array([g for _, _, g in pool])
     thresholds = np.quantile(returns, np.arange(1, a.classes) / a.classes)
     ratings = np.searchsorted(thresholds, returns, side="right")
@@ -95,18 +123,8 @@ def main() -> None:
             raise SystemExit(f"class {c} has {len(idx)} trajectories, fewer than --per-class {a.per_class}")
         pick += list(rng.choice(idx, a.per_class, replace=False))
     pick = np.array(sorted(pick))
-    h = max(len(pool[i][0]) for i in pick)
-    n = len(pick)
-    d, k = pool[0][0].shape[1], pool[0][1].shape[1]
-    obs = np.zeros((n, h, d), np.float32)
-    act = np.zeros((n, h, k), np.float32)
-    lens = np.zeros(n, np.int64)
-    for r, i in enumerate(pick):
-        o, ac, _ = pool[i]
-        obs[r, : len(o)], act[r, : len(o)], lens[r] = o, ac, len(o)
-    a.out.parent.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(a.out, obs=obs, act=act, len=lens, rating=ratings[pick].astype(np.int64),
-                        true_return=returns[pick], thresholds=thresholds)
+    save_npz(a.out, pool, pick, ratings, thresholds)
+    n, h = len(pick), max(len(pool[i][0]) for i in pick)
     print(f"wrote {a.out}: {n} trajectories (of a pool of {len(pool)}), horizon {h}, thresholds "
           f"{np.round(thresholds, 2).tolist()}, returns {returns[pick].min():.1f}..{returns[pick].max():.1f}, "
           f"{time.time() - t0:.0f} s in all")

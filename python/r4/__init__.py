@@ -74,8 +74,9 @@ def train(
     Every ``r4 train`` option is a keyword with the same default: ``loss``
     ("rmse", "rbrl", "rbrl-fixed" or "bt"), ``steps`` (1500), ``batch`` (64), ``lr``
     (3e-4), ``hidden`` ([100, 100]), ``linear`` (False: ``hidden=[]``),
-    ``l2`` (0), ``soft_rank`` ("pav-l2", "pav-kl", "sinkhorn"), ``eps``
-    (1, or 0.01 for Sinkhorn), ``zscore``, ``per_class`` (1), ``gamma`` (1),
+    ``l2`` (0), ``soft_rank`` ("pav-l2", "pav-kl", "sinkhorn",
+    "sinkhorn-zscore"), ``eps`` (1, 0.01 for "sinkhorn", 0.1 for
+    "sinkhorn-zscore"), ``zscore``, ``per_class`` (1), ``gamma`` (1),
     ``state_only``, ``normalize`` (True; ``--no-normalize`` is
     ``normalize=False``), ``ensemble`` (4), ``bootstrap``, ``seed`` (0),
     ``threads`` (0: all cores), ``val_frac`` (0), ``eval_every`` (100),

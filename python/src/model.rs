@@ -46,6 +46,7 @@ fn kind_name(k: SoftRankKind) -> &'static str {
         SoftRankKind::PavL2 => "pav-l2",
         SoftRankKind::PavKl => "pav-kl",
         SoftRankKind::Sinkhorn => "sinkhorn",
+        SoftRankKind::SinkhornZscore => "sinkhorn-zscore",
         _ => "other",
     }
 }

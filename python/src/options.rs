@@ -9,7 +9,7 @@ use pyo3::types::PyDict;
 
 use r4_infer::SoftRankKind;
 use r4_train::online::{OnlineConfig, QueryStrategy};
-use r4_train::train::{Loss, SINKHORN_EPS, TrainConfig};
+use r4_train::train::{Loss, TrainConfig, default_eps};
 
 use crate::errors::{Kind, err};
 
@@ -82,13 +82,24 @@ fn apply_train(
 ) -> PyResult<bool> {
     match key {
         "loss" => {
-            let s: String = get(key, "\"rmse\", \"rbrl\", \"rbrl-fixed\" or \"bt\"", v)?;
+            let s: String = get(
+                key,
+                "\"rmse\", \"rmse-logistic\", \"rbrl\", \"rbrl-fixed\" or \"bt\"",
+                v,
+            )?;
             cfg.loss = match s.as_str() {
                 "rmse" => Loss::Rmse,
                 "rbrl" => Loss::Rbrl,
                 "rbrl-fixed" | "rbrl_fixed" => Loss::RbrlFixed,
                 "bt" | "bradley-terry" | "bradley_terry" => Loss::BradleyTerry,
-                _ => return Err(bad(key, "\"rmse\", \"rbrl\", \"rbrl-fixed\" or \"bt\"", v)),
+                "rmse-logistic" | "rmse_logistic" => Loss::RmseLogistic,
+                _ => {
+                    return Err(bad(
+                        key,
+                        "\"rmse\", \"rmse-logistic\", \"rbrl\", \"rbrl-fixed\" or \"bt\"",
+                        v,
+                    ));
+                }
             }
         }
         "steps" => cfg.steps = get(key, "a positive integer", v)?,
@@ -107,12 +118,23 @@ fn apply_train(
         }
         "l2" => cfg.l2 = get::<f64>(key, "a number", v)? as f32,
         "soft_rank" => {
-            let s: String = get(key, "\"pav-l2\", \"pav-kl\" or \"sinkhorn\"", v)?;
+            let s: String = get(
+                key,
+                "\"pav-l2\", \"pav-kl\", \"sinkhorn\" or \"sinkhorn-zscore\"",
+                v,
+            )?;
             cfg.soft_rank = match s.replace('_', "-").as_str() {
                 "pav-l2" => SoftRankKind::PavL2,
                 "pav-kl" => SoftRankKind::PavKl,
                 "sinkhorn" => SoftRankKind::Sinkhorn,
-                _ => return Err(bad(key, "\"pav-l2\", \"pav-kl\" or \"sinkhorn\"", v)),
+                "sinkhorn-zscore" => SoftRankKind::SinkhornZscore,
+                _ => {
+                    return Err(bad(
+                        key,
+                        "\"pav-l2\", \"pav-kl\", \"sinkhorn\" or \"sinkhorn-zscore\"",
+                        v,
+                    ));
+                }
             }
         }
         "eps" => {
@@ -146,11 +168,7 @@ fn apply_train(
 
 fn finish_eps(cfg: &mut TrainConfig, eps_given: bool) {
     if !eps_given {
-        cfg.eps = if cfg.soft_rank == SoftRankKind::Sinkhorn {
-            SINKHORN_EPS
-        } else {
-            1.0
-        };
+        cfg.eps = default_eps(cfg.soft_rank);
     }
 }
 

@@ -24,6 +24,8 @@ SETTINGS = [
       "eval_every": 10, "normalize": False, "per_class": 2},
      ["--steps", "30", "--hidden", "8", "--soft-rank", "sinkhorn", "--ensemble", "1",
       "--val-frac", "0.25", "--eval-every", "10", "--no-normalize", "--per-class", "2"]),
+    ({"steps": 20, "hidden": [8], "soft_rank": "sinkhorn-zscore", "ensemble": 1},
+     ["--steps", "20", "--hidden", "8", "--soft-rank", "sinkhorn-zscore", "--ensemble", "1"]),
     ({"steps": 25, "hidden": [8], "loss": "rbrl", "ensemble": 2, "gamma": 0.99, "bootstrap": True},
      ["--steps", "25", "--hidden", "8", "--loss", "rbrl", "--ensemble", "2", "--gamma", "0.99",
       "--bootstrap"]),

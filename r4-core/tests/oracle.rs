@@ -1,7 +1,9 @@
 //! Soft ranks and VJPs against the reference implementations' own numbers
-//! (fast-soft-sort for PAV, ott-jax for Sinkhorn): see `tests/data/README.md`.
+//! (fast-soft-sort for PAV, ott-jax for Sinkhorn, IRLL/R4 `rMSE_ot.py` for the
+//! z-scored Sinkhorn): see `tests/data/README.md`.
 
 use r4_core::softrank::{Pav, Regularization, Sinkhorn, SinkhornConfig, SoftRanker};
+
 use serde_json::Value;
 
 struct Case {
@@ -14,10 +16,11 @@ struct Case {
 }
 
 fn cases() -> Vec<Case> {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/tests/data/softrank_cases.json"
-    );
+    cases_in("softrank_cases.json")
+}
+
+fn cases_in(file: &str) -> Vec<Case> {
+    let path = format!("{}/tests/data/{file}", env!("CARGO_MANIFEST_DIR"));
     let text = std::fs::read_to_string(path).expect("read oracle file");
     let v: Value = serde_json::from_str(&text).expect("parse oracle file");
     let nums = |c: &Value, k: &str| -> Vec<f64> {
@@ -116,5 +119,25 @@ fn sinkhorn_matches_ott_jax() {
     assert!(count >= 100, "only {count} Sinkhorn cases");
     for (eps, (er, ev)) in worst {
         println!("Sinkhorn eps {eps}: worst rank error {er:.2e}, worst vjp error {ev:.2e}");
+    }
+}
+
+#[test]
+fn zscored_sinkhorn_matches_the_r4_authors_ot_code() {
+    let cases = cases_in("rmse_ot_cases.json");
+    assert!(cases.len() >= 15, "only {} cases", cases.len());
+    for c in &cases {
+        assert_eq!(c.op, "sinkhorn_zscore");
+        let n = c.x.len();
+        let mut work = vec![0.0; Sinkhorn::work_len(n)];
+        let cfg = SinkhornConfig {
+            tol: 1e-12,
+            max_iter: 100_000,
+            ..SinkhornConfig::zscored(c.eps)
+        };
+        let mut op = Sinkhorn::new(cfg, &mut work).unwrap();
+        let (er, ev) = run(&mut op, c);
+        assert!(er <= 1e-6, "eps {} n {n}: rank error {er}", c.eps);
+        assert!(ev <= 1e-5, "eps {} n {n}: vjp error {ev}", c.eps);
     }
 }

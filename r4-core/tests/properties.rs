@@ -3,7 +3,7 @@
 
 use r4_core::SoftRankError;
 use r4_core::loss::{rmse, rmse_scratch_len};
-use r4_core::softrank::{Pav, Regularization, Sinkhorn, SinkhornConfig, SoftRanker};
+use r4_core::softrank::{Pav, Regularization, Sinkhorn, SinkhornConfig, SoftRanker, Standardize};
 
 struct Rng(u64);
 impl Rng {
@@ -142,9 +142,13 @@ fn vjps_match_finite_differences() {
                 );
             }
         }
-        for &eps in &[0.05, 0.3, 1.0] {
+        for (&eps, standardize) in [0.05, 0.3, 1.0]
+            .iter()
+            .flat_map(|e| [(e, Standardize::SigmoidZScore), (e, Standardize::ZScore)])
+        {
             let cfg = SinkhornConfig {
                 eps,
+                standardize,
                 tol: 1e-12,
                 max_iter: 100_000,
                 ..SinkhornConfig::default()

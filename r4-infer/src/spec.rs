@@ -30,8 +30,12 @@ pub enum SoftRankKind {
     PavL2,
     /// Permutahedron projection, KL regularisation.
     PavKl,
-    /// Entropic optimal transport to sorted anchors.
+    /// Entropic optimal transport to sorted anchors, from the squashed
+    /// z-scores (ott-jax).
     Sinkhorn,
+    /// Entropic optimal transport to sorted anchors, from the plain z-scores
+    /// with the unbiased std (the R4 authors' `rMSE_ot.py`).
+    SinkhornZscore,
 }
 
 /// Soft-rank settings used in training (informational at inference).

@@ -364,11 +364,50 @@ fn baseline_losses_and_experiment_command() {
         "r4-pav",
         "r4-mini",
         "r4-sinkhorn",
+        "r4-ot",
         "rbrl",
         "rbrl-fixed",
         "bt",
     ] {
         assert!(out.contains(m), "{m} missing: {out}");
+    }
+    // A chosen subset, one of them with ε tuned on a validation split.
+    let (ok, out, err) = r4(&[
+        "experiment",
+        "baselines",
+        "--arm-trajectories",
+        "40",
+        "--steps",
+        "5",
+        "--batch",
+        "4",
+        "--seeds",
+        "1",
+        "--methods",
+        "r4-ot-tuned,bt",
+        "--out",
+        &s("exp4"),
+        "--quiet",
+    ]);
+    assert!(ok, "{out}{err}");
+    assert!(
+        out.contains("r4-ot-tuned") && out.contains("bt") && !out.contains("rbrl"),
+        "{out}"
+    );
+    let runs = std::fs::read_to_string(d.join("exp4").join("baselines.csv")).unwrap();
+    let tuned = runs.lines().find(|l| l.contains("r4-ot-tuned")).unwrap();
+    let eps: f64 = tuned.split(',').nth(6).unwrap().parse().unwrap();
+    assert!([0.03, 0.1, 0.3, 1.0].contains(&eps), "{tuned}");
+    for (bad, says) in [("bt-tuned", "no soft-rank"), ("hinge", "unknown method")] {
+        let (ok, _, err) = r4(&[
+            "experiment",
+            "baselines",
+            "--methods",
+            bad,
+            "--out",
+            &s("exp5"),
+        ]);
+        assert!(!ok && err.contains(says), "{bad}: {err}");
     }
     let (ok, out, err) = r4(&[
         "experiment",

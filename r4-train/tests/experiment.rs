@@ -160,9 +160,44 @@ fn tiny_experiments_are_deterministic_and_write_files() {
     write_experiment_svg(&dir.join("n.svg"), "noise", Some("η"), &summarize(&noise)).unwrap();
     let csv = std::fs::read_to_string(dir.join("runs.csv")).unwrap();
     assert_eq!(csv.lines().count(), 9);
-    assert!(csv.starts_with("experiment,task,method,x,seed,tac,seconds"));
+    assert!(csv.starts_with("experiment,task,method,x,seed,tac,eps,seconds"));
     for f in ["b.svg", "n.svg"] {
         let svg = std::fs::read_to_string(dir.join(f)).unwrap();
         assert!(svg.starts_with("<svg") && svg.contains("test TAC"));
     }
+}
+
+#[test]
+fn tuned_methods_choose_eps_on_the_training_data_only() {
+    let mut tasks = vec![Task::arm_sized(48, 30, 2)];
+    let base = tiny();
+    let grid = [0.05, 0.5];
+    let methods = [Method::r4_ot(&base, 0.1).tuned(&grid)];
+    assert_eq!(methods[0].name, "r4-ot-tuned");
+    let quiet = |_: usize, _: usize, _: &experiment::Row| {};
+    let a = experiment::baselines(&tasks, &methods, &[0, 1], 2, &quiet).unwrap();
+    for r in &a {
+        let eps = r.eps.expect("a tuned run records its ε");
+        assert!(grid.contains(&eps));
+        // The choice is the one choose_eps makes on the training set alone.
+        let cfg = TrainConfig {
+            seed: r.seed,
+            threads: 1,
+            ..methods[0].cfg.clone()
+        };
+        let (want, acc) = experiment::choose_eps(&cfg, &tasks[0].train, &grid).unwrap();
+        assert_eq!(eps, want);
+        assert!((0.0..=1.0).contains(&acc));
+    }
+    // Scrambling the test set's true returns changes TAC but never the choice.
+    let truth = tasks[0].test.true_return.as_mut().unwrap();
+    truth.reverse();
+    let b = experiment::baselines(&tasks, &methods, &[0, 1], 1, &quiet).unwrap();
+    for (x, y) in a.iter().zip(&b) {
+        assert_eq!(x.eps, y.eps);
+    }
+    assert!(matches!(
+        experiment::choose_eps(&base, &tasks[0].train, &[]),
+        Err(experiment::ExperimentError::EmptyGrid)
+    ));
 }

@@ -22,7 +22,9 @@ fn batched_step_gradient_matches_finite_differences() {
         (Loss::Rmse, SoftRankKind::PavL2, false, 1.0, 1),
         (Loss::Rmse, SoftRankKind::PavKl, true, 0.9, 2),
         (Loss::Rmse, SoftRankKind::Sinkhorn, false, 0.95, 2),
+        (Loss::Rmse, SoftRankKind::SinkhornZscore, false, 0.9, 2),
         (Loss::BradleyTerry, SoftRankKind::PavL2, false, 0.9, 2),
+        (Loss::RmseLogistic, SoftRankKind::PavL2, false, 0.95, 2),
         // (`Loss::Rbrl` detaches its boundaries, as its reference does, so
         // its step gradient is not the full derivative; its loss-level
         // gradient is checked with the boundaries held, in losses::rbrl.)
@@ -32,10 +34,10 @@ fn batched_step_gradient_matches_finite_differences() {
         let cfg = TrainConfig {
             loss,
             soft_rank: kind,
-            eps: if kind == SoftRankKind::Sinkhorn {
-                0.3
-            } else {
-                3.0
+            eps: match kind {
+                SoftRankKind::Sinkhorn => 0.3,
+                SoftRankKind::SinkhornZscore => 0.5,
+                _ => 3.0,
             },
             zscore,
             gamma,

@@ -6,6 +6,7 @@
 //! |---|---|---|---|
 //! | [`Pav`] | projection of `x/ε` onto the permutahedron, L2 or KL regularised, by sorting plus pool-adjacent-violators | google-research fast-soft-sort `soft_rank(x, "ASCENDING", ε, reg) - 1` | O(n log n) |
 //! | [`Sinkhorn`] | entropic optimal transport from `sigmoid(zscore(x))` to `n` anchors `j/(n-1)` | ott-jax `soft_sort.ranks(x, epsilon=ε)` | O(n²) per iteration |
+//! | [`Sinkhorn`] with [`Standardize::ZScore`] | the same transport from `zscore(x)` (unbiased std, no squash) | IRLL/R4 `rMSE_ot.py` `Rank_Sort(..) - 1` | O(n²) per iteration |
 //!
 //! Both implement [`SoftRanker`]: [`SoftRanker::ranks`] computes and remembers
 //! what the VJP needs, [`SoftRanker::vjp`] then maps `∂L/∂R` to `∂L/∂x`.
@@ -32,7 +33,7 @@ mod pav;
 mod sinkhorn;
 
 pub use pav::{Pav, Regularization};
-pub use sinkhorn::{Sinkhorn, SinkhornConfig};
+pub use sinkhorn::{Sinkhorn, SinkhornConfig, Standardize};
 
 use crate::error::SoftRankError;
 

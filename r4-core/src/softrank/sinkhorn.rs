@@ -1,7 +1,10 @@
 //! Soft ranks by entropic optimal transport (Cuturi, Teboul, Vert 2019), as
 //! ott-jax `soft_sort.ranks`.
 //!
-//! 1. Squash: `z = sigmoid((x - mean x) / (std x + 1e-10))`, population std.
+//! 1. Standardise ([`Standardize`]): by default squash,
+//!    `z = sigmoid((x - mean x) / (std x + 1e-10))` with the population std
+//!    (ott-jax); or, as the R4 authors' `rMSE_ot.py` does, only z-score,
+//!    `z = (x - mean x) / (std x + 1e-8)` with the unbiased std.
 //! 2. Anchors `y_j = j / (n-1)`, cost `C_ij = (z_i - y_j)²`, uniform marginals
 //!    `a = b = 1/n`, absolute strength `ε`.
 //! 3. Log-domain Sinkhorn on the potentials: alternately
@@ -18,7 +21,7 @@
 //! (`r`, `c` the row and column sums of `P`, `h_r = g ∘ R`, `h_c = Pᵀ H`
 //! column-wise), set `u_r = (h_r - P u_c) / r`; then
 //! `∂L/∂C_ij = P_ij (u_r,i + u_c,j - H_ij) / ε`, chained through the cost,
-//! the sigmoid and the z-score.
+//! the sigmoid (when squashing) and the z-score.
 //!
 //! A formulation with the cost between `x` and itself (`C_ij = |x_i - x_j|`)
 //! would be degenerate (its optimum is the identity, giving positions rather
@@ -28,11 +31,27 @@ use super::{SoftRanker, check_eps};
 use crate::error::SoftRankError;
 use crate::standardize::{ZStats, check_finite, check_len, zscore, zscore_vjp};
 
+/// How [`Sinkhorn`] puts the input on the anchors' scale before transport.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Standardize {
+    /// `sigmoid((x - mean) / (std + 1e-10))`, population std: every point in
+    /// `(0, 1)` like the anchors, as ott-jax `soft_sort.ranks` (the default).
+    #[default]
+    SigmoidZScore,
+    /// `(x - mean) / (std + 1e-8)`, unbiased std (`n - 1`), no squash: the R4
+    /// authors' `lossFunctions/rMSE_ot.py` (IRLL/R4), whose points spread
+    /// beyond the anchors' `[0, 1]`.
+    ZScore,
+}
+
 /// Settings of [`Sinkhorn`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SinkhornConfig {
-    /// Absolute entropic strength on the squashed scale (costs lie in `[0, 1]`).
+    /// Absolute entropic strength on the standardised scale (with the default
+    /// squash, costs lie in `[0, 1]`).
     pub eps: f64,
+    /// How the input is standardised. Default [`Standardize::SigmoidZScore`].
+    pub standardize: Standardize,
     /// Iteration cap (one iteration = column then row update). Default 2000.
     pub max_iter: usize,
     /// Stop once the column marginal L1 error is below this. Default 1e-7.
@@ -49,6 +68,7 @@ impl Default for SinkhornConfig {
     fn default() -> Self {
         Self {
             eps: 1e-2,
+            standardize: Standardize::SigmoidZScore,
             max_iter: 2000,
             tol: 1e-7,
             check_every: 10,
@@ -63,6 +83,25 @@ impl SinkhornConfig {
     pub fn with_eps(eps: f64) -> Self {
         Self {
             eps,
+            ..Self::default()
+        }
+    }
+
+    /// The R4 authors' OT variant (`rMSE_ot.py`): z-scored with the unbiased
+    /// std, no squash, at strength `eps` (theirs is 0.1).
+    ///
+    /// ```
+    /// use r4_core::softrank::{Sinkhorn, SinkhornConfig, SoftRanker};
+    /// let mut work = [0.0; 4 * 4 + 12 * 4];
+    /// let mut op = Sinkhorn::new(SinkhornConfig::zscored(0.1), &mut work).unwrap();
+    /// let mut r = [0.0; 4];
+    /// op.ranks(&[0.3, -1.2, 2.5, 0.9], &mut r).unwrap();
+    /// assert!((r[2] - 2.9732438).abs() < 1e-6); // their Rank_Sort - 1: 2.9732438
+    /// ```
+    pub fn zscored(eps: f64) -> Self {
+        Self {
+            eps,
+            standardize: Standardize::ZScore,
             ..Self::default()
         }
     }
@@ -87,6 +126,8 @@ pub struct Sinkhorn<'w> {
     work: &'w mut [f64],
     n: Option<usize>,
     zstats: Option<ZStats>,
+    /// `z = u / unbias` for [`Standardize::ZScore`] (`sqrt(n / (n-1))`), 1 otherwise.
+    unbias: f64,
     iterations: usize,
     marginal_error: f64,
 }
@@ -116,6 +157,7 @@ impl<'w> Sinkhorn<'w> {
             work,
             n: None,
             zstats: None,
+            unbias: 1.0,
             iterations: 0,
             marginal_error: 0.0,
         })
@@ -203,10 +245,29 @@ impl SoftRanker for Sinkhorn<'_> {
         }
         let eps = self.cfg.eps;
         let (plan, [z, alpha, beta, rk, u, colmax, colsum, ..]) = split(self.work, n);
-        let stats = zscore(x, 1e-10, u)?;
-        for (zi, &ui) in z.iter_mut().zip(u.iter()) {
-            *zi = 1.0 / (1.0 + libm::exp(-ui));
-        }
+        // (x - m) / (c s + δ) = zscore(x, δ / c) / c, c = sqrt(n / (n-1)),
+        // keeps the scale-safe z-score for the unbiased std.
+        let (stats, unbias) = match self.cfg.standardize {
+            Standardize::SigmoidZScore => {
+                let stats = zscore(x, 1e-10, u)?;
+                for (zi, &ui) in z.iter_mut().zip(u.iter()) {
+                    *zi = 1.0 / (1.0 + libm::exp(-ui));
+                }
+                (stats, 1.0)
+            }
+            Standardize::ZScore => {
+                let c = if n > 1 {
+                    libm::sqrt(n as f64 / (n - 1) as f64)
+                } else {
+                    1.0
+                };
+                let stats = zscore(x, 1e-8 / c, u)?;
+                for (zi, &ui) in z.iter_mut().zip(u.iter()) {
+                    *zi = ui / c;
+                }
+                (stats, c)
+            }
+        };
         // M_ij = C_ij / eps, row-major.
         for i in 0..n {
             for j in 0..n {
@@ -282,6 +343,7 @@ impl SoftRanker for Sinkhorn<'_> {
         self.iterations = iterations;
         self.marginal_error = err;
         self.zstats = Some(stats);
+        self.unbias = unbias;
         self.n = Some(n);
         Ok(())
     }
@@ -396,8 +458,11 @@ impl SoftRanker for Sinkhorn<'_> {
                 let d_c = row[j] * (ur + uc[j] - h) / eps;
                 dz += d_c * 2.0 * (z[i] - Self::anchor(n, j));
             }
-            // through the sigmoid; reuse `ct` for ∂L/∂u
-            ct[i] = dz * z[i] * (1.0 - z[i]);
+            // through the sigmoid or the unbiasing factor; `ct` holds ∂L/∂u
+            ct[i] = match self.cfg.standardize {
+                Standardize::SigmoidZScore => dz * z[i] * (1.0 - z[i]),
+                Standardize::ZScore => dz / self.unbias,
+            };
         }
         zscore_vjp(&stats, u, ct, out)?;
         Ok(())

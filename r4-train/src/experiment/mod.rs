@@ -38,7 +38,9 @@ mod tasks;
 
 pub use output::{write_csv, write_summary_csv};
 pub use perturb::{NoiseModel, add_noise, rerate, swap_noise};
-pub use runs::{Row, Summary, baselines, classes, noise, run_one, summarize};
+pub use runs::{
+    Row, Summary, VALIDATION_FRAC, baselines, choose_eps, classes, noise, run_one, summarize,
+};
 pub use tasks::{Method, Task};
 
 /// Why an experiment could not run.
@@ -87,6 +89,9 @@ pub enum ExperimentError {
         /// Trajectories per class.
         counts: Vec<usize>,
     },
+    /// A method's ε grid is empty.
+    #[error("no ε to choose from")]
+    EmptyGrid,
     /// The model's predictions are constant: tau-b is undefined.
     #[error("TAC undefined (constant predictions)")]
     UndefinedTac,

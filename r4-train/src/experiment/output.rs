@@ -4,12 +4,14 @@ use std::path::Path;
 
 use super::{ExperimentError, Row, Summary};
 
-/// Writes the runs as CSV (`experiment,task,method,x,seed,tac,seconds`).
+/// Writes the runs as CSV (`experiment,task,method,x,seed,tac,eps,seconds`;
+/// `eps` is empty unless it was chosen on a validation split).
 pub fn write_csv(path: &Path, rows: &[Row]) -> Result<(), ExperimentError> {
-    let mut s = String::from("experiment,task,method,x,seed,tac,seconds\n");
+    let mut s = String::from("experiment,task,method,x,seed,tac,eps,seconds\n");
     for r in rows {
+        let eps = r.eps.map(|e| e.to_string()).unwrap_or_default();
         s += &format!(
-            "{},{},{},{},{},{},{:.3}\n",
+            "{},{},{},{},{},{},{eps},{:.3}\n",
             r.experiment, r.task, r.method, r.x, r.seed, r.tac, r.seconds
         );
     }

@@ -9,8 +9,8 @@ use serde::Serialize;
 use super::perturb::{NoiseModel, rerate};
 use super::{ExperimentError, Method, Task};
 use crate::data::Dataset;
-use crate::metrics::kendall_tau_b;
-use crate::train::{TrainConfig, inputs, predict_returns, train};
+use crate::metrics::{kendall_tau_b, pairwise_accuracy};
+use crate::train::{TrainConfig, inputs, predict_returns, stratified_split, train};
 
 /// One finished run.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -27,6 +27,9 @@ pub struct Row {
     pub seed: u64,
     /// Test TAC.
     pub tac: f64,
+    /// The soft-rank strength ε the run trained with, when it was chosen on
+    /// a validation split ([`Method::eps_grid`]); `None` when fixed.
+    pub eps: Option<f64>,
     /// Training seconds.
     pub seconds: f64,
 }
@@ -98,25 +101,68 @@ pub fn run_one(
     let start = Instant::now();
     let t = train(cfg, train_ds, None, &|_, _, _| {})?;
     let seconds = start.elapsed().as_secs_f64();
-    let x = inputs(test, cfg.state_only, &t.input_mean, &t.input_inv_std);
-    let p = t.shape().param_count();
-    let mut pred = vec![0.0f64; test.len()];
-    for k in 0..t.spec.members as usize {
-        let r = predict_returns(
-            &t.shape(),
-            &t.params[k * p..(k + 1) * p],
-            test,
-            &x,
-            cfg.gamma,
-        );
-        pred.iter_mut().zip(r).for_each(|(a, b)| *a += b);
-    }
+    let pred = ensemble_returns(&t, cfg, test);
     let truth = test
         .true_return
         .as_ref()
         .ok_or(ExperimentError::NoTrueReturns { what: "TAC" })?;
     let tac = kendall_tau_b(&pred, truth).ok_or(ExperimentError::UndefinedTac)?;
     Ok((tac, seconds))
+}
+
+/// Share of each class held out to choose ε on.
+pub const VALIDATION_FRAC: f64 = 0.2;
+
+/// Chooses ε from `grid` on a validation split of the *training* data: each
+/// candidate trains on a class-stratified 80% ([`VALIDATION_FRAC`] held out,
+/// split by `cfg.seed`), and the one with the highest pairwise accuracy of
+/// its predicted returns on the held-out ratings wins (the first of equals).
+/// The test set is never read. Returns (ε, its validation accuracy).
+///
+/// ```
+/// use r4_train::experiment::choose_eps;
+/// use r4_train::train::TrainConfig;
+/// let (ds, _) = r4_train::sim::arm::generate(60, 3, 0);
+/// let cfg = TrainConfig { steps: 20, hidden: vec![8], ensemble: 1, ..TrainConfig::paper() };
+/// let (eps, acc) = choose_eps(&cfg, &ds, &[0.1, 1.0]).unwrap();
+/// assert!(eps == 0.1 || eps == 1.0);
+/// assert!((0.0..=1.0).contains(&acc));
+/// ```
+pub fn choose_eps(
+    cfg: &TrainConfig,
+    train_ds: &Dataset,
+    grid: &[f64],
+) -> Result<(f64, f64), ExperimentError> {
+    let (fit, val) = stratified_split(train_ds, VALIDATION_FRAC, cfg.seed);
+    let fit_ds = train_ds.subset(&fit);
+    let val_ds = train_ds.subset(&val);
+    let mut best: Option<(f64, f64)> = None;
+    for &eps in grid {
+        let c = TrainConfig {
+            eps,
+            val_frac: 0.0,
+            ..cfg.clone()
+        };
+        let t = train(&c, &fit_ds, None, &|_, _, _| {})?;
+        let pred = ensemble_returns(&t, &c, &val_ds);
+        let acc = pairwise_accuracy(&pred, &val_ds.ratings).unwrap_or(0.0);
+        if best.is_none_or(|(_, b)| acc > b) {
+            best = Some((eps, acc));
+        }
+    }
+    best.ok_or(ExperimentError::EmptyGrid)
+}
+
+/// Summed member returns of `t` on `ds`.
+fn ensemble_returns(t: &crate::train::Trained, cfg: &TrainConfig, ds: &Dataset) -> Vec<f64> {
+    let x = inputs(ds, cfg.state_only, &t.input_mean, &t.input_inv_std);
+    let p = t.shape().param_count();
+    let mut pred = vec![0.0f64; ds.len()];
+    for k in 0..t.spec.members as usize {
+        let r = predict_returns(&t.shape(), &t.params[k * p..(k + 1) * p], ds, &x, cfg.gamma);
+        pred.iter_mut().zip(r).for_each(|(a, b)| *a += b);
+    }
+    pred
 }
 
 /// One planned run.
@@ -163,13 +209,25 @@ fn run_jobs(
     crate::par::map(total, threads, |i| {
         let j = &jobs[i];
         let m = &methods[j.method];
-        let cfg = TrainConfig {
+        let mut cfg = TrainConfig {
             seed: j.seed,
             threads: 1,
             ..m.cfg.clone()
         };
         let ds = data(j)?;
-        let (tac, seconds) = run_one(&cfg, &ds, &tasks[j.task].test)?;
+        let start = Instant::now();
+        let eps = if m.eps_grid.is_empty() {
+            None
+        } else {
+            cfg.eps = choose_eps(&cfg, &ds, &m.eps_grid)?.0;
+            Some(cfg.eps)
+        };
+        let (tac, train_seconds) = run_one(&cfg, &ds, &tasks[j.task].test)?;
+        let seconds = if eps.is_some() {
+            start.elapsed().as_secs_f64()
+        } else {
+            train_seconds
+        };
         let row = Row {
             experiment: experiment.into(),
             task: tasks[j.task].name.clone(),
@@ -177,6 +235,7 @@ fn run_jobs(
             x: j.x,
             seed: j.seed,
             tac,
+            eps,
             seconds,
         };
         progress(done.fetch_add(1, Ordering::Relaxed) + 1, total, &row);

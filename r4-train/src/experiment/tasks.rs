@@ -77,6 +77,26 @@ pub struct Method {
     /// from one base has the base's ensemble size, so ensembles are compared
     /// with ensembles).
     pub cfg: TrainConfig,
+    /// When not empty, each run chooses its ε from these on a validation
+    /// split of its training data ([`super::choose_eps`]) instead of using
+    /// `cfg.eps`.
+    pub eps_grid: Vec<f64>,
+}
+
+impl Method {
+    /// The same method with ε chosen per run from `grid` on a validation
+    /// split of the training data; the name gains `-tuned`.
+    ///
+    /// ```
+    /// use r4_train::experiment::Method;
+    /// let m = Method::r4_pav(&r4_train::train::TrainConfig::paper()).tuned(&[0.3, 1.0, 3.0]);
+    /// assert_eq!(m.name, "r4-pav-tuned");
+    /// ```
+    pub fn tuned(mut self, grid: &[f64]) -> Self {
+        self.name += "-tuned";
+        self.eps_grid = grid.to_vec();
+        self
+    }
 }
 
 impl Method {
@@ -89,6 +109,7 @@ impl Method {
                 soft_rank: SoftRankKind::PavL2,
                 ..base.clone()
             },
+            eps_grid: Vec::new(),
         }
     }
 
@@ -103,6 +124,7 @@ impl Method {
                 hidden: vec![5],
                 ..base.clone()
             },
+            eps_grid: Vec::new(),
         }
     }
 
@@ -116,6 +138,37 @@ impl Method {
                 eps: SINKHORN_EPS,
                 ..base.clone()
             },
+            eps_grid: Vec::new(),
+        }
+    }
+
+    /// R4 with the OT soft rank as the R4 authors wrote it
+    /// (`lossFunctions/rMSE_ot.py`: z-scored returns, no squash), at strength
+    /// `eps` (theirs is [`SINKHORN_ZSCORE_EPS`](crate::train::SINKHORN_ZSCORE_EPS)).
+    pub fn r4_ot(base: &TrainConfig, eps: f64) -> Self {
+        Self {
+            name: "r4-ot".into(),
+            cfg: TrainConfig {
+                loss: Loss::Rmse,
+                soft_rank: SoftRankKind::SinkhornZscore,
+                eps,
+                ..base.clone()
+            },
+            eps_grid: Vec::new(),
+        }
+    }
+
+    /// R4 (PAV, the paper's settings) plus a logistic term on the misordered
+    /// cross-class pairs of each group ([`Loss::RmseLogistic`]).
+    pub fn r4_logistic(base: &TrainConfig) -> Self {
+        Self {
+            name: "r4-logistic".into(),
+            cfg: TrainConfig {
+                loss: Loss::RmseLogistic,
+                soft_rank: SoftRankKind::PavL2,
+                ..base.clone()
+            },
+            eps_grid: Vec::new(),
         }
     }
 
@@ -127,6 +180,7 @@ impl Method {
                 loss: Loss::Rbrl,
                 ..base.clone()
             },
+            eps_grid: Vec::new(),
         }
     }
 
@@ -138,6 +192,7 @@ impl Method {
                 loss: Loss::RbrlFixed,
                 ..base.clone()
             },
+            eps_grid: Vec::new(),
         }
     }
 
@@ -149,6 +204,7 @@ impl Method {
                 loss: Loss::BradleyTerry,
                 ..base.clone()
             },
+            eps_grid: Vec::new(),
         }
     }
 }

@@ -56,3 +56,48 @@ pub fn bradley_terry(returns: &[f64], classes: &[u32], grad: &mut [f64]) -> f64 
     grad.iter_mut().for_each(|g| *g *= inv);
     loss * inv
 }
+
+/// The logistic term of the R4 hybrid loss ([`Loss::RmseLogistic`]): over the
+/// pairs of `returns` with different `classes`, `softplus(R_lo − R_hi)` for
+/// the pairs that are misordered (`R_lo ≥ R_hi`), zero for the others, divided
+/// by the number of cross-class pairs. It pushes on exactly the pairs whose
+/// PAV soft-rank gradient vanishes once they are more than ε apart; correctly
+/// ordered pairs are left to the rank loss. `grad` receives
+/// `∂loss/∂returns`.
+///
+/// [`Loss::RmseLogistic`]: crate::train::Loss::RmseLogistic
+///
+/// ```
+/// use r4_train::losses::misordered_logistic;
+/// let mut g = [0.0; 2];
+/// assert_eq!(misordered_logistic(&[0.0, 1.0], &[0, 1], &mut g), 0.0); // in order
+/// let l = misordered_logistic(&[1.0, 0.0], &[0, 1], &mut g);
+/// assert!((l - (1.0f64.exp().ln_1p())).abs() < 1e-12);
+/// assert!(g[0] > 0.0 && g[1] < 0.0);
+/// ```
+pub fn misordered_logistic(returns: &[f64], classes: &[u32], grad: &mut [f64]) -> f64 {
+    grad.iter_mut().for_each(|g| *g = 0.0);
+    let n = returns.len();
+    let mut pairs = 0usize;
+    let mut loss = 0.0;
+    for i in 0..n {
+        for j in 0..n {
+            if classes[i] < classes[j] {
+                pairs += 1;
+                let z = returns[i] - returns[j];
+                if z >= 0.0 {
+                    loss += softplus(z);
+                    let s = sigmoid(z);
+                    grad[i] += s;
+                    grad[j] -= s;
+                }
+            }
+        }
+    }
+    if pairs == 0 {
+        return 0.0;
+    }
+    let inv = 1.0 / pairs as f64;
+    grad.iter_mut().for_each(|g| *g *= inv);
+    loss * inv
+}

@@ -3,6 +3,8 @@
 //! * [`bradley_terry`]: preferences derived from ratings. Every pair from
 //!   different classes says the higher-rated trajectory is preferred:
 //!   `−log σ(R_hi − R_lo)`, averaged over pairs.
+//! * [`misordered_logistic`]: the same logistic loss on the misordered
+//!   cross-class pairs only, added to rMSE by `Loss::RmseLogistic`.
 //! * [`rbrl_adaptive`]: rating-based RL as White et al. (AAAI 2024) wrote
 //!   it (`reward_model.py`): the boundaries are the sorted normalised
 //!   returns at the batch's cumulative class counts, detached, so they move
@@ -21,7 +23,7 @@
 mod bradley_terry;
 mod rbrl;
 
-pub use bradley_terry::bradley_terry;
+pub use bradley_terry::{bradley_terry, misordered_logistic};
 pub use rbrl::{RBRL_K, rbrl, rbrl_adaptive, rbrl_bounds};
 
 #[cfg(test)]
@@ -57,6 +59,22 @@ mod tests {
         assert!(bradley_terry(&[1e6, -1e6], &[0, 1], &mut g).is_finite());
         assert_eq!(bradley_terry(&[1.0, 2.0], &[1, 1], &mut g), 0.0);
         assert_eq!(g, [0.0, 0.0]);
+    }
+
+    #[test]
+    fn misordered_logistic_gradient_matches_finite_differences() {
+        // Some cross-class pairs misordered (class 2 at -1.2 below every
+        // other), none exactly tied, so the term is smooth here.
+        let classes = [0u32, 2, 1, 1, 0, 2];
+        let x = [0.3, -1.2, 0.8, 2.0, -0.4, 1.1];
+        fd_check(&|r, g| misordered_logistic(r, &classes, g), &x);
+        let mut g = [0.0; 6];
+        let l = misordered_logistic(&x, &classes, &mut g);
+        assert!(l > 0.0 && l < bradley_terry(&x, &classes, &mut [0.0; 6]));
+        // A perfect order costs nothing.
+        let sorted = [0.0, 3.0, 1.0, 1.5, 0.5, 4.0];
+        assert_eq!(misordered_logistic(&sorted, &classes, &mut g), 0.0);
+        assert!(g.iter().all(|&v| v == 0.0));
     }
 
     #[test]

@@ -16,6 +16,25 @@ pub const MAX_THREADS: usize = 1024;
 /// (test TAC 0.888 at 0.01 against 0.83 at 0.1 and 0.81 at 0.3).
 pub const SINKHORN_EPS: f64 = 0.01;
 
+/// The default strength of the z-scored Sinkhorn: the R4 authors' own
+/// (`ranking_mse_ot(.., eps=0.1)` in IRLL/R4 `lossFunctions/rMSE_ot.py`).
+pub const SINKHORN_ZSCORE_EPS: f64 = 0.1;
+
+/// The default ε of a soft rank: 1 for PAV (in return units),
+/// [`SINKHORN_EPS`] and [`SINKHORN_ZSCORE_EPS`] for the Sinkhorn variants.
+///
+/// ```
+/// use r4_infer::SoftRankKind;
+/// assert_eq!(r4_train::train::default_eps(SoftRankKind::SinkhornZscore), 0.1);
+/// ```
+pub fn default_eps(kind: SoftRankKind) -> f64 {
+    match kind {
+        SoftRankKind::Sinkhorn => SINKHORN_EPS,
+        SoftRankKind::SinkhornZscore => SINKHORN_ZSCORE_EPS,
+        _ => 1.0,
+    }
+}
+
 /// Training settings.
 ///
 /// `Default` is the R4 paper's recipe (PAV L2 soft rank with ε = 1, 64 groups
@@ -141,6 +160,11 @@ pub enum Loss {
     /// cross-class pair in a group): see [`crate::losses::bradley_terry`].
     #[serde(rename = "bt")]
     BradleyTerry,
+    /// R4 plus a logistic term on the misordered cross-class pairs of each
+    /// group ([`crate::losses::misordered_logistic`]), weight 1: the rank
+    /// loss keeps its gradient where PAV's vanishes.
+    #[serde(rename = "rmse-logistic")]
+    RmseLogistic,
 }
 
 /// A setting that is out of range or contradicts another. Messages name the

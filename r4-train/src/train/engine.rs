@@ -29,7 +29,11 @@ impl Ranker {
             SoftRankKind::PavL2 => Self::Pav(Box::new(Pav::new(eps, Regularization::L2)?)),
             SoftRankKind::PavKl => Self::Pav(Box::new(Pav::new(eps, Regularization::Kl)?)),
             _ => {
-                let cfg = SinkhornConfig::with_eps(eps);
+                let cfg = if kind == SoftRankKind::SinkhornZscore {
+                    SinkhornConfig::zscored(eps)
+                } else {
+                    SinkhornConfig::with_eps(eps)
+                };
                 let mut w = vec![0.0; Sinkhorn::work_len(n)];
                 Sinkhorn::new(cfg, &mut w)?;
                 Self::Sinkhorn(w, cfg)
@@ -75,6 +79,7 @@ pub struct StepEngine<'a> {
     ranker: Ranker,
     scratch: Vec<f64>,
     gbuf: Vec<f64>,
+    glog: Vec<f64>,
     xr: Vec<f64>,
     slot: Vec<usize>,
     unique: Vec<usize>,
@@ -118,6 +123,7 @@ impl<'a> StepEngine<'a> {
             ranker: Ranker::new(cfg.soft_rank, cfg.eps, n)?,
             scratch: vec![0.0; rmse_scratch_len(n)],
             gbuf: vec![0.0; n],
+            glog: Vec::new(),
             xr: vec![0.0; n],
             slot: vec![usize::MAX; ds.len()],
             unique: Vec::new(),
@@ -264,6 +270,23 @@ impl<'a> StepEngine<'a> {
                     &mut self.scratch,
                     &mut self.gbuf,
                 )
+            } else if self.loss == Loss::RmseLogistic {
+                let l = self.ranker.rmse(
+                    &self.xr,
+                    &self.targets,
+                    self.zscore,
+                    &mut self.scratch,
+                    &mut self.gbuf,
+                );
+                for (c, &t) in cls.iter_mut().zip(g) {
+                    *c = self.ds.ratings[t];
+                }
+                self.glog.resize(n, 0.0);
+                let lg = crate::losses::misordered_logistic(&self.xr, &cls, &mut self.glog);
+                for (a, b) in self.gbuf.iter_mut().zip(&self.glog) {
+                    *a += b;
+                }
+                l + lg
             } else {
                 for (c, &t) in cls.iter_mut().zip(g) {
                     *c = self.ds.ratings[t];

@@ -5,9 +5,10 @@ use std::path::PathBuf;
 use anyhow::{Context, Result, bail};
 
 use clap::{Args, ValueEnum};
+use r4_infer::SoftRankKind;
 use r4_train::experiment::{self, Method, Row, Task, summarize, write_csv, write_summary_csv};
 use r4_train::plot;
-use r4_train::train::TrainConfig;
+use r4_train::train::{Loss, SINKHORN_ZSCORE_EPS, TrainConfig};
 
 #[derive(Clone, Copy, ValueEnum, PartialEq, Eq, Debug)]
 pub enum Which {
@@ -15,7 +16,7 @@ pub enum Which {
     Noise,
     /// TAC of R4 and RbRL against the number of rating classes (re-rated from the same returns).
     Classes,
-    /// R4 (PAV, Sinkhorn) against RbRL and Bradley–Terry.
+    /// R4 (PAV, mini network, Sinkhorn, the authors' OT) against RbRL and Bradley–Terry.
     Baselines,
 }
 
@@ -69,9 +70,80 @@ pub struct ExperimentArgs {
     /// Runs in parallel (0: all cores); each run uses one thread.
     #[arg(long, default_value_t = 0)]
     threads: usize,
+    /// Methods to compare, by name, among r4-pav, r4-mini, r4-sinkhorn,
+    /// r4-ot, r4-logistic, rbrl, rbrl-fixed, bt; an R4 method named with `-tuned`
+    /// (`r4-ot-tuned`) chooses its ε per run on a validation split of the
+    /// training data [default: r4-pav,rbrl for noise and classes, all
+    /// untuned for baselines].
+    #[arg(long, value_delimiter = ',')]
+    methods: Option<Vec<String>>,
     /// No per-run progress lines.
     #[arg(long)]
     quiet: bool,
+}
+
+/// Every method's name, in table order.
+const ALL: [&str; 8] = [
+    "r4-pav",
+    "r4-mini",
+    "r4-sinkhorn",
+    "r4-ot",
+    "r4-logistic",
+    "rbrl",
+    "rbrl-fixed",
+    "bt",
+];
+
+/// The ε candidates of a tuned method: a decade around each soft rank's
+/// default, on its own scale (return units for PAV, the standardised scale
+/// for Sinkhorn). `None` for losses without a soft rank.
+fn eps_grid(cfg: &TrainConfig) -> Option<&'static [f64]> {
+    if !matches!(cfg.loss, Loss::Rmse | Loss::RmseLogistic) {
+        return None;
+    }
+    Some(match cfg.soft_rank {
+        SoftRankKind::Sinkhorn => &[0.003, 0.01, 0.03, 0.1],
+        SoftRankKind::SinkhornZscore => &[0.03, 0.1, 0.3, 1.0],
+        _ => &[0.1, 0.3, 1.0, 3.0],
+    })
+}
+
+/// The methods named (or the defaults), built from `base`.
+fn pick(base: &TrainConfig, names: Option<&[String]>, default: &[&str]) -> Result<Vec<Method>> {
+    let names: Vec<&str> = match names {
+        Some(n) => n.iter().map(String::as_str).collect(),
+        None => default.to_vec(),
+    };
+    names
+        .into_iter()
+        .map(|name| {
+            let (n, tuned) = match name.strip_suffix("-tuned") {
+                Some(n) => (n, true),
+                None => (name, false),
+            };
+            let m = match n {
+                "r4-pav" => Method::r4_pav(base),
+                "r4-mini" => Method::r4_mini(base),
+                "r4-sinkhorn" => Method::r4_sinkhorn(base),
+                "r4-ot" => Method::r4_ot(base, SINKHORN_ZSCORE_EPS),
+                "r4-logistic" => Method::r4_logistic(base),
+                "rbrl" => Method::rbrl(base),
+                "rbrl-fixed" => Method::rbrl_fixed(base),
+                "bt" => Method::bt(base),
+                _ => bail!(
+                    "unknown method {name:?}: one of {} (a soft-rank method with -tuned chooses its ε on a validation split)",
+                    ALL.join(", ")
+                ),
+            };
+            if !tuned {
+                return Ok(m);
+            }
+            match eps_grid(&m.cfg) {
+                Some(grid) => Ok(m.tuned(grid)),
+                None => bail!("{name:?}: {n} has no soft-rank ε to tune"),
+            }
+        })
+        .collect()
 }
 
 /// `r4 experiment`.
@@ -118,7 +190,7 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
             if etas.iter().any(|e| !(0.0..=1.0).contains(e)) {
                 bail!("noise fractions must be in [0, 1]");
             }
-            let methods = [Method::r4_pav(&base), Method::rbrl(&base)];
+            let methods = pick(&base, a.methods.as_deref(), &["r4-pav", "rbrl"])?;
             let model = match a.noise_model {
                 NoiseArg::Swap => experiment::NoiseModel::Swap,
                 NoiseArg::Move => experiment::NoiseModel::Move,
@@ -135,19 +207,12 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
                 .into_iter()
                 .map(|v| v as usize)
                 .collect();
-            let methods = [Method::r4_pav(&base), Method::rbrl(&base)];
+            let methods = pick(&base, a.methods.as_deref(), &["r4-pav", "rbrl"])?;
             let rows = experiment::classes(&tasks, &methods, &ns, &seeds, a.threads, &progress)?;
             ("classes", Some("number of rating classes"), rows)
         }
         Which::Baselines => {
-            let methods = [
-                Method::r4_pav(&base),
-                Method::r4_mini(&base),
-                Method::r4_sinkhorn(&base),
-                Method::rbrl(&base),
-                Method::rbrl_fixed(&base),
-                Method::bt(&base),
-            ];
+            let methods = pick(&base, a.methods.as_deref(), &ALL)?;
             let rows = experiment::baselines(&tasks, &methods, &seeds, a.threads, &progress)?;
             ("baselines", None, rows)
         }

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use r4_infer::SoftRankKind;
-use r4_train::train::{Loss, SINKHORN_EPS, TrainConfig, finish, report_json};
+use r4_train::train::{Loss, TrainConfig, default_eps, finish, report_json};
 
 use crate::common::{InputArgs, check_io, fmt_metrics, run_training, with_ext, write_text};
 
@@ -20,6 +20,8 @@ enum LossArg {
     RbrlFixed,
     /// Bradley–Terry on preferences derived from the ratings.
     Bt,
+    /// R4 plus a logistic term on the misordered cross-class pairs of each group.
+    RmseLogistic,
 }
 
 impl LossArg {
@@ -29,6 +31,7 @@ impl LossArg {
             Self::Rbrl => Loss::Rbrl,
             Self::RbrlFixed => Loss::RbrlFixed,
             Self::Bt => Loss::BradleyTerry,
+            Self::RmseLogistic => Loss::RmseLogistic,
         }
     }
 }
@@ -39,8 +42,10 @@ enum SoftRank {
     PavL2,
     /// Permutahedron projection, KL.
     PavKl,
-    /// Entropic optimal transport.
+    /// Entropic optimal transport (ott-jax: squashed z-scores).
     Sinkhorn,
+    /// Entropic optimal transport from plain z-scores (the R4 authors' rMSE_ot.py).
+    SinkhornZscore,
 }
 
 #[derive(Args)]
@@ -134,6 +139,12 @@ pub struct TrainArgs {
 }
 
 fn config(a: &TrainArgs) -> TrainConfig {
+    let soft_rank = match a.soft_rank {
+        SoftRank::PavL2 => SoftRankKind::PavL2,
+        SoftRank::PavKl => SoftRankKind::PavKl,
+        SoftRank::Sinkhorn => SoftRankKind::Sinkhorn,
+        SoftRank::SinkhornZscore => SoftRankKind::SinkhornZscore,
+    };
     TrainConfig {
         loss: a.loss.loss(),
         steps: a.steps,
@@ -145,16 +156,8 @@ fn config(a: &TrainArgs) -> TrainConfig {
             a.hidden.clone()
         },
         l2: a.l2,
-        soft_rank: match a.soft_rank {
-            SoftRank::PavL2 => SoftRankKind::PavL2,
-            SoftRank::PavKl => SoftRankKind::PavKl,
-            SoftRank::Sinkhorn => SoftRankKind::Sinkhorn,
-        },
-        eps: a.eps.unwrap_or(if a.soft_rank == SoftRank::Sinkhorn {
-            SINKHORN_EPS
-        } else {
-            1.0
-        }),
+        soft_rank,
+        eps: a.eps.unwrap_or(default_eps(soft_rank)),
         zscore: a.zscore,
         per_class: a.per_class,
         gamma: a.gamma,
