@@ -84,7 +84,7 @@ fn apply_train(
         "loss" => {
             let s: String = get(
                 key,
-                "\"rmse\", \"rmse-logistic\", \"rbrl\", \"rbrl-fixed\" or \"bt\"",
+                "\"rmse\", \"rmse-logistic\", \"rmse-scaled\", \"rbrl\", \"rbrl-fixed\" or \"bt\"",
                 v,
             )?;
             cfg.loss = match s.as_str() {
@@ -93,10 +93,11 @@ fn apply_train(
                 "rbrl-fixed" | "rbrl_fixed" => Loss::RbrlFixed,
                 "bt" | "bradley-terry" | "bradley_terry" => Loss::BradleyTerry,
                 "rmse-logistic" | "rmse_logistic" => Loss::RmseLogistic,
+                "rmse-scaled" | "rmse_scaled" => Loss::RmseScaled,
                 _ => {
                     return Err(bad(
                         key,
-                        "\"rmse\", \"rmse-logistic\", \"rbrl\", \"rbrl-fixed\" or \"bt\"",
+                        "\"rmse\", \"rmse-logistic\", \"rmse-scaled\", \"rbrl\", \"rbrl-fixed\" or \"bt\"",
                         v,
                     ));
                 }

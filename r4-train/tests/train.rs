@@ -25,6 +25,7 @@ fn batched_step_gradient_matches_finite_differences() {
         (Loss::Rmse, SoftRankKind::SinkhornZscore, false, 0.9, 2),
         (Loss::BradleyTerry, SoftRankKind::PavL2, false, 0.9, 2),
         (Loss::RmseLogistic, SoftRankKind::PavL2, false, 0.95, 2),
+        // (`Loss::RmseScaled` detaches its batch scale: checked below)
         // (`Loss::Rbrl` detaches its boundaries, as its reference does, so
         // its step gradient is not the full derivative; its loss-level
         // gradient is checked with the boundaries held, in losses::rbrl.)
@@ -99,6 +100,49 @@ fn batched_step_gradient_matches_finite_differences() {
             );
         }
     }
+}
+
+#[test]
+fn batch_scaled_rmse_ignores_the_output_scale_and_descends() {
+    let ds = synthetic(24, 4, 1, true);
+    let cfg = TrainConfig {
+        loss: Loss::RmseScaled,
+        eps: 0.3,
+        hidden: vec![6, 5],
+        ..TrainConfig::default()
+    };
+    let (mean, inv) = normalization(&ds, false);
+    let x = inputs(&ds, false, &mean, &inv);
+    let shape = MlpShape::new(7, &[6, 5]).unwrap();
+    let sampler = Sampler::new(&ds.ratings, 4, 1);
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let mut picks = Vec::new();
+    sampler.sample(&mut rng, 5, &mut picks);
+    let params = r4_train::train::net::init_params(&shape, &mut rng);
+    let mut engine = StepEngine::new(shape, &ds, &x, &cfg, sampler.targets(), 1).unwrap();
+    let (loss, g) = engine.loss_grad(&params, &picks);
+    let grad = g.to_vec();
+    assert!(loss.is_finite() && loss > 0.0);
+    assert!(grad.iter().any(|&v| v != 0.0));
+    // Scaling the output layer by 4 scales every return by 4: the loss and
+    // the gradient of the hidden layers stay (the scale is detached).
+    let out = shape.layer(2).unwrap();
+    let mut scaled = params.clone();
+    for v in &mut scaled[out.offset..] {
+        *v *= 4.0;
+    }
+    let (loss4, g4) = engine.loss_grad(&scaled, &picks);
+    assert!((loss4 - loss).abs() <= 1e-6 * loss, "{loss4} vs {loss}");
+    for (a, b) in grad[..out.offset].iter().zip(&g4[..out.offset]) {
+        assert!((a - b).abs() <= 1e-4 * (1.0 + a.abs()), "{a} vs {b}");
+    }
+    // A small step against the gradient lowers the loss.
+    let step: Vec<f32> = params
+        .iter()
+        .zip(&grad)
+        .map(|(p, g)| p - 1e-3 * g)
+        .collect();
+    assert!(engine.loss_grad(&step, &picks).0 < loss);
 }
 
 fn tiny(threads: usize, seed: u64) -> TrainConfig {

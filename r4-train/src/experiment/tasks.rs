@@ -172,6 +172,21 @@ impl Method {
         }
     }
 
+    /// R4 (PAV) with ε relative to the step's detached return spread
+    /// ([`Loss::RmseScaled`]) at strength `eps`.
+    pub fn r4_scaled(base: &TrainConfig, eps: f64) -> Self {
+        Self {
+            name: "r4-scaled".into(),
+            cfg: TrainConfig {
+                loss: Loss::RmseScaled,
+                soft_rank: SoftRankKind::PavL2,
+                eps,
+                ..base.clone()
+            },
+            eps_grid: Vec::new(),
+        }
+    }
+
     /// The RbRL baseline.
     pub fn rbrl(base: &TrainConfig) -> Self {
         Self {

@@ -165,6 +165,12 @@ pub enum Loss {
     /// loss keeps its gradient where PAV's vanishes.
     #[serde(rename = "rmse-logistic")]
     RmseLogistic,
+    /// R4 with every return of a step divided by the standard deviation of
+    /// the step's returns, detached: ε is then relative to the batch's spread,
+    /// so the network cannot make the PAV soft ranks hard (and their gradient
+    /// zero) by growing its output scale.
+    #[serde(rename = "rmse-scaled")]
+    RmseScaled,
 }
 
 /// A setting that is out of range or contradicts another. Messages name the

@@ -258,11 +258,17 @@ impl<'a> StepEngine<'a> {
             return (loss, d_ret);
         }
         let mut cls = vec![0u32; n];
+        // Loss::RmseScaled: the step's (detached) return spread.
+        let inv_scale = if self.loss == Loss::RmseScaled {
+            batch_inv_std(returns)
+        } else {
+            1.0
+        };
         for g in picks.chunks_exact(n) {
             for (x, &t) in self.xr.iter_mut().zip(g) {
-                *x = returns[self.slot[t]];
+                *x = returns[self.slot[t]] * inv_scale;
             }
-            loss += if self.loss == Loss::Rmse {
+            loss += if matches!(self.loss, Loss::Rmse | Loss::RmseScaled) {
                 self.ranker.rmse(
                     &self.xr,
                     &self.targets,
@@ -294,10 +300,27 @@ impl<'a> StepEngine<'a> {
                 crate::losses::bradley_terry(&self.xr, &cls, &mut self.gbuf)
             };
             for (&t, &gv) in g.iter().zip(&self.gbuf) {
-                d_ret[self.slot[t]] += gv / groups as f64;
+                d_ret[self.slot[t]] += gv * inv_scale / groups as f64;
             }
         }
         (loss / groups.max(1) as f64, d_ret)
+    }
+}
+
+/// `1 / std` of the returns (population std over the step's distinct
+/// trajectories), or 1 when they are (nearly) all equal.
+fn batch_inv_std(returns: &[f64]) -> f64 {
+    let n = returns.len() as f64;
+    if returns.len() < 2 {
+        return 1.0;
+    }
+    let mean = returns.iter().sum::<f64>() / n;
+    let var = returns.iter().map(|r| (r - mean) * (r - mean)).sum::<f64>() / n;
+    let sd = var.sqrt();
+    if sd > 1e-12 * (1.0 + mean.abs()) {
+        1.0 / sd
+    } else {
+        1.0
     }
 }
 

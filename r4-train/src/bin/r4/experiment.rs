@@ -71,7 +71,7 @@ pub struct ExperimentArgs {
     #[arg(long, default_value_t = 0)]
     threads: usize,
     /// Methods to compare, by name, among r4-pav, r4-mini, r4-sinkhorn,
-    /// r4-ot, r4-logistic, rbrl, rbrl-fixed, bt; an R4 method named with `-tuned`
+    /// r4-ot, r4-logistic, r4-scaled, rbrl, rbrl-fixed, bt; an R4 method named with `-tuned`
     /// (`r4-ot-tuned`) chooses its ε per run on a validation split of the
     /// training data [default: r4-pav,rbrl for noise and classes, all
     /// untuned for baselines].
@@ -83,12 +83,13 @@ pub struct ExperimentArgs {
 }
 
 /// Every method's name, in table order.
-const ALL: [&str; 8] = [
+const ALL: [&str; 9] = [
     "r4-pav",
     "r4-mini",
     "r4-sinkhorn",
     "r4-ot",
     "r4-logistic",
+    "r4-scaled",
     "rbrl",
     "rbrl-fixed",
     "bt",
@@ -98,12 +99,14 @@ const ALL: [&str; 8] = [
 /// default, on its own scale (return units for PAV, the standardised scale
 /// for Sinkhorn). `None` for losses without a soft rank.
 fn eps_grid(cfg: &TrainConfig) -> Option<&'static [f64]> {
-    if !matches!(cfg.loss, Loss::Rmse | Loss::RmseLogistic) {
+    if !matches!(cfg.loss, Loss::Rmse | Loss::RmseLogistic | Loss::RmseScaled) {
         return None;
     }
     Some(match cfg.soft_rank {
         SoftRankKind::Sinkhorn => &[0.003, 0.01, 0.03, 0.1],
         SoftRankKind::SinkhornZscore => &[0.03, 0.1, 0.3, 1.0],
+        // ε relative to the batch's unit spread
+        _ if cfg.loss == Loss::RmseScaled => &[0.03, 0.1, 0.3, 1.0],
         _ => &[0.1, 0.3, 1.0, 3.0],
     })
 }
@@ -127,6 +130,7 @@ fn pick(base: &TrainConfig, names: Option<&[String]>, default: &[&str]) -> Resul
                 "r4-sinkhorn" => Method::r4_sinkhorn(base),
                 "r4-ot" => Method::r4_ot(base, SINKHORN_ZSCORE_EPS),
                 "r4-logistic" => Method::r4_logistic(base),
+                "r4-scaled" => Method::r4_scaled(base, 0.1),
                 "rbrl" => Method::rbrl(base),
                 "rbrl-fixed" => Method::rbrl_fixed(base),
                 "bt" => Method::bt(base),

@@ -22,6 +22,8 @@ enum LossArg {
     Bt,
     /// R4 plus a logistic term on the misordered cross-class pairs of each group.
     RmseLogistic,
+    /// R4 with returns divided by the step's (detached) return std, so ε is relative.
+    RmseScaled,
 }
 
 impl LossArg {
@@ -32,6 +34,7 @@ impl LossArg {
             Self::RbrlFixed => Loss::RbrlFixed,
             Self::Bt => Loss::BradleyTerry,
             Self::RmseLogistic => Loss::RmseLogistic,
+            Self::RmseScaled => Loss::RmseScaled,
         }
     }
 }
