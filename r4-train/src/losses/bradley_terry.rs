@@ -32,6 +32,18 @@ fn sigmoid(x: f64) -> f64 {
 /// assert!(g[0] > 0.0 && g[1] < 0.0); // push the better one up
 /// ```
 pub fn bradley_terry(returns: &[f64], classes: &[u32], grad: &mut [f64]) -> f64 {
+    pairwise_logistic(returns, classes, false, grad)
+}
+
+/// `softplus(R_lo − R_hi)` summed over the cross-class pairs (only the
+/// misordered ones, `R_lo ≥ R_hi`, when `misordered_only`), divided by the
+/// number of cross-class pairs, with its gradient in `grad`.
+fn pairwise_logistic(
+    returns: &[f64],
+    classes: &[u32],
+    misordered_only: bool,
+    grad: &mut [f64],
+) -> f64 {
     grad.iter_mut().for_each(|g| *g = 0.0);
     let n = returns.len();
     let mut pairs = 0usize;
@@ -40,12 +52,15 @@ pub fn bradley_terry(returns: &[f64], classes: &[u32], grad: &mut [f64]) -> f64 
         for j in 0..n {
             if classes[i] < classes[j] {
                 // j preferred: −log σ(R_j − R_i) = softplus(R_i − R_j).
+                pairs += 1;
                 let z = returns[i] - returns[j];
+                if misordered_only && z < 0.0 {
+                    continue;
+                }
                 loss += softplus(z);
                 let s = sigmoid(z);
                 grad[i] += s;
                 grad[j] -= s;
-                pairs += 1;
             }
         }
     }
@@ -76,28 +91,5 @@ pub fn bradley_terry(returns: &[f64], classes: &[u32], grad: &mut [f64]) -> f64 
 /// assert!(g[0] > 0.0 && g[1] < 0.0);
 /// ```
 pub fn misordered_logistic(returns: &[f64], classes: &[u32], grad: &mut [f64]) -> f64 {
-    grad.iter_mut().for_each(|g| *g = 0.0);
-    let n = returns.len();
-    let mut pairs = 0usize;
-    let mut loss = 0.0;
-    for i in 0..n {
-        for j in 0..n {
-            if classes[i] < classes[j] {
-                pairs += 1;
-                let z = returns[i] - returns[j];
-                if z >= 0.0 {
-                    loss += softplus(z);
-                    let s = sigmoid(z);
-                    grad[i] += s;
-                    grad[j] -= s;
-                }
-            }
-        }
-    }
-    if pairs == 0 {
-        return 0.0;
-    }
-    let inv = 1.0 / pairs as f64;
-    grad.iter_mut().for_each(|g| *g *= inv);
-    loss * inv
+    pairwise_logistic(returns, classes, true, grad)
 }

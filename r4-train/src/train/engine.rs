@@ -29,10 +29,9 @@ impl Ranker {
             SoftRankKind::PavL2 => Self::Pav(Box::new(Pav::new(eps, Regularization::L2)?)),
             SoftRankKind::PavKl => Self::Pav(Box::new(Pav::new(eps, Regularization::Kl)?)),
             _ => {
-                let cfg = if kind == SoftRankKind::SinkhornZscore {
-                    SinkhornConfig::zscored(eps)
-                } else {
-                    SinkhornConfig::with_eps(eps)
+                let cfg = match kind {
+                    SoftRankKind::SinkhornZscore => SinkhornConfig::zscored(eps),
+                    _ => SinkhornConfig::with_eps(eps),
                 };
                 let mut w = vec![0.0; Sinkhorn::work_len(n)];
                 Sinkhorn::new(cfg, &mut w)?;
@@ -123,7 +122,7 @@ impl<'a> StepEngine<'a> {
             ranker: Ranker::new(cfg.soft_rank, cfg.eps, n)?,
             scratch: vec![0.0; rmse_scratch_len(n)],
             gbuf: vec![0.0; n],
-            glog: Vec::new(),
+            glog: vec![0.0; n],
             xr: vec![0.0; n],
             slot: vec![usize::MAX; ds.len()],
             unique: Vec::new(),
@@ -268,36 +267,28 @@ impl<'a> StepEngine<'a> {
             for (x, &t) in self.xr.iter_mut().zip(g) {
                 *x = returns[self.slot[t]] * inv_scale;
             }
-            loss += if matches!(self.loss, Loss::Rmse | Loss::RmseScaled) {
-                self.ranker.rmse(
-                    &self.xr,
-                    &self.targets,
-                    self.zscore,
-                    &mut self.scratch,
-                    &mut self.gbuf,
-                )
-            } else if self.loss == Loss::RmseLogistic {
-                let l = self.ranker.rmse(
+            if matches!(self.loss, Loss::BradleyTerry | Loss::RmseLogistic) {
+                for (c, &t) in cls.iter_mut().zip(g) {
+                    *c = self.ds.ratings[t];
+                }
+            }
+            loss += if self.loss == Loss::BradleyTerry {
+                crate::losses::bradley_terry(&self.xr, &cls, &mut self.gbuf)
+            } else {
+                let mut l = self.ranker.rmse(
                     &self.xr,
                     &self.targets,
                     self.zscore,
                     &mut self.scratch,
                     &mut self.gbuf,
                 );
-                for (c, &t) in cls.iter_mut().zip(g) {
-                    *c = self.ds.ratings[t];
+                if self.loss == Loss::RmseLogistic {
+                    l += crate::losses::misordered_logistic(&self.xr, &cls, &mut self.glog);
+                    for (a, b) in self.gbuf.iter_mut().zip(&self.glog) {
+                        *a += b;
+                    }
                 }
-                self.glog.resize(n, 0.0);
-                let lg = crate::losses::misordered_logistic(&self.xr, &cls, &mut self.glog);
-                for (a, b) in self.gbuf.iter_mut().zip(&self.glog) {
-                    *a += b;
-                }
-                l + lg
-            } else {
-                for (c, &t) in cls.iter_mut().zip(g) {
-                    *c = self.ds.ratings[t];
-                }
-                crate::losses::bradley_terry(&self.xr, &cls, &mut self.gbuf)
+                l
             };
             for (&t, &gv) in g.iter().zip(&self.gbuf) {
                 d_ret[self.slot[t]] += gv * inv_scale / groups as f64;

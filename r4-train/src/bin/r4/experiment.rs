@@ -82,17 +82,20 @@ pub struct ExperimentArgs {
     quiet: bool,
 }
 
-/// Every method's name, in table order.
-const ALL: [&str; 9] = [
-    "r4-pav",
-    "r4-mini",
-    "r4-sinkhorn",
-    "r4-ot",
-    "r4-logistic",
-    "r4-scaled",
-    "rbrl",
-    "rbrl-fixed",
-    "bt",
+/// How a method is built from the base settings.
+type Build = fn(&TrainConfig) -> Method;
+
+/// Every method by name, in table order.
+const METHODS: [(&str, Build); 9] = [
+    ("r4-pav", Method::r4_pav),
+    ("r4-mini", Method::r4_mini),
+    ("r4-sinkhorn", Method::r4_sinkhorn),
+    ("r4-ot", |b| Method::r4_ot(b, SINKHORN_ZSCORE_EPS)),
+    ("r4-logistic", Method::r4_logistic),
+    ("r4-scaled", |b| Method::r4_scaled(b, 0.1)),
+    ("rbrl", Method::rbrl),
+    ("rbrl-fixed", Method::rbrl_fixed),
+    ("bt", Method::bt),
 ];
 
 /// The ε candidates of a tuned method: a decade around each soft rank's
@@ -124,21 +127,13 @@ fn pick(base: &TrainConfig, names: Option<&[String]>, default: &[&str]) -> Resul
                 Some(n) => (n, true),
                 None => (name, false),
             };
-            let m = match n {
-                "r4-pav" => Method::r4_pav(base),
-                "r4-mini" => Method::r4_mini(base),
-                "r4-sinkhorn" => Method::r4_sinkhorn(base),
-                "r4-ot" => Method::r4_ot(base, SINKHORN_ZSCORE_EPS),
-                "r4-logistic" => Method::r4_logistic(base),
-                "r4-scaled" => Method::r4_scaled(base, 0.1),
-                "rbrl" => Method::rbrl(base),
-                "rbrl-fixed" => Method::rbrl_fixed(base),
-                "bt" => Method::bt(base),
-                _ => bail!(
+            let Some(&(_, build)) = METHODS.iter().find(|(m, _)| *m == n) else {
+                bail!(
                     "unknown method {name:?}: one of {} (a soft-rank method with -tuned chooses its ε on a validation split)",
-                    ALL.join(", ")
-                ),
+                    METHODS.map(|(m, _)| m).join(", ")
+                );
             };
+            let m = build(base);
             if !tuned {
                 return Ok(m);
             }
@@ -216,7 +211,7 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
             ("classes", Some("number of rating classes"), rows)
         }
         Which::Baselines => {
-            let methods = pick(&base, a.methods.as_deref(), &ALL)?;
+            let methods = pick(&base, a.methods.as_deref(), &METHODS.map(|(m, _)| m))?;
             let rows = experiment::baselines(&tasks, &methods, &seeds, a.threads, &progress)?;
             ("baselines", None, rows)
         }
