@@ -45,7 +45,7 @@ class Model:
         """Writes the model file atomically."""
     @property
     def info(self) -> Dict[str, Any]:
-        """obs_dim, act_dim, state_only, hidden, activation, members, classes, gamma,
+        """obs_dim, act_dim, state_only, hidden, activation, output_activation, members, classes, gamma,
         output_scale, output_shift, soft_rank, eps, zscore, steps, batch, lr, l2, seed,
         trajectories."""
     def reward(

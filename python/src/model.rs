@@ -222,7 +222,8 @@ impl Model {
         d.set_item("act_dim", s.act_dim)?;
         d.set_item("state_only", !s.uses_action)?;
         d.set_item("hidden", s.hidden_widths().to_vec())?;
-        d.set_item("activation", "relu")?;
+        d.set_item("activation", s.activation.name())?;
+        d.set_item("output_activation", s.output_activation.name())?;
         d.set_item("members", s.members)?;
         d.set_item("classes", s.num_classes)?;
         d.set_item("gamma", s.gamma)?;

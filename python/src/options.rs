@@ -7,7 +7,7 @@ use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use r4_infer::SoftRankKind;
+use r4_infer::{Activation, OutputActivation, SoftRankKind};
 use r4_train::online::{OnlineConfig, QueryStrategy};
 use r4_train::train::{Loss, TrainConfig, default_eps};
 
@@ -21,6 +21,8 @@ pub const TRAIN_KEYS: &[&str] = &[
     "lr",
     "hidden",
     "linear",
+    "activation",
+    "output_activation",
     "l2",
     "soft_rank",
     "eps",
@@ -115,6 +117,22 @@ fn apply_train(
         "linear" => {
             if get::<bool>(key, "True or False", v)? {
                 cfg.hidden = Vec::new();
+            }
+        }
+        "activation" => {
+            let s: String = get(key, "\"relu\" or \"leaky-relu\"", v)?;
+            cfg.activation = match s.replace('_', "-").as_str() {
+                "relu" => Activation::Relu,
+                "leaky-relu" => Activation::LeakyRelu,
+                _ => return Err(bad(key, "\"relu\" or \"leaky-relu\"", v)),
+            }
+        }
+        "output_activation" => {
+            let s: String = get(key, "\"linear\" or \"tanh\"", v)?;
+            cfg.output_activation = match s.as_str() {
+                "linear" => OutputActivation::Linear,
+                "tanh" => OutputActivation::Tanh,
+                _ => return Err(bad(key, "\"linear\" or \"tanh\"", v)),
             }
         }
         "l2" => cfg.l2 = get::<f64>(key, "a number", v)? as f32,

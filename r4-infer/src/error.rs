@@ -13,6 +13,10 @@ pub struct ShapeDesc {
     pub hidden: [u32; 4],
     /// Number of hidden layers.
     pub depth: u8,
+    /// Hidden activation.
+    pub hidden_act: r4_core::mlp::HiddenAct,
+    /// Output activation.
+    pub output_act: r4_core::mlp::OutputAct,
 }
 
 impl ShapeDesc {
@@ -26,6 +30,8 @@ impl ShapeDesc {
             inputs: shape.inputs() as u32,
             hidden,
             depth: shape.depth() as u8,
+            hidden_act: shape.hidden_act(),
+            output_act: shape.output_act(),
         }
     }
 }
@@ -36,7 +42,24 @@ impl fmt::Display for ShapeDesc {
         for h in &self.hidden[..(self.depth as usize).min(4)] {
             write!(f, "-{h}")?;
         }
-        f.write_str("-1")
+        f.write_str("-1")?;
+        use r4_core::mlp::{HiddenAct, OutputAct};
+        match (self.hidden_act, self.output_act) {
+            (HiddenAct::Relu, OutputAct::Linear) => Ok(()),
+            (h, o) => {
+                let h = if h == HiddenAct::Relu {
+                    "relu"
+                } else {
+                    "leaky-relu"
+                };
+                let o = if o == OutputAct::Linear {
+                    "linear"
+                } else {
+                    "tanh"
+                };
+                write!(f, " ({h}, {o} output)")
+            }
+        }
     }
 }
 

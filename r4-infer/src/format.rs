@@ -6,12 +6,15 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{InferError, ShapeDesc};
 use crate::model::Model;
-use crate::spec::ModelSpec;
+use crate::spec::{Activation, ModelSpec, OutputActivation, SoftRankSpec, TrainInfo};
 
 /// The first four bytes of every model file.
 pub const MAGIC: [u8; 4] = *b"R4RM";
-/// The format version this library writes and reads.
-pub const FORMAT_VERSION: u16 = 1;
+/// The newest format version this library writes and reads.
+pub const FORMAT_VERSION: u16 = 2;
+/// The oldest format version this library reads (and writes, for models
+/// that version holds: see [`ModelSpec::format_version`]).
+pub const MIN_FORMAT_VERSION: u16 = 1;
 /// Bytes before the payload: magic, version, payload length.
 pub const HEADER_LEN: usize = 10;
 /// Bytes of the trailing CRC-32.
@@ -35,9 +38,69 @@ pub struct ModelParts<'a> {
     pub params: &'a [f32],
 }
 
+/// The spec as format version 1 stores it: [`ModelSpec`] without
+/// `output_activation` (always linear there).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+struct SpecV1 {
+    obs_dim: u32,
+    act_dim: u32,
+    uses_action: bool,
+    depth: u8,
+    hidden: [u32; r4_core::mlp::MAX_HIDDEN_LAYERS],
+    activation: Activation,
+    output_scale: f32,
+    output_shift: f32,
+    gamma: f64,
+    num_classes: u32,
+    members: u32,
+    soft_rank: SoftRankSpec,
+    train: TrainInfo,
+}
+
+impl From<SpecV1> for ModelSpec {
+    fn from(s: SpecV1) -> Self {
+        Self {
+            obs_dim: s.obs_dim,
+            act_dim: s.act_dim,
+            uses_action: s.uses_action,
+            depth: s.depth,
+            hidden: s.hidden,
+            activation: s.activation,
+            output_activation: OutputActivation::Linear,
+            output_scale: s.output_scale,
+            output_shift: s.output_shift,
+            gamma: s.gamma,
+            num_classes: s.num_classes,
+            members: s.members,
+            soft_rank: s.soft_rank,
+            train: s.train,
+        }
+    }
+}
+
+impl From<&ModelSpec> for SpecV1 {
+    fn from(s: &ModelSpec) -> Self {
+        Self {
+            obs_dim: s.obs_dim,
+            act_dim: s.act_dim,
+            uses_action: s.uses_action,
+            depth: s.depth,
+            hidden: s.hidden,
+            activation: s.activation,
+            output_scale: s.output_scale,
+            output_shift: s.output_shift,
+            gamma: s.gamma,
+            num_classes: s.num_classes,
+            members: s.members,
+            soft_rank: s.soft_rank,
+            train: s.train,
+        }
+    }
+}
+
 #[derive(Deserialize)]
-struct PayloadIn<'a> {
-    spec: ModelSpec,
+struct PayloadIn<'a, S> {
+    spec: S,
     #[serde(borrow)]
     _pad: &'a [u8],
     #[serde(borrow)]
@@ -45,10 +108,28 @@ struct PayloadIn<'a> {
 }
 
 #[derive(Serialize)]
-struct PayloadOut<'a> {
-    spec: &'a ModelSpec,
+struct PayloadOut<'a, S> {
+    spec: S,
     pad: Bytes<'a>,
     floats: FloatBytes<'a>,
+}
+
+/// The spec in the layout of the version it is written as.
+#[derive(Serialize)]
+#[serde(untagged)]
+enum SpecOut {
+    V1(SpecV1),
+    V2(ModelSpec),
+}
+
+impl SpecOut {
+    fn of(spec: &ModelSpec) -> Self {
+        if spec.format_version() == 1 {
+            Self::V1(SpecV1::from(spec))
+        } else {
+            Self::V2(*spec)
+        }
+    }
 }
 
 struct Bytes<'a>(&'a [u8]);
@@ -123,7 +204,7 @@ fn check_parts(parts: &ModelParts<'_>) -> Result<usize, InferError> {
 /// (spec bytes, pad length, payload length)
 fn layout(parts: &ModelParts<'_>, floats: usize) -> Result<(usize, usize, usize), InferError> {
     let mut buf = [0u8; 256];
-    let spec_len = postcard::to_slice(&parts.spec, &mut buf)
+    let spec_len = postcard::to_slice(&SpecOut::of(&parts.spec), &mut buf)
         .map_err(|_| InferError::InvalidSpec("spec does not serialise"))?
         .len();
     let fbytes = 4 * floats;
@@ -160,11 +241,11 @@ pub fn encode_into(parts: &ModelParts<'_>, out: &mut [u8]) -> Result<usize, Infe
     let payload_len_u32 = u32::try_from(payload_len)
         .map_err(|_| InferError::InvalidSpec("model larger than 4 GiB"))?;
     out[..4].copy_from_slice(&MAGIC);
-    out[4..6].copy_from_slice(&FORMAT_VERSION.to_le_bytes());
+    out[4..6].copy_from_slice(&parts.spec.format_version().to_le_bytes());
     out[6..10].copy_from_slice(&payload_len_u32.to_le_bytes());
     let zeros = [0u8; 3];
     let payload = PayloadOut {
-        spec: &parts.spec,
+        spec: SpecOut::of(&parts.spec),
         pad: Bytes(&zeros[..pad]),
         floats: FloatBytes([parts.input_mean, parts.input_inv_std, parts.params]),
     };
@@ -189,6 +270,7 @@ pub struct ModelRef<'a> {
     shape: MlpShape,
     floats: &'a [u8],
     encoded_len: usize,
+    version: u16,
 }
 
 /// Decodes and validates a model file: magic, version, length, CRC-32, the
@@ -214,7 +296,7 @@ pub fn decode(bytes: &[u8]) -> Result<ModelRef<'_>, InferError> {
         });
     }
     let version = u16::from_le_bytes([bytes[4], bytes[5]]);
-    if version != FORMAT_VERSION {
+    if !(MIN_FORMAT_VERSION..=FORMAT_VERSION).contains(&version) {
         return Err(InferError::UnsupportedVersion {
             found: version,
             supported: FORMAT_VERSION,
@@ -245,24 +327,34 @@ pub fn decode(bytes: &[u8]) -> Result<ModelRef<'_>, InferError> {
     if stored != computed {
         return Err(InferError::ChecksumMismatch { stored, computed });
     }
-    let (payload, rest): (PayloadIn<'_>, &[u8]) =
-        postcard::take_from_bytes(&bytes[HEADER_LEN..body_end])
+    let body = &bytes[HEADER_LEN..body_end];
+    let (spec, floats, rest) = if version == 1 {
+        let (p, rest): (PayloadIn<'_, SpecV1>, &[u8]) = postcard::take_from_bytes(body)
             .map_err(|_| InferError::Malformed("payload does not parse"))?;
+        (ModelSpec::from(p.spec), p.floats, rest)
+    } else {
+        let (p, rest): (PayloadIn<'_, ModelSpec>, &[u8]) = postcard::take_from_bytes(body)
+            .map_err(|_| InferError::Malformed("payload does not parse"))?;
+        (p.spec, p.floats, rest)
+    };
     if !rest.is_empty() {
         return Err(InferError::Malformed("bytes left after the payload"));
     }
-    let spec = payload.spec;
+    if version == 1 && spec.format_version() != 1 {
+        return Err(InferError::Malformed(
+            "a version 1 file with a version 2 activation",
+        ));
+    }
     spec.validate()?;
     let shape = spec.shape()?;
     let expected = spec.float_count()?;
-    if payload.floats.len() % 4 != 0 || payload.floats.len() / 4 != expected {
+    if floats.len() % 4 != 0 || floats.len() / 4 != expected {
         return Err(InferError::FloatCount {
             expected,
-            found: payload.floats.len() / 4,
+            found: floats.len() / 4,
         });
     }
-    if let Some(index) = payload
-        .floats
+    if let Some(index) = floats
         .chunks_exact(4)
         .position(|c| !f32::from_le_bytes([c[0], c[1], c[2], c[3]]).is_finite())
     {
@@ -271,8 +363,9 @@ pub fn decode(bytes: &[u8]) -> Result<ModelRef<'_>, InferError> {
     Ok(ModelRef {
         spec,
         shape,
-        floats: payload.floats,
+        floats,
         encoded_len: total,
+        version,
     })
 }
 
@@ -291,6 +384,11 @@ impl<'a> ModelRef<'a> {
     /// The network shape.
     pub const fn shape(&self) -> &MlpShape {
         &self.shape
+    }
+
+    /// The file's format version (1 or 2).
+    pub const fn format_version(&self) -> u16 {
+        self.version
     }
 
     /// Bytes the model occupies in the input.

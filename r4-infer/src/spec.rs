@@ -2,7 +2,7 @@
 //! activation, γ, rating classes, ensemble size, and how it was trained.
 
 use r4_core::MlpShape;
-use r4_core::mlp::MAX_HIDDEN_LAYERS;
+use r4_core::mlp::{HiddenAct, MAX_HIDDEN_LAYERS, OutputAct};
 use serde::{Deserialize, Serialize};
 
 use crate::error::InferError;
@@ -19,6 +19,58 @@ pub const MAX_MEMBERS: u32 = 256;
 pub enum Activation {
     /// `max(x, 0)`.
     Relu,
+    /// `x` above 0, `0.01 x` below (PyTorch's `nn.LeakyReLU()`; White et
+    /// al.'s RbRL network). Files with it are format version 2.
+    LeakyRelu,
+}
+
+/// What the output passes through before the output scale.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+#[non_exhaustive]
+pub enum OutputActivation {
+    /// The affine output itself (every format version 1 file).
+    #[default]
+    Linear,
+    /// `tanh` (White et al.'s RbRL network): per-step rewards in
+    /// `±output_scale`. Files with it are format version 2.
+    Tanh,
+}
+
+impl Activation {
+    /// The kernel's activation.
+    pub const fn kernel(self) -> HiddenAct {
+        match self {
+            Self::Relu => HiddenAct::Relu,
+            Self::LeakyRelu => HiddenAct::LeakyRelu,
+        }
+    }
+
+    /// The name used by the CLI, JSON and Python (`relu`, `leaky-relu`).
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::Relu => "relu",
+            Self::LeakyRelu => "leaky-relu",
+        }
+    }
+}
+
+impl OutputActivation {
+    /// The kernel's activation.
+    pub const fn kernel(self) -> OutputAct {
+        match self {
+            Self::Linear => OutputAct::Linear,
+            Self::Tanh => OutputAct::Tanh,
+        }
+    }
+
+    /// The name used by the CLI, JSON and Python (`linear`, `tanh`).
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::Linear => "linear",
+            Self::Tanh => "tanh",
+        }
+    }
 }
 
 /// The soft-rank operator a model was trained with.
@@ -95,6 +147,8 @@ pub struct ModelSpec {
     pub hidden: [u32; MAX_HIDDEN_LAYERS],
     /// Hidden activation.
     pub activation: Activation,
+    /// Output activation (format version 2; version 1 files are linear).
+    pub output_activation: OutputActivation,
     /// Output multiplier applied to every member (chosen by the trainer so
     /// per-step rewards on the training data have unit std).
     pub output_scale: f32,
@@ -134,6 +188,7 @@ impl ModelSpec {
             depth: hidden.len() as u8,
             hidden: h,
             activation: Activation::Relu,
+            output_activation: OutputActivation::Linear,
             output_scale: 1.0,
             output_shift: 0.0,
             gamma: 1.0,
@@ -161,14 +216,28 @@ impl ModelSpec {
         &self.hidden[..(self.depth as usize).min(MAX_HIDDEN_LAYERS)]
     }
 
-    /// The network shape.
+    /// The network shape, activations included.
     pub fn shape(&self) -> Result<MlpShape, InferError> {
         let mut h = [0usize; MAX_HIDDEN_LAYERS];
         let d = self.hidden_widths().len();
         for (o, &w) in h.iter_mut().zip(self.hidden_widths()) {
             *o = w as usize;
         }
-        MlpShape::new(self.input_dim(), &h[..d]).map_err(InferError::Shape)
+        Ok(MlpShape::new(self.input_dim(), &h[..d])
+            .map_err(InferError::Shape)?
+            .with_activations(self.activation.kernel(), self.output_activation.kernel()))
+    }
+
+    /// The oldest format version that holds this spec: 1 for ReLU with a
+    /// linear output (so readers of version 1 keep reading such files), 2
+    /// otherwise.
+    pub fn format_version(&self) -> u16 {
+        if self.activation == Activation::Relu && self.output_activation == OutputActivation::Linear
+        {
+            1
+        } else {
+            2
+        }
     }
 
     /// Parameters of one member.

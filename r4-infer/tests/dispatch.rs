@@ -2,11 +2,12 @@
 //! has them) gives the bits of r4-core's single-row reference walk
 //! (`MlpView::forward`), for every block remainder (1..=9 rows, blocks of 4)
 //! and for layer widths that are not multiples of any vector length, wide
-//! enough to take the 2-row and 1-row block paths.
+//! enough to take the 2-row and 1-row block paths, with ReLU and a linear
+//! output and with leaky ReLU and a tanh output.
 #![cfg(feature = "std")]
 
 use r4_infer::dispatch::{ALL, Isa, reward, reward_batch};
-use r4_infer::{ModelParts, ModelSpec, OwnedModel, encode};
+use r4_infer::{Activation, ModelParts, ModelSpec, OutputActivation, OwnedModel, encode};
 
 fn lcg(s: &mut u32) -> f32 {
     *s = s.wrapping_mul(1664525).wrapping_add(1013904223);
@@ -14,7 +15,15 @@ fn lcg(s: &mut u32) -> f32 {
 }
 
 fn model(obs: u32, act: u32, hidden: &[u32], members: u32, seed: u32) -> Vec<u8> {
+    model_with(obs, act, hidden, members, seed, false)
+}
+
+fn model_with(obs: u32, act: u32, hidden: &[u32], members: u32, seed: u32, rbrl: bool) -> Vec<u8> {
     let mut spec = ModelSpec::new(obs, act, act > 0, hidden).unwrap();
+    if rbrl {
+        spec.activation = Activation::LeakyRelu;
+        spec.output_activation = OutputActivation::Tanh;
+    }
     spec.members = members;
     spec.output_scale = 1.7;
     spec.output_shift = 0.25;
@@ -57,8 +66,9 @@ fn every_build_every_remainder_every_width_is_bit_identical() {
     ];
     let builds: Vec<Isa> = ALL.into_iter().filter(|i| i.available()).collect();
     eprintln!("builds on this CPU: {builds:?}");
-    for (si, &(od, ad, hidden, members)) in shapes.iter().enumerate() {
-        let bytes = model(od, ad, hidden, members, 11 + si as u32);
+    let cases = shapes.iter().flat_map(|s| [(s, false), (s, true)]);
+    for (si, (&(od, ad, hidden, members), rbrl)) in cases.enumerate() {
+        let bytes = model_with(od, ad, hidden, members, 11 + si as u32, rbrl);
         let owned = OwnedModel::from_bytes(&bytes).unwrap();
         let m = owned.model();
         let (od, ad) = (od as usize, m.act_dim());

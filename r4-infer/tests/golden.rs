@@ -1,13 +1,16 @@
-//! The committed golden file pins the byte layout: encoding the same model must
+//! The committed golden files pin the byte layout: encoding the same model must
 //! give the same bytes, and decoding it must give the same rewards. A
-//! deliberate format change regenerates it with `R4_BLESS=1 cargo test -p
-//! r4-infer --test golden` and bumps `FORMAT_VERSION`.
+//! deliberate format change regenerates them with `R4_BLESS=1 cargo test -p
+//! r4-infer --test golden` and bumps `FORMAT_VERSION`. `golden.r4` is a
+//! version 1 file (ReLU, linear output), which the encoder must keep writing
+//! byte for byte; `golden_v2.r4` is a version 2 file (leaky ReLU, tanh).
 
 mod common;
 
-use r4_infer::{FORMAT_VERSION, decode, encode, r4_core};
+use r4_infer::{Activation, FORMAT_VERSION, InferError, OutputActivation, decode, encode, r4_core};
 
 const GOLDEN: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/golden.r4");
+const GOLDEN_V2: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/golden_v2.r4");
 
 /// Rewards of the golden model at the inputs below, recorded when the file was
 /// made (bit patterns of f32).
@@ -32,7 +35,7 @@ fn golden_file_is_stable() {
         return;
     }
     let golden = std::fs::read(GOLDEN).expect("golden file");
-    assert_eq!(&golden[4..6], &FORMAT_VERSION.to_le_bytes());
+    assert_eq!(&golden[4..6], &1u16.to_le_bytes());
     assert_eq!(
         bytes, golden,
         "the encoding changed: bump FORMAT_VERSION and re-bless"
@@ -54,3 +57,99 @@ fn golden_file_is_stable() {
 }
 
 type Fixed = r4_core::Mlp<3, 4, 1, { r4_core::param_count(3, 4, 1) }>;
+
+/// The version 2 golden model: the version 1 one with leaky-ReLU hidden
+/// layers and a tanh output.
+fn golden_v2_model() -> common::Owned {
+    let mut m = common::golden_model();
+    m.spec.activation = Activation::LeakyRelu;
+    m.spec.output_activation = OutputActivation::Tanh;
+    m
+}
+
+/// Rewards of the version 2 golden model at `INPUTS` (f32 bit patterns).
+const EXPECTED_V2: [u32; 3] = [0xbe451c46, 0xbc804f10, 0xbcf74890];
+
+/// The reward in f64, straight from the definition.
+fn reference(m: &common::Owned, x: &[f32]) -> f64 {
+    let h = m.spec.hidden[0] as usize;
+    let d = x.len();
+    let p = m.params.len() / m.spec.members as usize;
+    let z: Vec<f64> = (0..d)
+        .map(|j| (x[j] as f64 - m.mean[j] as f64) * m.inv_std[j] as f64)
+        .collect();
+    let mut sum = 0.0;
+    for k in 0..m.spec.members as usize {
+        let w = &m.params[k * p..(k + 1) * p];
+        let mut y = w[d * h + h + h] as f64;
+        for u in 0..h {
+            let mut a = w[d * h + u] as f64;
+            for (j, zj) in z.iter().enumerate() {
+                a += zj * w[j * h + u] as f64;
+            }
+            let a = if a < 0.0 { 0.01 * a } else { a };
+            y += a * w[d * h + h + u] as f64;
+        }
+        sum += m.spec.output_scale as f64 * y.tanh();
+    }
+    sum / m.spec.members as f64 + m.spec.output_shift as f64
+}
+
+#[test]
+fn golden_v2_file_is_stable_and_computes_leaky_relu_and_tanh() {
+    let model = golden_v2_model();
+    let bytes = encode(&model.parts()).unwrap();
+    assert_eq!(&bytes[4..6], &FORMAT_VERSION.to_le_bytes());
+    if std::env::var_os("R4_BLESS").is_some() {
+        std::fs::write(GOLDEN_V2, &bytes).unwrap();
+        let mut storage = vec![0.0; 64];
+        let m = decode(&bytes).unwrap().load_into(&mut storage).unwrap();
+        for (o, a) in INPUTS {
+            println!("{:#010x}", m.reward(&o, &a).unwrap().to_bits());
+        }
+        return;
+    }
+    let golden = std::fs::read(GOLDEN_V2).expect("golden v2 file");
+    assert_eq!(
+        bytes, golden,
+        "the encoding changed: bump FORMAT_VERSION and re-bless"
+    );
+    let r = decode(&golden).unwrap();
+    assert_eq!(r.format_version(), 2);
+    assert_eq!(r.spec().activation, Activation::LeakyRelu);
+    assert_eq!(r.spec().output_activation, OutputActivation::Tanh);
+    let mut storage = vec![0.0; 64];
+    let m = r.load_into(&mut storage).unwrap();
+    for ((o, a), want) in INPUTS.iter().zip(EXPECTED_V2) {
+        let got = m.reward(o, a).unwrap();
+        assert_eq!(got.to_bits(), want, "reward at {o:?} {a:?}: {got}");
+        let exact = reference(&model, &[o[0], o[1], a[0]]);
+        assert!((got as f64 - exact).abs() < 1e-5, "{got} vs {exact}");
+    }
+    // The fixed-size model is ReLU and linear: it refuses this file.
+    assert!(matches!(
+        r.to_fixed::<3, 4, 1, { r4_core::param_count(3, 4, 1) }>(0),
+        Err(InferError::ShapeMismatch { .. })
+    ));
+}
+
+#[test]
+fn a_version_1_file_with_a_version_2_activation_is_refused() {
+    // Patch the version field of a v2 file to 1: the v1 layout does not
+    // parse (the output activation byte is extra) or says leaky ReLU, which
+    // version 1 cannot hold; either way a typed error, never a misread.
+    let mut bytes = encode(&golden_v2_model().parts()).unwrap();
+    bytes[4..6].copy_from_slice(&1u16.to_le_bytes());
+    let body = bytes.len() - 4;
+    let crc = r4_infer::format::CRC32.checksum(&bytes[..body]);
+    bytes[body..].copy_from_slice(&crc.to_le_bytes());
+    assert!(matches!(decode(&bytes), Err(InferError::Malformed(_))));
+    // Version 3 is not read.
+    bytes[4..6].copy_from_slice(&3u16.to_le_bytes());
+    let crc = r4_infer::format::CRC32.checksum(&bytes[..body]);
+    bytes[body..].copy_from_slice(&crc.to_le_bytes());
+    assert!(matches!(
+        decode(&bytes),
+        Err(InferError::UnsupportedVersion { found: 3, .. })
+    ));
+}

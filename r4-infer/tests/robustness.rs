@@ -106,12 +106,12 @@ fn checksum_valid_files_with_wrong_contents_are_rejected() {
     ));
     // Wrong version with a valid checksum.
     let mut ver = body.clone();
-    ver[4] = 2;
+    ver[4] = 3;
     assert!(matches!(
         decode(&reseal(ver)),
         Err(InferError::UnsupportedVersion {
-            found: 2,
-            supported: 1
+            found: 3,
+            supported: 2
         })
     ));
     // Trailing bytes after the CRC are ignored (flash partitions).

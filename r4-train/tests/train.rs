@@ -2,7 +2,7 @@
 //! learnable task.
 
 use r4_core::MlpShape;
-use r4_infer::SoftRankKind;
+use r4_infer::{Activation, OutputActivation, SoftRankKind};
 
 use r4_train::metrics::kendall_tau_b;
 use r4_train::sampler::Sampler;
@@ -18,19 +18,44 @@ use rand_chacha::ChaCha8Rng;
 #[test]
 fn batched_step_gradient_matches_finite_differences() {
     let ds = synthetic(24, 4, 1, true);
-    for (loss, kind, zscore, gamma, threads) in [
-        (Loss::Rmse, SoftRankKind::PavL2, false, 1.0, 1),
-        (Loss::Rmse, SoftRankKind::PavKl, true, 0.9, 2),
-        (Loss::Rmse, SoftRankKind::Sinkhorn, false, 0.95, 2),
-        (Loss::Rmse, SoftRankKind::SinkhornZscore, false, 0.9, 2),
-        (Loss::BradleyTerry, SoftRankKind::PavL2, false, 0.9, 2),
-        (Loss::RmseLogistic, SoftRankKind::PavL2, false, 0.95, 2),
+    for (loss, kind, zscore, gamma, threads, leaky_tanh) in [
+        (Loss::Rmse, SoftRankKind::PavL2, false, 1.0, 1, false),
+        (Loss::Rmse, SoftRankKind::PavKl, true, 0.9, 2, false),
+        (Loss::Rmse, SoftRankKind::Sinkhorn, false, 0.95, 2, false),
+        (
+            Loss::Rmse,
+            SoftRankKind::SinkhornZscore,
+            false,
+            0.9,
+            2,
+            false,
+        ),
+        (
+            Loss::BradleyTerry,
+            SoftRankKind::PavL2,
+            false,
+            0.9,
+            2,
+            false,
+        ),
+        (
+            Loss::RmseLogistic,
+            SoftRankKind::PavL2,
+            false,
+            0.95,
+            2,
+            false,
+        ),
         // (`Loss::RmseScaled` detaches its batch scale: checked below)
         // (`Loss::Rbrl` detaches its boundaries, as its reference does, so
         // its step gradient is not the full derivative; its loss-level
         // gradient is checked with the boundaries held, in losses::rbrl.)
-        (Loss::RbrlFixed, SoftRankKind::PavL2, false, 1.0, 1),
-        (Loss::RbrlFixed, SoftRankKind::PavL2, false, 0.95, 2),
+        (Loss::RbrlFixed, SoftRankKind::PavL2, false, 1.0, 1, false),
+        (Loss::RbrlFixed, SoftRankKind::PavL2, false, 0.95, 2, false),
+        // White et al.'s activations: leaky ReLU hidden layers, tanh output.
+        (Loss::Rmse, SoftRankKind::PavL2, false, 0.95, 2, true),
+        (Loss::BradleyTerry, SoftRankKind::PavL2, false, 1.0, 1, true),
+        (Loss::RbrlFixed, SoftRankKind::PavL2, false, 0.95, 2, true),
     ] {
         let cfg = TrainConfig {
             loss,
@@ -43,13 +68,23 @@ fn batched_step_gradient_matches_finite_differences() {
             zscore,
             gamma,
             hidden: vec![6, 5],
+            activation: if leaky_tanh {
+                Activation::LeakyRelu
+            } else {
+                Activation::Relu
+            },
+            output_activation: if leaky_tanh {
+                OutputActivation::Tanh
+            } else {
+                OutputActivation::Linear
+            },
             ..TrainConfig::default()
         };
         let (mean, inv) = normalization(&ds, false);
         let x = inputs(&ds, false, &mean, &inv);
-        let shape = MlpShape::new(7, &[6, 5]).unwrap();
+        let shape = cfg.shape(7).unwrap();
         let sampler = Sampler::new(&ds.ratings, 4, 1);
-        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut rng = ChaCha8Rng::seed_from_u64(if leaky_tanh { 4 } else { 3 });
         let mut picks = Vec::new();
         if loss == Loss::RbrlFixed {
             // A uniform batch, with repeats and (seeded) class shares that vary.
@@ -96,7 +131,7 @@ fn batched_step_gradient_matches_finite_differences() {
                 .unwrap();
             assert!(
                 (fd - an).abs() <= 2e-2 * an.abs().max(1e-2),
-                "{loss:?} {kind:?} trial {trial}: finite difference {fd}, gradient {an}"
+                "{loss:?} {kind:?} leaky/tanh {leaky_tanh} trial {trial}: finite difference {fd}, gradient {an}"
             );
         }
     }

@@ -2,7 +2,7 @@
 //! ReLU layer, the output dot product, input normalisation, and the one layer
 //! walk that strings them together.
 
-use super::MlpShape;
+use super::{HiddenAct, MlpShape, OutputAct};
 
 const BLOCK: usize = 32;
 
@@ -26,21 +26,21 @@ impl MulAdd for Exact {
     }
 }
 
-/// `out[k] = relu?(b[k] + Σ_j x[j] * w[j * n_out + k])`, summing `j` in order.
+/// `out[k] = act(b[k] + Σ_j x[j] * w[j * n_out + k])`, summing `j` in order.
 #[inline(always)]
-pub(crate) fn dense(x: &[f32], w: &[f32], b: &[f32], out: &mut [f32], relu: bool) {
+pub(crate) fn dense(x: &[f32], w: &[f32], b: &[f32], out: &mut [f32], act: HiddenAct) {
     let n_out = b.len();
     let mut c0 = 0;
     while c0 + BLOCK <= n_out {
-        dense_block::<BLOCK>(x, w, b, out, n_out, c0, relu);
+        dense_block::<BLOCK>(x, w, b, out, n_out, c0, act);
         c0 += BLOCK;
     }
     while c0 + 8 <= n_out {
-        dense_block::<8>(x, w, b, out, n_out, c0, relu);
+        dense_block::<8>(x, w, b, out, n_out, c0, act);
         c0 += 8;
     }
     while c0 < n_out {
-        dense_block::<1>(x, w, b, out, n_out, c0, relu);
+        dense_block::<1>(x, w, b, out, n_out, c0, act);
         c0 += 1;
     }
 }
@@ -53,7 +53,7 @@ fn dense_block<const C: usize>(
     out: &mut [f32],
     n_out: usize,
     c0: usize,
-    relu: bool,
+    act: HiddenAct,
 ) {
     let mut acc = [0.0f32; C];
     acc.copy_from_slice(&b[c0..c0 + C]);
@@ -63,15 +63,7 @@ fn dense_block<const C: usize>(
             acc[k] += xj * row[k];
         }
     }
-    if relu {
-        // `a < 0` is false for NaN, so NaN propagates instead of being
-        // silently mapped to zero.
-        for a in acc.iter_mut() {
-            if *a < 0.0 {
-                *a = 0.0;
-            }
-        }
-    }
+    act.apply_all(&mut acc);
     out[c0..c0 + C].copy_from_slice(&acc);
 }
 
@@ -88,17 +80,17 @@ pub(crate) fn dense_rows<M: MulAdd, const R: usize, const C: usize>(
     b: &[f32],
     out: &mut [f32],
     stride: usize,
-    relu: bool,
+    act: HiddenAct,
 ) {
     let n_out = b.len();
     let mut c0 = 0;
     while c0 + C <= n_out {
-        rows_block::<M, R, C>(x, n_in, w, b, out, stride, c0, relu);
+        rows_block::<M, R, C>(x, n_in, w, b, out, stride, c0, act);
         c0 += C;
     }
     if C > 8 {
         while c0 + 8 <= n_out {
-            rows_block::<M, R, 8>(x, n_in, w, b, out, stride, c0, relu);
+            rows_block::<M, R, 8>(x, n_in, w, b, out, stride, c0, act);
             c0 += 8;
         }
     }
@@ -106,16 +98,16 @@ pub(crate) fn dense_rows<M: MulAdd, const R: usize, const C: usize>(
     // instead of one dependency chain after another.
     match n_out - c0 {
         0 => {}
-        1 => rows_block::<M, R, 1>(x, n_in, w, b, out, stride, c0, relu),
-        2 => rows_block::<M, R, 2>(x, n_in, w, b, out, stride, c0, relu),
-        3 => rows_block::<M, R, 3>(x, n_in, w, b, out, stride, c0, relu),
-        4 => rows_block::<M, R, 4>(x, n_in, w, b, out, stride, c0, relu),
-        5 => rows_block::<M, R, 5>(x, n_in, w, b, out, stride, c0, relu),
-        6 => rows_block::<M, R, 6>(x, n_in, w, b, out, stride, c0, relu),
-        7 => rows_block::<M, R, 7>(x, n_in, w, b, out, stride, c0, relu),
+        1 => rows_block::<M, R, 1>(x, n_in, w, b, out, stride, c0, act),
+        2 => rows_block::<M, R, 2>(x, n_in, w, b, out, stride, c0, act),
+        3 => rows_block::<M, R, 3>(x, n_in, w, b, out, stride, c0, act),
+        4 => rows_block::<M, R, 4>(x, n_in, w, b, out, stride, c0, act),
+        5 => rows_block::<M, R, 5>(x, n_in, w, b, out, stride, c0, act),
+        6 => rows_block::<M, R, 6>(x, n_in, w, b, out, stride, c0, act),
+        7 => rows_block::<M, R, 7>(x, n_in, w, b, out, stride, c0, act),
         _ => {
             while c0 < n_out {
-                rows_block::<M, R, 1>(x, n_in, w, b, out, stride, c0, relu);
+                rows_block::<M, R, 1>(x, n_in, w, b, out, stride, c0, act);
                 c0 += 1;
             }
         }
@@ -132,7 +124,7 @@ fn rows_block<M: MulAdd, const R: usize, const C: usize>(
     out: &mut [f32],
     stride: usize,
     c0: usize,
-    relu: bool,
+    act: HiddenAct,
 ) {
     let n_out = b.len();
     if R == 0 || c0 + C > n_out || x.len() < (R - 1) * stride + n_in {
@@ -156,15 +148,7 @@ fn rows_block<M: MulAdd, const R: usize, const C: usize>(
         }
     }
     for (r, a) in acc.iter_mut().enumerate() {
-        if relu {
-            // `a < 0` is false for NaN, so NaN propagates instead of being
-            // silently mapped to zero.
-            for v in a.iter_mut() {
-                if *v < 0.0 {
-                    *v = 0.0;
-                }
-            }
-        }
+        act.apply_all(a);
         out[r * stride + c0..r * stride + c0 + C].copy_from_slice(a);
     }
 }
@@ -185,6 +169,8 @@ pub(crate) fn walk_rows<M: MulAdd, const R: usize, const C: usize>(
 ) {
     let n_in = shape.inputs();
     let hidden = shape.hidden();
+    let act = shape.hidden_act();
+    let out_act = shape.output_act();
     let mut offset = 0;
     let mut fan_in = n_in;
     for (l, &fan_out) in hidden.iter().enumerate() {
@@ -192,9 +178,9 @@ pub(crate) fn walk_rows<M: MulAdd, const R: usize, const C: usize>(
         let bias = &params[offset + fan_in * fan_out..offset + fan_in * fan_out + fan_out];
         // Layer 0 reads b and writes a, layer 1 reads a and writes b, ...
         if l % 2 == 0 {
-            dense_rows::<M, R, C>(b, fan_in, w, bias, a, stride, true);
+            dense_rows::<M, R, C>(b, fan_in, w, bias, a, stride, act);
         } else {
-            dense_rows::<M, R, C>(a, fan_in, w, bias, b, stride, true);
+            dense_rows::<M, R, C>(a, fan_in, w, bias, b, stride, act);
         }
         offset += fan_in * fan_out + fan_out;
         fan_in = fan_out;
@@ -203,7 +189,12 @@ pub(crate) fn walk_rows<M: MulAdd, const R: usize, const C: usize>(
     let wo = &params[offset..offset + fan_in];
     let bo = params[offset + fan_in];
     for (r, o) in out.iter_mut().enumerate() {
-        *o = output_scale * dot_out_with::<M>(&h[r * stride..r * stride + fan_in], wo, bo);
+        *o = output_scale
+            * out_act.apply(dot_out_with::<M>(
+                &h[r * stride..r * stride + fan_in],
+                wo,
+                bo,
+            ));
     }
 }
 
@@ -247,6 +238,10 @@ pub(crate) trait Layout: Copy {
     fn depth(self) -> usize;
     /// Width of hidden layer `l < depth()`.
     fn width(self, l: usize) -> usize;
+    /// The hidden activation.
+    fn hidden_act(self) -> HiddenAct;
+    /// The output activation.
+    fn output_act(self) -> OutputAct;
 }
 
 impl Layout for &MlpShape {
@@ -261,6 +256,14 @@ impl Layout for &MlpShape {
     #[inline(always)]
     fn width(self, l: usize) -> usize {
         self.hidden()[l]
+    }
+    #[inline(always)]
+    fn hidden_act(self) -> HiddenAct {
+        MlpShape::hidden_act(self)
+    }
+    #[inline(always)]
+    fn output_act(self) -> OutputAct {
+        MlpShape::output_act(self)
     }
 }
 
@@ -281,15 +284,24 @@ impl<const I: usize, const H: usize, const L: usize> Layout for Uniform<I, H, L>
     fn width(self, _: usize) -> usize {
         H
     }
+    #[inline(always)]
+    fn hidden_act(self) -> HiddenAct {
+        HiddenAct::Relu
+    }
+    #[inline(always)]
+    fn output_act(self) -> OutputAct {
+        OutputAct::Linear
+    }
 }
 
 /// The forward pass from a normalised input: hidden layers ping-pong between
 /// `a` and `b` (each at least as wide as the widest hidden layer), then the
-/// output `output_scale * (w_out · h + b_out)`.
+/// output `output_scale * τ(w_out · h + b_out)` (τ the shape's output
+/// activation).
 ///
 /// The input is `x` when given, else `b[..shape.inputs()]` (so a caller with
 /// two equal buffers needs no third for the input). `record(l, h)` sees each
-/// hidden layer's post-ReLU output. Every front end computes through here, so
+/// hidden layer's post-activation output. Every front end computes through here, so
 /// their bits agree.
 #[inline(always)]
 pub(crate) fn walk(
@@ -306,8 +318,10 @@ pub(crate) fn walk(
         Some(x) => x,
         None => &b[..n_in],
     };
+    let (act, out_act) = (shape.hidden_act(), shape.output_act());
     if shape.depth() == 0 {
-        return output_scale * dot_out(&input[..n_in], &params[..n_in], params[n_in]);
+        return output_scale
+            * out_act.apply(dot_out(&input[..n_in], &params[..n_in], params[n_in]));
     }
     // The first layer apart: its fan-in is the input size, the others' the
     // hidden width (constant for fixed-size models).
@@ -317,7 +331,7 @@ pub(crate) fn walk(
         &params[..n_in * fan_out],
         &params[n_in * fan_out..n_in * fan_out + fan_out],
         &mut a[..fan_out],
-        true,
+        act,
     );
     record(0, &a[..fan_out]);
     let mut offset = n_in * fan_out + fan_out;
@@ -327,10 +341,10 @@ pub(crate) fn walk(
         let w = &params[offset..offset + fan_in * fan_out];
         let bias = &params[offset + fan_in * fan_out..offset + fan_in * fan_out + fan_out];
         if l % 2 == 0 {
-            dense(&b[..fan_in], w, bias, &mut a[..fan_out], true);
+            dense(&b[..fan_in], w, bias, &mut a[..fan_out], act);
             record(l, &a[..fan_out]);
         } else {
-            dense(&a[..fan_in], w, bias, &mut b[..fan_out], true);
+            dense(&a[..fan_in], w, bias, &mut b[..fan_out], act);
             record(l, &b[..fan_out]);
         }
         offset += fan_in * fan_out + fan_out;
@@ -341,7 +355,12 @@ pub(crate) fn walk(
     } else {
         &b[..fan_in]
     };
-    output_scale * dot_out(h, &params[offset..offset + fan_in], params[offset + fan_in])
+    output_scale
+        * out_act.apply(dot_out(
+            h,
+            &params[offset..offset + fan_in],
+            params[offset + fan_in],
+        ))
 }
 
 /// Calls `f` with two scratch buffers of at least `width` floats (at most

@@ -1,5 +1,6 @@
-//! The reward network: a multilayer perceptron with ReLU hidden layers and a
-//! scalar linear output, evaluated without heap or panics.
+//! The reward network: a multilayer perceptron with ReLU (or leaky ReLU)
+//! hidden layers and a scalar output (linear, or tanh), evaluated without heap
+//! or panics.
 //!
 //! Two front ends share one layer walk ([`kernels`](self) in `kernels.rs`),
 //! so they produce identical bits:
@@ -15,11 +16,15 @@
 //! ```text
 //! x̂_j   = (x_j - mean_j) * inv_std_j                      input normalisation
 //! h_0    = x̂
-//! h_l    = relu(W_l h_{l-1} + b_l)        l = 1..L          hidden layers
-//! y      = output_scale * (w_out · h_L + b_out)              scalar output
+//! h_l    = σ(W_l h_{l-1} + b_l)           l = 1..L          hidden layers
+//! y      = output_scale * τ(w_out · h_L + b_out)             scalar output
 //! ```
 //!
-//! With `L = 0` the model is the linear reward `y = output_scale * (w · x̂ + b)`.
+//! σ is ReLU unless the shape says leaky ReLU (slope [`LEAKY_SLOPE`] below 0);
+//! τ is the identity unless the shape says tanh (libm's `tanhf`), see
+//! [`MlpShape::with_activations`]. The fixed-size [`Mlp`] is always ReLU and
+//! linear. With `L = 0` the model is the linear reward
+//! `y = output_scale * (w · x̂ + b)`.
 //!
 //! # Flat parameter order
 //!
@@ -53,6 +58,7 @@
 //! # Files
 //!
 //! * `shape.rs`: [`MlpShape`] and [`LayerSpan`], the flat layout;
+//! * `act.rs`: [`HiddenAct`] and [`OutputAct`], the nonlinearities;
 //! * `kernels.rs`: the dense-layer and output kernels and the one layer walk
 //!   that every forward pass (fixed, runtime-shaped, activation-recording)
 //!   goes through;
@@ -62,11 +68,13 @@
 //!   gradients with batched faer products instead; its tests check them
 //!   against [`Mlp::backward`].
 
+mod act;
 mod fixed;
 mod kernels;
 mod shape;
 mod view;
 
+pub use act::{HiddenAct, LEAKY_SLOPE, OutputAct};
 pub use fixed::{Activations, Mlp};
 pub use kernels::{Exact, MulAdd, with_scratch};
 pub use shape::{LayerSpan, MlpShape};
@@ -250,6 +258,49 @@ mod tests {
         // h1 = relu([1+2*... ]) for x = (1, 1): [3.1, 0.2, 0.3]; h2 = relu(3.6 - 0.5) = 3.1
         let y = v.forward(&[1.0, 1.0]).unwrap();
         assert!((y - (2.0 * 3.1 + 0.25)).abs() < 1e-6, "{y}");
+    }
+
+    #[test]
+    fn leaky_relu_and_tanh_follow_the_definition_in_every_walk() {
+        // 2 -> 3 -> out, with a negative pre-activation in the hidden layer.
+        let shape = MlpShape::new(2, &[3])
+            .unwrap()
+            .with_activations(HiddenAct::LeakyRelu, OutputAct::Tanh);
+        #[rustfmt::skip]
+        let params = [
+            1.0, -1.0, 0.5,
+            2.0, -1.0, -0.5,
+            0.1, 0.2, 0.3, // b1
+            0.5, 1.0, -0.25, // w_out
+            0.25,          // b_out
+        ];
+        let v = MlpView::new(shape, &params, &[0.0, 0.0], &[1.0, 1.0], 2.0).unwrap();
+        // pre = [3.1, -1.8, 0.3] -> h = [3.1, -0.018, 0.3];
+        // out = 2 tanh(1.55 - 0.018 - 0.075 + 0.25)
+        let want = 2.0 * libm::tanh(1.55f64 - 0.018 - 0.075 + 0.25);
+        let y = v.forward(&[1.0, 1.0]).unwrap();
+        assert!((y as f64 - want).abs() < 1e-6, "{y} vs {want}");
+        // The row-blocked walk gives the same bits.
+        let (mut a, mut b) = ([0.0f32; 12], [0.0f32; 12]);
+        let mut out = [0.0f32; 4];
+        let x = [1.0f32, 1.0, -2.0, 0.5, 0.3, -0.7, 4.0, 4.0];
+        v.forward_rows_with::<Exact, 4, 8>(&x, &[], &mut a, &mut b, &mut out)
+            .unwrap();
+        for r in 0..4 {
+            let one = v.forward(&x[2 * r..2 * r + 2]).unwrap();
+            assert_eq!(out[r].to_bits(), one.to_bits(), "row {r}");
+        }
+        // The plain shape differs: ReLU zeroes the middle unit, no tanh.
+        let plain = MlpView::new(
+            MlpShape::new(2, &[3]).unwrap(),
+            &params,
+            &[0.0; 2],
+            &[1.0; 2],
+            2.0,
+        )
+        .unwrap();
+        let y = plain.forward(&[1.0, 1.0]).unwrap();
+        assert!((y - 2.0 * (1.55 - 0.075 + 0.25)).abs() < 1e-5, "{y}");
     }
 
     #[test]

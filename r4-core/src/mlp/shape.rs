@@ -1,22 +1,30 @@
 //! The shape of a network and where each layer's parameters live.
 
-use super::{MAX_HIDDEN_LAYERS, MAX_WIDTH};
+use super::{HiddenAct, MAX_HIDDEN_LAYERS, MAX_WIDTH, OutputAct};
 use crate::error::MlpError;
 
-/// The shape of an MLP known at run time: input size and the width of each
-/// hidden layer (0 to [`MAX_HIDDEN_LAYERS`] layers, each 1 to [`MAX_WIDTH`]).
+/// The shape of an MLP known at run time: input size, the width of each
+/// hidden layer (0 to [`MAX_HIDDEN_LAYERS`] layers, each 1 to [`MAX_WIDTH`]),
+/// and the activations (ReLU hidden layers and a linear output unless
+/// [`MlpShape::with_activations`] says otherwise).
 ///
 /// ```
 /// use r4_core::MlpShape;
+/// use r4_core::mlp::{HiddenAct, OutputAct};
 /// let shape = MlpShape::new(12, &[100, 100]).unwrap();
 /// assert_eq!(shape.param_count(), 11_501);
 /// assert!(MlpShape::new(12, &[0]).is_err());
+/// let rbrl = MlpShape::new(12, &[256; 3]).unwrap().with_activations(HiddenAct::LeakyRelu, OutputAct::Tanh);
+/// assert_eq!(rbrl.output_act(), OutputAct::Tanh);
+/// assert_ne!(rbrl, MlpShape::new(12, &[256; 3]).unwrap());
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct MlpShape {
     inputs: usize,
     hidden: [usize; MAX_HIDDEN_LAYERS],
     layers: usize,
+    hidden_act: HiddenAct,
+    output_act: OutputAct,
 }
 
 /// Where one layer's parameters live in the flat parameter slice.
@@ -69,7 +77,28 @@ impl MlpShape {
             inputs,
             hidden: h,
             layers: hidden.len(),
+            hidden_act: HiddenAct::Relu,
+            output_act: OutputAct::Linear,
         })
+    }
+
+    /// The same sizes with the given hidden and output activations.
+    pub const fn with_activations(self, hidden: HiddenAct, output: OutputAct) -> Self {
+        Self {
+            hidden_act: hidden,
+            output_act: output,
+            ..self
+        }
+    }
+
+    /// The activation after each hidden layer.
+    pub const fn hidden_act(&self) -> HiddenAct {
+        self.hidden_act
+    }
+
+    /// The activation of the output (before the output scale).
+    pub const fn output_act(&self) -> OutputAct {
+        self.output_act
     }
 
     /// The shape of `L` hidden layers of width `H` after `I` inputs, for
@@ -86,6 +115,8 @@ impl MlpShape {
             inputs,
             hidden,
             layers,
+            hidden_act: HiddenAct::Relu,
+            output_act: OutputAct::Linear,
         }
     }
 

@@ -4,7 +4,7 @@
 //! ([`weights_npz`]).
 //!
 //! ```text
-//! model.r4 ─> r4_infer::Model ─┬─> onnx::encode     ─> model.onnx (Sub/Mul normalisation, Gemm/Relu per member, mean, scale, shift)
+//! model.r4 ─> r4_infer::Model ─┬─> onnx::encode     ─> model.onnx (Sub/Mul normalisation, Gemm/Relu or LeakyRelu (and Tanh) per member, mean, scale, shift)
 //!                              ├─> c_array::encode  ─> model.h     (const bytes + length, 16-byte aligned)
 //!                              └─> weights_npz      ─> model.npz   (mean, inv_std, m{k}_w{l}, m{k}_b{l}, ...)
 //! ```

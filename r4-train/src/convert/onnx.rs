@@ -4,8 +4,9 @@
 //! Inputs `obs` `[N, obs_dim]` and, when the model reads actions, `act`
 //! `[N, act_dim]` (float32); output `reward` `[N]`. The graph computes what
 //! r4 computes, in the same order of operations: `x = concat(obs, act)`,
-//! `z = (x − mean) · inv_std`, per member `Gemm`/`Relu` layers and the output
-//! `Gemm` times `output_scale`, the members' sum divided by their count, plus
+//! `z = (x − mean) · inv_std`, per member `Gemm`/`Relu` (or `LeakyRelu`,
+//! alpha 0.01) layers and the output `Gemm` (then `Tanh` for a tanh output)
+//! times `output_scale`, the members' sum divided by their count, plus
 //! `output_shift`. Runtimes sum the products in their own order (and may fuse
 //! multiply-adds), so results agree with r4 to rounding, not bit for bit.
 //!
@@ -20,7 +21,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
-use r4_infer::{InferError, Model};
+use r4_infer::{Activation, InferError, Model, OutputActivation};
 
 use super::member_layers;
 
@@ -202,9 +203,23 @@ pub fn encode(model: &Model<'_>) -> Result<Vec<u8>, InferError> {
             h = y;
             if l + 1 < layers.len() {
                 let r = format!("m{m}_h{l}");
-                nodes.push(node("Relu", &format!("m{m}_relu{l}"), &[&h], &[&r], &[]));
+                nodes.push(match spec.activation {
+                    Activation::LeakyRelu => node(
+                        "LeakyRelu",
+                        &format!("m{m}_leaky_relu{l}"),
+                        &[&h],
+                        &[&r],
+                        &[attr_float("alpha", r4_infer::r4_core::mlp::LEAKY_SLOPE)],
+                    ),
+                    _ => node("Relu", &format!("m{m}_relu{l}"), &[&h], &[&r], &[]),
+                });
                 h = r;
             }
+        }
+        if spec.output_activation == OutputActivation::Tanh {
+            let t = format!("m{m}_tanh");
+            nodes.push(node("Tanh", &t, &[&h], &[&t], &[]));
+            h = t;
         }
         let out = format!("m{m}_out");
         nodes.push(node(

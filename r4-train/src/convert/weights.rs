@@ -3,7 +3,7 @@
 use std::io::{self, Write};
 use std::path::Path;
 
-use r4_infer::{InferError, Model};
+use r4_infer::{Activation, InferError, Model, OutputActivation};
 
 use super::member_layers;
 use crate::data::{encode_npy_f32, encode_npy_f64};
@@ -12,9 +12,13 @@ use crate::data::{encode_npy_f32, encode_npy_f64};
 ///
 /// `mean`, `inv_std` `[D]` (inputs are `(x − mean) · inv_std` with
 /// `x = [s, a]`, or `s` for state-only models), `output_scale`,
-/// `output_shift`, `gamma` `[]`, and per member `k` and layer `l`
-/// `m{k}_w{l}` `[fan_in, fan_out]` and `m{k}_b{l}` `[fan_out]` (ReLU between
-/// layers): `r = output_scale · mean_k(f_k(z)) + output_shift`.
+/// `output_shift`, `gamma` `[]`, the activations as numbers:
+/// `negative_slope` `[]` (the hidden activation is `max(h, 0) +
+/// negative_slope · min(h, 0)`: 0 for ReLU, 0.01 for leaky ReLU) and
+/// `tanh_output` `[]` (1 when `f_k` ends in `tanh`, else 0), and per member
+/// `k` and layer `l` `m{k}_w{l}` `[fan_in, fan_out]` and `m{k}_b{l}`
+/// `[fan_out]` (the hidden activation between layers):
+/// `r = output_scale · mean_k(f_k(z)) + output_shift`.
 #[allow(clippy::type_complexity)]
 pub fn weight_arrays(model: &Model<'_>) -> Result<Vec<(String, Vec<u64>, Vec<f64>)>, InferError> {
     let spec = model.spec();
@@ -34,6 +38,19 @@ pub fn weight_arrays(model: &Model<'_>) -> Result<Vec<(String, Vec<u64>, Vec<f64
             vec![spec.output_shift as f64],
         ),
         ("gamma".to_string(), vec![], vec![spec.gamma]),
+        (
+            "negative_slope".to_string(),
+            vec![],
+            vec![match spec.activation {
+                Activation::LeakyRelu => r4_infer::r4_core::mlp::LEAKY_SLOPE as f64,
+                _ => 0.0,
+            }],
+        ),
+        (
+            "tanh_output".to_string(),
+            vec![],
+            vec![(spec.output_activation == OutputActivation::Tanh) as u8 as f64],
+        ),
     ];
     for k in 0..model.members() {
         for (l, (fi, fo, w, b)) in member_layers(model, k)?.into_iter().enumerate() {

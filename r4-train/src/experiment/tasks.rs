@@ -187,6 +187,31 @@ impl Method {
         }
     }
 
+    /// White et al.'s own RbRL recipe ([`TrainConfig::rbrl`]: their loss,
+    /// 3 × 256 leaky-ReLU units, a tanh output, 3 members), with `base`'s
+    /// steps, batch, learning rate, seed and data settings.
+    ///
+    /// ```
+    /// use r4_train::experiment::Method;
+    /// let m = Method::rbrl_net(&r4_train::train::TrainConfig::paper());
+    /// assert_eq!((m.name.as_str(), m.cfg.ensemble), ("rbrl-net", 3));
+    /// ```
+    pub fn rbrl_net(base: &TrainConfig) -> Self {
+        let own = TrainConfig::rbrl();
+        Self {
+            name: "rbrl-net".into(),
+            cfg: TrainConfig {
+                loss: own.loss,
+                hidden: own.hidden,
+                activation: own.activation,
+                output_activation: own.output_activation,
+                ensemble: own.ensemble,
+                ..base.clone()
+            },
+            eps_grid: Vec::new(),
+        }
+    }
+
     /// The RbRL baseline.
     pub fn rbrl(base: &TrainConfig) -> Self {
         Self {

@@ -51,7 +51,7 @@ impl OnlineLearner {
             return Err(TrainError::NoActions.into());
         }
         let d = obs_dim + if t.state_only { 0 } else { act_dim };
-        let shape = MlpShape::new(d, &t.hidden).map_err(TrainError::from)?;
+        let shape = t.shape(d).map_err(TrainError::from)?;
         let members = (0..t.ensemble)
             .map(|m| MemberState::new(t, &shape, m))
             .collect();

@@ -2,7 +2,8 @@
 
 use serde::Serialize;
 
-use r4_infer::SoftRankKind;
+use r4_core::MlpShape;
+use r4_infer::{Activation, OutputActivation, SoftRankKind};
 
 use crate::data::Dataset;
 
@@ -76,6 +77,11 @@ pub struct TrainConfig {
     pub lr: f32,
     /// Hidden widths (empty: linear reward).
     pub hidden: Vec<usize>,
+    /// Activation after each hidden layer (ReLU; leaky ReLU is White et al.'s
+    /// RbRL network).
+    pub activation: Activation,
+    /// Output activation (linear; tanh is White et al.'s RbRL network).
+    pub output_activation: OutputActivation,
     /// L2 penalty λ on all parameters.
     pub l2: f32,
     /// Soft-rank operator.
@@ -119,6 +125,8 @@ impl Default for TrainConfig {
             batch: 64,
             lr: 3e-4,
             hidden: vec![100, 100],
+            activation: Activation::Relu,
+            output_activation: OutputActivation::Linear,
             l2: 0.0,
             soft_rank: SoftRankKind::PavL2,
             eps: 1.0,
@@ -261,6 +269,34 @@ impl TrainConfig {
             ensemble: 1,
             ..Self::default()
         }
+    }
+
+    /// White et al.'s RbRL recipe (github Dev1nW/Rating-based-Reinforcement-Learning,
+    /// `reward_model.py`: `gen_net(H=256, n_layers=3, activation='tanh')`,
+    /// `ensemble_size=3`, `lr=3e-4`): their loss, three hidden layers of 256
+    /// leaky-ReLU units, a tanh output and 3 members.
+    ///
+    /// ```
+    /// use r4_train::train::TrainConfig;
+    /// let cfg = TrainConfig::rbrl();
+    /// assert_eq!(cfg.hidden, [256, 256, 256]);
+    /// assert_eq!(cfg.shape(12).unwrap().output_act(), r4_core::mlp::OutputAct::Tanh);
+    /// ```
+    pub fn rbrl() -> Self {
+        Self {
+            loss: Loss::Rbrl,
+            hidden: vec![256; 3],
+            activation: Activation::LeakyRelu,
+            output_activation: OutputActivation::Tanh,
+            ensemble: 3,
+            ..Self::default()
+        }
+    }
+
+    /// The network for `inputs` inputs: the hidden widths and activations.
+    pub fn shape(&self, inputs: usize) -> Result<MlpShape, r4_core::MlpError> {
+        Ok(MlpShape::new(inputs, &self.hidden)?
+            .with_activations(self.activation.kernel(), self.output_activation.kernel()))
     }
 
     /// Checks every field against its range and against what the model file

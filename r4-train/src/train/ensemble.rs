@@ -3,7 +3,6 @@
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
-use r4_core::MlpShape;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -124,7 +123,7 @@ pub fn train_with_stop(
         .as_ref()
         .map(|v| inputs(v, cfg.state_only, &mean, &inv_std));
     let x_test = test.map(|t| inputs(t, cfg.state_only, &mean, &inv_std));
-    let shape = MlpShape::new(d, &cfg.hidden)?;
+    let shape = cfg.shape(d)?;
     let threads = crate::par::threads_or_all(cfg.threads);
     let sh = Shared {
         cfg,

@@ -130,6 +130,8 @@ pub(crate) fn model_spec(s: &SpecInputs<'_>, params: &[f32]) -> Result<ModelSpec
     } else {
         1.0
     };
+    spec.activation = cfg.activation;
+    spec.output_activation = cfg.output_activation;
     spec.gamma = cfg.gamma;
     spec.num_classes = s.data.num_classes as u32;
     spec.members = members as u32;

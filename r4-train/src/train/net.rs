@@ -5,14 +5,18 @@
 use faer::linalg::matmul::matmul;
 use faer::{Accum, MatMut, MatRef, Par};
 use r4_core::MlpShape;
+use r4_core::mlp::{HiddenAct, OutputAct};
 use rand::{Rng, RngExt};
 
 /// Activations of one batched forward pass, kept for the backward pass.
 #[derive(Debug, Default, Clone)]
 pub struct Tape {
     rows: usize,
-    /// Post-ReLU activations per hidden layer, each `rows × width` row-major.
+    /// Post-activation outputs per hidden layer, each `rows × width` row-major.
     hidden: Vec<Vec<f32>>,
+    /// The outputs after the output activation (kept only when it is not
+    /// linear: its derivative needs them).
+    out: Vec<f32>,
     /// Scratch for the backward pass.
     delta: Vec<f32>,
     delta_prev: Vec<f32>,
@@ -73,9 +77,10 @@ pub fn forward(
             1.0f32,
             Par::Seq,
         );
-        // Branch-free so it vectorises.
-        for v in h.iter_mut() {
-            *v = v.max(0.0);
+        match shape.hidden_act() {
+            // Branch-free so it vectorises.
+            HiddenAct::Relu => h.iter_mut().for_each(|v| *v = v.max(0.0)),
+            act => h.iter_mut().for_each(|v| *v = act.apply(*v)),
         }
     }
     let Some(s) = shape.layer(shape.depth()) else {
@@ -96,6 +101,12 @@ pub fn forward(
         1.0f32,
         Par::Seq,
     );
+    let act = shape.output_act();
+    if act != OutputAct::Linear {
+        out[..rows].iter_mut().for_each(|o| *o = act.apply(*o));
+        tape.out.clear();
+        tape.out.extend_from_slice(&out[..rows]);
+    }
 }
 
 /// Adds `Σ_r d_out[r] · ∂out[r]/∂θ` to `grad`, for the forward pass in `tape`.
@@ -108,6 +119,18 @@ pub fn backward(
     grad: &mut [f32],
 ) {
     let rows = tape.rows;
+    // Through the output activation: d_out ⊙ τ'(pre-activation).
+    // The tape's outputs are used once, so they become the scaled gradient.
+    let act = shape.output_act();
+    let mut through = std::mem::take(&mut tape.out);
+    let d_out: &[f32] = if act == OutputAct::Linear {
+        d_out
+    } else {
+        for (t, &d) in through.iter_mut().zip(&d_out[..rows]) {
+            *t = d * act.derivative_from_output(*t);
+        }
+        &through
+    };
     let depth = shape.depth();
     let Some(s) = shape.layer(depth) else { return };
     let last: &[f32] = if depth == 0 {
@@ -131,7 +154,8 @@ pub fn backward(
     if depth == 0 {
         return;
     }
-    // delta = (d_out w_outᵀ) ⊙ (h > 0)
+    // delta = (d_out w_outᵀ) ⊙ σ'(h)
+    let hidden_act = shape.hidden_act();
     let w_out = &params[s.offset..s.bias_offset()];
     let width = s.fan_in;
     let mut delta = std::mem::take(&mut tape.delta);
@@ -141,8 +165,7 @@ pub fn backward(
         let d = &mut delta[r * width..(r + 1) * width];
         let g = d_out[r];
         for ((dv, &hv), &wv) in d.iter_mut().zip(h).zip(w_out) {
-            let on = if hv > 0.0 { 1.0 } else { 0.0 };
-            *dv = on * (g * wv);
+            *dv = hidden_act.derivative_from_output(hv) * (g * wv);
         }
     }
     let mut prev = std::mem::take(&mut tape.delta_prev);
@@ -171,7 +194,7 @@ pub fn backward(
         if l == 0 {
             break;
         }
-        // delta_prev = (delta Wᵀ) ⊙ (input > 0)
+        // delta_prev = (delta Wᵀ) ⊙ σ'(input)
         prev.resize(rows * s.fan_in, 0.0);
         let w = &params[s.offset..s.bias_offset()];
         matmul(
@@ -182,13 +205,23 @@ pub fn backward(
             1.0f32,
             Par::Seq,
         );
-        for (p, &h) in prev.iter_mut().zip(&input[..rows * s.fan_in]) {
-            *p = if h > 0.0 { *p } else { 0.0 };
+        match hidden_act {
+            HiddenAct::Relu => {
+                for (p, &h) in prev.iter_mut().zip(&input[..rows * s.fan_in]) {
+                    *p = if h > 0.0 { *p } else { 0.0 };
+                }
+            }
+            act => {
+                for (p, &h) in prev.iter_mut().zip(&input[..rows * s.fan_in]) {
+                    *p *= act.derivative_from_output(h);
+                }
+            }
         }
         std::mem::swap(&mut delta, &mut prev);
     }
     tape.delta = delta;
     tape.delta_prev = prev;
+    tape.out = through;
 }
 
 /// Per-row outputs for many rows, in chunks (no tape kept), for evaluation.
@@ -208,5 +241,56 @@ pub fn predict(shape: &MlpShape, params: &[f32], x: &[f32], rows: usize, out: &m
             &mut tape,
         );
         r0 += n;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use r4_core::mlp::{HiddenAct, OutputAct};
+    use rand::SeedableRng;
+
+    /// `Σ_r c_r out_r` and its gradient by `backward`, against central
+    /// differences in f64-accumulated f32 arithmetic, for every activation.
+    #[test]
+    fn backward_matches_finite_differences_for_every_activation() {
+        for (h, o) in [
+            (HiddenAct::Relu, OutputAct::Linear),
+            (HiddenAct::LeakyRelu, OutputAct::Linear),
+            (HiddenAct::Relu, OutputAct::Tanh),
+            (HiddenAct::LeakyRelu, OutputAct::Tanh),
+        ] {
+            let shape = MlpShape::new(3, &[5, 4]).unwrap().with_activations(h, o);
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+            let params = init_params(&shape, &mut rng);
+            let rows = 7;
+            let x: Vec<f32> = (0..rows * 3).map(|_| rng.random_range(-2.0..2.0)).collect();
+            let c: Vec<f32> = (0..rows).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let f = |p: &[f32]| -> f64 {
+                let mut out = vec![0.0; rows];
+                forward(&shape, p, &x, rows, &mut out, &mut Tape::default());
+                out.iter()
+                    .zip(&c)
+                    .map(|(a, b)| (*a as f64) * (*b as f64))
+                    .sum()
+            };
+            let mut tape = Tape::default();
+            let mut out = vec![0.0; rows];
+            forward(&shape, &params, &x, rows, &mut out, &mut tape);
+            let mut grad = vec![0.0f32; params.len()];
+            backward(&shape, &params, &x, &c, &mut tape, &mut grad);
+            let step = 1e-3f32;
+            for i in 0..params.len() {
+                let (mut up, mut down) = (params.clone(), params.clone());
+                up[i] += step;
+                down[i] -= step;
+                let fd = (f(&up) - f(&down)) / (2.0 * step as f64);
+                assert!(
+                    (fd - grad[i] as f64).abs() <= 2e-3 * (1.0 + fd.abs()),
+                    "{h:?} {o:?} parameter {i}: finite difference {fd}, gradient {}",
+                    grad[i]
+                );
+            }
+        }
     }
 }

@@ -86,7 +86,7 @@ pub struct ExperimentArgs {
 type Build = fn(&TrainConfig) -> Method;
 
 /// Every method by name, in table order.
-const METHODS: [(&str, Build); 9] = [
+const METHODS: [(&str, Build); 10] = [
     ("r4-pav", Method::r4_pav),
     ("r4-mini", Method::r4_mini),
     ("r4-sinkhorn", Method::r4_sinkhorn),
@@ -95,6 +95,7 @@ const METHODS: [(&str, Build); 9] = [
     ("r4-scaled", |b| Method::r4_scaled(b, 0.1)),
     ("rbrl", Method::rbrl),
     ("rbrl-fixed", Method::rbrl_fixed),
+    ("rbrl-net", Method::rbrl_net),
     ("bt", Method::bt),
 ];
 

@@ -17,10 +17,10 @@ pub fn run(path: &Path, json: bool) -> Result<()> {
         .collect();
     if json {
         let j = serde_json::json!({
-            "file": path, "bytes": bytes.len(), "format_version": r4_infer::FORMAT_VERSION,
+            "file": path, "bytes": bytes.len(), "format_version": r.format_version(),
             "obs_dim": s.obs_dim, "act_dim": s.act_dim, "uses_action": s.uses_action,
             "layers": widths, "parameters_per_member": shape.param_count(), "members": s.members,
-            "activation": s.activation, "gamma": s.gamma, "num_classes": s.num_classes,
+            "activation": s.activation, "output_activation": s.output_activation, "gamma": s.gamma, "num_classes": s.num_classes,
             "output_scale": s.output_scale, "output_shift": s.output_shift,
             "soft_rank": { "kind": s.soft_rank.kind, "eps": s.soft_rank.eps, "zscore": s.soft_rank.zscore },
             "train": { "steps": s.train.steps, "batch": s.train.batch, "lr": s.train.lr, "l2": s.train.l2, "seed": s.train.seed, "trajectories": s.train.trajectories },
@@ -31,7 +31,7 @@ pub fn run(path: &Path, json: bool) -> Result<()> {
     println!(
         "{}: r4 model, format version {}, {} bytes",
         path.display(),
-        r4_infer::FORMAT_VERSION,
+        r.format_version(),
         bytes.len()
     );
     println!(
@@ -44,9 +44,10 @@ pub fn run(path: &Path, json: bool) -> Result<()> {
         }
     );
     println!(
-        "  network     {} ({:?}), {} parameters per member",
+        "  network     {} ({}, {} output), {} parameters per member",
         widths.join("-"),
-        s.activation,
+        s.activation.name(),
+        s.output_activation.name(),
         shape.param_count()
     );
     println!("  ensemble    {} member(s)", s.members);

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
-use r4_infer::SoftRankKind;
+use r4_infer::{Activation, OutputActivation, SoftRankKind};
 use r4_train::train::{Loss, TrainConfig, default_eps, finish, report_json};
 
 use crate::common::{InputArgs, check_io, fmt_metrics, run_training, with_ext, write_text};
@@ -51,6 +51,22 @@ enum SoftRank {
     SinkhornZscore,
 }
 
+#[derive(Clone, Copy, ValueEnum, PartialEq, Eq, Debug)]
+enum ActivationArg {
+    /// max(x, 0).
+    Relu,
+    /// x above 0, 0.01 x below (White et al.'s RbRL network).
+    LeakyRelu,
+}
+
+#[derive(Clone, Copy, ValueEnum, PartialEq, Eq, Debug)]
+enum OutputArg {
+    /// The affine output.
+    Linear,
+    /// tanh of it (White et al.'s RbRL network).
+    Tanh,
+}
+
 #[derive(Args)]
 #[command(allow_negative_numbers = true)]
 pub struct TrainArgs {
@@ -84,6 +100,13 @@ pub struct TrainArgs {
     /// Linear reward (no hidden layer): the certificate's model class.
     #[arg(long, conflicts_with = "hidden")]
     linear: bool,
+    /// Activation of the hidden layers. White et al.'s RbRL network is
+    /// `--hidden 256,256,256 --activation leaky-relu --output-activation tanh --ensemble 3`.
+    #[arg(long, value_enum, default_value_t = ActivationArg::Relu)]
+    activation: ActivationArg,
+    /// Activation of the output, before the output scale.
+    #[arg(long, value_enum, default_value_t = OutputArg::Linear)]
+    output_activation: OutputArg,
     /// L2 penalty λ on all parameters.
     #[arg(long, default_value_t = 0.0)]
     l2: f32,
@@ -157,6 +180,14 @@ fn config(a: &TrainArgs) -> TrainConfig {
             Vec::new()
         } else {
             a.hidden.clone()
+        },
+        activation: match a.activation {
+            ActivationArg::Relu => Activation::Relu,
+            ActivationArg::LeakyRelu => Activation::LeakyRelu,
+        },
+        output_activation: match a.output_activation {
+            OutputArg::Linear => OutputActivation::Linear,
+            OutputArg::Tanh => OutputActivation::Tanh,
         },
         l2: a.l2,
         soft_rank,
