@@ -49,13 +49,6 @@ fn compile(out: &Path, compiler: &str, std: &str, src: &str, shared: bool) {
 
 #[test]
 fn c_and_cpp_rewards_equal_the_rust_ones_bit_for_bit() {
-    let tmp = tempfile::Builder::new()
-        .prefix("r4-e2e-")
-        .tempdir()
-        .unwrap();
-    let dir = tmp.path();
-    // 1. train and export
-    let (ds, _) = arm::generate(48, 4, 5);
     let cfg = TrainConfig {
         steps: 40,
         batch: 8,
@@ -65,7 +58,34 @@ fn c_and_cpp_rewards_equal_the_rust_ones_bit_for_bit() {
         threads: 2,
         ..TrainConfig::default()
     };
-    let trained = train(&cfg, &ds, None, &|_, _, _| {}).unwrap();
+    check_c_and_cpp(&cfg);
+}
+
+#[test]
+fn c_and_cpp_rewards_equal_the_rust_ones_with_leaky_relu_and_tanh() {
+    // White et al.'s activations: a format version 2 file.
+    let cfg = TrainConfig {
+        steps: 40,
+        batch: 8,
+        hidden: vec![16, 16],
+        activation: r4_infer::Activation::LeakyRelu,
+        output_activation: r4_infer::OutputActivation::Tanh,
+        ensemble: 3,
+        threads: 2,
+        ..TrainConfig::default()
+    };
+    check_c_and_cpp(&cfg);
+}
+
+fn check_c_and_cpp(cfg: &TrainConfig) {
+    let tmp = tempfile::Builder::new()
+        .prefix("r4-e2e-")
+        .tempdir()
+        .unwrap();
+    let dir = tmp.path();
+    // 1. train and export
+    let (ds, _) = arm::generate(48, 4, 5);
+    let trained = train(cfg, &ds, None, &|_, _, _| {}).unwrap();
     let model_path = dir.join("model.r4");
     r4_infer::save(&model_path, &trained.parts()).unwrap();
     // 2. the no_std path: decode into caller storage

@@ -14,14 +14,30 @@ from conftest import ROOT, run, synthetic
 
 @pytest.fixture(scope="module")
 def models(tmp_path_factory, arm_model, arm_npz):
-    """An ensemble with actions, and a single-member state-only model, each
+    """An ensemble with actions, a single-member state-only model, and an
+    ensemble with White et al.'s activations (leaky ReLU, tanh output), each
     with the steps of its training data."""
     tmp = tmp_path_factory.mktemp("export")
     obs, act, ratings, lengths, _ = synthetic(n=40, d=6, seed=11)
     ds = r4.Dataset(obs, act, ratings, lengths)
     so = tmp / "state_only.r4"
     r4.train(ds, steps=20, hidden=[12, 7], ensemble=1, state_only=True, progress=False).save(so)
-    return {"ensemble": (arm_model, steps(r4.Dataset.load(arm_npz))), "state_only": (so, steps(ds))}
+    leaky = tmp / "leaky_tanh.r4"
+    r4.train(
+        ds,
+        steps=20,
+        hidden=[12, 7],
+        ensemble=2,
+        loss="rbrl",
+        activation="leaky-relu",
+        output_activation="tanh",
+        progress=False,
+    ).save(leaky)
+    return {
+        "ensemble": (arm_model, steps(r4.Dataset.load(arm_npz))),
+        "state_only": (so, steps(ds)),
+        "leaky_tanh": (leaky, steps(ds)),
+    }
 
 
 def steps(ds):
@@ -31,7 +47,7 @@ def steps(ds):
     return a["obs"][mask], a["act"][mask]
 
 
-@pytest.mark.parametrize("which", ["ensemble", "state_only"])
+@pytest.mark.parametrize("which", ["ensemble", "state_only", "leaky_tanh"])
 def test_onnx_matches_onnx_runtime(models, which, r4_bin, tmp_path):
     ort = pytest.importorskip("onnxruntime")  # installed by python/requirements-test.txt
     path, (obs, act) = models[which]
@@ -55,8 +71,9 @@ def test_onnx_matches_onnx_runtime(models, which, r4_bin, tmp_path):
     assert abs(one[0] - want[0]) <= 1e-6 * max(1.0, abs(want[0]))
 
 
-def test_npz_weights_rebuild_the_model(models, r4_bin, tmp_path):
-    path, (obs, act) = models["ensemble"]
+@pytest.mark.parametrize("which", ["ensemble", "leaky_tanh"])
+def test_npz_weights_rebuild_the_model(models, which, r4_bin, tmp_path):
+    path, (obs, act) = models[which]
     obs, act = obs[:300], act[:300]
     out = tmp_path / "w.npz"
     run([r4_bin, "export", "--model", path, "--format", "npz", "--out", out])
@@ -71,7 +88,9 @@ def test_npz_weights_rebuild_the_model(models, r4_bin, tmp_path):
         for l in range(layers):
             h = h @ w[f"m{k}_w{l}"] + w[f"m{k}_b{l}"]
             if l + 1 < layers:
-                h = np.maximum(h, 0)
+                h = np.maximum(h, 0) + w["negative_slope"] * np.minimum(h, 0)
+        if w["tanh_output"] == 1:
+            h = np.tanh(h)
         total = total + w["output_scale"] * h[:, 0]
     rebuilt = total / members + w["output_shift"]
     np.testing.assert_allclose(rebuilt, model.reward(obs, act), rtol=1e-5, atol=1e-5)

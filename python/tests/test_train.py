@@ -30,6 +30,10 @@ SETTINGS = [
     ({"steps": 25, "hidden": [8], "loss": "rbrl", "ensemble": 2, "gamma": 0.99, "bootstrap": True},
      ["--steps", "25", "--hidden", "8", "--loss", "rbrl", "--ensemble", "2", "--gamma", "0.99",
       "--bootstrap"]),
+    ({"steps": 20, "hidden": [8, 8], "loss": "rbrl", "activation": "leaky-relu",
+      "output_activation": "tanh", "ensemble": 3},
+     ["--steps", "20", "--hidden", "8,8", "--loss", "rbrl", "--activation", "leaky-relu",
+      "--output-activation", "tanh", "--ensemble", "3"]),
 ]
 
 
@@ -53,7 +57,11 @@ def test_same_model_as_r4_train(opts, flags, arm_npz, r4_bin, tmp_path):
     assert cfg["soft_rank"] == opts.get("soft_rank", "pav-l2")
     assert cfg["hidden"] == ([] if opts.get("linear") else opts.get("hidden", [100, 100]))
     inspect = json.loads(run([r4_bin, "inspect", out, "--json"]).stdout)
-    assert inspect["activation"] == "relu" and inspect["soft_rank"]["kind"] == cfg["soft_rank"]
+    assert inspect["activation"] == opts.get("activation", "relu")
+    assert inspect["output_activation"] == opts.get("output_activation", "linear")
+    assert inspect["format_version"] == (2 if "activation" in opts else 1)
+    assert trained.model.info["activation"] == inspect["activation"]
+    assert inspect["soft_rank"]["kind"] == cfg["soft_rank"]
 
 
 def test_arrays_and_file_train_alike(arm_npz):
