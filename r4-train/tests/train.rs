@@ -84,6 +84,10 @@ fn batched_step_gradient_matches_finite_differences() {
         let x = inputs(&ds, false, &mean, &inv);
         let shape = cfg.shape(7).unwrap();
         let sampler = Sampler::new(&ds.ratings, 4, 1);
+        // Seed 3's batch sits exactly on a kink of the leaky-ReLU network's
+        // loss (there the backward difference matches the gradient to 1e-4,
+        // the forward one does not at any step size), so those cases draw
+        // another batch.
         let mut rng = ChaCha8Rng::seed_from_u64(if leaky_tanh { 4 } else { 3 });
         let mut picks = Vec::new();
         if loss == Loss::RbrlFixed {
