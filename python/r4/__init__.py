@@ -73,14 +73,16 @@ def train(
 
     Every ``r4 train`` option is a keyword with the same default: ``loss``
     ("rmse", "rmse-logistic", "rmse-scaled", "rbrl", "rbrl-fixed" or "bt"),
-    ``steps`` (1500), ``batch`` (64), ``lr`` (3e-4), ``hidden`` ([100, 100]),
+    ``steps`` (1500), ``batch`` (64), ``lr`` (3e-4), ``lr_decay`` (False: a
+    constant rate; True: a half cosine to 0), ``hidden`` ([100, 100]),
     ``linear`` (False: ``hidden=[]``), ``activation`` ("relu" or
     "leaky-relu"), ``output_activation`` ("linear" or "tanh"; White et al.'s
     RbRL network is ``loss="rbrl", hidden=[256, 256, 256],
     activation="leaky-relu", output_activation="tanh", ensemble=3``),
     ``l2`` (0), ``soft_rank`` ("pav-l2", "pav-kl", "sinkhorn",
     "sinkhorn-zscore"), ``eps`` (1, 0.01 for "sinkhorn", 0.1 for
-    "sinkhorn-zscore"), ``zscore``, ``per_class`` (1), ``gamma`` (1),
+    "sinkhorn-zscore"), ``zscore``, ``per_class`` (1), ``within_class`` ("mid-rank" or
+    "predicted"), ``gamma`` (1),
     ``state_only``, ``normalize`` (True; ``--no-normalize`` is
     ``normalize=False``), ``ensemble`` (4), ``bootstrap``, ``seed`` (0),
     ``threads`` (0: all cores), ``val_frac`` (0), ``eval_every`` (100),

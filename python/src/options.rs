@@ -9,7 +9,7 @@ use pyo3::types::PyDict;
 
 use r4_infer::{Activation, OutputActivation, SoftRankKind};
 use r4_train::online::{OnlineConfig, QueryStrategy};
-use r4_train::train::{Loss, TrainConfig, default_eps};
+use r4_train::train::{Loss, TrainConfig, WithinClass, default_eps};
 
 use crate::errors::{Kind, err};
 
@@ -19,6 +19,7 @@ pub const TRAIN_KEYS: &[&str] = &[
     "steps",
     "batch",
     "lr",
+    "lr_decay",
     "hidden",
     "linear",
     "activation",
@@ -28,6 +29,7 @@ pub const TRAIN_KEYS: &[&str] = &[
     "eps",
     "zscore",
     "per_class",
+    "within_class",
     "gamma",
     "state_only",
     "normalize",
@@ -108,6 +110,7 @@ fn apply_train(
         "steps" => cfg.steps = get(key, "a positive integer", v)?,
         "batch" => cfg.batch = get(key, "a positive integer", v)?,
         "lr" => cfg.lr = get::<f64>(key, "a positive number", v)? as f32,
+        "lr_decay" => cfg.lr_decay = get(key, "True or False", v)?,
         "hidden" => {
             if v.is_instance_of::<pyo3::types::PyString>() {
                 return Err(bad(key, "a list of widths", v));
@@ -164,6 +167,14 @@ fn apply_train(
         }
         "zscore" => cfg.zscore = get(key, "True or False", v)?,
         "per_class" => cfg.per_class = get(key, "a positive integer", v)?,
+        "within_class" => {
+            let s: String = get(key, "\"mid-rank\" or \"predicted\"", v)?;
+            cfg.within_class = match s.replace('_', "-").as_str() {
+                "mid-rank" => WithinClass::MidRank,
+                "predicted" => WithinClass::Predicted,
+                _ => return Err(bad(key, "\"mid-rank\" or \"predicted\"", v)),
+            }
+        }
         "gamma" => cfg.gamma = get(key, "a number in (0, 1]", v)?,
         "state_only" => cfg.state_only = get(key, "True or False", v)?,
         "normalize" => cfg.normalize = get(key, "True or False", v)?,

@@ -34,6 +34,10 @@ SETTINGS = [
       "output_activation": "tanh", "ensemble": 3},
      ["--steps", "20", "--hidden", "8,8", "--loss", "rbrl", "--activation", "leaky-relu",
       "--output-activation", "tanh", "--ensemble", "3"]),
+    ({"steps": 20, "hidden": [8], "per_class": 3, "within_class": "predicted", "lr_decay": True,
+      "ensemble": 1},
+     ["--steps", "20", "--hidden", "8", "--per-class", "3", "--within-class", "predicted",
+      "--lr-decay", "--ensemble", "1"]),
 ]
 
 

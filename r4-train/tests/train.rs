@@ -351,3 +351,62 @@ fn held_out_split_keeps_the_best_checkpoint_and_stops_early() {
     let last = evals.last().unwrap().step;
     assert!(last <= best + 3 * 10, "stopped at {last}, best {best}");
 }
+
+#[test]
+fn predicted_order_targets_cost_only_cross_class_misorders_and_have_the_gradient() {
+    use r4_train::train::WithinClass;
+    let ds = synthetic(24, 4, 1, true);
+    let (mean, inv) = normalization(&ds, false);
+    let x = inputs(&ds, false, &mean, &inv);
+    let base = TrainConfig {
+        eps: 3.0,
+        hidden: vec![6, 5],
+        per_class: 2,
+        ..TrainConfig::default()
+    };
+    let predicted = TrainConfig {
+        within_class: WithinClass::Predicted,
+        ..base.clone()
+    };
+    let shape = base.shape(7).unwrap();
+    let sampler = Sampler::new(&ds.ratings, 4, 2);
+    let mut rng = ChaCha8Rng::seed_from_u64(8);
+    let mut picks = Vec::new();
+    sampler.sample(&mut rng, 5, &mut picks);
+    let params = r4_train::train::net::init_params(&shape, &mut rng);
+    let mut mid = StepEngine::new(shape, &ds, &x, &base, sampler.targets(), 1).unwrap();
+    let mut pred = StepEngine::new(shape, &ds, &x, &predicted, sampler.targets(), 2).unwrap();
+    let (l_mid, _) = mid.loss_grad(&params, &picks);
+    let (l_pred, g) = pred.loss_grad(&params, &picks);
+    let grad = g.to_vec();
+    assert!(l_pred.is_finite() && l_pred != l_mid, "{l_pred} vs {l_mid}");
+    // The targets are piecewise constant in the parameters (detached): the
+    // gradient is the loss's derivative away from within-class ties.
+    for _ in 0..3 {
+        let v: Vec<f32> = (0..params.len())
+            .map(|_| rng.random_range(-1.0f32..1.0))
+            .collect();
+        let h = 3e-4f32;
+        let at =
+            |s: f32| -> Vec<f32> { params.iter().zip(&v).map(|(p, d)| p + s * h * d).collect() };
+        let fd = (pred.loss_grad(&at(1.0), &picks).0 - pred.loss_grad(&at(-1.0), &picks).0)
+            / (2.0 * h as f64);
+        let an: f64 = grad
+            .iter()
+            .zip(&v)
+            .map(|(a, b)| (*a as f64) * (*b as f64))
+            .sum();
+        assert!((fd - an).abs() <= 2e-2 * an.abs().max(1e-2), "{fd} vs {an}");
+    }
+    // Refused where it means nothing.
+    let bad = TrainConfig {
+        per_class: 1,
+        ..predicted.clone()
+    };
+    assert_eq!(bad.validate().unwrap_err().field(), "within_class");
+    let bad = TrainConfig {
+        loss: Loss::BradleyTerry,
+        ..predicted
+    };
+    assert_eq!(bad.validate().unwrap_err().field(), "within_class");
+}

@@ -5,8 +5,9 @@ use std::path::{Path, PathBuf};
 use r4_infer::SoftRankKind;
 
 use super::ExperimentError;
+use super::runs::VALIDATION_FRAC;
 use crate::data::Dataset;
-use crate::train::{Loss, SINKHORN_EPS, TrainConfig};
+use crate::train::{Loss, SINKHORN_EPS, TrainConfig, WithinClass};
 
 /// A train/test pair.
 #[derive(Debug, Clone)]
@@ -166,6 +167,45 @@ impl Method {
             cfg: TrainConfig {
                 loss: Loss::RmseLogistic,
                 soft_rank: SoftRankKind::PavL2,
+                ..base.clone()
+            },
+            eps_grid: Vec::new(),
+        }
+    }
+
+    /// R4 (PAV) on bigger groups whose within-class targets follow the
+    /// current predicted order ([`WithinClass::Predicted`]): 4 trajectories
+    /// per class and a quarter of `base`'s groups, so a step sees as many
+    /// trajectories as `base`'s.
+    pub fn r4_predicted(base: &TrainConfig) -> Self {
+        Self {
+            name: "r4-predicted".into(),
+            cfg: TrainConfig {
+                loss: Loss::Rmse,
+                soft_rank: SoftRankKind::PavL2,
+                per_class: 4 * base.per_class.max(1),
+                batch: (base.batch / 4).max(1),
+                within_class: WithinClass::Predicted,
+                ..base.clone()
+            },
+            eps_grid: Vec::new(),
+        }
+    }
+
+    /// R4 (PAV) trained twice as long with the learning rate decayed to 0 on
+    /// a half cosine, keeping the checkpoint with the best pairwise accuracy
+    /// on a class-stratified 20% of the training set (evaluated every 100
+    /// steps).
+    pub fn r4_decay(base: &TrainConfig) -> Self {
+        Self {
+            name: "r4-decay".into(),
+            cfg: TrainConfig {
+                loss: Loss::Rmse,
+                soft_rank: SoftRankKind::PavL2,
+                steps: 2 * base.steps,
+                lr_decay: true,
+                val_frac: VALIDATION_FRAC,
+                eval_every: 100,
                 ..base.clone()
             },
             eps_grid: Vec::new(),

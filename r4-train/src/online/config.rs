@@ -53,6 +53,13 @@ impl OnlineConfig {
     /// not used).
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.train.validate()?;
+        if self.train.lr_decay {
+            // The online learner trains in increments with no last step.
+            return Err(ConfigError::Requires {
+                field: "lr_decay",
+                needs: "a fixed number of steps (batch training, not the online learner)",
+            });
+        }
         check(
             self.segment_len >= 1,
             "segment_len",

@@ -75,6 +75,9 @@ pub struct TrainConfig {
     pub batch: usize,
     /// Adam learning rate.
     pub lr: f32,
+    /// Decay the learning rate from `lr` to 0 over `steps` on a half cosine
+    /// (off: constant).
+    pub lr_decay: bool,
     /// Hidden widths (empty: linear reward).
     pub hidden: Vec<usize>,
     /// Activation after each hidden layer (ReLU; leaky ReLU is White et al.'s
@@ -90,8 +93,12 @@ pub struct TrainConfig {
     pub eps: f64,
     /// Z-score each group's returns before ranking.
     pub zscore: bool,
-    /// Trajectories per class in a group (targets are mid-ranks).
+    /// Trajectories per class in a group.
     pub per_class: usize,
+    /// The target ranks of a class's trajectories within a group (with
+    /// `per_class > 1`): the class's mid-rank for all of them, or its ranks
+    /// in the order the network currently predicts.
+    pub within_class: WithinClass,
     /// Discount of predicted returns.
     pub gamma: f64,
     /// Use only the state as input.
@@ -124,6 +131,7 @@ impl Default for TrainConfig {
             steps: 1500,
             batch: 64,
             lr: 3e-4,
+            lr_decay: false,
             hidden: vec![100, 100],
             activation: Activation::Relu,
             output_activation: OutputActivation::Linear,
@@ -132,6 +140,7 @@ impl Default for TrainConfig {
             eps: 1.0,
             zscore: false,
             per_class: 1,
+            within_class: WithinClass::MidRank,
             gamma: 1.0,
             state_only: false,
             normalize: true,
@@ -179,6 +188,20 @@ pub enum Loss {
     /// zero) by growing its output scale.
     #[serde(rename = "rmse-scaled")]
     RmseScaled,
+}
+
+/// The target ranks of a class's trajectories within a group.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum WithinClass {
+    /// Every trajectory of class `k` gets the class's mid-rank
+    /// `k m + (m - 1) / 2` (the R4 paper's targets).
+    MidRank,
+    /// The class's ranks `k m, .., k m + m - 1` in the order of the current
+    /// predicted returns (detached): only misorders across classes cost, so
+    /// larger groups add cross-class pairs without asking for ties inside a
+    /// class.
+    Predicted,
 }
 
 /// A setting that is out of range or contradicts another. Messages name the
@@ -393,6 +416,23 @@ impl TrainConfig {
                 return Err(ConfigError::Requires {
                     field: "patience",
                     needs: "a validation split (`val_frac` > 0)",
+                });
+            }
+        }
+        if self.within_class == WithinClass::Predicted {
+            if self.per_class < 2 {
+                return Err(ConfigError::Requires {
+                    field: "within_class",
+                    needs: "more than one trajectory per class in a group (`per_class` > 1)",
+                });
+            }
+            if !matches!(
+                self.loss,
+                Loss::Rmse | Loss::RmseLogistic | Loss::RmseScaled
+            ) {
+                return Err(ConfigError::Requires {
+                    field: "within_class",
+                    needs: "an R4 loss (rmse, rmse-logistic or rmse-scaled)",
                 });
             }
         }

@@ -13,7 +13,7 @@ use r4_core::loss::{rmse, rmse_scratch_len};
 use r4_core::softrank::{Pav, Regularization, Sinkhorn, SinkhornConfig, SoftRanker};
 use r4_infer::SoftRankKind;
 
-use super::config::{Loss, MAX_GROUP, TrainConfig};
+use super::config::{Loss, MAX_GROUP, TrainConfig, WithinClass};
 use super::error::TrainError;
 use super::net::{self, Tape};
 use crate::data::Dataset;
@@ -75,6 +75,12 @@ pub struct StepEngine<'a> {
     zscore: bool,
     group: usize,
     targets: Vec<f64>,
+    /// Trajectories per class in a group and, with predicted-order targets,
+    /// each group's own targets and an index buffer for sorting.
+    per_class: usize,
+    within: WithinClass,
+    group_targets: Vec<f64>,
+    order: Vec<usize>,
     ranker: Ranker,
     scratch: Vec<f64>,
     gbuf: Vec<f64>,
@@ -118,7 +124,11 @@ impl<'a> StepEngine<'a> {
             gamma: cfg.gamma,
             zscore: cfg.zscore,
             group: n,
+            group_targets: targets.clone(),
             targets,
+            per_class: cfg.per_class.max(1),
+            within: cfg.within_class,
+            order: Vec::with_capacity(cfg.per_class),
             ranker: Ranker::new(cfg.soft_rank, cfg.eps, n)?,
             scratch: vec![0.0; rmse_scratch_len(n)],
             gbuf: vec![0.0; n],
@@ -275,9 +285,20 @@ impl<'a> StepEngine<'a> {
             loss += if self.loss == Loss::BradleyTerry {
                 crate::losses::bradley_terry(&self.xr, &cls, &mut self.gbuf)
             } else {
+                let targets = if self.within == WithinClass::Predicted && self.per_class > 1 {
+                    predicted_targets(
+                        &self.xr,
+                        self.per_class,
+                        &mut self.order,
+                        &mut self.group_targets,
+                    );
+                    &self.group_targets
+                } else {
+                    &self.targets
+                };
                 let mut l = self.ranker.rmse(
                     &self.xr,
-                    &self.targets,
+                    targets,
                     self.zscore,
                     &mut self.scratch,
                     &mut self.gbuf,
@@ -295,6 +316,20 @@ impl<'a> StepEngine<'a> {
             }
         }
         (loss / groups.max(1) as f64, d_ret)
+    }
+}
+
+/// Targets of one group whose positions hold `m` trajectories per class in
+/// class order: class `k`'s ranks `k m .. k m + m - 1`, given in the order of
+/// the returns `x` (ties by position).
+fn predicted_targets(x: &[f64], m: usize, order: &mut Vec<usize>, out: &mut [f64]) {
+    for (k, block) in x.chunks(m).enumerate() {
+        order.clear();
+        order.extend(0..block.len());
+        order.sort_by(|&a, &b| block[a].total_cmp(&block[b]).then(a.cmp(&b)));
+        for (rank, &i) in order.iter().enumerate() {
+            out[k * m + i] = (k * m + rank) as f64;
+        }
     }
 }
 
@@ -336,4 +371,39 @@ fn chunk_cuts(seg: &[usize], threads: usize) -> Vec<(usize, usize)> {
         start = end;
     }
     cuts
+}
+
+#[cfg(test)]
+mod tests {
+    use super::predicted_targets;
+
+    #[test]
+    fn predicted_targets_rank_each_class_block_by_its_returns() {
+        // Two classes of three: class 0's returns 5, 1, 3 get ranks 2, 0, 1;
+        // class 1's 9, 9, 4 get 4, 5, 3 (ties by position).
+        let x = [5.0, 1.0, 3.0, 9.0, 9.0, 4.0];
+        let mut out = [0.0; 6];
+        predicted_targets(&x, 3, &mut Vec::new(), &mut out);
+        assert_eq!(out, [2.0, 0.0, 1.0, 4.0, 5.0, 3.0]);
+        // The mean target of each class is its mid-rank, as the sampler's.
+        assert_eq!(out[..3].iter().sum::<f64>() / 3.0, 1.0);
+        assert_eq!(out[3..].iter().sum::<f64>() / 3.0, 4.0);
+    }
+
+    #[test]
+    fn a_group_ordered_across_classes_costs_nothing_with_predicted_targets() {
+        use r4_core::softrank::{Pav, Regularization};
+        // Classes in order, far apart, shuffled inside each class: mid-ranks
+        // still ask for ties inside a class, the predicted order does not.
+        let x = [3.0, 1.0, 2.0, 13.0, 11.0, 12.0];
+        let mid = [1.0, 1.0, 1.0, 4.0, 4.0, 4.0];
+        let mut pred = [0.0; 6];
+        predicted_targets(&x, 3, &mut Vec::new(), &mut pred);
+        let mut pav = Pav::<8>::new(1e-3, Regularization::L2).unwrap();
+        let mut scratch = vec![0.0; super::rmse_scratch_len(6)];
+        let mut g = [0.0; 6];
+        let l_pred = super::rmse(&mut pav, &x, &pred, false, &mut scratch, &mut g).unwrap();
+        let l_mid = super::rmse(&mut pav, &x, &mid, false, &mut scratch, &mut g).unwrap();
+        assert!(l_pred < 1e-12 && l_mid > 0.5, "{l_pred} vs {l_mid}");
+    }
 }

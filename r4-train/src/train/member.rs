@@ -115,6 +115,9 @@ pub(crate) fn train_member(
         if sh.stop.load(std::sync::atomic::Ordering::Relaxed) {
             return Err(TrainError::Cancelled { member, step });
         }
+        if cfg.lr_decay {
+            state.adam.lr = decayed_lr(cfg.lr, step, cfg.steps);
+        }
         let loss = state.step(
             cfg,
             &sampler,
@@ -201,6 +204,16 @@ fn progress_message(loss: f64, val: Option<Metrics>, test: Option<Metrics>) -> S
     msg
 }
 
+/// The learning rate of step `step` (1-based) of `steps` on a half cosine
+/// from `lr` (step 1) towards 0 (after the last step).
+///
+/// The schedule is computed in f64 and rounded once, so every platform takes
+/// the same steps.
+fn decayed_lr(lr: f32, step: usize, steps: usize) -> f32 {
+    let t = (step - 1) as f64 / steps.max(1) as f64;
+    (lr as f64 * 0.5 * (1.0 + (std::f64::consts::PI * t).cos())) as f32
+}
+
 /// One step's trajectory picks (positions in the sampler's ratings): class-
 /// stratified groups, or for RbRL the same number drawn uniformly.
 fn sample_picks(
@@ -217,5 +230,20 @@ fn sample_picks(
         }
     } else {
         sampler.sample(rng, cfg.batch, picks);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::decayed_lr;
+
+    #[test]
+    fn the_cosine_schedule_starts_at_lr_and_falls_to_near_zero() {
+        assert_eq!(decayed_lr(3e-4, 1, 100), 3e-4);
+        assert!((decayed_lr(3e-4, 51, 100) - 1.5e-4).abs() < 1e-9);
+        let last = decayed_lr(3e-4, 100, 100);
+        assert!(last > 0.0 && last < 1e-6, "{last}");
+        let lrs: Vec<f32> = (1..=100).map(|s| decayed_lr(1.0, s, 100)).collect();
+        assert!(lrs.windows(2).all(|w| w[1] < w[0]));
     }
 }

@@ -39,7 +39,7 @@ mod split;
 pub(crate) use config::check;
 pub use config::{
     ConfigError, Loss, MAX_GROUP, MAX_THREADS, SINKHORN_EPS, SINKHORN_ZSCORE_EPS, TrainConfig,
-    default_eps, member_seed,
+    WithinClass, default_eps, member_seed,
 };
 pub use engine::StepEngine;
 pub use ensemble::{train, train_with_stop};

@@ -86,13 +86,15 @@ pub struct ExperimentArgs {
 type Build = fn(&TrainConfig) -> Method;
 
 /// Every method by name, in table order.
-const METHODS: [(&str, Build); 10] = [
+const METHODS: [(&str, Build); 12] = [
     ("r4-pav", Method::r4_pav),
     ("r4-mini", Method::r4_mini),
     ("r4-sinkhorn", Method::r4_sinkhorn),
     ("r4-ot", |b| Method::r4_ot(b, SINKHORN_ZSCORE_EPS)),
     ("r4-logistic", Method::r4_logistic),
     ("r4-scaled", |b| Method::r4_scaled(b, 0.1)),
+    ("r4-predicted", Method::r4_predicted),
+    ("r4-decay", Method::r4_decay),
     ("rbrl", Method::rbrl),
     ("rbrl-fixed", Method::rbrl_fixed),
     ("rbrl-net", Method::rbrl_net),

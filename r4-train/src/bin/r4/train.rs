@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use r4_infer::{Activation, OutputActivation, SoftRankKind};
-use r4_train::train::{Loss, TrainConfig, default_eps, finish, report_json};
+use r4_train::train::{Loss, TrainConfig, WithinClass, default_eps, finish, report_json};
 
 use crate::common::{InputArgs, check_io, fmt_metrics, run_training, with_ext, write_text};
 
@@ -67,6 +67,14 @@ enum OutputArg {
     Tanh,
 }
 
+#[derive(Clone, Copy, ValueEnum, PartialEq, Eq, Debug)]
+enum WithinArg {
+    /// Every trajectory of a class gets the class's mid-rank (the paper's).
+    MidRank,
+    /// The class's ranks, in the order of the current predictions.
+    Predicted,
+}
+
 #[derive(Args)]
 #[command(allow_negative_numbers = true)]
 pub struct TrainArgs {
@@ -94,6 +102,9 @@ pub struct TrainArgs {
     /// Adam learning rate.
     #[arg(long, default_value_t = 3e-4)]
     lr: f32,
+    /// Decay the learning rate to 0 over the steps on a half cosine.
+    #[arg(long)]
+    lr_decay: bool,
     /// Hidden widths, comma separated.
     #[arg(long, value_delimiter = ',', default_value = "100,100")]
     hidden: Vec<usize>,
@@ -120,9 +131,13 @@ pub struct TrainArgs {
     /// Z-score each group's returns before ranking (scale-free loss).
     #[arg(long)]
     zscore: bool,
-    /// Trajectories per class in each group (targets are mid-ranks).
+    /// Trajectories per class in each group.
     #[arg(long, default_value_t = 1)]
     per_class: usize,
+    /// Target ranks within a class (with --per-class above 1): the class's
+    /// mid-rank for all, or its ranks in the currently predicted order.
+    #[arg(long, value_enum, default_value_t = WithinArg::MidRank)]
+    within_class: WithinArg,
     /// Discount of predicted returns.
     #[arg(long, default_value_t = 1.0)]
     gamma: f64,
@@ -176,6 +191,7 @@ fn config(a: &TrainArgs) -> TrainConfig {
         steps: a.steps,
         batch: a.batch,
         lr: a.lr,
+        lr_decay: a.lr_decay,
         hidden: if a.linear {
             Vec::new()
         } else {
@@ -194,6 +210,10 @@ fn config(a: &TrainArgs) -> TrainConfig {
         eps: a.eps.unwrap_or(default_eps(soft_rank)),
         zscore: a.zscore,
         per_class: a.per_class,
+        within_class: match a.within_class {
+            WithinArg::MidRank => WithinClass::MidRank,
+            WithinArg::Predicted => WithinClass::Predicted,
+        },
         gamma: a.gamma,
         state_only: a.state_only,
         normalize: !a.no_normalize,
