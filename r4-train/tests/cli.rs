@@ -112,6 +112,51 @@ fn gen_train_inspect_eval_relabel() {
         "--quiet",
     ]);
     assert!(!ok && err.contains("gamma"), "{err}");
+    // White et al.'s activations: a version 2 file that inspect, eval and
+    // relabel read like any other.
+    let (ok, out, err) = r4(&[
+        "train",
+        "--data",
+        &s("data.npz"),
+        "--out",
+        &s("leaky.r4"),
+        "--steps",
+        "10",
+        "--hidden",
+        "8",
+        "--activation",
+        "leaky-relu",
+        "--output-activation",
+        "tanh",
+        "--loss",
+        "rbrl",
+        "--ensemble",
+        "1",
+        "--quiet",
+    ]);
+    assert!(ok, "{out}{err}");
+    let (ok, out, _) = r4(&["inspect", &s("leaky.r4")]);
+    assert!(
+        ok && out.contains("format version 2") && out.contains("(leaky-relu, tanh output)"),
+        "{out}"
+    );
+    let (ok, out, err) = r4(&["eval", "--model", &s("leaky.r4"), "--data", &s("data.npz")]);
+    assert!(ok && out.contains("tau"), "{out}{err}");
+    // A setting that means nothing is refused by its flag's name.
+    let (ok, _, err) = r4(&[
+        "train",
+        "--data",
+        &s("data.npz"),
+        "--out",
+        &s("x.r4"),
+        "--within-class",
+        "predicted",
+        "--quiet",
+    ]);
+    assert!(
+        !ok && err.contains("--within-class") && err.contains("--per-class"),
+        "{err}"
+    );
 }
 
 #[test]
