@@ -45,7 +45,8 @@ impl HiddenAct {
     }
 
     /// Applies the activation to every value of `out` (one branch per call,
-    /// not per value, so the loop vectorises).
+    /// not per value, so the loop vectorises). `v < 0` is false for NaN, so
+    /// NaN propagates instead of being silently mapped to zero.
     #[inline(always)]
     pub(crate) fn apply_all(self, out: &mut [f32]) {
         match self {

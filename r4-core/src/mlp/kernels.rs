@@ -1,6 +1,6 @@
 //! The arithmetic of a forward pass, shared by every front end: the dense
-//! ReLU layer, the output dot product, input normalisation, and the one layer
-//! walk that strings them together.
+//! layer with its activation, the output dot product and activation, input
+//! normalisation, and the one layer walk that strings them together.
 
 use super::{HiddenAct, MlpShape, OutputAct};
 
