@@ -317,6 +317,27 @@ fn certify_text_json_and_model_membership() {
     assert!(ok, "{err}");
     let (ok, _, err) = r4(&["certify", &s("arm.npz"), "--model", &s("mlp.r4")]);
     assert!(!ok && err.contains("hidden layer"), "{err}");
+    // So is a linear model whose output passes through tanh.
+    let (ok, _, err) = r4(&[
+        "train",
+        "--data",
+        &s("arm.npz"),
+        "--out",
+        &s("tanh.r4"),
+        "--steps",
+        "2",
+        "--batch",
+        "8",
+        "--linear",
+        "--output-activation",
+        "tanh",
+        "--ensemble",
+        "1",
+        "--quiet",
+    ]);
+    assert!(ok, "{err}");
+    let (ok, _, err) = r4(&["certify", &s("arm.npz"), "--model", &s("tanh.r4")]);
+    assert!(!ok && err.contains("tanh"), "{err}");
     // Bad input: one class, bad gamma.
     let one = d.join("one.csv");
     std::fs::write(&one, "trajectory,rating,obs_0\na,0,0.5\nb,0,0.7\n").unwrap();

@@ -109,7 +109,8 @@ pub fn membership(
 /// features have a constant, the bias folded with the normalisation and the
 /// output shift.
 ///
-/// Errors when the model has hidden layers, its input sizes differ from the
+/// Errors when the model has hidden layers or a nonlinear output, its input
+/// sizes differ from the
 /// data's, the features drop actions the model uses, or the model's bias
 /// would make returns depend on trajectory length while the features have no
 /// constant.
@@ -127,6 +128,12 @@ pub fn linear_model_weights(
         return Err(CertifyError::Model(format!(
             "the model has {} hidden layer(s); the certificate reasons about linear rewards (train with --linear)",
             spec.depth
+        )));
+    }
+    if spec.output_activation != r4_infer::OutputActivation::Linear {
+        return Err(CertifyError::Model(format!(
+            "the model's output passes through {}; the certificate reasons about linear rewards (train without --output-activation)",
+            spec.output_activation.name()
         )));
     }
     if model.obs_dim() != obs_dim {
