@@ -431,12 +431,19 @@ fn baseline_losses_and_experiment_command() {
         "r4-mini",
         "r4-sinkhorn",
         "r4-ot",
+        "r4-predicted",
+        "r4-decay",
         "rbrl",
         "rbrl-fixed",
         "bt",
     ] {
         assert!(out.contains(m), "{m} missing: {out}");
     }
+    // Only named: White et al.'s own network (30 times the cost of a run).
+    assert!(!out.contains("rbrl-net"), "{out}");
+    // Each run was kept on disk as it finished; the complete CSV replaced it.
+    assert!(d.join("exp2").join("baselines.csv").exists());
+    assert!(!d.join("exp2").join("baselines.partial.csv").exists());
     // A chosen subset, one of them with ε tuned on a validation split.
     let (ok, out, err) = r4(&[
         "experiment",
@@ -450,16 +457,17 @@ fn baseline_losses_and_experiment_command() {
         "--seeds",
         "1",
         "--methods",
-        "r4-ot-tuned,bt",
+        "r4-ot-tuned,bt,rbrl-net",
         "--out",
         &s("exp4"),
         "--quiet",
     ]);
     assert!(ok, "{out}{err}");
     assert!(
-        out.contains("r4-ot-tuned") && out.contains("bt") && !out.contains("rbrl"),
+        out.contains("r4-ot-tuned") && out.contains("bt") && out.contains("rbrl-net"),
         "{out}"
     );
+    assert!(!out.contains("rbrl-fixed"), "{out}");
     let runs = std::fs::read_to_string(d.join("exp4").join("baselines.csv")).unwrap();
     let tuned = runs.lines().find(|l| l.contains("r4-ot-tuned")).unwrap();
     let eps: f64 = tuned.split(',').nth(6).unwrap().parse().unwrap();

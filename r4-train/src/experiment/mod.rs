@@ -36,7 +36,7 @@ mod perturb;
 mod runs;
 mod tasks;
 
-pub use output::{write_csv, write_summary_csv};
+pub use output::{CSV_HEADER, csv_line, write_csv, write_summary_csv};
 pub use perturb::{NoiseModel, add_noise, rerate, swap_noise};
 pub use runs::{
     Row, Summary, VALIDATION_FRAC, baselines, choose_eps, classes, noise, run_one, summarize,

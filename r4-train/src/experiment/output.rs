@@ -7,16 +7,31 @@ use super::{ExperimentError, Row, Summary};
 /// Writes the runs as CSV (`experiment,task,method,x,seed,tac,eps,seconds`;
 /// `eps` is empty unless it was chosen on a validation split).
 pub fn write_csv(path: &Path, rows: &[Row]) -> Result<(), ExperimentError> {
-    let mut s = String::from("experiment,task,method,x,seed,tac,eps,seconds\n");
+    let mut s = String::from(CSV_HEADER);
     for r in rows {
-        let eps = r.eps.map(|e| e.to_string()).unwrap_or_default();
-        s += &format!(
-            "{},{},{},{},{},{},{eps},{:.3}\n",
-            r.experiment, r.task, r.method, r.x, r.seed, r.tac, r.seconds
-        );
+        s += &csv_line(r);
     }
     r4_infer::write_atomic(path, |f| std::io::Write::write_all(f, s.as_bytes()))
         .map_err(|e| ExperimentError::io(path, e))
+}
+
+/// The header line of the runs CSV.
+pub const CSV_HEADER: &str = "experiment,task,method,x,seed,tac,eps,seconds\n";
+
+/// One run as a line of the runs CSV (after [`CSV_HEADER`]).
+///
+/// ```
+/// use r4_train::experiment::{Row, csv_line};
+/// let r = Row { experiment: "baselines".into(), task: "arm".into(), method: "bt".into(),
+///               x: 0.0, seed: 1, tac: 0.5, eps: None, seconds: 2.0 };
+/// assert_eq!(csv_line(&r), "baselines,arm,bt,0,1,0.5,,2.000\n");
+/// ```
+pub fn csv_line(r: &Row) -> String {
+    let eps = r.eps.map(|e| e.to_string()).unwrap_or_default();
+    format!(
+        "{},{},{},{},{},{},{eps},{:.3}\n",
+        r.experiment, r.task, r.method, r.x, r.seed, r.tac, r.seconds
+    )
 }
 
 /// Writes the summaries as CSV (`task,method,x,runs,mean,std,min,max`).

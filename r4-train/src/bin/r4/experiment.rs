@@ -1,5 +1,6 @@
 //! `r4 experiment`: the paper's claims, each in one command.
 
+use std::io::Write;
 use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
@@ -71,10 +72,12 @@ pub struct ExperimentArgs {
     #[arg(long, default_value_t = 0)]
     threads: usize,
     /// Methods to compare, by name, among r4-pav, r4-mini, r4-sinkhorn,
-    /// r4-ot, r4-logistic, r4-scaled, rbrl, rbrl-fixed, bt; an R4 method named with `-tuned`
+    /// r4-ot, r4-logistic, r4-scaled, r4-predicted, r4-decay, rbrl,
+    /// rbrl-fixed, rbrl-net, bt; an R4 method named with `-tuned`
     /// (`r4-ot-tuned`) chooses its ε per run on a validation split of the
     /// training data [default: r4-pav,rbrl for noise and classes, all
-    /// untuned for baselines].
+    /// untuned but rbrl-net for baselines (White et al.'s network costs about
+    /// 30 times a run of the others: name it to run it)].
     #[arg(long, value_delimiter = ',')]
     methods: Option<Vec<String>>,
     /// No per-run progress lines.
@@ -177,8 +180,29 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
     }
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("cannot create {}", a.out.display()))?;
+    let name = match a.which {
+        Which::Noise => "noise",
+        Which::Classes => "classes",
+        Which::Baselines => "baselines",
+    };
+    // Every finished run is appended (and flushed) here at once, so an
+    // interrupted experiment keeps what it has done; the complete CSV, in
+    // the order of the runs, replaces it at the end.
+    let partial_path = a.out.join(format!("{name}.partial.csv"));
+    let mut partial = std::fs::File::create(&partial_path)
+        .with_context(|| format!("cannot create {}", partial_path.display()))?;
+    partial.write_all(experiment::CSV_HEADER.as_bytes())?;
+    let partial = std::sync::Mutex::new(partial);
     let quiet = a.quiet;
-    let progress = move |done: usize, total: usize, r: &Row| {
+    let progress = |done: usize, total: usize, r: &Row| {
+        if let Ok(mut f) = partial.lock() {
+            let ok = f
+                .write_all(experiment::csv_line(r).as_bytes())
+                .and_then(|()| f.flush());
+            if let Err(e) = ok {
+                eprintln!("warning: cannot append to {}: {e}", partial_path.display());
+            }
+        }
         if !quiet {
             eprintln!(
                 "[{done}/{total}] {} {} x={} seed {}: TAC {:.4} ({:.1} s)",
@@ -186,7 +210,7 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
             );
         }
     };
-    let (name, x_desc, rows) = match a.which {
+    let (x_desc, rows) = match a.which {
         Which::Noise => {
             let etas = a.values.clone().unwrap_or(vec![0.0, 0.1, 0.3, 0.5, 0.8]);
             if etas.iter().any(|e| !(0.0..=1.0).contains(e)) {
@@ -199,7 +223,7 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
             };
             let rows =
                 experiment::noise(&tasks, &methods, model, &etas, &seeds, a.threads, &progress)?;
-            ("noise", Some("fraction of ratings moved (η)"), rows)
+            (Some("fraction of ratings moved (η)"), rows)
         }
         Which::Classes => {
             let ns: Vec<usize> = a
@@ -211,12 +235,14 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
                 .collect();
             let methods = pick(&base, a.methods.as_deref(), &["r4-pav", "rbrl"])?;
             let rows = experiment::classes(&tasks, &methods, &ns, &seeds, a.threads, &progress)?;
-            ("classes", Some("number of rating classes"), rows)
+            (Some("number of rating classes"), rows)
         }
         Which::Baselines => {
-            let methods = pick(&base, a.methods.as_deref(), &METHODS.map(|(m, _)| m))?;
+            let all = METHODS.map(|(m, _)| m);
+            let default: Vec<&str> = all.into_iter().filter(|&m| m != "rbrl-net").collect();
+            let methods = pick(&base, a.methods.as_deref(), &default)?;
             let rows = experiment::baselines(&tasks, &methods, &seeds, a.threads, &progress)?;
-            ("baselines", None, rows)
+            (None, rows)
         }
     };
     let sums = summarize(&rows);
@@ -224,6 +250,9 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
     let sum_csv = a.out.join(format!("{name}_summary.csv"));
     let svg = a.out.join(format!("{name}.svg"));
     write_csv(&csv, &rows)?;
+    drop(partial);
+    std::fs::remove_file(&partial_path)
+        .with_context(|| format!("cannot remove {}", partial_path.display()))?;
     write_summary_csv(&sum_csv, &sums)?;
     let title = match a.which {
         Which::Noise => "Label noise: test TAC against η",
