@@ -186,25 +186,27 @@ pub(crate) fn walk_rows<M: MulAdd, const R: usize, const C: usize>(
         fan_in = fan_out;
     }
     let h: &[f32] = if hidden.len() % 2 == 1 { a } else { b };
-    let wo = &params[offset..offset + fan_in];
-    let bo = params[offset + fan_in];
     for (r, o) in out.iter_mut().enumerate() {
-        *o = output_scale
-            * out_act.apply(dot_out_with::<M>(
-                &h[r * stride..r * stride + fan_in],
-                wo,
-                bo,
-            ));
+        *o = output::<M>(
+            &h[r * stride..r * stride + fan_in],
+            &params[offset..],
+            out_act,
+            output_scale,
+        );
     }
 }
 
-/// `b + w · x` with the documented eight-way partial sums.
+/// The output layer on the last hidden layer `h` (or the input of a linear
+/// model): `output_scale * τ(w · h + b)`, with `w` and `b` the first
+/// `h.len() + 1` values of `params`.
 #[inline(always)]
-pub(crate) fn dot_out(x: &[f32], w: &[f32], b: f32) -> f32 {
-    dot_out_with::<Exact>(x, w, b)
+fn output<M: MulAdd>(h: &[f32], params: &[f32], act: OutputAct, output_scale: f32) -> f32 {
+    let n = h.len();
+    output_scale * act.apply(dot_out_with::<M>(h, &params[..n], params[n]))
 }
 
-/// [`dot_out`] with the multiply-add `M`.
+/// `b + w · x` with the documented eight-way partial sums, with the
+/// multiply-add `M`.
 #[inline(always)]
 pub(crate) fn dot_out_with<M: MulAdd>(x: &[f32], w: &[f32], b: f32) -> f32 {
     let mut acc = [0.0f32; 8];
@@ -320,8 +322,7 @@ pub(crate) fn walk(
     };
     let (act, out_act) = (shape.hidden_act(), shape.output_act());
     if shape.depth() == 0 {
-        return output_scale
-            * out_act.apply(dot_out(&input[..n_in], &params[..n_in], params[n_in]));
+        return output::<Exact>(&input[..n_in], params, out_act, output_scale);
     }
     // The first layer apart: its fan-in is the input size, the others' the
     // hidden width (constant for fixed-size models).
@@ -355,12 +356,7 @@ pub(crate) fn walk(
     } else {
         &b[..fan_in]
     };
-    output_scale
-        * out_act.apply(dot_out(
-            h,
-            &params[offset..offset + fan_in],
-            params[offset + fan_in],
-        ))
+    output::<Exact>(h, &params[offset..], out_act, output_scale)
 }
 
 /// Calls `f` with two scratch buffers of at least `width` floats (at most
