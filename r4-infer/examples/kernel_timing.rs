@@ -2,7 +2,8 @@
 //! model: one million rows through `reward_batch`, and single `reward`
 //! calls, with GFLOP/s (2 × multiply-adds per row).
 //!
-//! `cargo run --release -p r4-infer --example kernel_timing [ROWS]`
+//! `cargo run --release -p r4-infer --example kernel_timing [ROWS]`; another
+//! model with `HIDDEN=64,64` (the hidden widths, comma-separated).
 
 use std::hint::black_box;
 use std::time::Instant;
@@ -15,7 +16,10 @@ fn main() {
         .nth(1)
         .and_then(|a| a.parse().ok())
         .unwrap_or(1_000_000);
-    let spec = ModelSpec::new(10, 2, true, &[100, 100]).unwrap();
+    let hidden: Vec<u32> = std::env::var("HIDDEN")
+        .map(|h| h.split(',').map(|w| w.parse().unwrap()).collect())
+        .unwrap_or(vec![100, 100]);
+    let spec = ModelSpec::new(10, 2, true, &hidden).unwrap();
     let d = spec.input_dim();
     let p = spec.params_per_member().unwrap();
     let mut s = 7u32;

@@ -2,7 +2,9 @@
 //! has them) gives the bits of r4-core's single-row reference walk
 //! (`MlpView::forward`), for every block remainder (1..=9 rows, blocks of 4)
 //! and for layer widths that are not multiples of any vector length, wide
-//! enough to take the 2-row and 1-row block paths, with ReLU and a linear
+//! enough to take the 2-row and 1-row block paths and every step of the
+//! block ladder (blocks of the build's width, 64, 32, 8, and the last
+//! outputs alone or riding with the last block), with ReLU and a linear
 //! output and with leaky ReLU and a tanh output.
 #![cfg(feature = "std")]
 
@@ -63,6 +65,7 @@ fn every_build_every_remainder_every_width_is_bit_identical() {
         (3, 1, &[], 2),
         (17, 4, &[257], 1),
         (9, 3, &[600, 33], 1),
+        (6, 1, &[67, 72], 1),
     ];
     let builds: Vec<Isa> = ALL.into_iter().filter(|i| i.available()).collect();
     eprintln!("builds on this CPU: {builds:?}");

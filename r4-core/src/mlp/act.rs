@@ -45,23 +45,21 @@ impl HiddenAct {
     }
 
     /// Applies the activation to every value of `out` (one branch per call,
-    /// not per value, so the loop vectorises). `v < 0` is false for NaN, so
-    /// NaN propagates instead of being silently mapped to zero.
+    /// not per value, and every value stored unconditionally as a select, so
+    /// the loop vectorises to a compare and a blend; a conditional store
+    /// is left scalar by the compiler in some builds). `v < 0` is false for
+    /// NaN, so NaN propagates instead of being silently mapped to zero.
     #[inline(always)]
     pub(crate) fn apply_all(self, out: &mut [f32]) {
         match self {
             Self::Relu => {
                 for v in out.iter_mut() {
-                    if *v < 0.0 {
-                        *v = 0.0;
-                    }
+                    *v = if *v < 0.0 { 0.0 } else { *v };
                 }
             }
             Self::LeakyRelu => {
                 for v in out.iter_mut() {
-                    if *v < 0.0 {
-                        *v *= LEAKY_SLOPE;
-                    }
+                    *v = if *v < 0.0 { *v * LEAKY_SLOPE } else { *v };
                 }
             }
         }

@@ -72,6 +72,14 @@ fn dense_block<const C: usize>(
 /// serves every row of the block, and each output is summed in the same
 /// order as [`dense`] (bias first, then `j` ascending), so the bits are those
 /// of `R` calls of [`dense`], for every `R` and block width `C`.
+///
+/// The outputs go in blocks of `C`, then of 64, 32 and 8 (where narrower
+/// than `C`), then the last `n_out mod 8`. A sum is a chain of `n_in`
+/// dependent additions, so a narrow block on its own waits out the adder's
+/// latency at every step; the ladder keeps the blocks wide, and for one row
+/// (where no other rows' chains fill the gaps) the last `n_out mod 8`
+/// outputs are computed as the last 8 outputs, in the same pass as the last
+/// block. Outputs computed twice get the same bits both times.
 #[inline(always)]
 pub(crate) fn dense_rows<M: MulAdd, const R: usize, const C: usize>(
     x: &[f32],
@@ -82,74 +90,139 @@ pub(crate) fn dense_rows<M: MulAdd, const R: usize, const C: usize>(
     stride: usize,
     act: HiddenAct,
 ) {
+    const { assert!(C > 0, "a block holds at least one output") };
     let n_out = b.len();
+    let wide = n_out / C * C;
+    let sixty_fours = if C > 64 { (n_out - wide) / 64 * 64 } else { 0 };
+    let thirty_twos = if C > 32 {
+        (n_out - wide - sixty_fours) / 32 * 32
+    } else {
+        0
+    };
+    let eights = if C > 8 {
+        (n_out - wide - sixty_fours - thirty_twos) / 8 * 8
+    } else {
+        0
+    };
+    let tail_at = wide + sixty_fours + thirty_twos + eights;
+    // One row with a tail and at least 8 outputs: the last block (there is
+    // one, since every width above is at most 8) takes the last 8 along.
+    let fuse = R == 1 && tail_at < n_out && n_out >= 8;
+    let fused = |c0: usize, width: usize| fuse && c0 + width == tail_at;
+    let args = (x, n_in, w, b, stride, act);
     let mut c0 = 0;
-    while c0 + C <= n_out {
-        rows_block::<M, R, C>(x, n_in, w, b, out, stride, c0, act);
+    while c0 < wide {
+        block::<M, R, C>(args, out, c0, fused(c0, C));
         c0 += C;
     }
+    if C > 64 {
+        while c0 < wide + sixty_fours {
+            block::<M, R, 64>(args, out, c0, fused(c0, 64));
+            c0 += 64;
+        }
+    }
+    if C > 32 {
+        while c0 < wide + sixty_fours + thirty_twos {
+            block::<M, R, 32>(args, out, c0, fused(c0, 32));
+            c0 += 32;
+        }
+    }
     if C > 8 {
-        while c0 + 8 <= n_out {
-            rows_block::<M, R, 8>(x, n_in, w, b, out, stride, c0, act);
+        while c0 < tail_at {
+            block::<M, R, 8>(args, out, c0, fused(c0, 8));
             c0 += 8;
         }
     }
-    // The last outputs in one block, so that their sums run side by side
-    // instead of one dependency chain after another.
-    match n_out - c0 {
-        0 => {}
-        1 => rows_block::<M, R, 1>(x, n_in, w, b, out, stride, c0, act),
-        2 => rows_block::<M, R, 2>(x, n_in, w, b, out, stride, c0, act),
-        3 => rows_block::<M, R, 3>(x, n_in, w, b, out, stride, c0, act),
-        4 => rows_block::<M, R, 4>(x, n_in, w, b, out, stride, c0, act),
-        5 => rows_block::<M, R, 5>(x, n_in, w, b, out, stride, c0, act),
-        6 => rows_block::<M, R, 6>(x, n_in, w, b, out, stride, c0, act),
-        7 => rows_block::<M, R, 7>(x, n_in, w, b, out, stride, c0, act),
-        _ => {
-            while c0 < n_out {
-                rows_block::<M, R, 1>(x, n_in, w, b, out, stride, c0, act);
-                c0 += 1;
-            }
+    if tail_at < n_out && !fuse {
+        macro_rules! tail {
+            ($t:literal) => {
+                rows_block::<M, R, 0, $t>(args, out, 0, tail_at)
+            };
+        }
+        match n_out - tail_at {
+            1 => tail!(1),
+            2 => tail!(2),
+            3 => tail!(3),
+            4 => tail!(4),
+            5 => tail!(5),
+            6 => tail!(6),
+            _ => tail!(7),
         }
     }
 }
 
+/// What every block of one layer shares: input rows, fan-in, weights,
+/// biases, row stride and activation.
+type LayerArgs<'a> = (&'a [f32], usize, &'a [f32], &'a [f32], usize, HiddenAct);
+
+/// The `C` outputs from `c0`, with the last 8 outputs in the same pass
+/// where `with_last_8`.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn rows_block<M: MulAdd, const R: usize, const C: usize>(
-    x: &[f32],
-    n_in: usize,
-    w: &[f32],
-    b: &[f32],
+fn block<M: MulAdd, const R: usize, const C: usize>(
+    args: LayerArgs<'_>,
     out: &mut [f32],
-    stride: usize,
     c0: usize,
-    act: HiddenAct,
+    with_last_8: bool,
+) {
+    if with_last_8 {
+        rows_block::<M, R, C, 8>(args, out, c0, args.3.len() - 8);
+    } else {
+        rows_block::<M, R, C, 0>(args, out, c0, 0);
+    }
+}
+
+/// The `C` outputs from `c0` and the `T` outputs from `t0` of `R` rows, in
+/// one pass over the inputs.
+#[inline(always)]
+fn rows_block<M: MulAdd, const R: usize, const C: usize, const T: usize>(
+    (x, n_in, w, b, stride, act): LayerArgs<'_>,
+    out: &mut [f32],
+    c0: usize,
+    t0: usize,
 ) {
     let n_out = b.len();
-    if R == 0 || c0 + C > n_out || x.len() < (R - 1) * stride + n_in {
+    if R == 0 || c0 + C > n_out || t0 + T > n_out || x.len() < (R - 1) * stride + n_in {
         return;
     }
     let xr: [&[f32]; R] = core::array::from_fn(|r| &x[r * stride..r * stride + n_in]);
     let mut acc = [[0.0f32; C]; R];
+    let mut tacc = [[0.0f32; T]; R];
     for a in acc.iter_mut() {
         a.copy_from_slice(&b[c0..c0 + C]);
+    }
+    for t in tacc.iter_mut() {
+        t.copy_from_slice(&b[t0..t0 + T]);
     }
     for j in 0..n_in {
         let row: &[f32; C] = match w[j * n_out + c0..j * n_out + c0 + C].try_into() {
             Ok(r) => r,
             Err(_) => return,
         };
+        let trow: &[f32; T] = if T == 0 {
+            &[0.0; T]
+        } else {
+            match w[j * n_out + t0..j * n_out + t0 + T].try_into() {
+                Ok(r) => r,
+                Err(_) => return,
+            }
+        };
         for r in 0..R {
             let xj = xr[r][j];
             for k in 0..C {
                 acc[r][k] = M::mul_add(acc[r][k], xj, row[k]);
+            }
+            for k in 0..T {
+                tacc[r][k] = M::mul_add(tacc[r][k], xj, trow[k]);
             }
         }
     }
     for (r, a) in acc.iter_mut().enumerate() {
         act.apply_all(a);
         out[r * stride + c0..r * stride + c0 + C].copy_from_slice(a);
+    }
+    for (r, t) in tacc.iter_mut().enumerate() {
+        act.apply_all(t);
+        out[r * stride + t0..r * stride + t0 + T].copy_from_slice(t);
     }
 }
 
