@@ -132,7 +132,7 @@ macro_rules! builds {
     };
 }
 
-builds!(reward_avx2, batch_avx2, "avx2", 96, 4, 8);
+builds!(reward_avx2, batch_avx2, "avx2", 96, 4, 16);
 builds!(reward_avx512, batch_avx512, "avx512f", 96, 4, 48);
 
 #[inline(never)]
