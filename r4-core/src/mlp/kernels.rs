@@ -105,8 +105,9 @@ pub(crate) fn dense_rows<M: MulAdd, const R: usize, const C: usize>(
         0
     };
     let tail_at = wide + sixty_fours + thirty_twos + eights;
-    // One row with a tail and at least 8 outputs: the last block (there is
-    // one, since every width above is at most 8) takes the last 8 along.
+    // One row with a tail and at least 8 outputs: the last block takes the
+    // last 8 outputs along (there is a block, since the ladder leaves fewer
+    // than 8 outputs over).
     let fuse = R == 1 && tail_at < n_out && n_out >= 8;
     let fused = |c0: usize, width: usize| fuse && c0 + width == tail_at;
     let args = (x, n_in, w, b, stride, act);
