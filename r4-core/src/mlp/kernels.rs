@@ -92,47 +92,39 @@ pub(crate) fn dense_rows<M: MulAdd, const R: usize, const C: usize>(
 ) {
     const { assert!(C > 0, "a block holds at least one output") };
     let n_out = b.len();
+    // What the blocks cover: every rung below C is a multiple of 8 (or C
+    // itself is at most 8), so fewer than 8 outputs are left over.
     let wide = n_out / C * C;
-    let sixty_fours = if C > 64 { (n_out - wide) / 64 * 64 } else { 0 };
-    let thirty_twos = if C > 32 {
-        (n_out - wide - sixty_fours) / 32 * 32
+    let tail_at = if C > 8 {
+        wide + (n_out - wide) / 8 * 8
     } else {
-        0
+        wide
     };
-    let eights = if C > 8 {
-        (n_out - wide - sixty_fours - thirty_twos) / 8 * 8
-    } else {
-        0
-    };
-    let tail_at = wide + sixty_fours + thirty_twos + eights;
     // One row with a tail and at least 8 outputs: the last block takes the
-    // last 8 outputs along (there is a block, since the ladder leaves fewer
-    // than 8 outputs over).
+    // last 8 outputs along (there is a block, since fewer than 8 are left
+    // over).
     let fuse = R == 1 && tail_at < n_out && n_out >= 8;
-    let fused = |c0: usize, width: usize| fuse && c0 + width == tail_at;
     let args = (x, n_in, w, b, stride, act);
     let mut c0 = 0;
-    while c0 < wide {
-        block::<M, R, C>(args, out, c0, fused(c0, C));
-        c0 += C;
+    // Blocks of `W` outputs from `c0` while they fit before `tail_at`.
+    macro_rules! rung {
+        ($w:tt) => {
+            let end = c0 + (tail_at - c0) / $w * $w;
+            while c0 < end {
+                block::<M, R, $w>(args, out, c0, fuse && c0 + $w == tail_at);
+                c0 += $w;
+            }
+        };
     }
+    rung!(C);
     if C > 64 {
-        while c0 < wide + sixty_fours {
-            block::<M, R, 64>(args, out, c0, fused(c0, 64));
-            c0 += 64;
-        }
+        rung!(64);
     }
     if C > 32 {
-        while c0 < wide + sixty_fours + thirty_twos {
-            block::<M, R, 32>(args, out, c0, fused(c0, 32));
-            c0 += 32;
-        }
+        rung!(32);
     }
     if C > 8 {
-        while c0 < tail_at {
-            block::<M, R, 8>(args, out, c0, fused(c0, 8));
-            c0 += 8;
-        }
+        rung!(8);
     }
     if tail_at < n_out && !fuse {
         macro_rules! tail {
