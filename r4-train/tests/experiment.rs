@@ -3,7 +3,7 @@
 #![cfg(feature = "plot")]
 
 use r4_train::experiment::{
-    self, Method, NoiseModel, Task, add_noise, rerate, summarize, swap_noise, write_csv,
+    self, Knob, Method, NoiseModel, Task, add_noise, rerate, summarize, swap_noise, write_csv,
     write_summary_csv,
 };
 use r4_train::plot::write_experiment_svg;
@@ -160,10 +160,57 @@ fn tiny_experiments_are_deterministic_and_write_files() {
     write_experiment_svg(&dir.join("n.svg"), "noise", Some("η"), &summarize(&noise)).unwrap();
     let csv = std::fs::read_to_string(dir.join("runs.csv")).unwrap();
     assert_eq!(csv.lines().count(), 9);
-    assert!(csv.starts_with("experiment,task,method,x,seed,tac,eps,seconds"));
+    assert!(csv.starts_with("experiment,task,method,x,seed,tac,eps,l2,seconds"));
     for f in ["b.svg", "n.svg"] {
         let svg = std::fs::read_to_string(dir.join(f)).unwrap();
         assert!(svg.starts_with("<svg") && svg.contains("test TAC"));
+    }
+}
+
+#[test]
+fn l2_tuned_methods_choose_lambda_on_the_training_data_only() {
+    let mut tasks = vec![Task::arm_sized(48, 30, 3)];
+    let base = tiny();
+    let grid = [0.0, 1e-2, 1.0];
+    let methods = [Method::r4_pav(&base).tuned_l2(&grid)];
+    assert_eq!(methods[0].name, "r4-pav-l2-tuned");
+    let quiet = |_: usize, _: usize, _: &experiment::Row| {};
+    let a = experiment::baselines(&tasks, &methods, &[0, 1], 2, &quiet).unwrap();
+    for r in &a {
+        assert_eq!(r.eps, None, "an L2-tuned run keeps its ε");
+        let l2 = r.l2.expect("a tuned run records its λ");
+        assert!(grid.contains(&l2));
+        let cfg = TrainConfig {
+            seed: r.seed,
+            threads: 1,
+            ..methods[0].cfg.clone()
+        };
+        let (want, _) = experiment::choose(&cfg, &tasks[0].train, Knob::L2, &grid).unwrap();
+        assert_eq!(l2, want);
+        // The run trained with the chosen λ: its TAC is that of a plain run
+        // at that λ.
+        let fixed = TrainConfig {
+            l2: l2 as f32,
+            ..cfg
+        };
+        let (tac, _) = experiment::run_one(&fixed, &tasks[0].train, &tasks[0].test).unwrap();
+        assert_eq!(r.tac, tac);
+    }
+    // A penalty that large ruins the fit, so the validation split must
+    // prefer something else.
+    let long = TrainConfig {
+        steps: 300,
+        seed: 0,
+        threads: 1,
+        ..methods[0].cfg.clone()
+    };
+    let (v, _) = experiment::choose(&long, &tasks[0].train, Knob::L2, &[1e3, 0.0]).unwrap();
+    assert_eq!(v, 0.0);
+    let truth = tasks[0].test.true_return.as_mut().unwrap();
+    truth.reverse();
+    let b = experiment::baselines(&tasks, &methods, &[0, 1], 1, &quiet).unwrap();
+    for (x, y) in a.iter().zip(&b) {
+        assert_eq!(x.l2, y.l2);
     }
 }
 

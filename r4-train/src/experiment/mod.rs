@@ -39,9 +39,10 @@ mod tasks;
 pub use output::{CSV_HEADER, csv_line, write_csv, write_summary_csv};
 pub use perturb::{NoiseModel, add_noise, rerate, swap_noise};
 pub use runs::{
-    Row, Summary, VALIDATION_FRAC, baselines, choose_eps, classes, noise, run_one, summarize,
+    Row, Summary, VALIDATION_FRAC, baselines, choose, choose_eps, classes, noise, run_one,
+    summarize,
 };
-pub use tasks::{Method, Task};
+pub use tasks::{Knob, Method, Task};
 
 /// Why an experiment could not run.
 #[derive(Debug, thiserror::Error)]

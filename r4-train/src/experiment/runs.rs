@@ -7,7 +7,7 @@ use std::time::Instant;
 use serde::Serialize;
 
 use super::perturb::{NoiseModel, rerate};
-use super::{ExperimentError, Method, Task};
+use super::{ExperimentError, Knob, Method, Task};
 use crate::data::Dataset;
 use crate::metrics::{kendall_tau_b, pairwise_accuracy};
 use crate::train::{TrainConfig, inputs, predict_returns, stratified_split, train};
@@ -28,8 +28,11 @@ pub struct Row {
     /// Test TAC.
     pub tac: f64,
     /// The soft-rank strength ε the run trained with, when it was chosen on
-    /// a validation split ([`Method::eps_grid`]); `None` when fixed.
+    /// a validation split ([`Method::tune`]); `None` when fixed.
     pub eps: Option<f64>,
+    /// The L2 penalty λ the run trained with, when it was chosen on a
+    /// validation split; `None` when fixed.
+    pub l2: Option<f64>,
     /// Training seconds.
     pub seconds: f64,
 }
@@ -113,11 +116,8 @@ pub fn run_one(
 /// Share of each class held out to choose ε on.
 pub const VALIDATION_FRAC: f64 = 0.2;
 
-/// Chooses ε from `grid` on a validation split of the *training* data: each
-/// candidate trains on a class-stratified 80% ([`VALIDATION_FRAC`] held out,
-/// split by `cfg.seed`), and the one with the highest pairwise accuracy of
-/// its predicted returns on the held-out ratings wins (the first of equals).
-/// The test set is never read. Returns (ε, its validation accuracy).
+/// Chooses ε from `grid` on a validation split of the training data:
+/// [`choose`] with [`Knob::Eps`].
 ///
 /// ```
 /// use r4_train::experiment::choose_eps;
@@ -133,21 +133,45 @@ pub fn choose_eps(
     train_ds: &Dataset,
     grid: &[f64],
 ) -> Result<(f64, f64), ExperimentError> {
+    choose(cfg, train_ds, Knob::Eps, grid)
+}
+
+/// Chooses the setting `knob` from `grid` on a validation split of the
+/// *training* data: each candidate trains on a class-stratified 80%
+/// ([`VALIDATION_FRAC`] held out, split by `cfg.seed`), and the one with the
+/// highest pairwise accuracy of its predicted returns on the held-out
+/// ratings wins (the first of equals). The test set is never read. Returns
+/// (the value, its validation accuracy).
+///
+/// ```
+/// use r4_train::experiment::{Knob, choose};
+/// use r4_train::train::TrainConfig;
+/// let (ds, _) = r4_train::sim::arm::generate(60, 3, 0);
+/// let cfg = TrainConfig { steps: 20, hidden: vec![8], ensemble: 1, ..TrainConfig::paper() };
+/// let (l2, acc) = choose(&cfg, &ds, Knob::L2, &[0.0, 1e-3]).unwrap();
+/// assert!(l2 == 0.0 || l2 == 1e-3);
+/// assert!((0.0..=1.0).contains(&acc));
+/// ```
+pub fn choose(
+    cfg: &TrainConfig,
+    train_ds: &Dataset,
+    knob: Knob,
+    grid: &[f64],
+) -> Result<(f64, f64), ExperimentError> {
     let (fit, val) = stratified_split(train_ds, VALIDATION_FRAC, cfg.seed);
     let fit_ds = train_ds.subset(&fit);
     let val_ds = train_ds.subset(&val);
     let mut best: Option<(f64, f64)> = None;
-    for &eps in grid {
+    for &v in grid {
         let c = TrainConfig {
-            eps,
             val_frac: 0.0,
-            ..cfg.clone()
+            ..knob.set(cfg, v)
         };
         let t = train(&c, &fit_ds, None, &|_, _, _| {})?;
         let pred = ensemble_returns(&t, &c, &val_ds);
         let acc = pairwise_accuracy(&pred, &val_ds.ratings).unwrap_or(0.0);
         if best.is_none_or(|(_, b)| acc > b) {
-            best = Some((eps, acc));
+            best = Some((v, acc));
         }
     }
     best.ok_or(ExperimentError::EmptyGrid)
@@ -216,14 +240,16 @@ fn run_jobs(
         };
         let ds = data(j)?;
         let start = Instant::now();
-        let eps = if m.eps_grid.is_empty() {
-            None
-        } else {
-            cfg.eps = choose_eps(&cfg, &ds, &m.eps_grid)?.0;
-            Some(cfg.eps)
+        let chosen = match &m.tune {
+            Some((knob, grid)) => {
+                let v = choose(&cfg, &ds, *knob, grid)?.0;
+                cfg = knob.set(&cfg, v);
+                Some((*knob, v))
+            }
+            None => None,
         };
         let (tac, train_seconds) = run_one(&cfg, &ds, &tasks[j.task].test)?;
-        let seconds = if eps.is_some() {
+        let seconds = if chosen.is_some() {
             start.elapsed().as_secs_f64()
         } else {
             train_seconds
@@ -235,7 +261,8 @@ fn run_jobs(
             x: j.x,
             seed: j.seed,
             tac,
-            eps,
+            eps: chosen.and_then(|(k, v)| (k == Knob::Eps).then_some(v)),
+            l2: chosen.and_then(|(k, v)| (k == Knob::L2).then_some(v)),
             seconds,
         };
         progress(done.fetch_add(1, Ordering::Relaxed) + 1, total, &row);

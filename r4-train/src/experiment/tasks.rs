@@ -78,10 +78,40 @@ pub struct Method {
     /// from one base has the base's ensemble size, so ensembles are compared
     /// with ensembles).
     pub cfg: TrainConfig,
-    /// When not empty, each run chooses its ε from these on a validation
-    /// split of its training data ([`super::choose_eps`]) instead of using
-    /// `cfg.eps`.
-    pub eps_grid: Vec<f64>,
+    /// When set, each run chooses this setting from these values on a
+    /// validation split of its training data ([`super::choose`]) instead of
+    /// using `cfg`'s.
+    pub tune: Option<(Knob, Vec<f64>)>,
+}
+
+/// A training setting that a tuned method chooses per run on a validation
+/// split of its training data.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Knob {
+    /// The soft-rank strength ε ([`TrainConfig::eps`]).
+    Eps,
+    /// The L2 penalty on the parameters ([`TrainConfig::l2`]: `2λp` added to
+    /// each gradient, PyTorch's `weight_decay` up to the factor 2).
+    L2,
+}
+
+impl Knob {
+    /// `cfg` with this setting at `value`.
+    ///
+    /// ```
+    /// use r4_train::experiment::Knob;
+    /// use r4_train::train::TrainConfig;
+    /// let c = Knob::L2.set(&TrainConfig::paper(), 1e-3);
+    /// assert_eq!(c.l2, 1e-3);
+    /// ```
+    pub fn set(self, cfg: &TrainConfig, value: f64) -> TrainConfig {
+        let mut c = cfg.clone();
+        match self {
+            Self::Eps => c.eps = value,
+            Self::L2 => c.l2 = value as f32,
+        }
+        c
+    }
 }
 
 impl Method {
@@ -95,7 +125,22 @@ impl Method {
     /// ```
     pub fn tuned(mut self, grid: &[f64]) -> Self {
         self.name += "-tuned";
-        self.eps_grid = grid.to_vec();
+        self.tune = Some((Knob::Eps, grid.to_vec()));
+        self
+    }
+
+    /// The same method with its L2 penalty λ chosen per run from `grid` on a
+    /// validation split of the training data; the name gains `-l2-tuned`.
+    ///
+    /// ```
+    /// use r4_train::experiment::{Knob, Method};
+    /// let m = Method::bt(&r4_train::train::TrainConfig::paper()).tuned_l2(&[0.0, 1e-3]);
+    /// assert_eq!(m.name, "bt-l2-tuned");
+    /// assert_eq!(m.tune, Some((Knob::L2, vec![0.0, 1e-3])));
+    /// ```
+    pub fn tuned_l2(mut self, grid: &[f64]) -> Self {
+        self.name += "-l2-tuned";
+        self.tune = Some((Knob::L2, grid.to_vec()));
         self
     }
 }
@@ -110,7 +155,7 @@ impl Method {
                 soft_rank: SoftRankKind::PavL2,
                 ..base.clone()
             },
-            eps_grid: Vec::new(),
+            tune: None,
         }
     }
 
@@ -125,7 +170,7 @@ impl Method {
                 hidden: vec![5],
                 ..base.clone()
             },
-            eps_grid: Vec::new(),
+            tune: None,
         }
     }
 
@@ -139,7 +184,7 @@ impl Method {
                 eps: SINKHORN_EPS,
                 ..base.clone()
             },
-            eps_grid: Vec::new(),
+            tune: None,
         }
     }
 
@@ -155,7 +200,7 @@ impl Method {
                 eps,
                 ..base.clone()
             },
-            eps_grid: Vec::new(),
+            tune: None,
         }
     }
 
@@ -169,7 +214,7 @@ impl Method {
                 soft_rank: SoftRankKind::PavL2,
                 ..base.clone()
             },
-            eps_grid: Vec::new(),
+            tune: None,
         }
     }
 
@@ -188,7 +233,7 @@ impl Method {
                 within_class: WithinClass::Predicted,
                 ..base.clone()
             },
-            eps_grid: Vec::new(),
+            tune: None,
         }
     }
 
@@ -208,7 +253,7 @@ impl Method {
                 eval_every: 100,
                 ..base.clone()
             },
-            eps_grid: Vec::new(),
+            tune: None,
         }
     }
 
@@ -223,7 +268,7 @@ impl Method {
                 eps,
                 ..base.clone()
             },
-            eps_grid: Vec::new(),
+            tune: None,
         }
     }
 
@@ -248,7 +293,7 @@ impl Method {
                 ensemble: own.ensemble,
                 ..base.clone()
             },
-            eps_grid: Vec::new(),
+            tune: None,
         }
     }
 
@@ -260,7 +305,7 @@ impl Method {
                 loss: Loss::Rbrl,
                 ..base.clone()
             },
-            eps_grid: Vec::new(),
+            tune: None,
         }
     }
 
@@ -272,7 +317,7 @@ impl Method {
                 loss: Loss::RbrlFixed,
                 ..base.clone()
             },
-            eps_grid: Vec::new(),
+            tune: None,
         }
     }
 
@@ -284,7 +329,7 @@ impl Method {
                 loss: Loss::BradleyTerry,
                 ..base.clone()
             },
-            eps_grid: Vec::new(),
+            tune: None,
         }
     }
 }

@@ -7,7 +7,9 @@ use anyhow::{Context, Result, bail};
 
 use clap::{Args, ValueEnum};
 use r4_infer::SoftRankKind;
-use r4_train::experiment::{self, Method, Row, Task, summarize, write_csv, write_summary_csv};
+use r4_train::experiment::{
+    self, Knob, Method, Row, Task, summarize, write_csv, write_summary_csv,
+};
 use r4_train::plot;
 use r4_train::train::{Loss, SINKHORN_ZSCORE_EPS, TrainConfig};
 
@@ -75,7 +77,8 @@ pub struct ExperimentArgs {
     /// r4-ot, r4-logistic, r4-scaled, r4-predicted, r4-decay, rbrl,
     /// rbrl-fixed, rbrl-net, bt; an R4 method named with `-tuned`
     /// (`r4-ot-tuned`) chooses its ε per run on a validation split of the
-    /// training data [default: r4-pav,rbrl for noise and classes, all
+    /// training data, and any method named with `-l2-tuned`
+    /// (`r4-pav-l2-tuned`) its L2 penalty from 0, 1e-4, 1e-3, 1e-2 [default: r4-pav,rbrl for noise and classes, all
     /// untuned but rbrl-net for baselines (White et al.'s network costs about
     /// 30 times a run of the others: name it to run it)].
     #[arg(long, value_delimiter = ',')]
@@ -120,6 +123,10 @@ fn eps_grid(cfg: &TrainConfig) -> Option<&'static [f64]> {
     })
 }
 
+/// The L2 penalties a `-l2-tuned` method chooses from (0, the untuned
+/// default, among them).
+const L2_GRID: [f64; 4] = [0.0, 1e-4, 1e-3, 1e-2];
+
 /// The methods named (or the defaults), built from `base`.
 fn pick(base: &TrainConfig, names: Option<&[String]>, default: &[&str]) -> Result<Vec<Method>> {
     let names: Vec<&str> = match names {
@@ -129,23 +136,27 @@ fn pick(base: &TrainConfig, names: Option<&[String]>, default: &[&str]) -> Resul
     names
         .into_iter()
         .map(|name| {
-            let (n, tuned) = match name.strip_suffix("-tuned") {
-                Some(n) => (n, true),
-                None => (name, false),
+            let (n, tuned) = if let Some(n) = name.strip_suffix("-l2-tuned") {
+                (n, Some(Knob::L2))
+            } else if let Some(n) = name.strip_suffix("-tuned") {
+                (n, Some(Knob::Eps))
+            } else {
+                (name, None)
             };
             let Some(&(_, build)) = METHODS.iter().find(|(m, _)| *m == n) else {
                 bail!(
-                    "unknown method {name:?}: one of {} (a soft-rank method with -tuned chooses its ε on a validation split)",
+                    "unknown method {name:?}: one of {} (a soft-rank method with -tuned chooses its ε on a validation split, any method with -l2-tuned its L2 penalty)",
                     METHODS.map(|(m, _)| m).join(", ")
                 );
             };
             let m = build(base);
-            if !tuned {
-                return Ok(m);
-            }
-            match eps_grid(&m.cfg) {
-                Some(grid) => Ok(m.tuned(grid)),
-                None => bail!("{name:?}: {n} has no soft-rank ε to tune"),
+            match tuned {
+                None => Ok(m),
+                Some(Knob::L2) => Ok(m.tuned_l2(&L2_GRID)),
+                Some(Knob::Eps) => match eps_grid(&m.cfg) {
+                    Some(grid) => Ok(m.tuned(grid)),
+                    None => bail!("{name:?}: {n} has no soft-rank ε to tune"),
+                },
             }
         })
         .collect()
