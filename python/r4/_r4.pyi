@@ -182,8 +182,9 @@ class OnlineLearner:
     ) -> List[Tuple[int, int, int]]:
         """n windows (episode, start, length) to ask a rater about."""
     def relabel(self, obs: _Floats, act: Optional[_Floats] = None) -> npt.NDArray[np.float32]:
-        """Ensemble-mean raw rewards of rows obs [N, D], act [N, A] (to_model() scales them
-        by its output_scale)."""
+        """Rewards of rows obs [N, D], act [N, A]: the ensemble mean times the output scale
+        to_model() would give (unit std over the labelled steps as of the last train), so
+        they agree with that model's rewards."""
     @property
     def labels(self) -> int: ...
     @property

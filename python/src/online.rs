@@ -125,9 +125,10 @@ impl OnlineLearner {
             .collect())
     }
 
-    /// Rewards of rows `obs` `[N, D]`, `act` `[N, A]`: the ensemble mean of
-    /// the raw network outputs (a model from `to_model` multiplies them by
-    /// its `output_scale`, fitted to the labels; the order is the same).
+    /// Rewards of rows `obs` `[N, D]`, `act` `[N, A]`: the ensemble mean
+    /// times the output scale a model from `to_model` would have (unit std
+    /// over the labelled steps as of the last `train`; 1 before it), so they
+    /// agree with that model's rewards.
     #[pyo3(signature = (obs, act=None))]
     fn relabel<'py>(
         &self,

@@ -76,9 +76,10 @@ def test_online_learner():
     assert r.dtype == np.float32 and r.shape == (lengths[0],)
     m = ol.to_model()
     assert m.info["members"] == 2
-    # relabel gives the ensemble mean before the model file's output scale.
+    # relabel gives the rewards of the model file, its output scale included.
+    assert m.info["output_scale"] != 1.0
     np.testing.assert_allclose(m.reward(obs[0, : lengths[0]], act[0, : lengths[0]]),
-                               r * m.info["output_scale"], rtol=1e-5, atol=1e-6)
+                               r, rtol=1e-5, atol=1e-6)
     assert len(ol.dataset()) == 30
     with pytest.raises(r4.DataError):
         ol.add(obs[0, :3, :4], act[0, :3], 1)

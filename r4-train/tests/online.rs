@@ -211,22 +211,31 @@ fn same_seed_same_learner_and_export_matches() {
         a.relabel(o, act, &mut ra).unwrap();
         b.relabel(o, act, &mut rb).unwrap();
         assert_eq!(ra, rb, "{loss:?}");
-        // Export: the model file gives the same rewards up to its output scale.
+        // Export: the model file gives the rewards relabel gives (its output
+        // scale included), up to rounding.
         let t = a.to_trained().unwrap().unwrap();
         let bytes = r4_infer::encode(&t.parts()).unwrap();
         let m = r4_infer::OwnedModel::from_bytes(&bytes).unwrap();
-        let scale = m.spec().output_scale;
+        assert_ne!(m.spec().output_scale, 1.0);
         for (step, &r) in ra.iter().enumerate() {
             let f = m
                 .model()
                 .reward(&o[step * 2..step * 2 + 2], &act[step..step + 1])
                 .unwrap();
-            assert!(
-                (f - r * scale).abs() <= 1e-4 * (1.0 + f.abs()),
-                "{f} vs {}",
-                r * scale
-            );
+            assert!((f - r).abs() <= 1e-4 * (1.0 + f.abs()), "{f} vs {r}");
         }
+        // ...and that scale makes the rewards of the labelled steps unit-std.
+        let ds = a.dataset().unwrap();
+        let mut all = vec![0.0f32; ds.total_steps()];
+        a.relabel(&ds.obs, &ds.act, &mut all).unwrap();
+        let n = all.len() as f64;
+        let mean = all.iter().map(|&v| v as f64).sum::<f64>() / n;
+        let var = all.iter().map(|&v| (v as f64 - mean).powi(2)).sum::<f64>() / n;
+        assert!(
+            (var.sqrt() - 1.0).abs() < 1e-3,
+            "{loss:?}: std {}",
+            var.sqrt()
+        );
     }
     // A different seed gives a different learner.
     let (a, b) = (run(4, Loss::Rmse), run(5, Loss::Rmse));

@@ -12,7 +12,7 @@ use crate::data::Dataset;
 use crate::sampler::Sampler;
 use crate::train::{
     MAX_GROUP, MemberState, SpecInputs, StepEngine, TrainConfig, TrainError, Trained, check,
-    inputs, model_spec, net, normalization, step_inputs,
+    inputs, model_spec, net, normalization, step_inputs, unit_std_scale,
 };
 
 /// The incremental learner.
@@ -29,6 +29,9 @@ pub struct OnlineLearner {
     norm: Option<(Vec<f32>, Vec<f32>)>,
     pub(super) rng: ChaCha8Rng,
     pub(super) steps_done: usize,
+    /// What [`Self::relabel`] multiplies the ensemble mean by: the saved
+    /// model's output scale as of the last `train` call (1 before it).
+    output_scale: f32,
 }
 
 fn check_finite<'a>(values: impl Iterator<Item = &'a f32>) -> Result<(), SegmentError> {
@@ -68,6 +71,7 @@ impl OnlineLearner {
             members,
             norm: None,
             steps_done: 0,
+            output_scale: 1.0,
         })
     }
 
@@ -227,6 +231,12 @@ impl OnlineLearner {
             sum += l?;
         }
         self.steps_done += steps;
+        let params: Vec<f32> = self
+            .members
+            .iter()
+            .flat_map(|m| m.params.iter().copied())
+            .collect();
+        self.output_scale = unit_std_scale(&shape, &params, &x, ds.total_steps());
         Ok(Some(sum / self.members.len() as f64))
     }
 
@@ -268,9 +278,13 @@ impl OnlineLearner {
         check_finite(obs.iter().chain(act))
     }
 
-    /// Relabels a replay buffer: `out[t]` is the ensemble-mean reward of step
-    /// `t` (`obs` is `out.len() × obs_dim`, `act` `out.len() × act_dim`),
-    /// computed in batches.
+    /// Relabels a replay buffer: `out[t]` is the reward of step `t` (`obs` is
+    /// `out.len() × obs_dim`, `act` `out.len() × act_dim`), computed in
+    /// batches: the ensemble mean times the output scale that the model
+    /// [`Self::to_trained`] gives would have (unit std over the labelled
+    /// steps as of the last [`Self::train`]; 1 before it), so relabelled
+    /// rewards keep their scale as training goes on and agree with the saved
+    /// model's.
     pub fn relabel(&self, obs: &[f32], act: &[f32], out: &mut [f32]) -> Result<(), OnlineError> {
         let rows = out.len();
         self.check_rows(obs, act, rows)?;
@@ -287,7 +301,7 @@ impl OnlineLearner {
             };
             let ys = self.member_rewards(ob, ab, r);
             for (t, v) in o.iter_mut().enumerate() {
-                *v = ys.iter().map(|y| y[t]).sum::<f32>() / ys.len() as f32;
+                *v = self.output_scale * (ys.iter().map(|y| y[t]).sum::<f32>() / ys.len() as f32);
             }
         }
         Ok(())

@@ -96,16 +96,16 @@ pub(crate) struct SpecInputs<'a> {
     pub trajectories: usize,
 }
 
-/// The model file's spec for trained `params`: the output scale makes the
-/// ensemble-mean per-step reward on the training inputs unit-std.
-pub(crate) fn model_spec(s: &SpecInputs<'_>, params: &[f32]) -> Result<ModelSpec, TrainError> {
-    let (cfg, shape, rows) = (s.cfg, s.shape, s.rows);
+/// The factor that makes the ensemble-mean per-step reward of `params` (its
+/// members back to back) on the `rows` normalised inputs `x` unit-std (1
+/// where the reward is constant or not finite).
+pub(crate) fn unit_std_scale(shape: &MlpShape, params: &[f32], x: &[f32], rows: usize) -> f32 {
     let p = shape.param_count();
     let members = params.len() / p.max(1);
     let mut mean_reward = vec![0.0f64; rows];
     let mut y = vec![0.0f32; rows];
     for m in 0..members {
-        net::predict(shape, &params[m * p..(m + 1) * p], s.x, rows, &mut y);
+        net::predict(shape, &params[m * p..(m + 1) * p], x, rows, &mut y);
         for (a, &b) in mean_reward.iter_mut().zip(&y) {
             *a += b as f64 / members as f64;
         }
@@ -113,11 +113,24 @@ pub(crate) fn model_spec(s: &SpecInputs<'_>, params: &[f32]) -> Result<ModelSpec
     let nf = mean_reward.len().max(1) as f64;
     let mu = mean_reward.iter().sum::<f64>() / nf;
     let sd = (mean_reward.iter().map(|v| (v - mu) * (v - mu)).sum::<f64>() / nf).sqrt();
-    let output_scale = if sd > 1e-12 && sd.is_finite() {
+    let scale = if sd > 1e-12 && sd.is_finite() {
         (1.0 / sd) as f32
     } else {
         1.0
     };
+    if scale.is_finite() && scale != 0.0 {
+        scale
+    } else {
+        1.0
+    }
+}
+
+/// The model file's spec for trained `params`: the output scale makes the
+/// ensemble-mean per-step reward on the training inputs unit-std.
+pub(crate) fn model_spec(s: &SpecInputs<'_>, params: &[f32]) -> Result<ModelSpec, TrainError> {
+    let (cfg, shape) = (s.cfg, s.shape);
+    let members = params.len() / shape.param_count().max(1);
+    let output_scale = unit_std_scale(shape, params, s.x, s.rows);
     let hidden: Vec<u32> = cfg.hidden.iter().map(|&h| h as u32).collect();
     let mut spec = ModelSpec::new(
         s.data.obs_dim as u32,
@@ -125,11 +138,7 @@ pub(crate) fn model_spec(s: &SpecInputs<'_>, params: &[f32]) -> Result<ModelSpec
         !cfg.state_only,
         &hidden,
     )?;
-    spec.output_scale = if output_scale.is_finite() && output_scale != 0.0 {
-        output_scale
-    } else {
-        1.0
-    };
+    spec.output_scale = output_scale;
     spec.activation = cfg.activation;
     spec.output_activation = cfg.output_activation;
     spec.gamma = cfg.gamma;

@@ -45,7 +45,7 @@ pub use engine::StepEngine;
 pub use ensemble::{train, train_with_stop};
 pub use error::TrainError;
 pub use export::{EvalPoint, Trained};
-pub(crate) use export::{SpecInputs, model_spec};
+pub(crate) use export::{SpecInputs, model_spec, unit_std_scale};
 pub use inputs::{inputs, normalization, predict_returns, step_inputs};
 pub(crate) use member::MemberState;
 pub use member::Progress;
