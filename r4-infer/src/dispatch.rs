@@ -217,8 +217,12 @@ impl r4_core::mlp::MulAdd for Fused {
     }
 }
 
+// AVX2 with FMA: 2 rows x 24 outputs (6 chains of fused multiply-adds);
+// on Zen 3, 4 x 8 ran 1M rows of 12-100-100-1 in 0.57 s, 4 x 12 in 0.49 s
+// and 2 x 24 in 0.45-0.47 s, while 2 x 32, 2 x 48 and 4 x 16 fall off a
+// code-generation cliff (5-7 s: the accumulators leave the registers).
 batch_build!(fast_avx512, "avx512f,fma", Fused, 2, 96);
-batch_build!(fast_avx2, "avx2,fma", Fused, 4, 8);
+batch_build!(fast_avx2, "avx2,fma", Fused, 2, 24);
 
 /// Whether the fused path has a build for this CPU.
 pub fn fast_available() -> bool {
