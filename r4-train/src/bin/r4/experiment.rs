@@ -78,7 +78,7 @@ pub struct ExperimentArgs {
     /// rbrl-fixed, rbrl-net, bt; an R4 method named with `-tuned`
     /// (`r4-ot-tuned`) chooses its ε per run on a validation split of the
     /// training data, and any method named with `-l2-tuned`
-    /// (`r4-pav-l2-tuned`) its L2 penalty from 0, 1e-4, 1e-3, 1e-2 [default: r4-pav,rbrl for noise and classes, all
+    /// (`r4-pav-l2-tuned`) its L2 penalty from 0, 1e-3, 1e-2, 1e-1 [default: r4-pav,rbrl for noise and classes, all
     /// untuned but rbrl-net for baselines (White et al.'s network costs about
     /// 30 times a run of the others: name it to run it)].
     #[arg(long, value_delimiter = ',')]
@@ -125,7 +125,7 @@ fn eps_grid(cfg: &TrainConfig) -> Option<&'static [f64]> {
 
 /// The L2 penalties a `-l2-tuned` method chooses from (0, the untuned
 /// default, among them).
-const L2_GRID: [f64; 4] = [0.0, 1e-4, 1e-3, 1e-2];
+const L2_GRID: [f64; 4] = [0.0, 1e-3, 1e-2, 1e-1];
 
 /// The methods named (or the defaults), built from `base`.
 fn pick(base: &TrainConfig, names: Option<&[String]>, default: &[&str]) -> Result<Vec<Method>> {
