@@ -457,7 +457,7 @@ fn baseline_losses_and_experiment_command() {
         "--seeds",
         "1",
         "--methods",
-        "r4-ot-tuned,bt,rbrl-net",
+        "r4-ot-tuned,bt,rbrl-net,bt-l2-tuned",
         "--out",
         &s("exp4"),
         "--quiet",
@@ -472,7 +472,15 @@ fn baseline_losses_and_experiment_command() {
     let tuned = runs.lines().find(|l| l.contains("r4-ot-tuned")).unwrap();
     let eps: f64 = tuned.split(',').nth(6).unwrap().parse().unwrap();
     assert!([0.03, 0.1, 0.3, 1.0].contains(&eps), "{tuned}");
-    for (bad, says) in [("bt-tuned", "no soft-rank"), ("hinge", "unknown method")] {
+    assert_eq!(tuned.split(',').nth(7), Some(""), "{tuned}");
+    let l2_tuned = runs.lines().find(|l| l.contains("bt-l2-tuned")).unwrap();
+    let l2: f64 = l2_tuned.split(',').nth(7).unwrap().parse().unwrap();
+    assert!([0.0, 1e-3, 1e-2, 1e-1].contains(&l2), "{l2_tuned}");
+    for (bad, says) in [
+        ("bt-tuned", "no soft-rank"),
+        ("hinge", "unknown method"),
+        ("hinge-l2-tuned", "unknown method"),
+    ] {
         let (ok, _, err) = r4(&[
             "experiment",
             "baselines",
