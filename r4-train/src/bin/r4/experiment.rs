@@ -78,9 +78,10 @@ pub struct ExperimentArgs {
     /// rbrl-fixed, rbrl-net, bt; an R4 method named with `-tuned`
     /// (`r4-ot-tuned`) chooses its ε per run on a validation split of the
     /// training data, and any method named with `-l2-tuned`
-    /// (`r4-pav-l2-tuned`) its L2 penalty from 0, 1e-3, 1e-2, 1e-1 [default: r4-pav,rbrl for noise and classes, all
-    /// untuned but rbrl-net for baselines (White et al.'s network costs about
-    /// 30 times a run of the others: name it to run it)].
+    /// (`r4-pav-l2-tuned`) its L2 penalty from 0, 1e-3, 1e-2, 1e-1
+    /// [default: r4-pav,rbrl for noise and classes, all untuned but rbrl-net
+    /// for baselines (White et al.'s network costs about 30 times a run of
+    /// the others: name it to run it)].
     #[arg(long, value_delimiter = ',')]
     methods: Option<Vec<String>>,
     /// No per-run progress lines.
