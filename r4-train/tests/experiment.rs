@@ -167,6 +167,16 @@ fn tiny_experiments_are_deterministic_and_write_files() {
     }
 }
 
+/// The settings a run of `m` with `seed` trains with (one thread, as every
+/// experiment run).
+fn run_cfg(m: &Method, seed: u64) -> TrainConfig {
+    TrainConfig {
+        seed,
+        threads: 1,
+        ..m.cfg.clone()
+    }
+}
+
 #[test]
 fn l2_tuned_methods_choose_lambda_on_the_training_data_only() {
     let mut tasks = vec![Task::arm_sized(48, 30, 3)];
@@ -180,11 +190,7 @@ fn l2_tuned_methods_choose_lambda_on_the_training_data_only() {
         assert_eq!(r.eps, None, "an L2-tuned run keeps its ε");
         let l2 = r.l2.expect("a tuned run records its λ");
         assert!(grid.contains(&l2));
-        let cfg = TrainConfig {
-            seed: r.seed,
-            threads: 1,
-            ..methods[0].cfg.clone()
-        };
+        let cfg = run_cfg(&methods[0], r.seed);
         let (want, _) = experiment::choose(&cfg, &tasks[0].train, Knob::L2, &grid).unwrap();
         assert_eq!(l2, want);
         // The run trained with the chosen λ: its TAC is that of a plain run
@@ -227,11 +233,7 @@ fn tuned_methods_choose_eps_on_the_training_data_only() {
         let eps = r.eps.expect("a tuned run records its ε");
         assert!(grid.contains(&eps));
         // The choice is the one choose_eps makes on the training set alone.
-        let cfg = TrainConfig {
-            seed: r.seed,
-            threads: 1,
-            ..methods[0].cfg.clone()
-        };
+        let cfg = run_cfg(&methods[0], r.seed);
         let (want, acc) = experiment::choose_eps(&cfg, &tasks[0].train, &grid).unwrap();
         assert_eq!(eps, want);
         assert!((0.0..=1.0).contains(&acc));

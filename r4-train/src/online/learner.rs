@@ -231,13 +231,16 @@ impl OnlineLearner {
             sum += l?;
         }
         self.steps_done += steps;
-        let params: Vec<f32> = self
-            .members
+        self.output_scale = unit_std_scale(&shape, &self.all_params(), &x, ds.total_steps());
+        Ok(Some(sum / self.members.len() as f64))
+    }
+
+    /// Every member's parameters, back to back.
+    fn all_params(&self) -> Vec<f32> {
+        self.members
             .iter()
             .flat_map(|m| m.params.iter().copied())
-            .collect();
-        self.output_scale = unit_std_scale(&shape, &params, &x, ds.total_steps());
-        Ok(Some(sum / self.members.len() as f64))
+            .collect()
     }
 
     /// Normalised network inputs for `rows` steps (raw before the first
@@ -319,11 +322,7 @@ impl OnlineLearner {
             ..self.cfg.train.clone()
         };
         let x = inputs(&ds, cfg.state_only, mean, inv);
-        let params: Vec<f32> = self
-            .members
-            .iter()
-            .flat_map(|m| m.params.iter().copied())
-            .collect();
+        let params = self.all_params();
         let spec = model_spec(
             &SpecInputs {
                 cfg: &cfg,

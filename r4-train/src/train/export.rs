@@ -113,12 +113,8 @@ pub(crate) fn unit_std_scale(shape: &MlpShape, params: &[f32], x: &[f32], rows: 
     let nf = mean_reward.len().max(1) as f64;
     let mu = mean_reward.iter().sum::<f64>() / nf;
     let sd = (mean_reward.iter().map(|v| (v - mu) * (v - mu)).sum::<f64>() / nf).sqrt();
-    let scale = if sd > 1e-12 && sd.is_finite() {
-        (1.0 / sd) as f32
-    } else {
-        1.0
-    };
-    if scale.is_finite() && scale != 0.0 {
+    let scale = (1.0 / sd) as f32;
+    if sd > 1e-12 && scale.is_finite() && scale != 0.0 {
         scale
     } else {
         1.0
