@@ -476,6 +476,44 @@ fn baseline_losses_and_experiment_command() {
     let l2_tuned = runs.lines().find(|l| l.contains("bt-l2-tuned")).unwrap();
     let l2: f64 = l2_tuned.split(',').nth(7).unwrap().parse().unwrap();
     assert!([0.0, 1e-3, 1e-2, 1e-1].contains(&l2), "{l2_tuned}");
+    // --l2-grid replaces the default grid: with one candidate, it is the choice.
+    let (ok, out, err) = r4(&[
+        "experiment",
+        "baselines",
+        "--arm-trajectories",
+        "40",
+        "--steps",
+        "5",
+        "--batch",
+        "4",
+        "--seeds",
+        "1",
+        "--methods",
+        "r4-pav-l2-tuned",
+        "--l2-grid",
+        "0.7",
+        "--out",
+        &s("exp6"),
+        "--quiet",
+    ]);
+    assert!(ok, "{out}{err}");
+    let runs = std::fs::read_to_string(d.join("exp6").join("baselines.csv")).unwrap();
+    let row = runs
+        .lines()
+        .find(|l| l.contains("r4-pav-l2-tuned"))
+        .unwrap();
+    assert_eq!(row.split(',').nth(7), Some("0.7"), "{row}");
+    for bad in ["-1", "nan", "inf", "0,-0.1"] {
+        let (ok, _, err) = r4(&[
+            "experiment",
+            "baselines",
+            "--l2-grid",
+            bad,
+            "--out",
+            &s("exp7"),
+        ]);
+        assert!(!ok && err.contains("--l2-grid"), "{bad}: {err}");
+    }
     for (bad, says) in [
         ("bt-tuned", "no soft-rank"),
         ("hinge", "unknown method"),

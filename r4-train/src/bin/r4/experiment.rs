@@ -78,12 +78,15 @@ pub struct ExperimentArgs {
     /// rbrl-fixed, rbrl-net, bt; an R4 method named with `-tuned`
     /// (`r4-ot-tuned`) chooses its ε per run on a validation split of the
     /// training data, and any method named with `-l2-tuned`
-    /// (`r4-pav-l2-tuned`) its L2 penalty from 0, 1e-3, 1e-2, 1e-1
+    /// (`r4-pav-l2-tuned`) its L2 penalty from `--l2-grid`
     /// [default: r4-pav,rbrl for noise and classes, all untuned but rbrl-net
     /// for baselines (White et al.'s network costs about 30 times a run of
     /// the others: name it to run it)].
     #[arg(long, value_delimiter = ',')]
     methods: Option<Vec<String>>,
+    /// The L2 penalties a `-l2-tuned` method chooses from.
+    #[arg(long, value_delimiter = ',', default_values_t = L2_GRID)]
+    l2_grid: Vec<f64>,
     /// No per-run progress lines.
     #[arg(long)]
     quiet: bool,
@@ -124,12 +127,17 @@ fn eps_grid(cfg: &TrainConfig) -> Option<&'static [f64]> {
     })
 }
 
-/// The L2 penalties a `-l2-tuned` method chooses from (0, the untuned
-/// default, among them).
+/// The L2 penalties a `-l2-tuned` method chooses from unless `--l2-grid`
+/// says otherwise (0, the untuned default, among them).
 const L2_GRID: [f64; 4] = [0.0, 1e-3, 1e-2, 1e-1];
 
 /// The methods named (or the defaults), built from `base`.
-fn pick(base: &TrainConfig, names: Option<&[String]>, default: &[&str]) -> Result<Vec<Method>> {
+fn pick(
+    base: &TrainConfig,
+    names: Option<&[String]>,
+    default: &[&str],
+    l2_grid: &[f64],
+) -> Result<Vec<Method>> {
     let names: Vec<&str> = match names {
         Some(n) => n.iter().map(String::as_str).collect(),
         None => default.to_vec(),
@@ -153,7 +161,7 @@ fn pick(base: &TrainConfig, names: Option<&[String]>, default: &[&str]) -> Resul
             let m = build(base);
             match tuned {
                 None => Ok(m),
-                Some(Knob::L2) => Ok(m.tuned_l2(&L2_GRID)),
+                Some(Knob::L2) => Ok(m.tuned_l2(l2_grid)),
                 Some(Knob::Eps) => match eps_grid(&m.cfg) {
                     Some(grid) => Ok(m.tuned(grid)),
                     None => bail!("{name:?}: {n} has no soft-rank ε to tune"),
@@ -175,6 +183,12 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
     }
     if tasks.is_empty() {
         bail!("no tasks: give --data or drop --no-arm");
+    }
+    if a.l2_grid.is_empty() || a.l2_grid.iter().any(|l| !(l.is_finite() && *l >= 0.0)) {
+        bail!(
+            "--l2-grid must list finite penalties >= 0, got {:?}",
+            a.l2_grid
+        );
     }
     let base = TrainConfig {
         steps: a.steps,
@@ -228,7 +242,7 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
             if etas.iter().any(|e| !(0.0..=1.0).contains(e)) {
                 bail!("noise fractions must be in [0, 1]");
             }
-            let methods = pick(&base, a.methods.as_deref(), &["r4-pav", "rbrl"])?;
+            let methods = pick(&base, a.methods.as_deref(), &["r4-pav", "rbrl"], &a.l2_grid)?;
             let model = match a.noise_model {
                 NoiseArg::Swap => experiment::NoiseModel::Swap,
                 NoiseArg::Move => experiment::NoiseModel::Move,
@@ -245,14 +259,14 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
                 .into_iter()
                 .map(|v| v as usize)
                 .collect();
-            let methods = pick(&base, a.methods.as_deref(), &["r4-pav", "rbrl"])?;
+            let methods = pick(&base, a.methods.as_deref(), &["r4-pav", "rbrl"], &a.l2_grid)?;
             let rows = experiment::classes(&tasks, &methods, &ns, &seeds, a.threads, &progress)?;
             (Some("number of rating classes"), rows)
         }
         Which::Baselines => {
             let all = METHODS.map(|(m, _)| m);
             let default: Vec<&str> = all.into_iter().filter(|&m| m != "rbrl-net").collect();
-            let methods = pick(&base, a.methods.as_deref(), &default)?;
+            let methods = pick(&base, a.methods.as_deref(), &default, &a.l2_grid)?;
             let rows = experiment::baselines(&tasks, &methods, &seeds, a.threads, &progress)?;
             (None, rows)
         }
