@@ -717,3 +717,112 @@ fn relabel_fast_stays_within_its_bound_and_reports_its_times() {
         .fold(0.0f32, f32::max);
     assert!(worst <= 1e-5, "{worst}");
 }
+
+#[test]
+fn train_chooses_l2_on_a_validation_split() {
+    let tmp = common::tempdir();
+    let d = tmp.path();
+    let s = |p: &str| d.join(p).to_string_lossy().into_owned();
+    let (ok, out, err) = r4(&[
+        "gen",
+        "--env",
+        "reacher",
+        "--n",
+        "40",
+        "--seed",
+        "3",
+        "--out",
+        &s("data.npz"),
+    ]);
+    assert!(ok, "{out}{err}");
+    let train = |extra: &[&str], model: &str| {
+        let mut args = vec![
+            "train",
+            "--data",
+            &s("data.npz"),
+            "--steps",
+            "10",
+            "--batch",
+            "4",
+            "--hidden",
+            "8",
+            "--ensemble",
+            "1",
+            "--quiet",
+        ]
+        .into_iter()
+        .map(String::from)
+        .collect::<Vec<_>>();
+        args.extend(["--out".into(), s(model)]);
+        args.extend(extra.iter().map(|a| a.to_string()));
+        r4(&args.iter().map(String::as_str).collect::<Vec<_>>())
+    };
+    let (ok, out, err) = train(&["--l2-choose", "0,0.5,2"], "m.r4");
+    assert!(ok && out.contains("chose λ = "), "{out}{err}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(s("m.r4.report.json")).unwrap()).unwrap();
+    let c = &report["l2_choice"];
+    assert_eq!(c["grid"], serde_json::json!([0.0, 0.5, 2.0]));
+    let acc: Vec<f64> = c["validation_accuracy"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert_eq!(acc.len(), 3);
+    // The first of the best scores wins, and the model trains with it.
+    let best = acc.iter().cloned().fold(f64::MIN, f64::max);
+    let first = acc.iter().position(|&a| a == best).unwrap();
+    let chosen = c["chosen"].as_f64().unwrap();
+    assert_eq!(chosen, [0.0, 0.5, 2.0][first], "{c}");
+    assert_eq!(report["train"]["config"]["l2"].as_f64(), Some(chosen));
+    // The same model bit for bit as training with that λ by hand: the search
+    // leaves the final training untouched.
+    let (ok, out, err) = train(&["--l2", &chosen.to_string()], "by_hand.r4");
+    assert!(ok, "{out}{err}");
+    assert_eq!(
+        std::fs::read(s("m.r4")).unwrap(),
+        std::fs::read(s("by_hand.r4")).unwrap()
+    );
+    for (extra, says) in [
+        (&["--l2-choose", "0,-1"][..], "--l2-choose"),
+        (&["--l2-choose", "nan"][..], "--l2-choose"),
+        (
+            &["--l2-choose", "0", "--l2", "0.1"][..],
+            "cannot be used with",
+        ),
+    ] {
+        let (ok, _, err) = train(extra, "bad.r4");
+        assert!(!ok && err.contains(says), "{extra:?}: {err}");
+    }
+    assert!(!d.join("bad.r4").exists());
+    // Too few ratings per class to hold any out: refused, no model.
+    let (ok, out, err) = r4(&[
+        "gen",
+        "--env",
+        "reacher",
+        "--n",
+        "5",
+        "--seed",
+        "3",
+        "--out",
+        &s("tiny.npz"),
+    ]);
+    assert!(ok, "{out}{err}");
+    let (ok, _, err) = r4(&[
+        "train",
+        "--data",
+        &s("tiny.npz"),
+        "--out",
+        &s("tiny.r4"),
+        "--steps",
+        "5",
+        "--batch",
+        "4",
+        "--l2-choose",
+        "0,0.5",
+        "--quiet",
+    ]);
+    assert!(!ok && err.contains("too few ratings"), "{err}");
+    assert!(!d.join("tiny.r4").exists());
+}

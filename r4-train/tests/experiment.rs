@@ -250,3 +250,48 @@ fn tuned_methods_choose_eps_on_the_training_data_only() {
         Err(experiment::ExperimentError::EmptyGrid)
     ));
 }
+
+#[test]
+fn validation_scores_report_every_candidate_and_refuse_splits_without_pairs() {
+    let task = Task::arm_sized(48, 30, 4);
+    let cfg = TrainConfig {
+        threads: 1,
+        ..tiny()
+    };
+    let grid = [0.1, 0.0, 1e-2];
+    let mut seen = Vec::new();
+    let scores = experiment::validation_scores(&cfg, &task.train, Knob::L2, &grid, &mut |v, a| {
+        seen.push((v, a))
+    })
+    .unwrap();
+    // In grid order, each reported as it finished, and choose picks from them.
+    assert_eq!(seen, scores);
+    assert_eq!(scores.iter().map(|s| s.0).collect::<Vec<_>>(), grid);
+    assert!(scores.iter().all(|s| (0.0..=1.0).contains(&s.1)));
+    let chosen = experiment::choose(&cfg, &task.train, Knob::L2, &grid).unwrap();
+    assert_eq!(Some(chosen), experiment::best_of(&scores));
+    assert!(matches!(
+        experiment::validation_scores(&cfg, &task.train, Knob::L2, &[], &mut |_, _| {}),
+        Err(experiment::ExperimentError::EmptyGrid)
+    ));
+    // Two trajectories a class leave none for the validation split.
+    let few: Vec<usize> = (0..task.train.num_classes)
+        .flat_map(|c| {
+            task.train
+                .ratings
+                .iter()
+                .enumerate()
+                .filter(move |(_, r)| **r as usize == c)
+                .map(|(i, _)| i)
+                .take(2)
+        })
+        .collect();
+    let small = task.train.subset(&few);
+    let mut called = false;
+    let e = experiment::validation_scores(&cfg, &small, Knob::L2, &grid, &mut |_, _| called = true);
+    assert!(
+        matches!(e, Err(experiment::ExperimentError::NoValidation { .. })),
+        "{e:?}"
+    );
+    assert!(!called, "refused before any training");
+}

@@ -39,8 +39,8 @@ mod tasks;
 pub use output::{CSV_HEADER, csv_line, write_csv, write_summary_csv};
 pub use perturb::{NoiseModel, add_noise, rerate, swap_noise};
 pub use runs::{
-    Row, Summary, VALIDATION_FRAC, baselines, choose, choose_eps, classes, noise, run_one,
-    summarize,
+    Row, Summary, VALIDATION_FRAC, baselines, best_of, choose, choose_eps, classes, noise, run_one,
+    summarize, validation_scores,
 };
 pub use tasks::{Knob, Method, Task};
 
@@ -90,9 +90,19 @@ pub enum ExperimentError {
         /// Trajectories per class.
         counts: Vec<usize>,
     },
-    /// A method's ε grid is empty.
-    #[error("no ε to choose from")]
+    /// A grid of candidate settings is empty.
+    #[error("no candidate setting to choose from")]
     EmptyGrid,
+    /// The validation split holds no two trajectories of different classes,
+    /// so no setting can be chosen on it (a class needs 3 or more ratings to
+    /// give one to the split).
+    #[error(
+        "too few ratings to choose a setting on a validation split (trajectories per class {counts:?}; a class needs 3 or more to give one)"
+    )]
+    NoValidation {
+        /// Trajectories per class of the data split.
+        counts: Vec<usize>,
+    },
     /// The model's predictions are constant: tau-b is undefined.
     #[error("TAC undefined (constant predictions)")]
     UndefinedTac,

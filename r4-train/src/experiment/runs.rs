@@ -158,10 +158,46 @@ pub fn choose(
     knob: Knob,
     grid: &[f64],
 ) -> Result<(f64, f64), ExperimentError> {
+    let scores = validation_scores(cfg, train_ds, knob, grid, &mut |_, _| {})?;
+    best_of(&scores).ok_or(ExperimentError::EmptyGrid)
+}
+
+/// The validation accuracy of every candidate in `grid`, in grid order: what
+/// [`choose`] picks from, with `each(value, accuracy)` called as each
+/// candidate finishes (for progress on long searches). Refused before any
+/// training when the split would hold fewer than two classes.
+///
+/// ```
+/// use r4_train::experiment::{Knob, best_of, validation_scores};
+/// use r4_train::train::TrainConfig;
+/// let (ds, _) = r4_train::sim::arm::generate(60, 3, 0);
+/// let cfg = TrainConfig { steps: 20, hidden: vec![8], ensemble: 1, ..TrainConfig::paper() };
+/// let mut seen = 0;
+/// let scores = validation_scores(&cfg, &ds, Knob::L2, &[0.0, 1e-2], &mut |_, _| seen += 1).unwrap();
+/// assert_eq!((scores.len(), seen), (2, 2));
+/// assert_eq!(scores[1].0, 1e-2);
+/// let (l2, _) = best_of(&scores).unwrap();
+/// assert!(l2 == 0.0 || l2 == 1e-2);
+/// ```
+pub fn validation_scores(
+    cfg: &TrainConfig,
+    train_ds: &Dataset,
+    knob: Knob,
+    grid: &[f64],
+    each: &mut dyn FnMut(f64, f64),
+) -> Result<Vec<(f64, f64)>, ExperimentError> {
+    if grid.is_empty() {
+        return Err(ExperimentError::EmptyGrid);
+    }
     let (fit, val) = stratified_split(train_ds, VALIDATION_FRAC, cfg.seed);
     let fit_ds = train_ds.subset(&fit);
     let val_ds = train_ds.subset(&val);
-    let mut best: Option<(f64, f64)> = None;
+    if val_ds.class_counts().iter().filter(|&&c| c > 0).count() < 2 {
+        return Err(ExperimentError::NoValidation {
+            counts: train_ds.class_counts(),
+        });
+    }
+    let mut scores = Vec::with_capacity(grid.len());
     for &v in grid {
         let c = TrainConfig {
             val_frac: 0.0,
@@ -170,11 +206,28 @@ pub fn choose(
         let t = train(&c, &fit_ds, None, &|_, _, _| {})?;
         let pred = ensemble_returns(&t, &c, &val_ds);
         let acc = pairwise_accuracy(&pred, &val_ds.ratings).unwrap_or(0.0);
+        each(v, acc);
+        scores.push((v, acc));
+    }
+    Ok(scores)
+}
+
+/// The (value, accuracy) with the highest accuracy, the first of equals;
+/// `None` for no scores.
+///
+/// ```
+/// use r4_train::experiment::best_of;
+/// assert_eq!(best_of(&[(0.0, 0.8), (0.1, 0.9), (1.0, 0.9)]), Some((0.1, 0.9)));
+/// assert_eq!(best_of(&[]), None);
+/// ```
+pub fn best_of(scores: &[(f64, f64)]) -> Option<(f64, f64)> {
+    let mut best: Option<(f64, f64)> = None;
+    for &(v, acc) in scores {
         if best.is_none_or(|(_, b)| acc > b) {
             best = Some((v, acc));
         }
     }
-    best.ok_or(ExperimentError::EmptyGrid)
+    best
 }
 
 /// Summed member returns of `t` on `ds`.

@@ -2,9 +2,10 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use r4_infer::{Activation, OutputActivation, SoftRankKind};
+use r4_train::experiment::{Knob, VALIDATION_FRAC, best_of, validation_scores};
 use r4_train::train::{Loss, TrainConfig, WithinClass, default_eps, finish, report_json};
 
 use crate::common::{InputArgs, check_io, fmt_metrics, run_training, with_ext, write_text};
@@ -121,6 +122,12 @@ pub struct TrainArgs {
     /// L2 penalty λ on all parameters.
     #[arg(long, default_value_t = 0.0)]
     l2: f32,
+    /// Choose λ from these penalties instead (e.g. `0,1e-3,1e-2,1e-1`): each
+    /// candidate trains on a class-stratified 80% of --data and is scored by
+    /// pairwise accuracy on the other 20%; the best then trains on all of
+    /// --data. The scores go in the report (`l2_choice`).
+    #[arg(long, value_delimiter = ',', conflicts_with = "l2")]
+    l2_choose: Option<Vec<f64>>,
     /// Soft-rank operator.
     #[arg(long, value_enum, default_value_t = SoftRank::PavL2)]
     soft_rank: SoftRank,
@@ -247,6 +254,11 @@ pub fn run(a: TrainArgs) -> Result<()> {
             ("--report", report_path.as_path()),
         ],
     )?;
+    if let Some(grid) = &a.l2_choose
+        && (grid.is_empty() || grid.iter().any(|l| !(l.is_finite() && *l >= 0.0)))
+    {
+        bail!("--l2-choose must list finite penalties >= 0, got {grid:?}");
+    }
     let data = a.input.load(&a.data)?;
     let test = a
         .test
@@ -263,6 +275,13 @@ pub fn run(a: TrainArgs) -> Result<()> {
             a.data.display()
         );
     }
+    let (cfg, choice) = match &a.l2_choose {
+        None => (cfg, None),
+        Some(grid) => {
+            let (c, choice) = choose_l2(cfg, &data, grid, a.quiet)?;
+            (c, Some(choice))
+        }
+    };
     let trained = run_training(&cfg, &data, test.as_ref(), a.quiet)?;
     // Metrics through the deployment path, from the bytes that will be saved.
     let done = finish(&trained, &data, test.as_ref())?;
@@ -285,6 +304,9 @@ pub fn run(a: TrainArgs) -> Result<()> {
     report["data"] = serde_json::json!(a.data);
     report["test"] = serde_json::json!(a.test);
     report["model"] = serde_json::json!(a.out);
+    if let Some(c) = choice {
+        report["l2_choice"] = c;
+    }
     // The report first, the model last: a model file on disk always has its
     // report beside it.
     write_text(&report_path, &serde_json::to_string_pretty(&report)?)?;
@@ -299,4 +321,35 @@ pub fn run(a: TrainArgs) -> Result<()> {
         eprintln!("r4: report in {}", report_path.display());
     }
     Ok(())
+}
+
+/// `--l2-choose`: λ chosen from `grid` on a validation split of `data`, and
+/// the choice as it goes in the report.
+fn choose_l2(
+    cfg: TrainConfig,
+    data: &r4_train::data::Dataset,
+    grid: &[f64],
+    quiet: bool,
+) -> Result<(TrainConfig, serde_json::Value)> {
+    if !quiet {
+        eprintln!(
+            "r4: choosing λ from {grid:?}: {} trainings on {:.0}% of --data, scored on the rest",
+            grid.len(),
+            100.0 * (1.0 - VALIDATION_FRAC)
+        );
+    }
+    let scores = validation_scores(&cfg, data, Knob::L2, grid, &mut |l2, acc| {
+        if !quiet {
+            eprintln!("r4:   λ = {l2}: validation pairwise accuracy {acc:.4}");
+        }
+    })?;
+    let (l2, acc) = best_of(&scores).context("no candidate λ")?;
+    println!("chose λ = {l2} (validation pairwise accuracy {acc:.4})");
+    let choice = serde_json::json!({
+        "grid": grid,
+        "validation_accuracy": scores.iter().map(|s| s.1).collect::<Vec<_>>(),
+        "validation_frac": VALIDATION_FRAC,
+        "chosen": l2,
+    });
+    Ok((Knob::L2.set(&cfg, l2), choice))
 }
