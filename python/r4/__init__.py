@@ -79,7 +79,10 @@ def train(
     "leaky-relu"), ``output_activation`` ("linear" or "tanh"; White et al.'s
     RbRL network is ``loss="rbrl", hidden=[256, 256, 256],
     activation="leaky-relu", output_activation="tanh", ensemble=3``),
-    ``l2`` (0), ``soft_rank`` ("pav-l2", "pav-kl", "sinkhorn",
+    ``l2`` (0), ``l2_choose`` (a list of penalties, as ``--l2-choose``:
+    each trains on a class-stratified 80% of ``dataset`` and is scored by
+    pairwise accuracy on the other 20%, the best trains the model on all of
+    it, and ``report["l2_choice"]`` holds the scores), ``soft_rank`` ("pav-l2", "pav-kl", "sinkhorn",
     "sinkhorn-zscore"), ``eps`` (1, 0.01 for "sinkhorn", 0.1 for
     "sinkhorn-zscore"), ``zscore``, ``per_class`` (1), ``within_class`` ("mid-rank" or
     "predicted"), ``gamma`` (1),

@@ -11,6 +11,7 @@ use r4_infer::{InferError, LoadError, SaveError};
 use r4_train::certify::CertifyError;
 use r4_train::data::DataError;
 use r4_train::eval::EvalError;
+use r4_train::experiment::ExperimentError;
 use r4_train::online::OnlineError;
 use r4_train::train::TrainError;
 
@@ -199,6 +200,18 @@ impl<T> IntoPy<T> for Result<T, SaveError> {
 impl<T> IntoPy<T> for Result<T, TrainError> {
     fn py(self) -> PyResult<T> {
         self.map_err(|e| err(train_kind(&e), e))
+    }
+}
+
+impl<T> IntoPy<T> for Result<T, ExperimentError> {
+    fn py(self) -> PyResult<T> {
+        self.map_err(|e| match e {
+            ExperimentError::Train(t) => err(train_kind(&t), t),
+            ExperimentError::Data(d) => data(d),
+            ExperimentError::NoValidation { .. } => data(e),
+            ExperimentError::EmptyGrid => err(Kind::Config, e),
+            _ => err(Kind::Train, e),
+        })
     }
 }
 

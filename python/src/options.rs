@@ -202,21 +202,39 @@ fn finish_eps(cfg: &mut TrainConfig, eps_given: bool) {
     }
 }
 
-/// `r4.train`'s keywords, validated as `r4 train` validates its flags.
-pub fn train_config(options: Option<&Bound<'_, PyDict>>) -> PyResult<TrainConfig> {
+/// `r4.train`'s keywords, validated as `r4 train` validates its flags, and
+/// the λ candidates of `l2_choose` (`r4 train --l2-choose`) when given.
+pub fn train_config(
+    options: Option<&Bound<'_, PyDict>>,
+) -> PyResult<(TrainConfig, Option<Vec<f64>>)> {
     let mut cfg = TrainConfig::default();
     let mut eps_given = false;
+    let mut l2_given = false;
+    let mut l2_choose = None;
     if let Some(o) = options {
         for (k, v) in o.iter() {
             let key: String = k.extract()?;
+            if key == "l2_choose" {
+                let want = "a non-empty list of finite penalties >= 0";
+                let grid: Vec<f64> = get(&key, want, &v)?;
+                if grid.is_empty() || grid.iter().any(|l| !(l.is_finite() && *l >= 0.0)) {
+                    return Err(bad(&key, want, &v));
+                }
+                l2_choose = Some(grid);
+                continue;
+            }
+            l2_given |= key == "l2";
             if !apply_train(&mut cfg, &mut eps_given, &key, &v)? {
-                return Err(unknown(&key, &[TRAIN_KEYS]));
+                return Err(unknown(&key, &[TRAIN_KEYS, &["l2_choose"]]));
             }
         }
     }
+    if l2_given && l2_choose.is_some() {
+        return Err(err(Kind::Config, "give `l2` or `l2_choose`, not both"));
+    }
     finish_eps(&mut cfg, eps_given);
     cfg.validate().map_err(|e| err(Kind::Config, e))?;
-    Ok(cfg)
+    Ok((cfg, l2_choose))
 }
 
 /// `r4.OnlineLearner`'s keywords (the training ones and the online ones;

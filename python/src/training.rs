@@ -10,7 +10,10 @@ use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict};
 
 use r4_infer::OwnedModel;
-use r4_train::train::{TrainError, finish, report_json, train_with_stop};
+use r4_train::experiment::{
+    ExperimentError, Knob, best_of, choice_json, validation_scores_with_stop,
+};
+use r4_train::train::{finish, report_json, train_with_stop};
 
 use crate::dataset::Dataset;
 use crate::errors::{IntoPy, os_error};
@@ -98,10 +101,11 @@ pub fn train(
     options: Option<&Bound<'_, PyDict>>,
     progress: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<TrainedModel> {
-    let cfg = train_config(options)?;
+    let (cfg, l2_choose) = train_config(options)?;
     let data = Arc::clone(&dataset.get().inner);
     let test = test.map(|t| Arc::clone(&t.get().inner));
-    let total = cfg.steps * cfg.ensemble;
+    // A λ search trains every candidate with the same steps and members.
+    let total = cfg.steps * cfg.ensemble * (1 + l2_choose.as_ref().map_or(0, Vec::len));
     let stop = AtomicBool::new(false);
     let done = AtomicUsize::new(0);
     let message = Mutex::new(String::new());
@@ -115,9 +119,30 @@ pub fn train(
     };
     let outcome: PyResult<_> = std::thread::scope(|s| {
         let worker = s.spawn(|| {
+            let (cfg, choice) = match &l2_choose {
+                None => (cfg.clone(), None),
+                Some(grid) => {
+                    let mut each = |l2: f64, acc: f64| {
+                        if let Ok(mut m) = message.lock() {
+                            *m = format!("λ = {l2}: validation pairwise accuracy {acc:.4}");
+                        }
+                    };
+                    let scores = validation_scores_with_stop(
+                        &cfg,
+                        &data,
+                        Knob::L2,
+                        grid,
+                        &cb,
+                        &mut each,
+                        &stop,
+                    )?;
+                    let best = best_of(&scores).ok_or(ExperimentError::EmptyGrid)?;
+                    (Knob::L2.set(&cfg, best.0), Some(choice_json(&scores)))
+                }
+            };
             let trained = train_with_stop(&cfg, &data, test.as_deref(), &cb, &stop)?;
             let fin = finish(&trained, &data, test.as_deref())?;
-            Ok::<_, TrainError>((trained, fin))
+            Ok::<_, ExperimentError>((trained, fin, choice))
         });
         let mut shown = usize::MAX;
         let interrupted = loop {
@@ -159,8 +184,11 @@ pub fn train(
             )),
         }
     });
-    let (trained, fin) = outcome?.py()?;
-    let report = report_json(&trained, &fin);
+    let (trained, fin, choice) = outcome?.py()?;
+    let mut report = report_json(&trained, &fin);
+    if let Some(c) = choice {
+        report["l2_choice"] = c;
+    }
     let text = serde_json::to_string(&report)
         .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
     let report = py.import("json")?.call_method1("loads", (text,))?.unbind();

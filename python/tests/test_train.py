@@ -130,7 +130,47 @@ def test_ctrl_c_stops_promptly():
     assert time.monotonic() - start < 120
 
 
+def test_l2_choose_is_r4_train_l2_choose(arm_npz, r4_bin, tmp_path):
+    out = tmp_path / "cli.r4"
+    run([r4_bin, "train", "--data", arm_npz, "--out", out, "--quiet", "--steps", "20",
+         "--hidden", "8", "--ensemble", "1", "--l2-choose", "0,0.01,1"])
+    data = r4.Dataset.load(arm_npz)
+    seen = []
+    trained = r4.train(data, steps=20, hidden=[8], ensemble=1, l2_choose=[0, 0.01, 1],
+                       progress=lambda done, total, msg: seen.append((done, total, msg)))
+    assert trained.to_bytes() == out.read_bytes()
+    cli_report = json.loads((tmp_path / "cli.r4.report.json").read_text())
+    choice = trained.report["l2_choice"]
+    assert choice == cli_report["l2_choice"]
+    assert choice["grid"] == [0, 0.01, 1] and len(choice["validation_accuracy"]) == 3
+    assert choice["chosen"] in choice["grid"]
+    assert trained.report["train"]["config"]["l2"] == pytest.approx(choice["chosen"])
+    # Progress counts the search's trainings too.
+    assert seen[-1][0] == seen[-1][1] == 20 * 4
+    assert any("validation pairwise accuracy" in m for _, _, m in seen)
+
+
+def test_ctrl_c_stops_an_l2_search():
+    obs, act, ratings, lengths, _ = synthetic(seed=3)
+    data = r4.Dataset(obs, act, ratings, lengths)
+    timer = threading.Timer(0.5, _thread.interrupt_main)
+    timer.start()
+    start = time.monotonic()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            r4.train(data, steps=10_000_000, hidden=[64, 64], ensemble=1, l2_choose=[0, 0.1],
+                     progress=False)
+    finally:
+        timer.cancel()
+    assert time.monotonic() - start < 120
+
+
 @pytest.mark.parametrize("opts,kind", [
+    ({"l2_choose": []}, r4.ConfigError),
+    ({"l2_choose": [0, -1]}, r4.ConfigError),
+    ({"l2_choose": [float("nan")]}, r4.ConfigError),
+    ({"l2_choose": "0.1"}, r4.ConfigError),
+    ({"l2_choose": [0, 0.1], "l2": 0.1}, r4.ConfigError),
     ({"steps": 0}, r4.ConfigError),
     ({"lr": -1.0}, r4.ConfigError),
     ({"val_frac": 1.5}, r4.ConfigError),

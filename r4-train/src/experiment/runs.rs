@@ -1,7 +1,7 @@
 //! Planning and running the grid of (task, x, method, seed), in parallel and
 //! deterministically; summaries of the results.
 
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
 
 use serde::Serialize;
@@ -10,7 +10,9 @@ use super::perturb::{NoiseModel, rerate};
 use super::{ExperimentError, Knob, Method, Task};
 use crate::data::Dataset;
 use crate::metrics::{kendall_tau_b, pairwise_accuracy};
-use crate::train::{TrainConfig, inputs, predict_returns, stratified_split, train};
+use crate::train::{
+    Progress, TrainConfig, inputs, predict_returns, stratified_split, train, train_with_stop,
+};
 
 /// One finished run.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -186,6 +188,35 @@ pub fn validation_scores(
     grid: &[f64],
     each: &mut dyn FnMut(f64, f64),
 ) -> Result<Vec<(f64, f64)>, ExperimentError> {
+    let never = AtomicBool::new(false);
+    validation_scores_with_stop(cfg, train_ds, knob, grid, &|_, _, _| {}, each, &never)
+}
+
+/// [`validation_scores`] for front ends: every candidate's training reports
+/// its steps to `progress` (as [`train_with_stop`] does, so a search of `k`
+/// candidates reports `k × steps × ensemble` steps), and a set `stop` ends the
+/// search with [`TrainError::Cancelled`](crate::train::TrainError::Cancelled).
+/// With `stop` never set, the scores are those of [`validation_scores`].
+///
+/// ```
+/// use std::sync::atomic::AtomicBool;
+/// use r4_train::experiment::{ExperimentError, Knob, validation_scores_with_stop};
+/// use r4_train::train::{TrainConfig, TrainError};
+/// let (ds, _) = r4_train::sim::arm::generate(60, 3, 0);
+/// let cfg = TrainConfig { steps: 20, hidden: vec![8], ensemble: 1, ..TrainConfig::paper() };
+/// let stopped = validation_scores_with_stop(
+///     &cfg, &ds, Knob::L2, &[0.0], &|_, _, _| {}, &mut |_, _| {}, &AtomicBool::new(true));
+/// assert!(matches!(stopped, Err(ExperimentError::Train(TrainError::Cancelled { .. }))));
+/// ```
+pub fn validation_scores_with_stop(
+    cfg: &TrainConfig,
+    train_ds: &Dataset,
+    knob: Knob,
+    grid: &[f64],
+    progress: Progress<'_>,
+    each: &mut dyn FnMut(f64, f64),
+    stop: &AtomicBool,
+) -> Result<Vec<(f64, f64)>, ExperimentError> {
     if grid.is_empty() {
         return Err(ExperimentError::EmptyGrid);
     }
@@ -203,13 +234,32 @@ pub fn validation_scores(
             val_frac: 0.0,
             ..knob.set(cfg, v)
         };
-        let t = train(&c, &fit_ds, None, &|_, _, _| {})?;
+        let t = train_with_stop(&c, &fit_ds, None, progress, stop)?;
         let pred = ensemble_returns(&t, &c, &val_ds);
         let acc = pairwise_accuracy(&pred, &val_ds.ratings).unwrap_or(0.0);
         each(v, acc);
         scores.push((v, acc));
     }
     Ok(scores)
+}
+
+/// The record of a choice from `scores` ([`validation_scores`]): the grid,
+/// each candidate's validation accuracy, the held-out share and the value
+/// chosen ([`best_of`]; `null` for no scores). `r4 train --l2-choose` and
+/// Python's `r4.train(l2_choose=...)` put it in the report as `l2_choice`.
+///
+/// ```
+/// let j = r4_train::experiment::choice_json(&[(0.0, 0.8), (0.1, 0.9)]);
+/// assert_eq!(j["grid"], serde_json::json!([0.0, 0.1]));
+/// assert_eq!(j["chosen"], 0.1);
+/// ```
+pub fn choice_json(scores: &[(f64, f64)]) -> serde_json::Value {
+    serde_json::json!({
+        "grid": scores.iter().map(|s| s.0).collect::<Vec<_>>(),
+        "validation_accuracy": scores.iter().map(|s| s.1).collect::<Vec<_>>(),
+        "validation_frac": VALIDATION_FRAC,
+        "chosen": best_of(scores).map(|b| b.0),
+    })
 }
 
 /// The (value, accuracy) with the highest accuracy, the first of equals;

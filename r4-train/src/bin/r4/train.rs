@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use r4_infer::{Activation, OutputActivation, SoftRankKind};
-use r4_train::experiment::{Knob, VALIDATION_FRAC, best_of, validation_scores};
+use r4_train::experiment::{Knob, VALIDATION_FRAC, best_of, choice_json, validation_scores};
 use r4_train::train::{Loss, TrainConfig, WithinClass, default_eps, finish, report_json};
 
 use crate::common::{InputArgs, check_io, fmt_metrics, run_training, with_ext, write_text};
@@ -345,11 +345,5 @@ fn choose_l2(
     })?;
     let (l2, acc) = best_of(&scores).context("no candidate λ")?;
     println!("chose λ = {l2} (validation pairwise accuracy {acc:.4})");
-    let choice = serde_json::json!({
-        "grid": grid,
-        "validation_accuracy": scores.iter().map(|s| s.1).collect::<Vec<_>>(),
-        "validation_frac": VALIDATION_FRAC,
-        "chosen": l2,
-    });
-    Ok((Knob::L2.set(&cfg, l2), choice))
+    Ok((Knob::L2.set(&cfg, l2), choice_json(&scores)))
 }
