@@ -503,6 +503,45 @@ fn baseline_losses_and_experiment_command() {
         .find(|l| l.contains("r4-pav-l2-tuned"))
         .unwrap();
     assert_eq!(row.split(',').nth(7), Some("0.7"), "{row}");
+    // A fixed --l2 trains every method with it, under a name of its own.
+    let (ok, out, err) = r4(&[
+        "experiment",
+        "baselines",
+        "--arm-trajectories",
+        "40",
+        "--steps",
+        "5",
+        "--batch",
+        "4",
+        "--seeds",
+        "1",
+        "--methods",
+        "bt",
+        "--l2",
+        "0.01",
+        "--out",
+        &s("exp8"),
+        "--quiet",
+    ]);
+    assert!(ok, "{out}{err}");
+    let runs = std::fs::read_to_string(d.join("exp8").join("baselines.csv")).unwrap();
+    assert!(
+        runs.lines().nth(1).unwrap().contains(",bt-l2=0.01,"),
+        "{runs}"
+    );
+    for (args, says) in [
+        (&["--l2", "-1"][..], "--l2 must"),
+        (
+            &["--l2", "0.1", "--methods", "r4-pav-l2-tuned"][..],
+            "drop --l2",
+        ),
+    ] {
+        let out_dir = s("exp9");
+        let mut all = vec!["experiment", "baselines", "--out", &out_dir];
+        all.extend_from_slice(args);
+        let (ok, _, err) = r4(&all);
+        assert!(!ok && err.contains(says), "{args:?}: {err}");
+    }
     for bad in ["-1", "nan", "inf", "0,-0.1"] {
         let (ok, _, err) = r4(&[
             "experiment",

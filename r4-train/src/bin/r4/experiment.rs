@@ -84,6 +84,10 @@ pub struct ExperimentArgs {
     /// the others: name it to run it)].
     #[arg(long, value_delimiter = ',')]
     methods: Option<Vec<String>>,
+    /// A fixed L2 penalty λ for every method (not a `-l2-tuned` one); the
+    /// methods' names gain `-l2=λ`, so their rows stay apart from λ = 0 runs.
+    #[arg(long, default_value_t = 0.0)]
+    l2: f32,
     /// The L2 penalties a `-l2-tuned` method chooses from.
     #[arg(long, value_delimiter = ',', default_values_t = L2_GRID)]
     l2_grid: Vec<f64>,
@@ -158,7 +162,14 @@ fn pick(
                     METHODS.map(|(m, _)| m).join(", ")
                 );
             };
-            let m = build(base);
+            let mut m = build(base);
+            if base.l2 != 0.0 {
+                if tuned == Some(Knob::L2) {
+                    bail!("{name:?} chooses its own L2 penalty: drop --l2, or name {n}");
+                }
+                // Fixed-penalty runs are named apart from the untuned ones.
+                m.name = format!("{}-l2={}", m.name, base.l2);
+            }
             match tuned {
                 None => Ok(m),
                 Some(Knob::L2) => Ok(m.tuned_l2(l2_grid)),
@@ -190,10 +201,14 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
             a.l2_grid
         );
     }
+    if !(a.l2.is_finite() && a.l2 >= 0.0) {
+        bail!("--l2 must be a finite penalty >= 0, got {}", a.l2);
+    }
     let base = TrainConfig {
         steps: a.steps,
         batch: a.batch,
         ensemble: a.ensemble,
+        l2: a.l2,
         ..TrainConfig::paper()
     };
     let seeds: Vec<u64> = (0..a
