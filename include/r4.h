@@ -39,6 +39,23 @@ typedef enum r4_status {
   R4_PANIC = 13,
 } r4_status;
 
+// A model's hidden-layer activation (see [`r4_model_get_layers`]).
+typedef enum r4_activation {
+  // `max(x, 0)`.
+  R4_ACTIVATION_RELU = 0,
+  // `x` above 0, `0.01 x` below (PyTorch's `nn.LeakyReLU()`).
+  R4_ACTIVATION_LEAKY_RELU = 1,
+} r4_activation;
+
+// What a model's output passes through before the output scale (see
+// [`r4_model_get_layers`]).
+typedef enum r4_output_activation {
+  // The affine output itself.
+  R4_OUTPUT_LINEAR = 0,
+  // `tanh` of it: rewards in `±output_scale`.
+  R4_OUTPUT_TANH = 1,
+} r4_output_activation;
+
 // An opaque loaded reward model.
 typedef struct r4_model r4_model;
 
@@ -93,6 +110,21 @@ enum r4_status r4_model_from_file(const char *path, struct r4_model **out);
 // # Safety
 // `model` must be a live model; `out` must be a valid pointer.
 enum r4_status r4_model_get_info(const struct r4_model *model, struct r4_model_info *out);
+
+// Writes the model's hidden-layer widths, first layer first, into
+// `widths` (room for `cap` values; `r4_model_info.hidden_layers` of them are
+// written, so NULL with `cap` 0 suits a linear model), and its hidden and
+// output activations into `*activation` and `*output`. `R4_BUFFER_TOO_SMALL`
+// when `cap` is less than the hidden layers, with nothing written.
+//
+// # Safety
+// `model` must be a live model; `widths` must be NULL or point to `cap`
+// writable values; `activation` and `output` must be valid pointers.
+enum r4_status r4_model_get_layers(const struct r4_model *model,
+                                   size_t *widths,
+                                   size_t cap,
+                                   enum r4_activation *activation,
+                                   enum r4_output_activation *output);
 
 // Builds a model inside `mem_len` bytes of caller memory at `mem`, with no
 // heap allocation (for controllers that forbid allocation after start-up).

@@ -47,6 +47,14 @@ struct Result {
   const char* message() const noexcept { return r4_status_message(static_cast<int>(status)); }
 };
 
+/// A model's hidden-layer widths (first layer first; empty for a linear
+/// reward) and activations.
+struct Layers {
+  std::vector<std::size_t> widths;
+  r4_activation activation = R4_ACTIVATION_RELU;
+  r4_output_activation output_activation = R4_OUTPUT_LINEAR;
+};
+
 /// A pointer and a length: build from any contiguous range of floats.
 struct FloatSpan {
   const float* data = nullptr;
@@ -149,6 +157,16 @@ class Model {
     r4_model_info i{};
     check(r4_model_get_info(m_, &i));
     return i;
+  }
+
+  /// Hidden-layer widths and activations. Allocates: call it at start-up,
+  /// not in the control loop. Throws Error.
+  Layers layers() const {
+    Layers l;
+    l.widths.resize(info().hidden_layers);
+    check(r4_model_get_layers(m_, l.widths.data(), l.widths.size(), &l.activation,
+                              &l.output_activation));
+    return l;
   }
 
   /// Reward for one (obs, act); act may be empty for a state-only model. Throws Error.

@@ -107,6 +107,21 @@ fn check_c_and_cpp(cfg: &TrainConfig) {
         let (o, a) = (&obs[r * 10..(r + 1) * 10], &act[r * 2..(r + 1) * 2]);
         expected += &format!("batch {:08x}\n", model.reward(o, a).unwrap().to_bits());
     }
+    let hidden: Vec<String> = cfg.hidden.iter().map(|w| w.to_string()).collect();
+    let act_code = match cfg.activation {
+        r4_infer::Activation::Relu => 0,
+        _ => 1,
+    };
+    let out_code = match cfg.output_activation {
+        r4_infer::OutputActivation::Linear => 0,
+        _ => 1,
+    };
+    let widths = if hidden.is_empty() {
+        String::new()
+    } else {
+        format!(" {}", hidden.join(","))
+    };
+    expected += &format!("layers{widths} act {act_code} out {out_code}\n");
     let ret = model.trajectory_return(obs, act, rows).unwrap();
     let inputs_path = dir.join("inputs.txt");
     std::fs::write(&inputs_path, inputs).unwrap();

@@ -15,7 +15,7 @@
 //! |---|---|
 //! | `status.rs` | [`r4_status`], its messages, the version |
 //! | `boundary.rs` | the panic and argument boundary: `guard` (an `Err` or a panic becomes a status), pointer and size checks |
-//! | `storage.rs` | [`r4_model`]: owned or in caller memory; constructors, free, info |
+//! | `storage.rs` | [`r4_model`]: owned or in caller memory; constructors, free, info, layer widths and activations |
 //! | `reward.rs` | one step's reward, ensemble spread, a trajectory's return |
 //! | `batch.rs` | many rows, on r4-infer's run-time vector-unit dispatch; threaded and fused multiply-add variants |
 //!
@@ -59,6 +59,7 @@ pub use batch::{r4_reward_batch, r4_reward_batch_fast, r4_reward_batch_mt};
 pub use reward::{r4_return, r4_reward, r4_reward_ensemble};
 pub use status::{r4_status, r4_status_message, r4_version};
 pub use storage::{
-    r4_model, r4_model_free, r4_model_from_bytes, r4_model_from_file, r4_model_get_info,
-    r4_model_info, r4_model_init, r4_model_required_size,
+    r4_activation, r4_model, r4_model_free, r4_model_from_bytes, r4_model_from_file,
+    r4_model_get_info, r4_model_get_layers, r4_model_info, r4_model_init, r4_model_required_size,
+    r4_output_activation,
 };

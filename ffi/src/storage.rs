@@ -4,7 +4,7 @@
 use std::ffi::{CStr, c_char, c_void};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 
-use r4_infer::{Model, OwnedModel};
+use r4_infer::{Activation, Model, OutputActivation, OwnedModel};
 
 use crate::boundary::{decode_arg, guard, non_null, slice, write};
 use crate::status::r4_status::{self, *};
@@ -240,5 +240,80 @@ pub unsafe extern "C" fn r4_model_get_info(
         };
         // SAFETY: per the contract (NULL is refused by `write`).
         unsafe { write(out, info) }
+    })
+}
+
+/// A model's hidden-layer activation (see [`r4_model_get_layers`]).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum r4_activation {
+    /// `max(x, 0)`.
+    R4_ACTIVATION_RELU = 0,
+    /// `x` above 0, `0.01 x` below (PyTorch's `nn.LeakyReLU()`).
+    R4_ACTIVATION_LEAKY_RELU = 1,
+}
+
+/// What a model's output passes through before the output scale (see
+/// [`r4_model_get_layers`]).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum r4_output_activation {
+    /// The affine output itself.
+    R4_OUTPUT_LINEAR = 0,
+    /// `tanh` of it: rewards in `±output_scale`.
+    R4_OUTPUT_TANH = 1,
+}
+
+/// Writes the model's hidden-layer widths, first layer first, into
+/// `widths` (room for `cap` values; `r4_model_info.hidden_layers` of them are
+/// written, so NULL with `cap` 0 suits a linear model), and its hidden and
+/// output activations into `*activation` and `*output`. `R4_BUFFER_TOO_SMALL`
+/// when `cap` is less than the hidden layers, with nothing written.
+///
+/// # Safety
+/// `model` must be a live model; `widths` must be NULL or point to `cap`
+/// writable values; `activation` and `output` must be valid pointers.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn r4_model_get_layers(
+    model: *const r4_model,
+    widths: *mut usize,
+    cap: usize,
+    activation: *mut r4_activation,
+    output: *mut r4_output_activation,
+) -> r4_status {
+    guard(|| {
+        // SAFETY: per the contract.
+        let m = unsafe { model_ref(model) }?.model();
+        non_null([activation.is_null(), output.is_null()])?;
+        let shape = m.shape();
+        let hidden = shape.hidden();
+        if cap < hidden.len() {
+            return Err(R4_BUFFER_TOO_SMALL);
+        }
+        if !hidden.is_empty() {
+            non_null([widths.is_null()])?;
+            // SAFETY: non-null, and the caller guarantees `cap` writable
+            // values, of which `hidden.len() <= cap` are written.
+            unsafe { std::slice::from_raw_parts_mut(widths, hidden.len()) }.copy_from_slice(hidden);
+        }
+        let spec = m.spec();
+        // A model this library decoded has an activation it knows; a later
+        // one it cannot name here is a format it does not support.
+        let act = match spec.activation {
+            Activation::Relu => r4_activation::R4_ACTIVATION_RELU,
+            Activation::LeakyRelu => r4_activation::R4_ACTIVATION_LEAKY_RELU,
+            _ => return Err(R4_UNSUPPORTED_VERSION),
+        };
+        let out = match spec.output_activation {
+            OutputActivation::Linear => r4_output_activation::R4_OUTPUT_LINEAR,
+            OutputActivation::Tanh => r4_output_activation::R4_OUTPUT_TANH,
+            _ => return Err(R4_UNSUPPORTED_VERSION),
+        };
+        // SAFETY: both checked non-null above; the caller guarantees they are
+        // writable.
+        unsafe {
+            write(activation, act)?;
+            write(output, out)
+        }
     })
 }

@@ -150,6 +150,31 @@ int main(int argc, char **argv) {
   }
   CHECK(r4_reward_batch(model, obs, act, rows, out) == R4_OK);
   for (i = 0; i < rows; i++) printf("batch %08x\n", bits(out[i]));
+  {
+    /* The layers, and a parameter count rebuilt from them that must match. */
+    size_t widths[16], k, in_width = info.obs_dim + info.act_dim, params = 0;
+    r4_activation hidden_act = R4_ACTIVATION_RELU;
+    r4_output_activation out_act = R4_OUTPUT_LINEAR;
+    CHECK(info.hidden_layers <= 16);
+    CHECK(r4_model_get_layers(model, widths, 16, &hidden_act, &out_act) == R4_OK);
+    printf("layers");
+    for (k = 0; k < info.hidden_layers; k++) {
+      printf("%s%zu", k ? "," : " ", widths[k]);
+      params += (in_width + 1) * widths[k];
+      in_width = widths[k];
+    }
+    params += in_width + 1;
+    CHECK(params == info.params_per_member);
+    printf(" act %d out %d\n", (int)hidden_act, (int)out_act);
+    if (info.hidden_layers > 0) {
+      CHECK(r4_model_get_layers(model, widths, info.hidden_layers - 1, &hidden_act, &out_act) ==
+            R4_BUFFER_TOO_SMALL);
+      CHECK(r4_model_get_layers(model, NULL, 16, &hidden_act, &out_act) == R4_NULL_POINTER);
+    }
+    CHECK(r4_model_get_layers(NULL, widths, 16, &hidden_act, &out_act) == R4_NULL_POINTER);
+    CHECK(r4_model_get_layers(model, widths, 16, NULL, &out_act) == R4_NULL_POINTER);
+    CHECK(r4_model_get_layers(model, widths, 16, &hidden_act, NULL) == R4_NULL_POINTER);
+  }
   CHECK(r4_return(model, obs, act, rows, &ret) == R4_OK);
   printf("return %.17g\n", ret);
   {

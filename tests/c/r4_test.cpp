@@ -58,6 +58,16 @@ int main(int argc, char** argv) {
   }
   const std::vector<float> batch = model.reward_batch(obs, act);
   for (float b : batch) std::printf("batch %08x\n", bits(b));
+  {
+    const r4::Layers layers = model.layers();
+    CHECK(layers.widths.size() == info.hidden_layers);
+    std::printf("layers");
+    for (std::size_t k = 0; k < layers.widths.size(); k++) {
+      std::printf("%s%zu", k ? "," : " ", layers.widths[k]);
+    }
+    std::printf(" act %d out %d\n", static_cast<int>(layers.activation),
+                static_cast<int>(layers.output_activation));
+  }
   std::printf("return %.17g\n", model.trajectory_return(obs.data(), act.data(), rows));
 
   // Errors as exceptions, and the non-throwing variants.
