@@ -102,7 +102,8 @@ class Dataset:
     ) -> Dataset:
         """Reads an .npz or .csv file as r4 train --data does."""
     def save(self, path: _Path) -> None:
-        """Writes an .npz file that r4 and Dataset.load read back unchanged."""
+        """Writes an .npz file that r4 and Dataset.load read back unchanged (unrated data
+        without a rating array, so it loads back unrated with require_ratings=False)."""
     def __len__(self) -> int: ...
     @property
     def obs_dim(self) -> int: ...

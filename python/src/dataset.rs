@@ -185,7 +185,8 @@ impl Dataset {
     }
 
     /// Writes the dataset as an `.npz` file that `r4` and `Dataset.load`
-    /// read back unchanged.
+    /// read back unchanged (unrated data without a rating array, so it loads
+    /// back unrated with `require_ratings=False`).
     fn save(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
         py.detach(|| r4_train::data::write_dataset_npz(&path, &self.inner, &[]))
             .map_err(|e| os_error(&path, e))

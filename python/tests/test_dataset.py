@@ -159,6 +159,13 @@ def test_flat_step_arrays_ratings_files_and_scales(tmp_path):
         r4.Dataset.load(flat)
     unrated = r4.Dataset.load(flat, require_ratings=False)
     assert len(unrated) == len(lengths) and unrated.num_classes == 0
+    # Saved, it stays unrated (not one class of rating 0).
+    unrated.save(tmp_path / "unrated.npz")
+    with pytest.raises(r4.DataError, match="no ratings"):
+        r4.Dataset.load(tmp_path / "unrated.npz")
+    back = r4.Dataset.load(tmp_path / "unrated.npz", require_ratings=False)
+    assert back.num_classes == 0
+    np.testing.assert_array_equal(back.to_arrays()["obs"], unrated.to_arrays()["obs"])
     csv = tmp_path / "ratings.csv"
     csv.write_text("trajectory,rating\n" + "".join(f"{i},{r + 1}\n" for i, r in enumerate(ratings)))
     ds = r4.Dataset.load(flat, ratings=csv, rating_base=1, strict=True)

@@ -535,3 +535,28 @@ fn an_unrated_buffer_relabels_in_its_own_layout() {
     let (ok, _, err) = r4(&["train", "--data", &d("buffer.npz"), "--out", &d("x.r4")]);
     assert!(!ok && err.contains("no ratings"), "{err}");
 }
+
+#[test]
+fn unrated_data_saves_and_loads_back_unrated() {
+    let tmp = common::tempdir();
+    let d = |n: &str| tmp.path().join(n);
+    let reference = reference();
+    padded(&reference, &d("unrated.npz"), false);
+    let unrated = LoadOptions {
+        require_ratings: false,
+        ..LoadOptions::default()
+    };
+    let ds = Dataset::load_with(d("unrated.npz"), &unrated).unwrap();
+    assert!(!ds.is_rated());
+    r4_train::data::write_dataset_npz(&d("saved.npz"), &ds, &[]).unwrap();
+    let back = Dataset::load_with(d("saved.npz"), &unrated).unwrap();
+    assert!(!back.is_rated(), "saved unrated data must not come back as one class");
+    assert_eq!(back.obs, ds.obs);
+    assert_eq!(back.act, ds.act);
+    assert_eq!(back.offsets, ds.offsets);
+    // And training on it is refused as unrated, as the original is.
+    assert!(Dataset::load(d("saved.npz")).is_err());
+    // Rated data keeps its ratings.
+    r4_train::data::write_dataset_npz(&d("rated.npz"), &reference, &[]).unwrap();
+    assert_eq!(Dataset::load(d("rated.npz")).unwrap().ratings, reference.ratings);
+}

@@ -8,6 +8,8 @@ use super::npy::{encode_f32, encode_f64, encode_i64};
 
 /// Writes `ds` as an `.npz` in the layout [`crate::data`] reads (padded to the
 /// horizon, `np.savez_compressed` style), with `thresholds` when given.
+/// Unrated data ([`Dataset::is_rated`] false) is written without a `rating`
+/// array, so it loads back unrated rather than as one class.
 pub fn write_dataset_npz(path: &Path, ds: &Dataset, thresholds: &[f64]) -> io::Result<()> {
     let (n, h) = (ds.len(), ds.horizon.max(1));
     let mut obs = vec![0.0f32; n * h * ds.obs_dim];
@@ -26,8 +28,10 @@ pub fn write_dataset_npz(path: &Path, ds: &Dataset, thresholds: &[f64]) -> io::R
         ("obs", encode_f32(&[n64, h64, ds.obs_dim as u64], &obs)),
         ("act", encode_f32(&[n64, h64, ds.act_dim as u64], &act)),
         ("len", encode_i64(&[n64], &lens)),
-        ("rating", encode_i64(&[n64], &ratings)),
     ];
+    if ds.is_rated() {
+        members.push(("rating", encode_i64(&[n64], &ratings)));
+    }
     if let Some(tr) = &ds.true_return {
         members.push(("true_return", encode_f64(&[n64], tr)));
     }
