@@ -550,7 +550,10 @@ fn unrated_data_saves_and_loads_back_unrated() {
     assert!(!ds.is_rated());
     r4_train::data::write_dataset_npz(&d("saved.npz"), &ds, &[]).unwrap();
     let back = Dataset::load_with(d("saved.npz"), &unrated).unwrap();
-    assert!(!back.is_rated(), "saved unrated data must not come back as one class");
+    assert!(
+        !back.is_rated(),
+        "saved unrated data must not come back as one class"
+    );
     assert_eq!(back.obs, ds.obs);
     assert_eq!(back.act, ds.act);
     assert_eq!(back.offsets, ds.offsets);
@@ -558,5 +561,8 @@ fn unrated_data_saves_and_loads_back_unrated() {
     assert!(Dataset::load(d("saved.npz")).is_err());
     // Rated data keeps its ratings.
     r4_train::data::write_dataset_npz(&d("rated.npz"), &reference, &[]).unwrap();
-    assert_eq!(Dataset::load(d("rated.npz")).unwrap().ratings, reference.ratings);
+    assert_eq!(
+        Dataset::load(d("rated.npz")).unwrap().ratings,
+        reference.ratings
+    );
 }

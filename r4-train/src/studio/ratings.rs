@@ -70,6 +70,9 @@ pub struct Ratings {
     /// Rating records: (seq, traj, rater, rating, time, undone).
     log: Vec<Entry>,
     by_seq: BTreeMap<u64, usize>,
+    /// Indices into `log` of each trajectory's rating records, in log order
+    /// (so one trajectory's ratings cost its own records, not the journal).
+    by_traj: Vec<Vec<usize>>,
     raters: Vec<String>,
 }
 
@@ -91,6 +94,7 @@ impl Ratings {
             classes,
             log: Vec::new(),
             by_seq: BTreeMap::new(),
+            by_traj: vec![Vec::new(); n],
             raters: Vec::new(),
         }
     }
@@ -142,6 +146,7 @@ impl Ratings {
             Op::Rate { traj, rating } => {
                 let rater = self.rater_id(&rec.rater);
                 self.by_seq.insert(rec.seq, self.log.len());
+                self.by_traj[traj].push(self.log.len());
                 self.log.push(Entry {
                     seq: rec.seq,
                     traj,
@@ -192,7 +197,8 @@ impl Ratings {
     /// The current ratings of trajectory `traj`, by rater name.
     pub fn of(&self, traj: usize) -> Vec<(String, Given)> {
         let mut by: Vec<Option<Given>> = vec![None; self.raters.len()];
-        for e in self.log.iter().filter(|e| !e.undone && e.traj == traj) {
+        let records = self.by_traj.get(traj).map_or(&[][..], Vec::as_slice);
+        for e in records.iter().map(|&k| &self.log[k]).filter(|e| !e.undone) {
             by[e.rater] = Some(Given {
                 rating: e.rating,
                 seq: e.seq,
@@ -301,6 +307,41 @@ mod tests {
         assert_eq!(r.combined(1), None);
         assert_eq!(r.last_standing("a"), None);
         assert!(r.apply(&Record::undo(4, 0, "a", 0)).is_err());
+    }
+
+    #[test]
+    fn one_trajectorys_ratings_agree_with_the_full_table() {
+        // A long mixed journal: three raters, re-ratings and undos of the
+        // latest standing rating, over 7 trajectories.
+        let mut r = Ratings::new(7, 4);
+        let names = ["ann", "bob", "cy"];
+        let mut seq = 0;
+        let mut state = 12345u64;
+        for _ in 0..400 {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            let x = (state >> 33) as usize;
+            let who = names[x % 3];
+            let rec = match r.last_standing(who) {
+                Some(last) if x % 5 == 0 => Record::undo(seq, last, who, seq),
+                _ => Record::rate(seq, (x / 3) % 7, ((x / 21) % 4) as u32, who, seq),
+            };
+            r.apply(&rec).unwrap();
+            seq += 1;
+        }
+        let table = r.current();
+        for (t, row) in table.iter().enumerate() {
+            let want: Vec<(String, Given)> = row
+                .iter()
+                .enumerate()
+                .filter_map(|(k, g)| g.map(|g| (r.raters()[k].clone(), g)))
+                .collect();
+            assert_eq!(r.of(t), want, "trajectory {t}");
+            let all: Vec<u32> = want.iter().map(|(_, g)| g.rating).collect();
+            assert_eq!(r.combined(t), lower_median(all));
+        }
+        assert_eq!(r.of(99), Vec::new());
     }
 
     #[test]
