@@ -315,9 +315,8 @@ mod tests {
         // latest standing rating, over 7 trajectories.
         let mut r = Ratings::new(7, 4);
         let names = ["ann", "bob", "cy"];
-        let mut seq = 0;
         let mut state = 12345u64;
-        for _ in 0..400 {
+        for seq in 0..400u64 {
             state = state
                 .wrapping_mul(6364136223846793005)
                 .wrapping_add(1442695040888963407);
@@ -328,7 +327,6 @@ mod tests {
                 _ => Record::rate(seq, (x / 3) % 7, ((x / 21) % 4) as u32, who, seq),
             };
             r.apply(&rec).unwrap();
-            seq += 1;
         }
         let table = r.current();
         for (t, row) in table.iter().enumerate() {
