@@ -489,7 +489,7 @@ fn baseline_losses_and_experiment_command() {
         "--seeds",
         "1",
         "--methods",
-        "r4-pav-l2-tuned",
+        "r4-pav-l2-tuned,bt-l2-pooled",
         "--l2-grid",
         "0.7",
         "--out",
@@ -498,11 +498,10 @@ fn baseline_losses_and_experiment_command() {
     ]);
     assert!(ok, "{out}{err}");
     let runs = std::fs::read_to_string(d.join("exp6").join("baselines.csv")).unwrap();
-    let row = runs
-        .lines()
-        .find(|l| l.contains("r4-pav-l2-tuned"))
-        .unwrap();
-    assert_eq!(row.split(',').nth(7), Some("0.7"), "{row}");
+    for method in ["r4-pav-l2-tuned", "bt-l2-pooled"] {
+        let row = runs.lines().find(|l| l.contains(method)).unwrap();
+        assert_eq!(row.split(',').nth(7), Some("0.7"), "{row}");
+    }
     // A fixed --l2 trains every method with it, under a name of its own.
     let (ok, out, err) = r4(&[
         "experiment",

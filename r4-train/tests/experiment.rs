@@ -295,3 +295,46 @@ fn validation_scores_report_every_candidate_and_refuse_splits_without_pairs() {
     );
     assert!(!called, "refused before any training");
 }
+
+#[test]
+fn pooled_methods_choose_one_lambda_per_task_from_every_seeds_split() {
+    let mut tasks = vec![Task::arm_sized(48, 30, 5)];
+    let grid = [0.0, 1e-2, 1.0];
+    let methods = [Method::r4_pav(&tiny()).pooled_l2(&grid)];
+    let quiet = |_: usize, _: usize, _: &experiment::Row| {};
+    let seeds = [0, 1, 2];
+    let a = experiment::baselines(&tasks, &methods, &seeds, 2, &quiet).unwrap();
+    // The choice by hand: accuracies summed over the seeds' own splits.
+    let mut sum = vec![0.0; grid.len()];
+    for &seed in &seeds {
+        let cfg = run_cfg(&methods[0], seed);
+        let s =
+            experiment::validation_scores(&cfg, &tasks[0].train, Knob::L2, &grid, &mut |_, _| {})
+                .unwrap();
+        for (t, (_, acc)) in sum.iter_mut().zip(s) {
+            *t += acc;
+        }
+    }
+    let pooled: Vec<(f64, f64)> = grid.iter().cloned().zip(sum).collect();
+    let (want, _) = experiment::best_of(&pooled).unwrap();
+    assert_eq!(a.len(), seeds.len());
+    for r in &a {
+        assert_eq!(
+            r.l2,
+            Some(want),
+            "every seed trains with the task's one choice"
+        );
+        let fixed = TrainConfig {
+            l2: want as f32,
+            ..run_cfg(&methods[0], r.seed)
+        };
+        let (tac, _) = experiment::run_one(&fixed, &tasks[0].train, &tasks[0].test).unwrap();
+        assert_eq!(r.tac, tac);
+    }
+    // The test set never moves the choice.
+    tasks[0].test.true_return.as_mut().unwrap().reverse();
+    let b = experiment::baselines(&tasks, &methods, &seeds, 1, &quiet).unwrap();
+    for (x, y) in a.iter().zip(&b) {
+        assert_eq!(x.l2, y.l2);
+    }
+}

@@ -1,6 +1,7 @@
 //! Planning and running the grid of (task, x, method, seed), in parallel and
 //! deterministically; summaries of the results.
 
+use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
 
@@ -320,6 +321,59 @@ fn grid(tasks: usize, xs: &[f64], methods: usize, seeds: &[u64]) -> Vec<Job> {
     jobs
 }
 
+/// The runs that share a per-task choice: (task, swept value, method).
+fn pool_key(j: &Job) -> (usize, u64, usize) {
+    (j.task, j.x.to_bits(), j.method)
+}
+
+/// The setting each per-task tuned method ([`Method::per_task`]) trains
+/// with, by [`pool_key`]: every seed's run scores the grid on its own
+/// validation split (in parallel), and the best mean accuracy over the seeds
+/// wins (the first of equals).
+fn per_task_choices(
+    methods: &[Method],
+    jobs: &[Job],
+    threads: usize,
+    data: &(dyn Fn(&Job) -> Result<Dataset, ExperimentError> + Sync),
+) -> Result<BTreeMap<(usize, u64, usize), f64>, ExperimentError> {
+    let pooled: Vec<(&Job, Knob, &[f64])> = jobs
+        .iter()
+        .filter_map(|j| match &methods[j.method] {
+            Method {
+                tune: Some((knob, grid)),
+                per_task: true,
+                ..
+            } => Some((j, *knob, grid.as_slice())),
+            _ => None,
+        })
+        .collect();
+    let scores = crate::par::map(pooled.len(), threads, |k| {
+        let (j, knob, grid) = pooled[k];
+        let cfg = TrainConfig {
+            seed: j.seed,
+            threads: 1,
+            ..methods[j.method].cfg.clone()
+        };
+        validation_scores(&cfg, &data(j)?, knob, grid, &mut |_, _| {})
+    });
+    let mut sums: BTreeMap<(usize, u64, usize), Vec<(f64, f64)>> = BTreeMap::new();
+    for ((j, _, _), s) in pooled.iter().zip(scores) {
+        let s = s?;
+        let sum = sums
+            .entry(pool_key(j))
+            .or_insert_with(|| s.iter().map(|&(v, _)| (v, 0.0)).collect());
+        for (acc, (_, a)) in sum.iter_mut().zip(&s) {
+            acc.1 += a;
+        }
+    }
+    sums.into_iter()
+        .map(|(key, sum)| {
+            let best = best_of(&sum).ok_or(ExperimentError::EmptyGrid)?;
+            Ok((key, best.0))
+        })
+        .collect()
+}
+
 /// Runs `jobs` on `threads` workers (0: all cores), each run on one thread;
 /// `data(job)` gives its training set. Rows come back in job order.
 fn run_jobs(
@@ -332,6 +386,7 @@ fn run_jobs(
     progress: &(dyn Fn(usize, usize, &Row) + Sync),
 ) -> Result<Vec<Row>, ExperimentError> {
     let total = jobs.len();
+    let per_task = per_task_choices(methods, &jobs, threads, data)?;
     let done = AtomicUsize::new(0);
     crate::par::map(total, threads, |i| {
         let j = &jobs[i];
@@ -344,6 +399,11 @@ fn run_jobs(
         let ds = data(j)?;
         let start = Instant::now();
         let chosen = match &m.tune {
+            Some((knob, _)) if m.per_task => {
+                let v = per_task[&pool_key(j)];
+                cfg = knob.set(&cfg, v);
+                Some((*knob, v))
+            }
             Some((knob, grid)) => {
                 let v = choose(&cfg, &ds, *knob, grid)?.0;
                 cfg = knob.set(&cfg, v);

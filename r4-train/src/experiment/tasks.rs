@@ -82,6 +82,12 @@ pub struct Method {
     /// validation split of its training data ([`super::choose`]) instead of
     /// using `cfg`'s.
     pub tune: Option<(Knob, Vec<f64>)>,
+    /// With `tune`: choose once per task (and swept value) instead of per
+    /// run, from the validation accuracies averaged over every seed's split
+    /// (each seed holds out its own class-stratified 20% and initialises its
+    /// own candidates), so that every seed trains with the one setting. The
+    /// average over the seeds' splits varies less than one split's choice.
+    pub per_task: bool,
 }
 
 /// A training setting that a tuned method chooses per run on a validation
@@ -143,6 +149,23 @@ impl Method {
         self.tune = Some((Knob::L2, grid.to_vec()));
         self
     }
+
+    /// The same method with its L2 penalty λ chosen once per task from
+    /// `grid`, on the validation accuracies averaged over the seeds' splits
+    /// ([`Method::per_task`]); the name gains `-l2-pooled`.
+    ///
+    /// ```
+    /// use r4_train::experiment::{Knob, Method};
+    /// let m = Method::r4_pav(&r4_train::train::TrainConfig::paper()).pooled_l2(&[1e-2, 1e-1]);
+    /// assert_eq!(m.name, "r4-pav-l2-pooled");
+    /// assert!(m.per_task);
+    /// ```
+    pub fn pooled_l2(mut self, grid: &[f64]) -> Self {
+        self.name += "-l2-pooled";
+        self.tune = Some((Knob::L2, grid.to_vec()));
+        self.per_task = true;
+        self
+    }
 }
 
 impl Method {
@@ -156,6 +179,7 @@ impl Method {
                 ..base.clone()
             },
             tune: None,
+            per_task: false,
         }
     }
 
@@ -171,6 +195,7 @@ impl Method {
                 ..base.clone()
             },
             tune: None,
+            per_task: false,
         }
     }
 
@@ -185,6 +210,7 @@ impl Method {
                 ..base.clone()
             },
             tune: None,
+            per_task: false,
         }
     }
 
@@ -201,6 +227,7 @@ impl Method {
                 ..base.clone()
             },
             tune: None,
+            per_task: false,
         }
     }
 
@@ -215,6 +242,7 @@ impl Method {
                 ..base.clone()
             },
             tune: None,
+            per_task: false,
         }
     }
 
@@ -234,6 +262,7 @@ impl Method {
                 ..base.clone()
             },
             tune: None,
+            per_task: false,
         }
     }
 
@@ -254,6 +283,7 @@ impl Method {
                 ..base.clone()
             },
             tune: None,
+            per_task: false,
         }
     }
 
@@ -269,6 +299,7 @@ impl Method {
                 ..base.clone()
             },
             tune: None,
+            per_task: false,
         }
     }
 
@@ -294,6 +325,7 @@ impl Method {
                 ..base.clone()
             },
             tune: None,
+            per_task: false,
         }
     }
 
@@ -306,6 +338,7 @@ impl Method {
                 ..base.clone()
             },
             tune: None,
+            per_task: false,
         }
     }
 
@@ -318,6 +351,7 @@ impl Method {
                 ..base.clone()
             },
             tune: None,
+            per_task: false,
         }
     }
 
@@ -330,6 +364,7 @@ impl Method {
                 ..base.clone()
             },
             tune: None,
+            per_task: false,
         }
     }
 }

@@ -78,7 +78,9 @@ pub struct ExperimentArgs {
     /// rbrl-fixed, rbrl-net, bt; an R4 method named with `-tuned`
     /// (`r4-ot-tuned`) chooses its ε per run on a validation split of the
     /// training data, and any method named with `-l2-tuned`
-    /// (`r4-pav-l2-tuned`) its L2 penalty from `--l2-grid`
+    /// (`r4-pav-l2-tuned`) its L2 penalty from `--l2-grid`; with `-l2-pooled`
+    /// (`r4-pav-l2-pooled`) one penalty per task, on the validation accuracy
+    /// averaged over every seed's split, for all its seeds
     /// [default: r4-pav,rbrl for noise and classes, all untuned but rbrl-net
     /// for baselines (White et al.'s network costs about 30 times a run of
     /// the others: name it to run it)].
@@ -149,16 +151,18 @@ fn pick(
     names
         .into_iter()
         .map(|name| {
-            let (n, tuned) = if let Some(n) = name.strip_suffix("-l2-tuned") {
-                (n, Some(Knob::L2))
+            let (n, tuned, pooled) = if let Some(n) = name.strip_suffix("-l2-tuned") {
+                (n, Some(Knob::L2), false)
+            } else if let Some(n) = name.strip_suffix("-l2-pooled") {
+                (n, Some(Knob::L2), true)
             } else if let Some(n) = name.strip_suffix("-tuned") {
-                (n, Some(Knob::Eps))
+                (n, Some(Knob::Eps), false)
             } else {
-                (name, None)
+                (name, None, false)
             };
             let Some(&(_, build)) = METHODS.iter().find(|(m, _)| *m == n) else {
                 bail!(
-                    "unknown method {name:?}: one of {} (a soft-rank method with -tuned chooses its ε on a validation split, any method with -l2-tuned its L2 penalty)",
+                    "unknown method {name:?}: one of {} (a soft-rank method with -tuned chooses its ε on a validation split, any method with -l2-tuned its L2 penalty, and with -l2-pooled one L2 penalty per task)",
                     METHODS.map(|(m, _)| m).join(", ")
                 );
             };
@@ -172,6 +176,7 @@ fn pick(
             }
             match tuned {
                 None => Ok(m),
+                Some(Knob::L2) if pooled => Ok(m.pooled_l2(l2_grid)),
                 Some(Knob::L2) => Ok(m.tuned_l2(l2_grid)),
                 Some(Knob::Eps) => match eps_grid(&m.cfg) {
                     Some(grid) => Ok(m.tuned(grid)),
