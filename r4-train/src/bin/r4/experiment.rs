@@ -187,6 +187,21 @@ fn pick(
         .collect()
 }
 
+/// Says what the `-l2-pooled` methods' search costs before it starts: their
+/// runs report only once every task's choice is made.
+fn announce_pooled(methods: &[Method], runs_per_method: usize, quiet: bool) {
+    let trainings: usize = methods
+        .iter()
+        .filter(|m| m.per_task)
+        .map(|m| m.tune.as_ref().map_or(0, |(_, grid)| grid.len()) * runs_per_method)
+        .sum();
+    if !quiet && trainings > 0 {
+        eprintln!(
+            "r4: choosing one λ per task for the -l2-pooled methods first: {trainings} trainings on validation splits before the first run reports"
+        );
+    }
+}
+
 /// `r4 experiment`.
 pub fn run(a: ExperimentArgs) -> Result<()> {
     let mut tasks = Vec::new();
@@ -267,6 +282,7 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
                 NoiseArg::Swap => experiment::NoiseModel::Swap,
                 NoiseArg::Move => experiment::NoiseModel::Move,
             };
+            announce_pooled(&methods, tasks.len() * etas.len() * seeds.len(), a.quiet);
             let rows =
                 experiment::noise(&tasks, &methods, model, &etas, &seeds, a.threads, &progress)?;
             (Some("fraction of ratings moved (η)"), rows)
@@ -280,6 +296,7 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
                 .map(|v| v as usize)
                 .collect();
             let methods = pick(&base, a.methods.as_deref(), &["r4-pav", "rbrl"], &a.l2_grid)?;
+            announce_pooled(&methods, tasks.len() * ns.len() * seeds.len(), a.quiet);
             let rows = experiment::classes(&tasks, &methods, &ns, &seeds, a.threads, &progress)?;
             (Some("number of rating classes"), rows)
         }
@@ -287,6 +304,7 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
             let all = METHODS.map(|(m, _)| m);
             let default: Vec<&str> = all.into_iter().filter(|&m| m != "rbrl-net").collect();
             let methods = pick(&base, a.methods.as_deref(), &default, &a.l2_grid)?;
+            announce_pooled(&methods, tasks.len() * seeds.len(), a.quiet);
             let rows = experiment::baselines(&tasks, &methods, &seeds, a.threads, &progress)?;
             (None, rows)
         }
