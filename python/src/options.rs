@@ -217,7 +217,7 @@ pub fn train_config(
             if key == "l2_choose" {
                 let want = "a non-empty list of finite penalties >= 0";
                 let grid: Vec<f64> = get(&key, want, &v)?;
-                if grid.is_empty() || grid.iter().any(|l| !(l.is_finite() && *l >= 0.0)) {
+                if !r4_train::experiment::valid_l2_grid(&grid) {
                     return Err(bad(&key, want, &v));
                 }
                 l2_choose = Some(grid);

@@ -113,7 +113,8 @@ def test_progress_error_stops_training():
         r4.train(data, steps=100_000, hidden=[8], ensemble=1, progress=boom)
 
 
-def test_ctrl_c_stops_promptly():
+@pytest.mark.parametrize("search", [{}, {"l2_choose": [0, 0.1]}], ids=["train", "l2_search"])
+def test_ctrl_c_stops_promptly(search):
     obs, act, ratings, lengths, _ = synthetic(seed=3)
     data = r4.Dataset(obs, act, ratings, lengths)
     timer = threading.Timer(0.5, _thread.interrupt_main)
@@ -121,8 +122,9 @@ def test_ctrl_c_stops_promptly():
     start = time.monotonic()
     try:
         with pytest.raises(KeyboardInterrupt):
-            # Tens of minutes of work if the interrupt were ignored.
-            r4.train(data, steps=10_000_000, hidden=[64, 64], ensemble=1, progress=False)
+            # Tens of minutes of work if the interrupt were ignored (inside the
+            # λ search's first candidate, for l2_search).
+            r4.train(data, steps=10_000_000, hidden=[64, 64], ensemble=1, progress=False, **search)
     finally:
         timer.cancel()
     # Back in Python well before the run could have finished (not a timing
@@ -148,21 +150,6 @@ def test_l2_choose_is_r4_train_l2_choose(arm_npz, r4_bin, tmp_path):
     # Progress counts the search's trainings too.
     assert seen[-1][0] == seen[-1][1] == 20 * 4
     assert any("validation pairwise accuracy" in m for _, _, m in seen)
-
-
-def test_ctrl_c_stops_an_l2_search():
-    obs, act, ratings, lengths, _ = synthetic(seed=3)
-    data = r4.Dataset(obs, act, ratings, lengths)
-    timer = threading.Timer(0.5, _thread.interrupt_main)
-    timer.start()
-    start = time.monotonic()
-    try:
-        with pytest.raises(KeyboardInterrupt):
-            r4.train(data, steps=10_000_000, hidden=[64, 64], ensemble=1, l2_choose=[0, 0.1],
-                     progress=False)
-    finally:
-        timer.cancel()
-    assert time.monotonic() - start < 120
 
 
 @pytest.mark.parametrize("opts,kind", [

@@ -263,6 +263,19 @@ pub fn choice_json(scores: &[(f64, f64)]) -> serde_json::Value {
     })
 }
 
+/// Whether `grid` is a usable list of L2 penalties: not empty, every value
+/// finite and `>= 0` (what `--l2-grid`, `--l2-choose` and Python's
+/// `l2_choose` accept).
+///
+/// ```
+/// use r4_train::experiment::valid_l2_grid;
+/// assert!(valid_l2_grid(&[0.0, 1e-2]));
+/// assert!(!valid_l2_grid(&[]) && !valid_l2_grid(&[-1.0]) && !valid_l2_grid(&[f64::NAN]));
+/// ```
+pub fn valid_l2_grid(grid: &[f64]) -> bool {
+    !grid.is_empty() && grid.iter().all(|l| l.is_finite() && *l >= 0.0)
+}
+
 /// The (value, accuracy) with the highest accuracy, the first of equals;
 /// `None` for no scores.
 ///

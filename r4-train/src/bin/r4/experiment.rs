@@ -215,7 +215,7 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
     if tasks.is_empty() {
         bail!("no tasks: give --data or drop --no-arm");
     }
-    if a.l2_grid.is_empty() || a.l2_grid.iter().any(|l| !(l.is_finite() && *l >= 0.0)) {
+    if !experiment::valid_l2_grid(&a.l2_grid) {
         bail!(
             "--l2-grid must list finite penalties >= 0, got {:?}",
             a.l2_grid

@@ -5,7 +5,9 @@ use std::path::PathBuf;
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use r4_infer::{Activation, OutputActivation, SoftRankKind};
-use r4_train::experiment::{Knob, VALIDATION_FRAC, best_of, choice_json, validation_scores};
+use r4_train::experiment::{
+    Knob, VALIDATION_FRAC, best_of, choice_json, valid_l2_grid, validation_scores,
+};
 use r4_train::train::{Loss, TrainConfig, WithinClass, default_eps, finish, report_json};
 
 use crate::common::{InputArgs, check_io, fmt_metrics, run_training, with_ext, write_text};
@@ -255,7 +257,7 @@ pub fn run(a: TrainArgs) -> Result<()> {
         ],
     )?;
     if let Some(grid) = &a.l2_choose
-        && (grid.is_empty() || grid.iter().any(|l| !(l.is_finite() && *l >= 0.0)))
+        && !valid_l2_grid(grid)
     {
         bail!("--l2-choose must list finite penalties >= 0, got {grid:?}");
     }
