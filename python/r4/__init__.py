@@ -96,6 +96,9 @@ def train(
 
     ``progress``: True shows a tqdm bar when tqdm is installed; False shows
     nothing; a callable is called as ``progress(done, total, message)``.
+    Calls are made every few milliseconds while steps complete; each result
+    of an ``l2_choose`` search (``"λ = 0.01: validation pairwise accuracy
+    0.9120"``) is passed in a call of its own, so none is skipped.
     Ctrl-C stops training within a few milliseconds and raises
     ``KeyboardInterrupt``.
 

@@ -91,7 +91,8 @@ impl Model {
 
 /// Trains a reward model on `dataset` with `r4 train`'s settings (see
 /// `r4.train` in Python for the keywords). `progress(done, total, message)`
-/// is called from the calling thread as steps complete.
+/// is called from the calling thread as steps complete, and once for each
+/// result of an `l2_choose` search.
 #[pyfunction]
 #[pyo3(signature = (dataset, test=None, options=None, progress=None))]
 pub fn train(
@@ -109,6 +110,9 @@ pub fn train(
     let stop = AtomicBool::new(false);
     let done = AtomicUsize::new(0);
     let message = Mutex::new(String::new());
+    // Results of the λ search: each is shown once, never overwritten by the
+    // step messages that follow it between two polls.
+    let notes = Mutex::new(Vec::<String>::new());
     let cb = |_m: usize, _s: usize, msg: &str| {
         done.fetch_add(1, Ordering::Relaxed);
         if !msg.is_empty() {
@@ -123,8 +127,8 @@ pub fn train(
                 None => (cfg.clone(), None),
                 Some(grid) => {
                     let mut each = |l2: f64, acc: f64| {
-                        if let Ok(mut m) = message.lock() {
-                            *m = format!("λ = {l2}: validation pairwise accuracy {acc:.4}");
+                        if let Ok(mut n) = notes.lock() {
+                            n.push(format!("λ = {l2}: validation pairwise accuracy {acc:.4}"));
                         }
                     };
                     let scores = validation_scores_with_stop(
@@ -157,6 +161,16 @@ pub fn train(
             });
             if let Some(p) = progress {
                 let d = done.load(Ordering::Relaxed);
+                let pending = notes
+                    .lock()
+                    .map(|mut n| std::mem::take(&mut *n))
+                    .unwrap_or_default();
+                if let Some(e) = pending
+                    .into_iter()
+                    .find_map(|note| p.call1((d.min(total), total, note)).err())
+                {
+                    break Some(e);
+                }
                 if d != shown || finished {
                     shown = d;
                     let msg = message.lock().map(|m| m.clone()).unwrap_or_default();

@@ -149,7 +149,10 @@ def test_l2_choose_is_r4_train_l2_choose(arm_npz, r4_bin, tmp_path):
     assert trained.report["train"]["config"]["l2"] == pytest.approx(choice["chosen"])
     # Progress counts the search's trainings too.
     assert seen[-1][0] == seen[-1][1] == 20 * 4
-    assert any("validation pairwise accuracy" in m for _, _, m in seen)
+    # Every candidate's result reaches the callback exactly once, in grid
+    # order, however fast the search runs between two polls.
+    results = [m for _, _, m in seen if "validation pairwise accuracy" in m]
+    assert [m.split(":")[0] for m in results] == ["λ = 0", "λ = 0.01", "λ = 1"]
 
 
 @pytest.mark.parametrize("opts,kind", [
