@@ -82,7 +82,10 @@ def train(
     ``l2`` (0), ``l2_choose`` (a list of penalties, as ``--l2-choose``:
     each trains on a class-stratified 80% of ``dataset`` and is scored by
     pairwise accuracy on the other 20%, the best trains the model on all of
-    it, and ``report["l2_choice"]`` holds the scores), ``soft_rank`` ("pav-l2", "pav-kl", "sinkhorn",
+    it, and ``report["l2_choice"]`` holds the scores), ``l2_splits`` (1;
+    with ``l2_choose``, as ``--l2-splits``: each penalty is scored on this
+    many splits, split i by seed ``seed + i``, and chosen on the mean),
+    ``soft_rank`` ("pav-l2", "pav-kl", "sinkhorn",
     "sinkhorn-zscore"), ``eps`` (1, 0.01 for "sinkhorn", 0.1 for
     "sinkhorn-zscore"), ``zscore``, ``per_class`` (1), ``within_class`` ("mid-rank" or
     "predicted"), ``gamma`` (1),

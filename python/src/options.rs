@@ -3,6 +3,8 @@
 //! field names (`val_frac`, `per_class`, ...), plus `linear=True` for
 //! `hidden=[]`.
 
+use std::num::NonZeroUsize;
+
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -202,39 +204,65 @@ fn finish_eps(cfg: &mut TrainConfig, eps_given: bool) {
     }
 }
 
+/// The λ search of `r4.train(l2_choose=..., l2_splits=...)` (`r4 train
+/// --l2-choose --l2-splits`).
+pub struct L2Search {
+    /// The candidates.
+    pub grid: Vec<f64>,
+    /// How many validation splits score each.
+    pub splits: NonZeroUsize,
+}
+
 /// `r4.train`'s keywords, validated as `r4 train` validates its flags, and
-/// the λ candidates of `l2_choose` (`r4 train --l2-choose`) when given.
+/// the λ search of `l2_choose` / `l2_splits` when asked for.
 pub fn train_config(
     options: Option<&Bound<'_, PyDict>>,
-) -> PyResult<(TrainConfig, Option<Vec<f64>>)> {
+) -> PyResult<(TrainConfig, Option<L2Search>)> {
     let mut cfg = TrainConfig::default();
     let mut eps_given = false;
     let mut l2_given = false;
     let mut l2_choose = None;
+    let mut splits = None;
     if let Some(o) = options {
         for (k, v) in o.iter() {
             let key: String = k.extract()?;
-            if key == "l2_choose" {
-                let want = "a non-empty list of finite penalties >= 0";
-                let grid: Vec<f64> = get(&key, want, &v)?;
-                if !r4_train::experiment::valid_l2_grid(&grid) {
-                    return Err(bad(&key, want, &v));
+            match key.as_str() {
+                "l2_choose" => {
+                    let want = "a non-empty list of finite penalties >= 0";
+                    let grid: Vec<f64> = get(&key, want, &v)?;
+                    if !r4_train::experiment::valid_l2_grid(&grid) {
+                        return Err(bad(&key, want, &v));
+                    }
+                    l2_choose = Some(grid);
+                    continue;
                 }
-                l2_choose = Some(grid);
-                continue;
+                "l2_splits" => {
+                    let want = "a positive integer";
+                    let n: usize = get(&key, want, &v)?;
+                    splits = Some(NonZeroUsize::new(n).ok_or_else(|| bad(&key, want, &v))?);
+                    continue;
+                }
+                _ => {}
             }
             l2_given |= key == "l2";
             if !apply_train(&mut cfg, &mut eps_given, &key, &v)? {
-                return Err(unknown(&key, &[TRAIN_KEYS, &["l2_choose"]]));
+                return Err(unknown(&key, &[TRAIN_KEYS, &["l2_choose", "l2_splits"]]));
             }
         }
     }
     if l2_given && l2_choose.is_some() {
         return Err(err(Kind::Config, "give `l2` or `l2_choose`, not both"));
     }
+    if splits.is_some() && l2_choose.is_none() {
+        return Err(err(Kind::Config, "`l2_splits` needs `l2_choose`"));
+    }
     finish_eps(&mut cfg, eps_given);
     cfg.validate().map_err(|e| err(Kind::Config, e))?;
-    Ok((cfg, l2_choose))
+    let search = l2_choose.map(|grid| L2Search {
+        grid,
+        splits: splits.unwrap_or(NonZeroUsize::MIN),
+    });
+    Ok((cfg, search))
 }
 
 /// `r4.OnlineLearner`'s keywords (the training ones and the online ones;

@@ -106,7 +106,11 @@ pub fn train(
     let data = Arc::clone(&dataset.get().inner);
     let test = test.map(|t| Arc::clone(&t.get().inner));
     // A λ search trains every candidate with the same steps and members.
-    let total = cfg.steps * cfg.ensemble * (1 + l2_choose.as_ref().map_or(0, Vec::len));
+    let total = cfg.steps
+        * cfg.ensemble
+        * (1 + l2_choose
+            .as_ref()
+            .map_or(0, |s| s.grid.len() * s.splits.get()));
     let stop = AtomicBool::new(false);
     let done = AtomicUsize::new(0);
     let message = Mutex::new(String::new());
@@ -125,23 +129,35 @@ pub fn train(
         let worker = s.spawn(|| {
             let (cfg, choice) = match &l2_choose {
                 None => (cfg.clone(), None),
-                Some(grid) => {
-                    let mut each = |l2: f64, acc: f64| {
+                Some(search) => {
+                    let k = search.splits.get();
+                    let mut each = |split: usize, l2: f64, acc: f64| {
+                        let which = if k == 1 {
+                            String::new()
+                        } else {
+                            format!("split {}/{k}, ", split + 1)
+                        };
                         if let Ok(mut n) = notes.lock() {
-                            n.push(format!("λ = {l2}: validation pairwise accuracy {acc:.4}"));
+                            n.push(format!(
+                                "{which}λ = {l2}: validation pairwise accuracy {acc:.4}"
+                            ));
                         }
                     };
                     let scores = validation_scores_with_stop(
                         &cfg,
                         &data,
                         Knob::L2,
-                        grid,
+                        &search.grid,
+                        search.splits,
                         &cb,
                         &mut each,
                         &stop,
                     )?;
                     let best = best_of(&scores).ok_or(ExperimentError::EmptyGrid)?;
-                    (Knob::L2.set(&cfg, best.0), Some(choice_json(&scores)))
+                    (
+                        Knob::L2.set(&cfg, best.0),
+                        Some(choice_json(&scores, search.splits)),
+                    )
                 }
             };
             let trained = train_with_stop(&cfg, &data, test.as_deref(), &cb, &stop)?;

@@ -155,12 +155,41 @@ def test_l2_choose_is_r4_train_l2_choose(arm_npz, r4_bin, tmp_path):
     assert [m.split(":")[0] for m in results] == ["λ = 0", "λ = 0.01", "λ = 1"]
 
 
+def test_l2_splits_is_r4_train_l2_splits(arm_npz, r4_bin, tmp_path):
+    out = tmp_path / "cli.r4"
+    run([r4_bin, "train", "--data", arm_npz, "--out", out, "--quiet", "--steps", "20",
+         "--hidden", "8", "--ensemble", "1", "--l2-choose", "0,0.01,1", "--l2-splits", "2"])
+    data = r4.Dataset.load(arm_npz)
+    seen = []
+    trained = r4.train(data, steps=20, hidden=[8], ensemble=1, l2_choose=[0, 0.01, 1],
+                       l2_splits=2,
+                       progress=lambda done, total, msg: seen.append((done, total, msg)))
+    assert trained.to_bytes() == out.read_bytes()
+    choice = trained.report["l2_choice"]
+    assert choice == json.loads((tmp_path / "cli.r4.report.json").read_text())["l2_choice"]
+    assert choice["splits"] == 2
+    assert seen[-1][0] == seen[-1][1] == 20 * (1 + 3 * 2)
+    results = [m for _, _, m in seen if "validation pairwise accuracy" in m]
+    assert [m.split(":")[0] for m in results] == [
+        f"split {k}/2, λ = {l2}" for k in (1, 2) for l2 in ("0", "0.01", "1")]
+    # One split is the plain l2_choose search.
+    one = r4.train(data, steps=20, hidden=[8], ensemble=1, l2_choose=[0, 0.01, 1],
+                   l2_splits=1, progress=False)
+    plain = r4.train(data, steps=20, hidden=[8], ensemble=1, l2_choose=[0, 0.01, 1],
+                     progress=False)
+    assert one.report["l2_choice"] == plain.report["l2_choice"]
+
+
 @pytest.mark.parametrize("opts,kind", [
     ({"l2_choose": []}, r4.ConfigError),
     ({"l2_choose": [0, -1]}, r4.ConfigError),
     ({"l2_choose": [float("nan")]}, r4.ConfigError),
     ({"l2_choose": "0.1"}, r4.ConfigError),
     ({"l2_choose": [0, 0.1], "l2": 0.1}, r4.ConfigError),
+    ({"l2_choose": [0, 0.1], "l2_splits": 0}, r4.ConfigError),
+    ({"l2_choose": [0, 0.1], "l2_splits": -1}, r4.ConfigError),
+    ({"l2_choose": [0, 0.1], "l2_splits": "2"}, r4.ConfigError),
+    ({"l2_splits": 2}, r4.ConfigError),
     ({"steps": 0}, r4.ConfigError),
     ({"lr": -1.0}, r4.ConfigError),
     ({"val_frac": 1.5}, r4.ConfigError),

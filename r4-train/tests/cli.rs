@@ -822,7 +822,41 @@ fn train_chooses_l2_on_a_validation_split() {
         std::fs::read(s("m.r4")).unwrap(),
         std::fs::read(s("by_hand.r4")).unwrap()
     );
+    // Several splits: the choice is on the mean over them, the report says
+    // how many, and the model is again the one `--l2 <chosen>` trains.
+    let (ok, out, err) = train(&["--l2-choose", "0,0.5,2", "--l2-splits", "2"], "k2.r4");
+    assert!(
+        ok && out.contains("mean validation pairwise accuracy"),
+        "{out}{err}"
+    );
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(s("k2.r4.report.json")).unwrap()).unwrap();
+    let c2 = &report["l2_choice"];
+    assert_eq!(
+        (c2["splits"].as_u64(), c["splits"].as_u64()),
+        (Some(2), Some(1))
+    );
+    let acc2: Vec<f64> = c2["validation_accuracy"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    let best2 = acc2.iter().cloned().fold(f64::MIN, f64::max);
+    let chosen2 = [0.0, 0.5, 2.0][acc2.iter().position(|&a| a == best2).unwrap()];
+    assert_eq!(c2["chosen"].as_f64(), Some(chosen2), "{c2}");
+    let (ok, out, err) = train(&["--l2", &chosen2.to_string()], "by_hand2.r4");
+    assert!(ok, "{out}{err}");
+    assert_eq!(
+        std::fs::read(s("k2.r4")).unwrap(),
+        std::fs::read(s("by_hand2.r4")).unwrap()
+    );
     for (extra, says) in [
+        (
+            &["--l2-choose", "0,1", "--l2-splits", "0"][..],
+            "--l2-splits",
+        ),
+        (&["--l2-splits", "2"][..], "--l2-choose"),
         (&["--l2-choose", "0,-1"][..], "--l2-choose"),
         (&["--l2-choose", "nan"][..], "--l2-choose"),
         (

@@ -317,6 +317,23 @@ fn pooled_methods_choose_one_lambda_per_task_from_every_seeds_split() {
     }
     let pooled: Vec<(f64, f64)> = grid.iter().cloned().zip(sum).collect();
     let (want, _) = experiment::best_of(&pooled).unwrap();
+    // `r4 train --l2-splits 3` for seed 0 scores the same splits: the same
+    // means, so the same choice.
+    let over_splits = experiment::validation_scores_with_stop(
+        &run_cfg(&methods[0], 0),
+        &tasks[0].train,
+        Knob::L2,
+        &grid,
+        std::num::NonZeroUsize::new(seeds.len()).unwrap(),
+        &|_, _, _| {},
+        &mut |_, _, _| {},
+        &std::sync::atomic::AtomicBool::new(false),
+    )
+    .unwrap();
+    for ((v, mean), (w, sum)) in over_splits.iter().zip(&pooled) {
+        assert_eq!((*v, *mean), (*w, sum / seeds.len() as f64));
+    }
+    assert_eq!(experiment::best_of(&over_splits).unwrap().0, want);
     assert_eq!(a.len(), seeds.len());
     for r in &a {
         assert_eq!(

@@ -2,6 +2,7 @@
 //! deterministically; summaries of the results.
 
 use std::collections::BTreeMap;
+use std::num::NonZeroUsize;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
 
@@ -189,38 +190,104 @@ pub fn validation_scores(
     grid: &[f64],
     each: &mut dyn FnMut(f64, f64),
 ) -> Result<Vec<(f64, f64)>, ExperimentError> {
-    let never = AtomicBool::new(false);
-    validation_scores_with_stop(cfg, train_ds, knob, grid, &|_, _, _| {}, each, &never)
+    if grid.is_empty() {
+        return Err(ExperimentError::EmptyGrid);
+    }
+    split_scores(
+        cfg,
+        train_ds,
+        knob,
+        grid,
+        &|_, _, _| {},
+        &AtomicBool::new(false),
+        each,
+    )
 }
 
-/// [`validation_scores`] for front ends: every candidate's training reports
-/// its steps to `progress` (as [`train_with_stop`] does, so a search of `k`
-/// candidates reports `k × steps × ensemble` steps), and a set `stop` ends the
-/// search with [`TrainError::Cancelled`](crate::train::TrainError::Cancelled).
-/// With `stop` never set, the scores are those of [`validation_scores`].
+/// [`validation_scores`] for front ends, on one split or several: with
+/// `splits` = k, split `i` (0-based) holds out [`VALIDATION_FRAC`] of each
+/// class by seed `cfg.seed + i` and trains with that seed, and a candidate's
+/// score is its mean accuracy over the k splits (summed in split order, then
+/// divided by k), so one lucky split weighs less. With k = 1 the scores are
+/// those of [`validation_scores`]; with k seeds this is the choice the
+/// experiments' `-l2-pooled` methods make for the seeds `cfg.seed..`.
+///
+/// Every training reports its steps to `progress` (as [`train_with_stop`]
+/// does, so a search reports `k × grid × steps × ensemble` steps),
+/// `each(split, value, accuracy)` is called as each training is scored, and
+/// a set `stop` ends the search with
+/// [`TrainError::Cancelled`](crate::train::TrainError::Cancelled).
 ///
 /// ```
+/// use std::num::NonZeroUsize;
 /// use std::sync::atomic::AtomicBool;
-/// use r4_train::experiment::{ExperimentError, Knob, validation_scores_with_stop};
+/// use r4_train::experiment::{ExperimentError, Knob, validation_scores, validation_scores_with_stop};
 /// use r4_train::train::{TrainConfig, TrainError};
 /// let (ds, _) = r4_train::sim::arm::generate(60, 3, 0);
 /// let cfg = TrainConfig { steps: 20, hidden: vec![8], ensemble: 1, ..TrainConfig::paper() };
+/// let never = AtomicBool::new(false);
+/// let one = NonZeroUsize::MIN;
+/// let three = NonZeroUsize::new(3).unwrap();
+/// let mut seen = Vec::new();
+/// let pooled = validation_scores_with_stop(
+///     &cfg, &ds, Knob::L2, &[0.0, 0.1], three, &|_, _, _| {},
+///     &mut |split, l2, _| seen.push((split, l2)), &never).unwrap();
+/// assert_eq!(seen, [(0, 0.0), (0, 0.1), (1, 0.0), (1, 0.1), (2, 0.0), (2, 0.1)]);
+/// let single = validation_scores_with_stop(
+///     &cfg, &ds, Knob::L2, &[0.0, 0.1], one, &|_, _, _| {}, &mut |_, _, _| {}, &never).unwrap();
+/// assert_eq!(single, validation_scores(&cfg, &ds, Knob::L2, &[0.0, 0.1], &mut |_, _| {}).unwrap());
 /// let stopped = validation_scores_with_stop(
-///     &cfg, &ds, Knob::L2, &[0.0], &|_, _, _| {}, &mut |_, _| {}, &AtomicBool::new(true));
+///     &cfg, &ds, Knob::L2, &[0.0], one, &|_, _, _| {}, &mut |_, _, _| {}, &AtomicBool::new(true));
 /// assert!(matches!(stopped, Err(ExperimentError::Train(TrainError::Cancelled { .. }))));
 /// ```
+#[allow(clippy::too_many_arguments)]
 pub fn validation_scores_with_stop(
     cfg: &TrainConfig,
     train_ds: &Dataset,
     knob: Knob,
     grid: &[f64],
+    splits: NonZeroUsize,
     progress: Progress<'_>,
-    each: &mut dyn FnMut(f64, f64),
+    each: &mut dyn FnMut(usize, f64, f64),
     stop: &AtomicBool,
 ) -> Result<Vec<(f64, f64)>, ExperimentError> {
     if grid.is_empty() {
         return Err(ExperimentError::EmptyGrid);
     }
+    let mut sums: Vec<(f64, f64)> = grid.iter().map(|&v| (v, 0.0)).collect();
+    for split in 0..splits.get() {
+        let seed = cfg.seed.wrapping_add(split as u64);
+        let split_cfg = TrainConfig {
+            seed,
+            ..cfg.clone()
+        };
+        let scores = split_scores(
+            &split_cfg,
+            train_ds,
+            knob,
+            grid,
+            progress,
+            stop,
+            &mut |v, acc| each(split, v, acc),
+        )?;
+        for (sum, (_, acc)) in sums.iter_mut().zip(scores) {
+            sum.1 += acc;
+        }
+    }
+    let k = splits.get() as f64;
+    Ok(sums.into_iter().map(|(v, sum)| (v, sum / k)).collect())
+}
+
+/// Every candidate's validation accuracy on the one split `cfg.seed` makes.
+fn split_scores(
+    cfg: &TrainConfig,
+    train_ds: &Dataset,
+    knob: Knob,
+    grid: &[f64],
+    progress: Progress<'_>,
+    stop: &AtomicBool,
+    each: &mut dyn FnMut(f64, f64),
+) -> Result<Vec<(f64, f64)>, ExperimentError> {
     let (fit, val) = stratified_split(train_ds, VALIDATION_FRAC, cfg.seed);
     let fit_ds = train_ds.subset(&fit);
     let val_ds = train_ds.subset(&val);
@@ -244,21 +311,24 @@ pub fn validation_scores_with_stop(
     Ok(scores)
 }
 
-/// The record of a choice from `scores` ([`validation_scores`]): the grid,
-/// each candidate's validation accuracy, the held-out share and the value
-/// chosen ([`best_of`]; `null` for no scores). `r4 train --l2-choose` and
-/// Python's `r4.train(l2_choose=...)` put it in the report as `l2_choice`.
+/// The record of a choice from `scores` ([`validation_scores`], or
+/// [`validation_scores_with_stop`] over `splits` splits): the grid, each
+/// candidate's validation accuracy (its mean over the splits), the held-out
+/// share, the number of splits and the value chosen ([`best_of`]; `null` for
+/// no scores). `r4 train --l2-choose` and Python's `r4.train(l2_choose=...)`
+/// put it in the report as `l2_choice`.
 ///
 /// ```
-/// let j = r4_train::experiment::choice_json(&[(0.0, 0.8), (0.1, 0.9)]);
+/// let j = r4_train::experiment::choice_json(&[(0.0, 0.8), (0.1, 0.9)], std::num::NonZeroUsize::MIN);
 /// assert_eq!(j["grid"], serde_json::json!([0.0, 0.1]));
-/// assert_eq!(j["chosen"], 0.1);
+/// assert_eq!((j["chosen"].as_f64(), j["splits"].as_u64()), (Some(0.1), Some(1)));
 /// ```
-pub fn choice_json(scores: &[(f64, f64)]) -> serde_json::Value {
+pub fn choice_json(scores: &[(f64, f64)], splits: NonZeroUsize) -> serde_json::Value {
     serde_json::json!({
         "grid": scores.iter().map(|s| s.0).collect::<Vec<_>>(),
         "validation_accuracy": scores.iter().map(|s| s.1).collect::<Vec<_>>(),
         "validation_frac": VALIDATION_FRAC,
+        "splits": splits.get(),
         "chosen": best_of(scores).map(|b| b.0),
     })
 }
@@ -369,19 +439,26 @@ fn per_task_choices(
         };
         validation_scores(&cfg, &data(j)?, knob, grid, &mut |_, _| {})
     });
-    let mut sums: BTreeMap<(usize, u64, usize), Vec<(f64, f64)>> = BTreeMap::new();
+    // Summed in seed order, then divided by the seeds: the arithmetic of
+    // `validation_scores_with_stop` over as many splits, so `r4 train
+    // --l2-splits` makes the same choice for the same seeds.
+    // Per key: each candidate's (value, summed accuracy), and the seeds summed.
+    type Sums = (Vec<(f64, f64)>, usize);
+    let mut sums: BTreeMap<(usize, u64, usize), Sums> = BTreeMap::new();
     for ((j, _, _), s) in pooled.iter().zip(scores) {
         let s = s?;
-        let sum = sums
+        let (sum, n) = sums
             .entry(pool_key(j))
-            .or_insert_with(|| s.iter().map(|&(v, _)| (v, 0.0)).collect());
+            .or_insert_with(|| (s.iter().map(|&(v, _)| (v, 0.0)).collect(), 0));
         for (acc, (_, a)) in sum.iter_mut().zip(&s) {
             acc.1 += a;
         }
+        *n += 1;
     }
     sums.into_iter()
-        .map(|(key, sum)| {
-            let best = best_of(&sum).ok_or(ExperimentError::EmptyGrid)?;
+        .map(|(key, (sum, n))| {
+            let mean: Vec<(f64, f64)> = sum.into_iter().map(|(v, a)| (v, a / n as f64)).collect();
+            let best = best_of(&mean).ok_or(ExperimentError::EmptyGrid)?;
             Ok((key, best.0))
         })
         .collect()

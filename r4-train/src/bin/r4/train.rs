@@ -1,12 +1,14 @@
 //! `r4 train`: fit a reward model to rated trajectories.
 
+use std::num::NonZeroUsize;
 use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use r4_infer::{Activation, OutputActivation, SoftRankKind};
 use r4_train::experiment::{
-    Knob, VALIDATION_FRAC, best_of, choice_json, valid_l2_grid, validation_scores,
+    Knob, VALIDATION_FRAC, best_of, choice_json, valid_l2_grid, validation_scores_with_stop,
 };
 use r4_train::train::{Loss, TrainConfig, WithinClass, default_eps, finish, report_json};
 
@@ -130,6 +132,12 @@ pub struct TrainArgs {
     /// --data. The scores go in the report (`l2_choice`).
     #[arg(long, value_delimiter = ',', conflicts_with = "l2")]
     l2_choose: Option<Vec<f64>>,
+    /// With --l2-choose: score each λ on this many different splits (split
+    /// i by seed --seed + i, trained with that seed) and choose on the mean
+    /// accuracy, so that one lucky split weighs less; costs this many times
+    /// the trainings of one split.
+    #[arg(long, default_value = "1", requires = "l2_choose")]
+    l2_splits: NonZeroUsize,
     /// Soft-rank operator.
     #[arg(long, value_enum, default_value_t = SoftRank::PavL2)]
     soft_rank: SoftRank,
@@ -280,7 +288,7 @@ pub fn run(a: TrainArgs) -> Result<()> {
     let (cfg, choice) = match &a.l2_choose {
         None => (cfg, None),
         Some(grid) => {
-            let (c, choice) = choose_l2(cfg, &data, grid, a.quiet)?;
+            let (c, choice) = choose_l2(cfg, &data, grid, a.l2_splits, a.quiet)?;
             (c, Some(choice))
         }
     };
@@ -325,27 +333,50 @@ pub fn run(a: TrainArgs) -> Result<()> {
     Ok(())
 }
 
-/// `--l2-choose`: λ chosen from `grid` on a validation split of `data`, and
-/// the choice as it goes in the report.
+/// `--l2-choose`: λ chosen from `grid` on `splits` validation splits of
+/// `data`, and the choice as it goes in the report.
 fn choose_l2(
     cfg: TrainConfig,
     data: &r4_train::data::Dataset,
     grid: &[f64],
+    splits: NonZeroUsize,
     quiet: bool,
 ) -> Result<(TrainConfig, serde_json::Value)> {
+    let k = splits.get();
     if !quiet {
+        let on = if k == 1 {
+            "a split".to_string()
+        } else {
+            format!("each of {k} splits")
+        };
         eprintln!(
-            "r4: choosing λ from {grid:?}: {} trainings on {:.0}% of --data, scored on the rest",
-            grid.len(),
+            "r4: choosing λ from {grid:?}: {} trainings on {:.0}% of --data in {on}, scored on the rest",
+            grid.len() * k,
             100.0 * (1.0 - VALIDATION_FRAC)
         );
     }
-    let scores = validation_scores(&cfg, data, Knob::L2, grid, &mut |l2, acc| {
-        if !quiet {
-            eprintln!("r4:   λ = {l2}: validation pairwise accuracy {acc:.4}");
-        }
-    })?;
+    let never = AtomicBool::new(false);
+    let scores = validation_scores_with_stop(
+        &cfg,
+        data,
+        Knob::L2,
+        grid,
+        splits,
+        &|_, _, _| {},
+        &mut |split, l2, acc| {
+            if !quiet {
+                let which = if k == 1 {
+                    String::new()
+                } else {
+                    format!("split {}/{k}, ", split + 1)
+                };
+                eprintln!("r4:   {which}λ = {l2}: validation pairwise accuracy {acc:.4}");
+            }
+        },
+        &never,
+    )?;
     let (l2, acc) = best_of(&scores).context("no candidate λ")?;
-    println!("chose λ = {l2} (validation pairwise accuracy {acc:.4})");
-    Ok((Knob::L2.set(&cfg, l2), choice_json(&scores)))
+    let mean = if k == 1 { "" } else { "mean " };
+    println!("chose λ = {l2} ({mean}validation pairwise accuracy {acc:.4})");
+    Ok((Knob::L2.set(&cfg, l2), choice_json(&scores, splits)))
 }
