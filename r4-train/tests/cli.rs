@@ -4,45 +4,22 @@
 #[path = "common/cli.rs"]
 mod cli_util;
 mod common;
-use cli_util::{r4, r4_code};
+use cli_util::{r4, r4_argv, r4_code};
 
 #[test]
 fn gen_train_inspect_eval_relabel() {
     let tmp = common::tempdir();
     let d = tmp.path();
     let s = |p: &str| d.join(p).to_string_lossy().into_owned();
-    let (ok, out, err) = r4(&[
-        "gen",
-        "--env",
-        "reacher",
-        "--n",
-        "40",
-        "--seed",
-        "3",
-        "--out",
-        &s("data.npz"),
-    ]);
+    let (ok, out, err) = r4_argv(
+        "gen --env reacher --n 40 --seed 3 --out {}",
+        &[&s("data.npz")],
+    );
     assert!(ok, "{out}{err}");
-    let (ok, out, err) = r4(&[
-        "train",
-        "--data",
-        &s("data.npz"),
-        "--test",
-        &s("data.npz"),
-        "--out",
-        &s("m.r4"),
-        "--steps",
-        "20",
-        "--batch",
-        "4",
-        "--hidden",
-        "8,8",
-        "--ensemble",
-        "2",
-        "--threads",
-        "2",
-        "--quiet",
-    ]);
+    let (ok, out, err) = r4_argv(
+        "train --data {} --test {} --out {} --steps 20 --batch 4 --hidden 8,8 --ensemble 2 --threads 2 --quiet",
+        &[&s("data.npz"), &s("data.npz"), &s("m.r4")],
+    );
     assert!(ok, "{out}{err}");
     assert!(out.contains("test:") && out.contains("wrote"), "{out}");
     let report: serde_json::Value =
@@ -61,16 +38,10 @@ fn gen_train_inspect_eval_relabel() {
     assert_eq!(j["members"], 2);
     assert_eq!(j["train"]["steps"], 20);
 
-    let (ok, out, err) = r4(&[
-        "eval",
-        "--model",
-        &s("m.r4"),
-        "--data",
-        &s("data.npz"),
-        "--json",
-        "--plot",
-        &s("p.svg"),
-    ]);
+    let (ok, out, err) = r4_argv(
+        "eval --model {} --data {} --json --plot {}",
+        &[&s("m.r4"), &s("data.npz"), &s("p.svg")],
+    );
     assert!(ok, "{err}");
     let j: serde_json::Value = serde_json::from_str(&out).unwrap();
     assert_eq!(j["trajectories"], 40);
@@ -80,15 +51,10 @@ fn gen_train_inspect_eval_relabel() {
             .contains("<svg")
     );
 
-    let (ok, _, err) = r4(&[
-        "relabel",
-        "--model",
-        &s("m.r4"),
-        "--data",
-        &s("data.npz"),
-        "--out",
-        &s("r.npy"),
-    ]);
+    let (ok, _, err) = r4_argv(
+        "relabel --model {} --data {} --out {}",
+        &[&s("m.r4"), &s("data.npz"), &s("r.npy")],
+    );
     assert!(ok, "{err}");
     let bytes = std::fs::read(s("r.npy")).unwrap();
     let npy = npyz::NpyFile::new(&bytes[..]).unwrap();
@@ -101,39 +67,17 @@ fn gen_train_inspect_eval_relabel() {
     assert!(!ok && err.contains("missing.npz"), "{err}");
     let (ok, _, err) = r4(&["inspect", &s("data.npz")]);
     assert!(!ok && err.contains("bad magic"), "{err}");
-    let (ok, _, err) = r4(&[
-        "train",
-        "--data",
-        &s("data.npz"),
-        "--out",
-        &s("x.r4"),
-        "--gamma",
-        "2",
-        "--quiet",
-    ]);
+    let (ok, _, err) = r4_argv(
+        "train --data {} --out {} --gamma 2 --quiet",
+        &[&s("data.npz"), &s("x.r4")],
+    );
     assert!(!ok && err.contains("gamma"), "{err}");
     // White et al.'s activations: a version 2 file that inspect, eval and
     // relabel read like any other.
-    let (ok, out, err) = r4(&[
-        "train",
-        "--data",
-        &s("data.npz"),
-        "--out",
-        &s("leaky.r4"),
-        "--steps",
-        "10",
-        "--hidden",
-        "8",
-        "--activation",
-        "leaky-relu",
-        "--output-activation",
-        "tanh",
-        "--loss",
-        "rbrl",
-        "--ensemble",
-        "1",
-        "--quiet",
-    ]);
+    let (ok, out, err) = r4_argv(
+        "train --data {} --out {} --steps 10 --hidden 8 --activation leaky-relu --output-activation tanh --loss rbrl --ensemble 1 --quiet",
+        &[&s("data.npz"), &s("leaky.r4")],
+    );
     assert!(ok, "{out}{err}");
     let (ok, out, _) = r4(&["inspect", &s("leaky.r4")]);
     assert!(
@@ -143,16 +87,10 @@ fn gen_train_inspect_eval_relabel() {
     let (ok, out, err) = r4(&["eval", "--model", &s("leaky.r4"), "--data", &s("data.npz")]);
     assert!(ok && out.contains("tau"), "{out}{err}");
     // A setting that means nothing is refused by its flag's name.
-    let (ok, _, err) = r4(&[
-        "train",
-        "--data",
-        &s("data.npz"),
-        "--out",
-        &s("x.r4"),
-        "--within-class",
-        "predicted",
-        "--quiet",
-    ]);
+    let (ok, _, err) = r4_argv(
+        "train --data {} --out {} --within-class predicted --quiet",
+        &[&s("data.npz"), &s("x.r4")],
+    );
     assert!(
         !ok && err.contains("--within-class") && err.contains("--per-class"),
         "{err}"
@@ -165,32 +103,15 @@ fn relabel_pads_with_zeros_past_each_length() {
     let d = tmp.path();
     let s = |p: &str| d.join(p).to_string_lossy().into_owned();
     let csv = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/example.csv");
-    let (ok, out, err) = r4(&[
-        "train",
-        "--data",
-        csv,
-        "--out",
-        &s("m.r4"),
-        "--steps",
-        "5",
-        "--batch",
-        "2",
-        "--hidden",
-        "4",
-        "--ensemble",
-        "1",
-        "--quiet",
-    ]);
+    let (ok, out, err) = r4_argv(
+        "train --data {} --out {} --steps 5 --batch 2 --hidden 4 --ensemble 1 --quiet",
+        &[csv, &s("m.r4")],
+    );
     assert!(ok, "{out}{err}");
-    let (ok, _, err) = r4(&[
-        "relabel",
-        "--model",
-        &s("m.r4"),
-        "--data",
-        csv,
-        "--out",
-        &s("r.npy"),
-    ]);
+    let (ok, _, err) = r4_argv(
+        "relabel --model {} --data {} --out {}",
+        &[&s("m.r4"), csv, &s("r.npy")],
+    );
     assert!(ok, "{err}");
     let bytes = std::fs::read(s("r.npy")).unwrap();
     let npy = npyz::NpyFile::new(&bytes[..]).unwrap();
@@ -206,14 +127,7 @@ fn relabel_pads_with_zeros_past_each_length() {
 fn demo_runs_end_to_end() {
     let tmp = common::tempdir();
     let d = tmp.path();
-    let (ok, out, err) = r4(&[
-        "demo",
-        "--out",
-        &d.to_string_lossy(),
-        "--steps",
-        "20",
-        "--quiet",
-    ]);
+    let (ok, out, err) = r4_argv("demo --out {} --steps 20 --quiet", &[&d.to_string_lossy()]);
     assert!(ok, "{out}{err}");
     assert!(out.contains("agree bit for bit"), "{out}");
     for f in [
@@ -264,21 +178,10 @@ fn certify_text_json_and_model_membership() {
         assert!(j["margin"].as_f64().unwrap() > 0.0);
     }
     // A linear model trained on the same data, checked for membership.
-    let (ok, out, err) = r4(&[
-        "train",
-        "--data",
-        &s("arm.npz"),
-        "--out",
-        &s("lin.r4"),
-        "--linear",
-        "--steps",
-        "30",
-        "--batch",
-        "8",
-        "--ensemble",
-        "1",
-        "--quiet",
-    ]);
+    let (ok, out, err) = r4_argv(
+        "train --data {} --out {} --linear --steps 30 --batch 8 --ensemble 1 --quiet",
+        &[&s("arm.npz"), &s("lin.r4")],
+    );
     assert!(ok, "{out}{err}");
     let (code, out, err) = r4_code(&["certify", &s("arm.npz"), "--model", &s("lin.r4"), "--json"]);
     assert!(matches!(code, Some(0 | 1)), "{out}{err}");
@@ -298,43 +201,18 @@ fn certify_text_json_and_model_membership() {
     );
     assert!(out.contains("const"), "{out}");
     // An MLP model is refused with a clear message.
-    let (ok, _, err) = r4(&[
-        "train",
-        "--data",
-        &s("arm.npz"),
-        "--out",
-        &s("mlp.r4"),
-        "--steps",
-        "2",
-        "--batch",
-        "8",
-        "--hidden",
-        "4",
-        "--ensemble",
-        "1",
-        "--quiet",
-    ]);
+    let (ok, _, err) = r4_argv(
+        "train --data {} --out {} --steps 2 --batch 8 --hidden 4 --ensemble 1 --quiet",
+        &[&s("arm.npz"), &s("mlp.r4")],
+    );
     assert!(ok, "{err}");
     let (ok, _, err) = r4(&["certify", &s("arm.npz"), "--model", &s("mlp.r4")]);
     assert!(!ok && err.contains("hidden layer"), "{err}");
     // So is a linear model whose output passes through tanh.
-    let (ok, _, err) = r4(&[
-        "train",
-        "--data",
-        &s("arm.npz"),
-        "--out",
-        &s("tanh.r4"),
-        "--steps",
-        "2",
-        "--batch",
-        "8",
-        "--linear",
-        "--output-activation",
-        "tanh",
-        "--ensemble",
-        "1",
-        "--quiet",
-    ]);
+    let (ok, _, err) = r4_argv(
+        "train --data {} --out {} --steps 2 --batch 8 --linear --output-activation tanh --ensemble 1 --quiet",
+        &[&s("arm.npz"), &s("tanh.r4")],
+    );
     assert!(ok, "{err}");
     let (ok, _, err) = r4(&["certify", &s("arm.npz"), "--model", &s("tanh.r4")]);
     assert!(!ok && err.contains("tanh"), "{err}");
@@ -355,76 +233,31 @@ fn baseline_losses_and_experiment_command() {
     let (ok, out, err) = r4(&["gen", "--n", "40", "--seed", "4", "--out", &s("arm.npz")]);
     assert!(ok, "{out}{err}");
     for loss in ["rbrl", "bt"] {
-        let (ok, out, err) = r4(&[
-            "train",
-            "--data",
-            &s("arm.npz"),
-            "--out",
-            &s("m.r4"),
-            "--loss",
-            loss,
-            "--steps",
-            "5",
-            "--batch",
-            "4",
-            "--hidden",
-            "8",
-            "--ensemble",
-            "1",
-            "--quiet",
-        ]);
+        let (ok, out, err) = r4_argv(
+            "train --data {} --out {} --loss {} --steps 5 --batch 4 --hidden 8 --ensemble 1 --quiet",
+            &[&s("arm.npz"), &s("m.r4"), loss],
+        );
         assert!(ok, "{loss}: {out}{err}");
     }
-    let (ok, _, err) = r4(&[
-        "train",
-        "--data",
-        &s("arm.npz"),
-        "--out",
-        &s("m.r4"),
-        "--loss",
-        "hinge",
-    ]);
+    let (ok, _, err) = r4_argv(
+        "train --data {} --out {} --loss hinge",
+        &[&s("arm.npz"), &s("m.r4")],
+    );
     assert!(!ok && err.contains("hinge"), "{err}");
-    let (ok, out, err) = r4(&[
-        "experiment",
-        "noise",
-        "--arm-trajectories",
-        "40",
-        "--steps",
-        "5",
-        "--batch",
-        "4",
-        "--seeds",
-        "1",
-        "--values",
-        "0,0.5",
-        "--out",
-        &s("exp"),
-        "--quiet",
-    ]);
+    let (ok, out, err) = r4_argv(
+        "experiment noise --arm-trajectories 40 --steps 5 --batch 4 --seeds 1 --values 0,0.5 --out {} --quiet",
+        &[&s("exp")],
+    );
     assert!(ok, "{out}{err}");
     assert!(out.contains("r4-pav") && out.contains("rbrl"), "{out}");
     for f in ["noise.csv", "noise_summary.csv", "noise.svg"] {
         assert!(d.join("exp").join(f).exists(), "{f} missing");
     }
     // Every baseline, as ensembles of two, and the move noise model.
-    let (ok, out, err) = r4(&[
-        "experiment",
-        "baselines",
-        "--arm-trajectories",
-        "40",
-        "--steps",
-        "5",
-        "--batch",
-        "4",
-        "--seeds",
-        "1",
-        "--ensemble",
-        "2",
-        "--out",
-        &s("exp2"),
-        "--quiet",
-    ]);
+    let (ok, out, err) = r4_argv(
+        "experiment baselines --arm-trajectories 40 --steps 5 --batch 4 --seeds 1 --ensemble 2 --out {} --quiet",
+        &[&s("exp2")],
+    );
     assert!(ok, "{out}{err}");
     for m in [
         "r4-pav",
@@ -445,23 +278,10 @@ fn baseline_losses_and_experiment_command() {
     assert!(d.join("exp2").join("baselines.csv").exists());
     assert!(!d.join("exp2").join("baselines.partial.csv").exists());
     // A chosen subset, one of them with ε tuned on a validation split.
-    let (ok, out, err) = r4(&[
-        "experiment",
-        "baselines",
-        "--arm-trajectories",
-        "40",
-        "--steps",
-        "5",
-        "--batch",
-        "4",
-        "--seeds",
-        "1",
-        "--methods",
-        "r4-ot-tuned,bt,rbrl-net,bt-l2-tuned",
-        "--out",
-        &s("exp4"),
-        "--quiet",
-    ]);
+    let (ok, out, err) = r4_argv(
+        "experiment baselines --arm-trajectories 40 --steps 5 --batch 4 --seeds 1 --methods r4-ot-tuned,bt,rbrl-net,bt-l2-tuned --out {} --quiet",
+        &[&s("exp4")],
+    );
     assert!(ok, "{out}{err}");
     assert!(
         out.contains("r4-ot-tuned") && out.contains("bt") && out.contains("rbrl-net"),
@@ -477,25 +297,10 @@ fn baseline_losses_and_experiment_command() {
     let l2: f64 = l2_tuned.split(',').nth(7).unwrap().parse().unwrap();
     assert!([0.0, 1e-3, 1e-2, 1e-1].contains(&l2), "{l2_tuned}");
     // --l2-grid replaces the default grid: with one candidate, it is the choice.
-    let (ok, out, err) = r4(&[
-        "experiment",
-        "baselines",
-        "--arm-trajectories",
-        "40",
-        "--steps",
-        "5",
-        "--batch",
-        "4",
-        "--seeds",
-        "1",
-        "--methods",
-        "r4-pav-l2-tuned,bt-l2-pooled",
-        "--l2-grid",
-        "0.7",
-        "--out",
-        &s("exp6"),
-        "--quiet",
-    ]);
+    let (ok, out, err) = r4_argv(
+        "experiment baselines --arm-trajectories 40 --steps 5 --batch 4 --seeds 1 --methods r4-pav-l2-tuned,bt-l2-pooled --l2-grid 0.7 --out {} --quiet",
+        &[&s("exp6")],
+    );
     assert!(ok, "{out}{err}");
     let runs = std::fs::read_to_string(d.join("exp6").join("baselines.csv")).unwrap();
     for method in ["r4-pav-l2-tuned", "bt-l2-pooled"] {
@@ -503,25 +308,10 @@ fn baseline_losses_and_experiment_command() {
         assert_eq!(row.split(',').nth(7), Some("0.7"), "{row}");
     }
     // A fixed --l2 trains every method with it, under a name of its own.
-    let (ok, out, err) = r4(&[
-        "experiment",
-        "baselines",
-        "--arm-trajectories",
-        "40",
-        "--steps",
-        "5",
-        "--batch",
-        "4",
-        "--seeds",
-        "1",
-        "--methods",
-        "bt",
-        "--l2",
-        "0.01",
-        "--out",
-        &s("exp8"),
-        "--quiet",
-    ]);
+    let (ok, out, err) = r4_argv(
+        "experiment baselines --arm-trajectories 40 --steps 5 --batch 4 --seeds 1 --methods bt --l2 0.01 --out {} --quiet",
+        &[&s("exp8")],
+    );
     assert!(ok, "{out}{err}");
     let runs = std::fs::read_to_string(d.join("exp8").join("baselines.csv")).unwrap();
     assert!(
@@ -542,14 +332,10 @@ fn baseline_losses_and_experiment_command() {
         assert!(!ok && err.contains(says), "{args:?}: {err}");
     }
     for bad in ["-1", "nan", "inf", "0,-0.1"] {
-        let (ok, _, err) = r4(&[
-            "experiment",
-            "baselines",
-            "--l2-grid",
-            bad,
-            "--out",
-            &s("exp7"),
-        ]);
+        let (ok, _, err) = r4_argv(
+            "experiment baselines --l2-grid {} --out {}",
+            &[bad, &s("exp7")],
+        );
         assert!(!ok && err.contains("--l2-grid"), "{bad}: {err}");
     }
     for (bad, says) in [
@@ -557,35 +343,16 @@ fn baseline_losses_and_experiment_command() {
         ("hinge", "unknown method"),
         ("hinge-l2-tuned", "unknown method"),
     ] {
-        let (ok, _, err) = r4(&[
-            "experiment",
-            "baselines",
-            "--methods",
-            bad,
-            "--out",
-            &s("exp5"),
-        ]);
+        let (ok, _, err) = r4_argv(
+            "experiment baselines --methods {} --out {}",
+            &[bad, &s("exp5")],
+        );
         assert!(!ok && err.contains(says), "{bad}: {err}");
     }
-    let (ok, out, err) = r4(&[
-        "experiment",
-        "noise",
-        "--arm-trajectories",
-        "40",
-        "--steps",
-        "5",
-        "--batch",
-        "4",
-        "--seeds",
-        "1",
-        "--values",
-        "0.5",
-        "--noise-model",
-        "move",
-        "--out",
-        &s("exp3"),
-        "--quiet",
-    ]);
+    let (ok, out, err) = r4_argv(
+        "experiment noise --arm-trajectories 40 --steps 5 --batch 4 --seeds 1 --values 0.5 --noise-model move --out {} --quiet",
+        &[&s("exp3")],
+    );
     assert!(ok, "{out}{err}");
     let (ok, _, err) = r4(&["experiment", "noise", "--values", "1.5", "--out", &s("exp")]);
     assert!(!ok && err.contains("[0, 1]"), "{err}");
@@ -600,23 +367,10 @@ fn progress_off_a_terminal_is_plain_lines() {
     let (ok, _, err) = r4(&["gen", "--n", "24", "--out", &s("d.npz")]);
     assert!(ok, "{err}");
     // stderr is a pipe here: lines every 5%, with elapsed time and ETA.
-    let (ok, _, err) = r4(&[
-        "train",
-        "--data",
-        &s("d.npz"),
-        "--out",
-        &s("m.r4"),
-        "--steps",
-        "40",
-        "--hidden",
-        "4",
-        "--ensemble",
-        "3",
-        "--eval-every",
-        "10",
-        "--threads",
-        "2",
-    ]);
+    let (ok, _, err) = r4_argv(
+        "train --data {} --out {} --steps 40 --hidden 4 --ensemble 3 --eval-every 10 --threads 2",
+        &[&s("d.npz"), &s("m.r4")],
+    );
     assert!(ok, "{err}");
     let lines: Vec<&str> = err
         .lines()
@@ -629,18 +383,10 @@ fn progress_off_a_terminal_is_plain_lines() {
     );
     assert!(lines.iter().all(|l| l.contains("elapsed, ETA")), "{err}");
     assert!(!err.contains('\r') && !err.contains('\x1b'), "{err:?}");
-    let (ok, _, err) = r4(&[
-        "train",
-        "--data",
-        &s("d.npz"),
-        "--out",
-        &s("q.r4"),
-        "--steps",
-        "5",
-        "--hidden",
-        "4",
-        "--quiet",
-    ]);
+    let (ok, _, err) = r4_argv(
+        "train --data {} --out {} --steps 5 --hidden 4 --quiet",
+        &[&s("d.npz"), &s("q.r4")],
+    );
     assert!(ok && err.is_empty(), "{err}");
 }
 
@@ -649,18 +395,10 @@ fn eval_pictures_have_a_legend_and_the_metrics_as_svg_or_png() {
     let tmp = common::tempdir();
     let s = |p: &str| tmp.path().join(p).to_string_lossy().into_owned();
     assert!(r4(&["gen", "--n", "30", "--classes", "3", "--out", &s("d.npz")]).0);
-    let (ok, _, err) = r4(&[
-        "train",
-        "--data",
-        &s("d.npz"),
-        "--out",
-        &s("m.r4"),
-        "--steps",
-        "10",
-        "--hidden",
-        "4",
-        "--quiet",
-    ]);
+    let (ok, _, err) = r4_argv(
+        "train --data {} --out {} --steps 10 --hidden 4 --quiet",
+        &[&s("d.npz"), &s("m.r4")],
+    );
     assert!(ok, "{err}");
     let (ok, out, err) = r4(&["eval", "--model", &s("m.r4"), "--data", &s("d.npz")]);
     assert!(ok, "{err}");
@@ -670,25 +408,15 @@ fn eval_pictures_have_a_legend_and_the_metrics_as_svg_or_png() {
         assert!(svg.contains(needle), "{needle} missing from the SVG");
     }
     // PNG by flag (default name) or by the --plot extension.
-    let (ok, out, err) = r4(&[
-        "eval",
-        "--model",
-        &s("m.r4"),
-        "--data",
-        &s("d.npz"),
-        "--format",
-        "png",
-    ]);
+    let (ok, out, err) = r4_argv(
+        "eval --model {} --data {} --format png",
+        &[&s("m.r4"), &s("d.npz")],
+    );
     assert!(ok && out.contains("m.r4.eval.png"), "{out}{err}");
-    let (ok, _, err) = r4(&[
-        "eval",
-        "--model",
-        &s("m.r4"),
-        "--data",
-        &s("d.npz"),
-        "--plot",
-        &s("p.png"),
-    ]);
+    let (ok, _, err) = r4_argv(
+        "eval --model {} --data {} --plot {}",
+        &[&s("m.r4"), &s("d.npz"), &s("p.png")],
+    );
     assert!(ok, "{err}");
     for p in ["m.r4.eval.png", "p.png"] {
         let bytes = std::fs::read(s(p)).unwrap();
@@ -705,46 +433,25 @@ fn relabel_fast_stays_within_its_bound_and_reports_its_times() {
     let tmp = common::tempdir();
     let s = |p: &str| tmp.path().join(p).to_string_lossy().into_owned();
     assert!(r4(&["gen", "--n", "30", "--out", &s("d.npz")]).0);
-    let (ok, _, err) = r4(&[
-        "train",
-        "--data",
-        &s("d.npz"),
-        "--out",
-        &s("m.r4"),
-        "--steps",
-        "10",
-        "--hidden",
-        "16,16",
-        "--quiet",
-    ]);
+    let (ok, _, err) = r4_argv(
+        "train --data {} --out {} --steps 10 --hidden 16,16 --quiet",
+        &[&s("d.npz"), &s("m.r4")],
+    );
     assert!(ok, "{err}");
     let read = |p: &str| -> Vec<f32> {
         let bytes = std::fs::read(s(p)).unwrap();
         npyz::NpyFile::new(&bytes[..]).unwrap().into_vec().unwrap()
     };
-    let (ok, out, err) = r4(&[
-        "relabel",
-        "--model",
-        &s("m.r4"),
-        "--data",
-        &s("d.npz"),
-        "--out",
-        &s("e.npy"),
-    ]);
+    let (ok, out, err) = r4_argv(
+        "relabel --model {} --data {} --out {}",
+        &[&s("m.r4"), &s("d.npz"), &s("e.npy")],
+    );
     assert!(ok, "{err}");
     assert!(out.contains("times: load") && out.contains("save"), "{out}");
-    let (ok, out, err) = r4(&[
-        "relabel",
-        "--model",
-        &s("m.r4"),
-        "--data",
-        &s("d.npz"),
-        "--out",
-        &s("f.npy"),
-        "--fast",
-        "--threads",
-        "1",
-    ]);
+    let (ok, out, err) = r4_argv(
+        "relabel --model {} --data {} --out {} --fast --threads 1",
+        &[&s("m.r4"), &s("d.npz"), &s("f.npy")],
+    );
     assert!(ok && out.contains("fast"), "{out}{err}");
     let (e, f) = (read("e.npy"), read("f.npy"));
     assert_eq!(e.len(), f.len());
@@ -761,17 +468,10 @@ fn train_chooses_l2_on_a_validation_split() {
     let tmp = common::tempdir();
     let d = tmp.path();
     let s = |p: &str| d.join(p).to_string_lossy().into_owned();
-    let (ok, out, err) = r4(&[
-        "gen",
-        "--env",
-        "reacher",
-        "--n",
-        "40",
-        "--seed",
-        "3",
-        "--out",
-        &s("data.npz"),
-    ]);
+    let (ok, out, err) = r4_argv(
+        "gen --env reacher --n 40 --seed 3 --out {}",
+        &[&s("data.npz")],
+    );
     assert!(ok, "{out}{err}");
     let train = |extra: &[&str], model: &str| {
         let mut args = vec![
@@ -869,32 +569,15 @@ fn train_chooses_l2_on_a_validation_split() {
     }
     assert!(!d.join("bad.r4").exists());
     // Too few ratings per class to hold any out: refused, no model.
-    let (ok, out, err) = r4(&[
-        "gen",
-        "--env",
-        "reacher",
-        "--n",
-        "5",
-        "--seed",
-        "3",
-        "--out",
-        &s("tiny.npz"),
-    ]);
+    let (ok, out, err) = r4_argv(
+        "gen --env reacher --n 5 --seed 3 --out {}",
+        &[&s("tiny.npz")],
+    );
     assert!(ok, "{out}{err}");
-    let (ok, _, err) = r4(&[
-        "train",
-        "--data",
-        &s("tiny.npz"),
-        "--out",
-        &s("tiny.r4"),
-        "--steps",
-        "5",
-        "--batch",
-        "4",
-        "--l2-choose",
-        "0,0.5",
-        "--quiet",
-    ]);
+    let (ok, _, err) = r4_argv(
+        "train --data {} --out {} --steps 5 --batch 4 --l2-choose 0,0.5 --quiet",
+        &[&s("tiny.npz"), &s("tiny.r4")],
+    );
     assert!(!ok && err.contains("too few ratings"), "{err}");
     assert!(!d.join("tiny.r4").exists());
 }

@@ -9,7 +9,7 @@ use std::process::Command;
 #[path = "common/cli.rs"]
 mod cli_util;
 mod common;
-use cli_util::r4;
+use cli_util::{r4, r4_argv};
 
 /// Asserts a refusal: non-zero exit and a short message holding `needle`.
 fn refused(args: &[&str], needle: &str) {
@@ -40,20 +40,10 @@ fn setup(dir: &Path) -> (String, String) {
     let data = dir.join("data.npz").display().to_string();
     let model = dir.join("model.r4").display().to_string();
     assert!(r4(&["gen", "--n", "40", "--out", &data]).0);
-    let (ok, _, err) = r4(&[
-        "train",
-        "--data",
-        &data,
-        "--out",
-        &model,
-        "--steps",
-        "3",
-        "--hidden",
-        "4",
-        "--ensemble",
-        "1",
-        "--quiet",
-    ]);
+    let (ok, _, err) = r4_argv(
+        "train --data {} --out {} --steps 3 --hidden 4 --ensemble 1 --quiet",
+        &[&data, &model],
+    );
     assert!(ok, "{err}");
     (data, model)
 }
@@ -305,18 +295,10 @@ fn hostile_inputs_are_refused_with_bounded_memory() {
         ],
         "(and 4294967283 more) of the scale 0..=4294967295 have no trajectory (--strict)",
     );
-    let (ok, _, err) = r4(&[
-        "train",
-        "--data",
-        &p("rating.npz"),
-        "--out",
-        &p("reindexed.r4"),
-        "--quiet",
-        "--steps",
-        "2",
-        "--ensemble",
-        "1",
-    ]);
+    let (ok, _, err) = r4_argv(
+        "train --data {} --out {} --quiet --steps 2 --ensemble 1",
+        &[&p("rating.npz"), &p("reindexed.r4")],
+    );
     assert!(ok, "{err}");
     assert!(
         err.contains("warning") && err.contains("4294967295→4"),
@@ -387,22 +369,10 @@ fn c_and_fortran_order_give_identical_results_in_every_command() {
     for o in ["c", "f"] {
         let data = p(&format!("{o}.npz"));
         let model = p(&format!("{o}.r4"));
-        let (ok, _, err) = r4(&[
-            "train",
-            "--data",
-            &data,
-            "--out",
-            &model,
-            "--steps",
-            "5",
-            "--hidden",
-            "4",
-            "--ensemble",
-            "2",
-            "--quiet",
-            "--report",
-            &p(&format!("{o}.json")),
-        ]);
+        let (ok, _, err) = r4_argv(
+            "train --data {} --out {} --steps 5 --hidden 4 --ensemble 2 --quiet --report {}",
+            &[&data, &model, &p(&format!("{o}.json"))],
+        );
         assert!(ok, "{err}");
         let rel = p(&format!("{o}.npy"));
         assert!(r4(&["relabel", "--model", &model, "--data", &data, "--out", &rel]).0);

@@ -450,23 +450,15 @@ fn flat_layouts_are_checked() {
 #[cfg(feature = "cli")]
 #[test]
 fn an_unrated_buffer_relabels_in_its_own_layout() {
-    use cli_util::r4;
+    use cli_util::{r4, r4_argv};
     let tmp = common::tempdir();
     let d = |n: &str| tmp.path().join(n).display().to_string();
     let reference = reference();
     padded(&reference, tmp.path().join("train.npz").as_path(), true);
-    let (ok, _, err) = r4(&[
-        "train",
-        "--data",
-        &d("train.npz"),
-        "--out",
-        &d("m.r4"),
-        "--steps",
-        "10",
-        "--hidden",
-        "8",
-        "--quiet",
-    ]);
+    let (ok, _, err) = r4_argv(
+        "train --data {} --out {} --steps 10 --hidden 8 --quiet",
+        &[&d("train.npz"), &d("m.r4")],
+    );
     assert!(ok, "{err}");
     // Two environments, 20 steps each, episodes ending at different steps.
     let (t, envs, od, ad) = (20usize, 2usize, reference.obs_dim, reference.act_dim);
@@ -492,17 +484,10 @@ fn an_unrated_buffer_relabels_in_its_own_layout() {
         ],
         true,
     );
-    let (ok, out, err) = r4(&[
-        "relabel",
-        "--model",
-        &d("m.r4"),
-        "--data",
-        &d("buffer.npz"),
-        "--out",
-        &d("r.npy"),
-        "--threads",
-        "2",
-    ]);
+    let (ok, out, err) = r4_argv(
+        "relabel --model {} --data {} --out {} --threads 2",
+        &[&d("m.r4"), &d("buffer.npz"), &d("r.npy")],
+    );
     assert!(ok, "{err}");
     assert!(out.contains("20 × 2"), "{out}");
     let bytes = std::fs::read(d("r.npy")).unwrap();
@@ -518,15 +503,10 @@ fn an_unrated_buffer_relabels_in_its_own_layout() {
         assert_eq!(got[r].to_bits(), want.to_bits(), "row {r}");
     }
     // Evaluation without ratings: returns, no pairwise accuracy.
-    let (ok, out, err) = r4(&[
-        "eval",
-        "--model",
-        &d("m.r4"),
-        "--data",
-        &d("buffer.npz"),
-        "--json",
-        "--no-plot",
-    ]);
+    let (ok, out, err) = r4_argv(
+        "eval --model {} --data {} --json --no-plot",
+        &[&d("m.r4"), &d("buffer.npz")],
+    );
     assert!(ok, "{err}");
     let j: serde_json::Value = serde_json::from_str(&out).unwrap();
     assert_eq!(j["trajectories"], 5);
