@@ -651,6 +651,11 @@ fn frames_and_videos_are_served() {
     let videos = dir.path().join("videos");
     std::fs::create_dir(&videos).unwrap();
     std::fs::write(videos.join("2.webm"), b"not really a video").unwrap();
+    // Longer than the chunks the server streams a video in (64 KiB).
+    let long: Vec<u8> = (0..200_003u32)
+        .map(|i| (i.wrapping_mul(2_654_435_761) >> 24) as u8)
+        .collect();
+    std::fs::write(videos.join("4.mp4"), &long).unwrap();
     let mut cfg = config(&p, &dir.path().join("proj"));
     cfg.videos = Some(videos);
     let live = start(cfg);
@@ -694,6 +699,36 @@ fn frames_and_videos_are_served() {
     assert_eq!(range("bytes=-5"), (206, b"video".to_vec()));
     assert_eq!(range("bytes=13-"), (206, b"video".to_vec()));
     assert_eq!(range("bytes=40-50").0, 416);
+    // A long video, whole and in ranges across chunk boundaries.
+    let long_range = |r: &str| {
+        request(
+            a,
+            "GET",
+            "/api/traj/4/video",
+            None,
+            &[("X-R4-Token", TOKEN), ("Range", r)],
+            b"",
+        )
+    };
+    let (s, whole) = request(
+        a,
+        "GET",
+        "/api/traj/4/video",
+        None,
+        &[("X-R4-Token", TOKEN)],
+        b"",
+    );
+    assert!(s == 200 && whole == long, "{s}, {} bytes", whole.len());
+    assert_eq!(
+        long_range("bytes=65530-131080"),
+        (206, long[65530..=131080].to_vec())
+    );
+    assert_eq!(
+        long_range("bytes=-7"),
+        (206, long[long.len() - 7..].to_vec())
+    );
+    assert_eq!(long_range("bytes=131072-"), (206, long[131072..].to_vec()));
+    assert_eq!(long_range("bytes=200003-").0, 416);
     live.stop();
 
     // Frames that do not fit the data are refused when the studio opens.

@@ -505,12 +505,19 @@ async fn video(
     // Only `<index>.mp4` / `<index>.webm` inside the folder given.
     for (ext, kind) in [("mp4", "video/mp4"), ("webm", "video/webm")] {
         let p = dir.join(format!("{i}.{ext}"));
-        let Ok(bytes) = tokio::fs::read(&p).await else {
+        let Ok(file) = tokio::fs::File::open(&p).await else {
             continue;
         };
-        let len = bytes.len() as u64;
-        // Ranges, so that the browser can seek.
-        if headers.contains_key(header::RANGE) {
+        let Ok(meta) = file.metadata().await else {
+            continue;
+        };
+        if !meta.is_file() {
+            continue;
+        }
+        let len = meta.len();
+        // Ranges, so that the browser can seek; the bytes stream from the
+        // file, so a long video is never held in memory whole.
+        let (status, start, end) = if headers.contains_key(header::RANGE) {
             let Some((a, b)) = byte_range(&headers, len) else {
                 let mut r = error(StatusCode::RANGE_NOT_SATISFIABLE, "bad range");
                 if let Ok(v) = HeaderValue::from_str(&format!("bytes */{len}")) {
@@ -518,29 +525,69 @@ async fn video(
                 }
                 return r;
             };
-            let part = bytes[a as usize..=b as usize].to_vec();
-            let mut r = (
-                StatusCode::PARTIAL_CONTENT,
-                [(header::CONTENT_TYPE, kind)],
-                part,
-            )
-                .into_response();
-            if let Ok(v) = HeaderValue::from_str(&format!("bytes {a}-{b}/{len}")) {
-                r.headers_mut().insert(header::CONTENT_RANGE, v);
+            (StatusCode::PARTIAL_CONTENT, a, b + 1)
+        } else {
+            (StatusCode::OK, 0, len)
+        };
+        let body = match file_part(file, start, end - start).await {
+            Ok(b) => b,
+            Err(e) => {
+                return error(
+                    StatusCode::INTERNAL_SERVER_ERROR,
+                    format!("cannot read video {i}.{ext}: {e}"),
+                );
             }
-            r.headers_mut()
-                .insert(header::ACCEPT_RANGES, HeaderValue::from_static("bytes"));
-            return r;
+        };
+        let mut r = (status, [(header::CONTENT_TYPE, kind)], body).into_response();
+        let h = r.headers_mut();
+        h.insert(header::ACCEPT_RANGES, HeaderValue::from_static("bytes"));
+        if let Ok(v) = HeaderValue::from_str(&(end - start).to_string()) {
+            h.insert(header::CONTENT_LENGTH, v);
         }
-        let mut r = ([(header::CONTENT_TYPE, kind)], bytes).into_response();
-        r.headers_mut()
-            .insert(header::ACCEPT_RANGES, HeaderValue::from_static("bytes"));
+        if status == StatusCode::PARTIAL_CONTENT
+            && let Ok(v) = HeaderValue::from_str(&format!("bytes {start}-{}/{len}", end - 1))
+        {
+            h.insert(header::CONTENT_RANGE, v);
+        }
         return r;
     }
     error(
         StatusCode::NOT_FOUND,
         format!("no video {i}.mp4 or {i}.webm in the --videos folder"),
     )
+}
+
+/// How many bytes of a video one read hands to the connection.
+const VIDEO_CHUNK: usize = 64 * 1024;
+
+/// A body of the `count` bytes of `file` from `start`, read in
+/// [`VIDEO_CHUNK`]s as the connection takes them. A file that ends early
+/// (shortened while served) ends the body with an error, so the client sees
+/// a broken transfer rather than a short video.
+async fn file_part(mut file: tokio::fs::File, start: u64, count: u64) -> std::io::Result<HttpBody> {
+    use tokio::io::{AsyncReadExt, AsyncSeekExt};
+    file.seek(std::io::SeekFrom::Start(start)).await?;
+    let stream = futures_util::stream::unfold((file, count), |(mut file, left)| async move {
+        if left == 0 {
+            return None;
+        }
+        let mut buf = vec![0u8; VIDEO_CHUNK.min(usize::try_from(left).unwrap_or(VIDEO_CHUNK))];
+        match file.read(&mut buf).await {
+            Ok(0) => Some((
+                Err(std::io::Error::new(
+                    std::io::ErrorKind::UnexpectedEof,
+                    "the video file ended early",
+                )),
+                (file, 0),
+            )),
+            Ok(n) => {
+                buf.truncate(n);
+                Some((Ok(axum::body::Bytes::from(buf)), (file, left - n as u64)))
+            }
+            Err(e) => Some((Err(e), (file, 0))),
+        }
+    });
+    Ok(HttpBody::from_stream(stream))
 }
 
 #[derive(Deserialize)]
