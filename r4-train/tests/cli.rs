@@ -298,10 +298,19 @@ fn baseline_losses_and_experiment_command() {
     assert!([0.0, 1e-3, 1e-2, 1e-1].contains(&l2), "{l2_tuned}");
     // --l2-grid replaces the default grid: with one candidate, it is the choice.
     let (ok, out, err) = r4_argv(
-        "experiment baselines --arm-trajectories 40 --steps 5 --batch 4 --seeds 1 --methods r4-pav-l2-tuned,bt-l2-pooled --l2-grid 0.7 --out {} --quiet",
+        "experiment baselines --arm-trajectories 40 --steps 5 --batch 4 --seeds 1 --methods r4-pav-l2-tuned,bt-l2-pooled --l2-grid 0.7 --out {}",
         &[&s("exp6")],
     );
     assert!(ok, "{out}{err}");
+    // The pooled search reports each validation training and its choice
+    // before the runs.
+    let search = err.find("r4: search [1/1] arm bt-l2-pooled x=0 seed 0: λ = 0.7");
+    let chose = err.find("r4: arm bt-l2-pooled x=0: chose λ = 0.7");
+    let first_run = err.find("[1/2] arm");
+    assert!(
+        search < chose && chose < first_run && search.is_some(),
+        "{err}"
+    );
     let runs = std::fs::read_to_string(d.join("exp6").join("baselines.csv")).unwrap();
     for method in ["r4-pav-l2-tuned", "bt-l2-pooled"] {
         let row = runs.lines().find(|l| l.contains(method)).unwrap();

@@ -123,7 +123,7 @@ fn tiny_experiments_are_deterministic_and_write_files() {
         Method::rbrl(&base),
         Method::bt(&base),
     ];
-    let quiet = |_: usize, _: usize, _: &experiment::Row| {};
+    let quiet = |_: experiment::Event<'_>| {};
     let a = experiment::baselines(&tasks, &methods, &[0, 1], 2, &quiet).unwrap();
     let b = experiment::baselines(&tasks, &methods, &[0, 1], 1, &quiet).unwrap();
     assert_eq!(a.len(), 8);
@@ -184,7 +184,7 @@ fn l2_tuned_methods_choose_lambda_on_the_training_data_only() {
     let grid = [0.0, 1e-2, 1.0];
     let methods = [Method::r4_pav(&base).tuned_l2(&grid)];
     assert_eq!(methods[0].name, "r4-pav-l2-tuned");
-    let quiet = |_: usize, _: usize, _: &experiment::Row| {};
+    let quiet = |_: experiment::Event<'_>| {};
     let a = experiment::baselines(&tasks, &methods, &[0, 1], 2, &quiet).unwrap();
     for r in &a {
         assert_eq!(r.eps, None, "an L2-tuned run keeps its ε");
@@ -227,7 +227,7 @@ fn tuned_methods_choose_eps_on_the_training_data_only() {
     let grid = [0.05, 0.5];
     let methods = [Method::r4_ot(&base, 0.1).tuned(&grid)];
     assert_eq!(methods[0].name, "r4-ot-tuned");
-    let quiet = |_: usize, _: usize, _: &experiment::Row| {};
+    let quiet = |_: experiment::Event<'_>| {};
     let a = experiment::baselines(&tasks, &methods, &[0, 1], 2, &quiet).unwrap();
     for r in &a {
         let eps = r.eps.expect("a tuned run records its ε");
@@ -301,9 +301,28 @@ fn pooled_methods_choose_one_lambda_per_task_from_every_seeds_split() {
     let mut tasks = vec![Task::arm_sized(48, 30, 5)];
     let grid = [0.0, 1e-2, 1.0];
     let methods = [Method::r4_pav(&tiny()).pooled_l2(&grid)];
-    let quiet = |_: usize, _: usize, _: &experiment::Row| {};
+    let quiet = |_: experiment::Event<'_>| {};
     let seeds = [0, 1, 2];
-    let a = experiment::baselines(&tasks, &methods, &seeds, 2, &quiet).unwrap();
+    // What it reports: every validation training, the choice, then the runs.
+    let events = std::sync::Mutex::new(Vec::new());
+    let record = |e: experiment::Event<'_>| {
+        let tag = match e {
+            experiment::Event::Search {
+                done, total, value, ..
+            } => format!("search {done}/{total} {value}"),
+            experiment::Event::Chosen { value, splits, .. } => format!("chosen {value} {splits}"),
+            experiment::Event::Run { done, total, .. } => format!("run {done}/{total}"),
+        };
+        events.lock().unwrap().push(tag);
+    };
+    let a = experiment::baselines(&tasks, &methods, &seeds, 2, &record).unwrap();
+    let events = events.into_inner().unwrap();
+    let searches = grid.len() * seeds.len();
+    assert_eq!(events.len(), searches + 1 + seeds.len(), "{events:?}");
+    assert!(events[..searches].iter().all(|e| e.starts_with("search ")));
+    let last = format!("search {searches}/{searches} ");
+    assert!(events[..searches].iter().any(|e| e.starts_with(&last)));
+    assert!(events[searches + 1..].iter().all(|e| e.starts_with("run ")));
     // The choice by hand: accuracies summed over the seeds' own splits.
     let mut sum = vec![0.0; grid.len()];
     for &seed in &seeds {
@@ -334,6 +353,7 @@ fn pooled_methods_choose_one_lambda_per_task_from_every_seeds_split() {
         assert_eq!((*v, *mean), (*w, sum / seeds.len() as f64));
     }
     assert_eq!(experiment::best_of(&over_splits).unwrap().0, want);
+    assert_eq!(events[searches], format!("chosen {want} {}", seeds.len()));
     assert_eq!(a.len(), seeds.len());
     for r in &a {
         assert_eq!(

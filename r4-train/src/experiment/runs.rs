@@ -62,6 +62,88 @@ pub struct Summary {
     pub max: f64,
 }
 
+/// What an experiment reports as it goes ([`noise`], [`classes`],
+/// [`baselines`]): the validation trainings of per-task searches
+/// (`-l2-pooled` methods, which run before any run can finish), each
+/// per-task choice, then every finished run.
+///
+/// ```
+/// use std::sync::Mutex;
+/// use r4_train::experiment::{Event, Method, Task, baselines};
+/// use r4_train::train::TrainConfig;
+/// let cfg = TrainConfig { steps: 5, batch: 4, hidden: vec![8], ensemble: 1, ..TrainConfig::paper() };
+/// let tasks = [Task::arm_sized(40, 30, 1)];
+/// let methods = [Method::r4_pav(&cfg).pooled_l2(&[0.0, 0.1])];
+/// let seen = Mutex::new(Vec::new());
+/// let report = |e: Event<'_>| {
+///     let kind = match e {
+///         Event::Search { .. } => "search",
+///         Event::Chosen { .. } => "chosen",
+///         Event::Run { .. } => "run",
+///     };
+///     seen.lock().unwrap().push(kind);
+/// };
+/// let rows = baselines(&tasks, &methods, &[0, 1], 1, &report).unwrap();
+/// assert_eq!(rows.len(), 2);
+/// // 2 candidates × 2 seeds' splits, one choice, 2 runs.
+/// assert_eq!(*seen.lock().unwrap(), ["search", "search", "search", "search", "chosen", "run", "run"]);
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Event<'a> {
+    /// One candidate of a per-task search was scored on one seed's
+    /// validation split.
+    Search {
+        /// Candidates scored so far, over every search.
+        done: usize,
+        /// Candidates to score in all.
+        total: usize,
+        /// Task.
+        task: &'a str,
+        /// Method.
+        method: &'a str,
+        /// The swept value.
+        x: f64,
+        /// The seed whose split it was.
+        seed: u64,
+        /// Which setting is searched.
+        knob: Knob,
+        /// The candidate value.
+        value: f64,
+        /// Its validation pairwise accuracy.
+        accuracy: f64,
+    },
+    /// A per-task search chose the setting every seed of (task, method, x)
+    /// trains with.
+    Chosen {
+        /// Task.
+        task: &'a str,
+        /// Method.
+        method: &'a str,
+        /// The swept value.
+        x: f64,
+        /// Which setting was chosen.
+        knob: Knob,
+        /// The value chosen.
+        value: f64,
+        /// Its mean validation accuracy over the seeds' splits.
+        accuracy: f64,
+        /// How many seeds' splits the mean is over.
+        splits: usize,
+    },
+    /// A run finished.
+    Run {
+        /// Runs finished so far.
+        done: usize,
+        /// Runs in all.
+        total: usize,
+        /// The run.
+        row: &'a Row,
+    },
+}
+
+/// How an experiment reports its [`Event`]s (called from worker threads).
+pub type Report<'a> = &'a (dyn Fn(Event<'_>) + Sync);
+
 /// Mean and spread per (task, method, x), in first-seen order.
 pub fn summarize(rows: &[Row]) -> Vec<Summary> {
     let mut keys: Vec<(String, String, f64)> = Vec::new();
@@ -412,12 +494,15 @@ fn pool_key(j: &Job) -> (usize, u64, usize) {
 /// The setting each per-task tuned method ([`Method::per_task`]) trains
 /// with, by [`pool_key`]: every seed's run scores the grid on its own
 /// validation split (in parallel), and the best mean accuracy over the seeds
-/// wins (the first of equals).
+/// wins (the first of equals). Each scored candidate and each choice is
+/// reported as it happens.
 fn per_task_choices(
+    tasks: &[Task],
     methods: &[Method],
     jobs: &[Job],
     threads: usize,
     data: &(dyn Fn(&Job) -> Result<Dataset, ExperimentError> + Sync),
+    report: Report<'_>,
 ) -> Result<BTreeMap<(usize, u64, usize), f64>, ExperimentError> {
     let pooled: Vec<(&Job, Knob, &[f64])> = jobs
         .iter()
@@ -430,6 +515,8 @@ fn per_task_choices(
             _ => None,
         })
         .collect();
+    let total: usize = pooled.iter().map(|(_, _, g)| g.len()).sum();
+    let done = AtomicUsize::new(0);
     let scores = crate::par::map(pooled.len(), threads, |k| {
         let (j, knob, grid) = pooled[k];
         let cfg = TrainConfig {
@@ -437,7 +524,19 @@ fn per_task_choices(
             threads: 1,
             ..methods[j.method].cfg.clone()
         };
-        validation_scores(&cfg, &data(j)?, knob, grid, &mut |_, _| {})
+        validation_scores(&cfg, &data(j)?, knob, grid, &mut |value, accuracy| {
+            report(Event::Search {
+                done: done.fetch_add(1, Ordering::Relaxed) + 1,
+                total,
+                task: &tasks[j.task].name,
+                method: &methods[j.method].name,
+                x: j.x,
+                seed: j.seed,
+                knob,
+                value,
+                accuracy,
+            })
+        })
     });
     // Summed in seed order, then divided by the seeds: the arithmetic of
     // `validation_scores_with_stop` over as many splits, so `r4 train
@@ -456,10 +555,20 @@ fn per_task_choices(
         *n += 1;
     }
     sums.into_iter()
-        .map(|(key, (sum, n))| {
+        .map(|((task, x, method), (sum, n))| {
+            let knob = methods[method].tune.as_ref().map_or(Knob::L2, |t| t.0);
             let mean: Vec<(f64, f64)> = sum.into_iter().map(|(v, a)| (v, a / n as f64)).collect();
-            let best = best_of(&mean).ok_or(ExperimentError::EmptyGrid)?;
-            Ok((key, best.0))
+            let (value, accuracy) = best_of(&mean).ok_or(ExperimentError::EmptyGrid)?;
+            report(Event::Chosen {
+                task: &tasks[task].name,
+                method: &methods[method].name,
+                x: f64::from_bits(x),
+                knob,
+                value,
+                accuracy,
+                splits: n,
+            });
+            Ok(((task, x, method), value))
         })
         .collect()
 }
@@ -473,10 +582,10 @@ fn run_jobs(
     jobs: Vec<Job>,
     threads: usize,
     data: &(dyn Fn(&Job) -> Result<Dataset, ExperimentError> + Sync),
-    progress: &(dyn Fn(usize, usize, &Row) + Sync),
+    report: Report<'_>,
 ) -> Result<Vec<Row>, ExperimentError> {
     let total = jobs.len();
-    let per_task = per_task_choices(methods, &jobs, threads, data)?;
+    let per_task = per_task_choices(tasks, methods, &jobs, threads, data, report)?;
     let done = AtomicUsize::new(0);
     crate::par::map(total, threads, |i| {
         let j = &jobs[i];
@@ -518,7 +627,11 @@ fn run_jobs(
             l2: chosen.and_then(|(k, v)| (k == Knob::L2).then_some(v)),
             seconds,
         };
-        progress(done.fetch_add(1, Ordering::Relaxed) + 1, total, &row);
+        report(Event::Run {
+            done: done.fetch_add(1, Ordering::Relaxed) + 1,
+            total,
+            row: &row,
+        });
         Ok(row)
     })
     .into_iter()
@@ -526,6 +639,7 @@ fn run_jobs(
 }
 
 /// The label-noise sweep.
+/// `report` gets each [`Event`] as it happens; rows come back in job order.
 pub fn noise(
     tasks: &[Task],
     methods: &[Method],
@@ -533,7 +647,7 @@ pub fn noise(
     etas: &[f64],
     seeds: &[u64],
     threads: usize,
-    progress: &(dyn Fn(usize, usize, &Row) + Sync),
+    report: Report<'_>,
 ) -> Result<Vec<Row>, ExperimentError> {
     let jobs = grid(tasks.len(), etas, methods.len(), seeds);
     run_jobs(
@@ -543,18 +657,19 @@ pub fn noise(
         jobs,
         threads,
         &|j| Ok(model.apply(&tasks[j.task].train, j.x, j.seed)),
-        progress,
+        report,
     )
 }
 
 /// The number-of-classes sweep.
+/// `report` gets each [`Event`] as it happens; rows come back in job order.
 pub fn classes(
     tasks: &[Task],
     methods: &[Method],
     ns: &[usize],
     seeds: &[u64],
     threads: usize,
-    progress: &(dyn Fn(usize, usize, &Row) + Sync),
+    report: Report<'_>,
 ) -> Result<Vec<Row>, ExperimentError> {
     let xs: Vec<f64> = ns.iter().map(|&n| n as f64).collect();
     let jobs = grid(tasks.len(), &xs, methods.len(), seeds);
@@ -565,17 +680,18 @@ pub fn classes(
         jobs,
         threads,
         &|j| rerate(&tasks[j.task].train, j.x as usize),
-        progress,
+        report,
     )
 }
 
 /// Every method on every task over seeds.
+/// `report` gets each [`Event`] as it happens; rows come back in job order.
 pub fn baselines(
     tasks: &[Task],
     methods: &[Method],
     seeds: &[u64],
     threads: usize,
-    progress: &(dyn Fn(usize, usize, &Row) + Sync),
+    report: Report<'_>,
 ) -> Result<Vec<Row>, ExperimentError> {
     let jobs = grid(tasks.len(), &[0.0], methods.len(), seeds);
     run_jobs(
@@ -585,6 +701,6 @@ pub fn baselines(
         jobs,
         threads,
         &|j| Ok(tasks[j.task].train.clone()),
-        progress,
+        report,
     )
 }

@@ -118,6 +118,18 @@ impl Knob {
         }
         c
     }
+
+    /// The setting's symbol, as progress lines and reports write it.
+    ///
+    /// ```
+    /// assert_eq!(r4_train::experiment::Knob::L2.symbol(), "λ");
+    /// ```
+    pub fn symbol(self) -> &'static str {
+        match self {
+            Self::Eps => "ε",
+            Self::L2 => "λ",
+        }
+    }
 }
 
 impl Method {

@@ -8,7 +8,7 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use r4_infer::SoftRankKind;
 use r4_train::experiment::{
-    self, Knob, Method, Row, Task, summarize, write_csv, write_summary_csv,
+    self, Event, Knob, Method, Task, summarize, write_csv, write_summary_csv,
 };
 use r4_train::plot;
 use r4_train::train::{Loss, SINKHORN_ZSCORE_EPS, TrainConfig};
@@ -197,7 +197,7 @@ fn announce_pooled(methods: &[Method], runs_per_method: usize, quiet: bool) {
         .sum();
     if !quiet && trainings > 0 {
         eprintln!(
-            "r4: choosing one λ per task for the -l2-pooled methods first: {trainings} trainings on validation splits before the first run reports"
+            "r4: choosing one λ per task for the -l2-pooled methods first: {trainings} trainings on validation splits first, each reported as it finishes"
         );
     }
 }
@@ -255,21 +255,54 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
     partial.write_all(experiment::CSV_HEADER.as_bytes())?;
     let partial = std::sync::Mutex::new(partial);
     let quiet = a.quiet;
-    let progress = |done: usize, total: usize, r: &Row| {
-        if let Ok(mut f) = partial.lock() {
-            let ok = f
-                .write_all(experiment::csv_line(r).as_bytes())
-                .and_then(|()| f.flush());
-            if let Err(e) = ok {
-                eprintln!("warning: cannot append to {}: {e}", partial_path.display());
+    let progress = |e: Event<'_>| match e {
+        Event::Run {
+            done,
+            total,
+            row: r,
+        } => {
+            if let Ok(mut f) = partial.lock() {
+                let ok = f
+                    .write_all(experiment::csv_line(r).as_bytes())
+                    .and_then(|()| f.flush());
+                if let Err(e) = ok {
+                    eprintln!("warning: cannot append to {}: {e}", partial_path.display());
+                }
+            }
+            if !quiet {
+                eprintln!(
+                    "[{done}/{total}] {} {} x={} seed {}: TAC {:.4} ({:.1} s)",
+                    r.task, r.method, r.x, r.seed, r.tac, r.seconds
+                );
             }
         }
-        if !quiet {
-            eprintln!(
-                "[{done}/{total}] {} {} x={} seed {}: TAC {:.4} ({:.1} s)",
-                r.task, r.method, r.x, r.seed, r.tac, r.seconds
-            );
-        }
+        Event::Search {
+            done,
+            total,
+            task,
+            method,
+            x,
+            seed,
+            knob,
+            value,
+            accuracy,
+        } if !quiet => eprintln!(
+            "r4: search [{done}/{total}] {task} {method} x={x} seed {seed}: {} = {value}: validation accuracy {accuracy:.4}",
+            knob.symbol()
+        ),
+        Event::Chosen {
+            task,
+            method,
+            x,
+            knob,
+            value,
+            accuracy,
+            splits,
+        } if !quiet => eprintln!(
+            "r4: {task} {method} x={x}: chose {} = {value} (mean validation accuracy {accuracy:.4} over {splits} splits)",
+            knob.symbol()
+        ),
+        _ => {}
     };
     let (x_desc, rows) = match a.which {
         Which::Noise => {
