@@ -71,6 +71,30 @@ fn get<'py, T: FromPyObjectOwned<'py>>(
     v.extract::<T>().map_err(|_| bad(key, want, v))
 }
 
+/// `v` as one of the named values: a string among `names` (the ones the
+/// error lists) or `aliases`, with `_` read as `-`.
+fn named<T: Copy>(
+    key: &str,
+    v: &Bound<'_, PyAny>,
+    names: &[(&str, T)],
+    aliases: &[(&str, T)],
+) -> PyResult<T> {
+    let quoted: Vec<String> = names.iter().map(|(n, _)| format!("\"{n}\"")).collect();
+    let want = match quoted.split_last() {
+        Some((last, [])) => last.clone(),
+        Some((last, rest)) => format!("{} or {last}", rest.join(", ")),
+        None => String::new(),
+    };
+    let s: String = get(key, &want, v)?;
+    let s = s.replace('_', "-");
+    names
+        .iter()
+        .chain(aliases)
+        .find(|(n, _)| *n == s)
+        .map(|&(_, t)| t)
+        .ok_or_else(|| bad(key, &want, v))
+}
+
 fn unknown(key: &str, allowed: &[&[&str]]) -> PyErr {
     let all: Vec<&str> = allowed.iter().flat_map(|k| k.iter().copied()).collect();
     PyTypeError::new_err(format!(
@@ -88,26 +112,19 @@ fn apply_train(
 ) -> PyResult<bool> {
     match key {
         "loss" => {
-            let s: String = get(
+            cfg.loss = named(
                 key,
-                "\"rmse\", \"rmse-logistic\", \"rmse-scaled\", \"rbrl\", \"rbrl-fixed\" or \"bt\"",
                 v,
-            )?;
-            cfg.loss = match s.as_str() {
-                "rmse" => Loss::Rmse,
-                "rbrl" => Loss::Rbrl,
-                "rbrl-fixed" | "rbrl_fixed" => Loss::RbrlFixed,
-                "bt" | "bradley-terry" | "bradley_terry" => Loss::BradleyTerry,
-                "rmse-logistic" | "rmse_logistic" => Loss::RmseLogistic,
-                "rmse-scaled" | "rmse_scaled" => Loss::RmseScaled,
-                _ => {
-                    return Err(bad(
-                        key,
-                        "\"rmse\", \"rmse-logistic\", \"rmse-scaled\", \"rbrl\", \"rbrl-fixed\" or \"bt\"",
-                        v,
-                    ));
-                }
-            }
+                &[
+                    ("rmse", Loss::Rmse),
+                    ("rmse-logistic", Loss::RmseLogistic),
+                    ("rmse-scaled", Loss::RmseScaled),
+                    ("rbrl", Loss::Rbrl),
+                    ("rbrl-fixed", Loss::RbrlFixed),
+                    ("bt", Loss::BradleyTerry),
+                ],
+                &[("bradley-terry", Loss::BradleyTerry)],
+            )?
         }
         "steps" => cfg.steps = get(key, "a positive integer", v)?,
         "batch" => cfg.batch = get(key, "a positive integer", v)?,
@@ -125,41 +142,40 @@ fn apply_train(
             }
         }
         "activation" => {
-            let s: String = get(key, "\"relu\" or \"leaky-relu\"", v)?;
-            cfg.activation = match s.replace('_', "-").as_str() {
-                "relu" => Activation::Relu,
-                "leaky-relu" => Activation::LeakyRelu,
-                _ => return Err(bad(key, "\"relu\" or \"leaky-relu\"", v)),
-            }
+            cfg.activation = named(
+                key,
+                v,
+                &[
+                    ("relu", Activation::Relu),
+                    ("leaky-relu", Activation::LeakyRelu),
+                ],
+                &[],
+            )?
         }
         "output_activation" => {
-            let s: String = get(key, "\"linear\" or \"tanh\"", v)?;
-            cfg.output_activation = match s.as_str() {
-                "linear" => OutputActivation::Linear,
-                "tanh" => OutputActivation::Tanh,
-                _ => return Err(bad(key, "\"linear\" or \"tanh\"", v)),
-            }
+            cfg.output_activation = named(
+                key,
+                v,
+                &[
+                    ("linear", OutputActivation::Linear),
+                    ("tanh", OutputActivation::Tanh),
+                ],
+                &[],
+            )?
         }
         "l2" => cfg.l2 = get::<f64>(key, "a number", v)? as f32,
         "soft_rank" => {
-            let s: String = get(
+            cfg.soft_rank = named(
                 key,
-                "\"pav-l2\", \"pav-kl\", \"sinkhorn\" or \"sinkhorn-zscore\"",
                 v,
-            )?;
-            cfg.soft_rank = match s.replace('_', "-").as_str() {
-                "pav-l2" => SoftRankKind::PavL2,
-                "pav-kl" => SoftRankKind::PavKl,
-                "sinkhorn" => SoftRankKind::Sinkhorn,
-                "sinkhorn-zscore" => SoftRankKind::SinkhornZscore,
-                _ => {
-                    return Err(bad(
-                        key,
-                        "\"pav-l2\", \"pav-kl\", \"sinkhorn\" or \"sinkhorn-zscore\"",
-                        v,
-                    ));
-                }
-            }
+                &[
+                    ("pav-l2", SoftRankKind::PavL2),
+                    ("pav-kl", SoftRankKind::PavKl),
+                    ("sinkhorn", SoftRankKind::Sinkhorn),
+                    ("sinkhorn-zscore", SoftRankKind::SinkhornZscore),
+                ],
+                &[],
+            )?
         }
         "eps" => {
             if !v.is_none() {
@@ -170,12 +186,15 @@ fn apply_train(
         "zscore" => cfg.zscore = get(key, "True or False", v)?,
         "per_class" => cfg.per_class = get(key, "a positive integer", v)?,
         "within_class" => {
-            let s: String = get(key, "\"mid-rank\" or \"predicted\"", v)?;
-            cfg.within_class = match s.replace('_', "-").as_str() {
-                "mid-rank" => WithinClass::MidRank,
-                "predicted" => WithinClass::Predicted,
-                _ => return Err(bad(key, "\"mid-rank\" or \"predicted\"", v)),
-            }
+            cfg.within_class = named(
+                key,
+                v,
+                &[
+                    ("mid-rank", WithinClass::MidRank),
+                    ("predicted", WithinClass::Predicted),
+                ],
+                &[],
+            )?
         }
         "gamma" => cfg.gamma = get(key, "a number in (0, 1]", v)?,
         "state_only" => cfg.state_only = get(key, "True or False", v)?,
@@ -283,12 +302,15 @@ pub fn online_config(options: Option<&Bound<'_, PyDict>>) -> PyResult<OnlineConf
                 "low_share" => cfg.low_share = get(&key, "a number in [0, 1]", &v)?,
                 "best_window" => cfg.best_window = get(&key, "a number in [0, 1]", &v)?,
                 "strategy" => {
-                    let s: String = get(&key, "\"stratified\" or \"disagreement\"", &v)?;
-                    cfg.strategy = match s.as_str() {
-                        "stratified" => QueryStrategy::Stratified,
-                        "disagreement" => QueryStrategy::Disagreement,
-                        _ => return Err(bad(&key, "\"stratified\" or \"disagreement\"", &v)),
-                    }
+                    cfg.strategy = named(
+                        &key,
+                        &v,
+                        &[
+                            ("stratified", QueryStrategy::Stratified),
+                            ("disagreement", QueryStrategy::Disagreement),
+                        ],
+                        &[],
+                    )?
                 }
                 _ => return Err(unknown(&key, &[TRAIN_KEYS, ONLINE_KEYS])),
             }
