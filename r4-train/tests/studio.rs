@@ -685,31 +685,23 @@ fn frames_and_videos_are_served() {
     assert_eq!((s, v), (200, b"not really a video".to_vec()));
     assert_eq!(get(a, "/api/traj/3/video").0, 404);
     // Ranges, for seeking.
-    let range = |r: &str| {
+    let video_range = |traj: usize, r: &str| {
         request(
             a,
             "GET",
-            "/api/traj/2/video",
+            &format!("/api/traj/{traj}/video"),
             None,
             &[("X-R4-Token", TOKEN), ("Range", r)],
             b"",
         )
     };
+    let range = |r: &str| video_range(2, r);
     assert_eq!(range("bytes=4-9"), (206, b"really".to_vec()));
     assert_eq!(range("bytes=-5"), (206, b"video".to_vec()));
     assert_eq!(range("bytes=13-"), (206, b"video".to_vec()));
     assert_eq!(range("bytes=40-50").0, 416);
     // A long video, whole and in ranges across chunk boundaries.
-    let long_range = |r: &str| {
-        request(
-            a,
-            "GET",
-            "/api/traj/4/video",
-            None,
-            &[("X-R4-Token", TOKEN), ("Range", r)],
-            b"",
-        )
-    };
+    let long_range = |r: &str| video_range(4, r);
     let (s, whole) = request(
         a,
         "GET",
