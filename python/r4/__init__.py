@@ -85,6 +85,9 @@ def train(
     it, and ``report["l2_choice"]`` holds the scores), ``l2_splits`` (1;
     with ``l2_choose``, as ``--l2-splits``: each penalty is scored on this
     many splits, split i by seed ``seed + i``, and chosen on the mean),
+    ``l2_members`` (``ensemble``; with ``l2_choose``, as ``--l2-members``:
+    the members of each validation training, so ``l2_members=1`` chooses
+    on single models and trains the ensemble with the choice),
     ``soft_rank`` ("pav-l2", "pav-kl", "sinkhorn",
     "sinkhorn-zscore"), ``eps`` (1, 0.01 for "sinkhorn", 0.1 for
     "sinkhorn-zscore"), ``zscore``, ``per_class`` (1), ``within_class`` ("mid-rank" or

@@ -223,17 +223,19 @@ fn finish_eps(cfg: &mut TrainConfig, eps_given: bool) {
     }
 }
 
-/// The λ search of `r4.train(l2_choose=..., l2_splits=...)` (`r4 train
-/// --l2-choose --l2-splits`).
+/// The λ search of `r4.train(l2_choose=..., l2_splits=..., l2_members=...)`
+/// (`r4 train --l2-choose --l2-splits --l2-members`).
 pub struct L2Search {
     /// The candidates.
     pub grid: Vec<f64>,
     /// How many validation splits score each.
     pub splits: NonZeroUsize,
+    /// Ensemble members of each validation training.
+    pub members: usize,
 }
 
 /// `r4.train`'s keywords, validated as `r4 train` validates its flags, and
-/// the λ search of `l2_choose` / `l2_splits` when asked for.
+/// the λ search of `l2_choose` / `l2_splits` / `l2_members` when asked for.
 pub fn train_config(
     options: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<(TrainConfig, Option<L2Search>)> {
@@ -242,6 +244,7 @@ pub fn train_config(
     let mut l2_given = false;
     let mut l2_choose = None;
     let mut splits = None;
+    let mut members = None;
     if let Some(o) = options {
         for (k, v) in o.iter() {
             let key: String = k.extract()?;
@@ -261,11 +264,24 @@ pub fn train_config(
                     splits = Some(NonZeroUsize::new(n).ok_or_else(|| bad(&key, want, &v))?);
                     continue;
                 }
+                "l2_members" => {
+                    let max = r4_infer::MAX_MEMBERS as usize;
+                    let want = format!("an integer from 1 to {max}");
+                    let n: usize = get(&key, &want, &v)?;
+                    if !(1..=max).contains(&n) {
+                        return Err(bad(&key, &want, &v));
+                    }
+                    members = Some(n);
+                    continue;
+                }
                 _ => {}
             }
             l2_given |= key == "l2";
             if !apply_train(&mut cfg, &mut eps_given, &key, &v)? {
-                return Err(unknown(&key, &[TRAIN_KEYS, &["l2_choose", "l2_splits"]]));
+                return Err(unknown(
+                    &key,
+                    &[TRAIN_KEYS, &["l2_choose", "l2_splits", "l2_members"]],
+                ));
             }
         }
     }
@@ -275,11 +291,15 @@ pub fn train_config(
     if splits.is_some() && l2_choose.is_none() {
         return Err(err(Kind::Config, "`l2_splits` needs `l2_choose`"));
     }
+    if members.is_some() && l2_choose.is_none() {
+        return Err(err(Kind::Config, "`l2_members` needs `l2_choose`"));
+    }
     finish_eps(&mut cfg, eps_given);
     cfg.validate().map_err(|e| err(Kind::Config, e))?;
     let search = l2_choose.map(|grid| L2Search {
         grid,
         splits: splits.unwrap_or(NonZeroUsize::MIN),
+        members: members.unwrap_or(cfg.ensemble),
     });
     Ok((cfg, search))
 }

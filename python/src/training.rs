@@ -13,7 +13,7 @@ use r4_infer::OwnedModel;
 use r4_train::experiment::{
     ExperimentError, Knob, best_of, choice_json, validation_scores_with_stop,
 };
-use r4_train::train::{finish, report_json, train_with_stop};
+use r4_train::train::{TrainConfig, finish, report_json, train_with_stop};
 
 use crate::dataset::Dataset;
 use crate::errors::{IntoPy, os_error};
@@ -105,12 +105,13 @@ pub fn train(
     let (cfg, l2_choose) = train_config(options)?;
     let data = Arc::clone(&dataset.get().inner);
     let test = test.map(|t| Arc::clone(&t.get().inner));
-    // A λ search trains every candidate with the same steps and members.
+    // A λ search trains every candidate with the same steps, and with its
+    // own number of members.
     let total = cfg.steps
-        * cfg.ensemble
-        * (1 + l2_choose
-            .as_ref()
-            .map_or(0, |s| s.grid.len() * s.splits.get()));
+        * (cfg.ensemble
+            + l2_choose
+                .as_ref()
+                .map_or(0, |s| s.grid.len() * s.splits.get() * s.members));
     let stop = AtomicBool::new(false);
     let done = AtomicUsize::new(0);
     let message = Mutex::new(String::new());
@@ -143,8 +144,12 @@ pub fn train(
                             ));
                         }
                     };
+                    let search_cfg = TrainConfig {
+                        ensemble: search.members,
+                        ..cfg.clone()
+                    };
                     let scores = validation_scores_with_stop(
-                        &cfg,
+                        &search_cfg,
                         &data,
                         Knob::L2,
                         &search.grid,
@@ -156,7 +161,7 @@ pub fn train(
                     let best = best_of(&scores).ok_or(ExperimentError::EmptyGrid)?;
                     (
                         Knob::L2.set(&cfg, best.0),
-                        Some(choice_json(&scores, search.splits)),
+                        Some(choice_json(&scores, search.splits, search.members)),
                     )
                 }
             };

@@ -4,7 +4,9 @@ Ctrl-C."""
 from __future__ import annotations
 
 import _thread
+import gc
 import json
+import signal
 import threading
 import time
 
@@ -117,18 +119,41 @@ def test_progress_error_stops_training():
 def test_ctrl_c_stops_promptly(search):
     obs, act, ratings, lengths, _ = synthetic(seed=3)
     data = r4.Dataset(obs, act, ratings, lengths)
-    timer = threading.Timer(0.5, _thread.interrupt_main)
-    timer.start()
+    # Ctrl-C as Python's own handler delivers it, pressed again every 2 s
+    # while the training runs (at most 5 times): Python ignores a
+    # KeyboardInterrupt raised while a finalizer runs, so one press can be
+    # lost on a busy machine, and a person would press again. Garbage is
+    # collected first, so that few finalizers are left to run.
+    gc.collect()
+    done = threading.Event()
+
+    def press_until_done():
+        for _ in range(5):
+            if done.wait(0.5 if _ == 0 else 2.0):
+                return
+            _thread.interrupt_main()
+
+    def on_sigint(signum, frame):
+        if not done.is_set():
+            raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGINT, on_sigint)
+    presser = threading.Thread(target=press_until_done)
+    presser.start()
     start = time.monotonic()
     try:
         with pytest.raises(KeyboardInterrupt):
-            # Tens of minutes of work if the interrupt were ignored (inside the
-            # λ search's first candidate, for l2_search).
-            r4.train(data, steps=10_000_000, hidden=[64, 64], ensemble=1, progress=False, **search)
+            try:
+                # Tens of minutes of work if the interrupt were ignored
+                # (inside the λ search's first candidate, for l2_search).
+                r4.train(data, steps=10_000_000, hidden=[64, 64], ensemble=1, progress=False,
+                         **search)
+            finally:
+                done.set()
     finally:
-        timer.cancel()
-    # Back in Python well before the run could have finished (not a timing
-    # assertion on r4's speed: 10M steps take far longer than any bound here).
+        done.set()
+        presser.join()
+        signal.signal(signal.SIGINT, previous)
     assert time.monotonic() - start < 120
 
 
@@ -180,8 +205,32 @@ def test_l2_splits_is_r4_train_l2_splits(arm_npz, r4_bin, tmp_path):
     assert one.report["l2_choice"] == plain.report["l2_choice"]
 
 
+def test_l2_members_is_r4_train_l2_members(arm_npz, r4_bin, tmp_path):
+    out = tmp_path / "cli.r4"
+    run([r4_bin, "train", "--data", arm_npz, "--out", out, "--quiet", "--steps", "20",
+         "--hidden", "8", "--ensemble", "2", "--l2-choose", "0,0.01,1", "--l2-members", "1"])
+    data = r4.Dataset.load(arm_npz)
+    seen = []
+    trained = r4.train(data, steps=20, hidden=[8], ensemble=2, l2_choose=[0, 0.01, 1],
+                       l2_members=1,
+                       progress=lambda done, total, msg: seen.append((done, total, msg)))
+    assert trained.to_bytes() == out.read_bytes()
+    choice = trained.report["l2_choice"]
+    assert choice == json.loads((tmp_path / "cli.r4.report.json").read_text())["l2_choice"]
+    assert choice["members"] == 1
+    # Three single-member trainings, then the two members of the model.
+    assert seen[-1][0] == seen[-1][1] == 20 * (3 + 2)
+    # The single-model search is the one a 1-member model makes.
+    single = r4.train(data, steps=20, hidden=[8], ensemble=1, l2_choose=[0, 0.01, 1],
+                      progress=False)
+    assert single.report["l2_choice"] == choice
+
+
 @pytest.mark.parametrize("opts,kind", [
     ({"l2_choose": []}, r4.ConfigError),
+    ({"l2_choose": [0, 0.1], "l2_members": 0}, r4.ConfigError),
+    ({"l2_choose": [0, 0.1], "l2_members": 257}, r4.ConfigError),
+    ({"l2_members": 1}, r4.ConfigError),
     ({"l2_choose": [0, -1]}, r4.ConfigError),
     ({"l2_choose": [float("nan")]}, r4.ConfigError),
     ({"l2_choose": "0.1"}, r4.ConfigError),

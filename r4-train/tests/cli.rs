@@ -333,6 +333,15 @@ fn baseline_losses_and_experiment_command() {
             &["--l2", "0.1", "--methods", "r4-pav-l2-tuned"][..],
             "drop --l2",
         ),
+        // It would change nothing: no method searches.
+        (
+            &["--search-members", "1", "--methods", "bt,r4-pav"][..],
+            "none of the methods is tuned",
+        ),
+        (
+            &["--search-members", "0", "--methods", "bt-l2-pooled"][..],
+            "--search-members must",
+        ),
     ] {
         let out_dir = s("exp9");
         let mut all = vec!["experiment", "baselines", "--out", &out_dir];
@@ -482,7 +491,7 @@ fn train_chooses_l2_on_a_validation_split() {
         &[&s("data.npz")],
     );
     assert!(ok, "{out}{err}");
-    let train = |extra: &[&str], model: &str| {
+    let train_members = |members: &str, extra: &[&str], model: &str| {
         let mut args = vec![
             "train",
             "--data",
@@ -494,7 +503,7 @@ fn train_chooses_l2_on_a_validation_split() {
             "--hidden",
             "8",
             "--ensemble",
-            "1",
+            members,
             "--quiet",
         ]
         .into_iter()
@@ -504,6 +513,7 @@ fn train_chooses_l2_on_a_validation_split() {
         args.extend(extra.iter().map(|a| a.to_string()));
         r4(&args.iter().map(String::as_str).collect::<Vec<_>>())
     };
+    let train = |extra: &[&str], model: &str| train_members("1", extra, model);
     let (ok, out, err) = train(&["--l2-choose", "0,0.5,2"], "m.r4");
     assert!(ok && out.contains("chose λ = "), "{out}{err}");
     let report: serde_json::Value =
@@ -560,10 +570,49 @@ fn train_chooses_l2_on_a_validation_split() {
         std::fs::read(s("k2.r4")).unwrap(),
         std::fs::read(s("by_hand2.r4")).unwrap()
     );
+    // A 2-member model whose λ is chosen on single models: the search is the
+    // 1-member search above, score for score, and the model is the one
+    // `--ensemble 2 --l2 <chosen>` trains.
+    let (ok, out, err) = train_members(
+        "2",
+        &["--l2-choose", "0,0.5,2", "--l2-members", "1"],
+        "m2.r4",
+    );
+    assert!(ok, "{out}{err}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(s("m2.r4.report.json")).unwrap()).unwrap();
+    let c1 = &report["l2_choice"];
+    assert_eq!(c1["validation_accuracy"], c["validation_accuracy"]);
+    assert_eq!(
+        (c1["members"].as_u64(), c["members"].as_u64()),
+        (Some(1), Some(1))
+    );
+    assert_eq!(report["train"]["config"]["ensemble"].as_u64(), Some(2));
+    let (ok, out, err) = train_members("2", &["--l2", &chosen.to_string()], "by_hand_m2.r4");
+    assert!(ok, "{out}{err}");
+    assert_eq!(
+        std::fs::read(s("m2.r4")).unwrap(),
+        std::fs::read(s("by_hand_m2.r4")).unwrap()
+    );
+    // Without --l2-members the search trains as many members as the model.
+    let (ok, out, err) = train_members("2", &["--l2-choose", "0,0.5,2"], "m2all.r4");
+    assert!(ok, "{out}{err}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(s("m2all.r4.report.json")).unwrap()).unwrap();
+    assert_eq!(report["l2_choice"]["members"].as_u64(), Some(2));
     for (extra, says) in [
         (
             &["--l2-choose", "0,1", "--l2-splits", "0"][..],
             "--l2-splits",
+        ),
+        (&["--l2-members", "1"][..], "--l2-choose"),
+        (
+            &["--l2-choose", "0,1", "--l2-members", "0"][..],
+            "--l2-members",
+        ),
+        (
+            &["--l2-choose", "0,1", "--l2-members", "257"][..],
+            "--l2-members",
         ),
         (&["--l2-splits", "2"][..], "--l2-choose"),
         (&["--l2-choose", "0,-1"][..], "--l2-choose"),

@@ -375,3 +375,41 @@ fn pooled_methods_choose_one_lambda_per_task_from_every_seeds_split() {
         assert_eq!(x.l2, y.l2);
     }
 }
+
+#[test]
+fn a_search_on_single_models_chooses_for_the_whole_ensemble() {
+    let tasks = vec![Task::arm_sized(48, 30, 5)];
+    let grid = [0.0, 1e-2, 1.0];
+    let pair = TrainConfig {
+        ensemble: 2,
+        ..tiny()
+    };
+    let seeds = [0, 1];
+    let quiet = |_: experiment::Event<'_>| {};
+    // Pooled and per-run choices, each searched on single models for a
+    // 2-member method, beside the same searches of the 1-member method.
+    let methods = [
+        Method::r4_pav(&pair).pooled_l2(&grid).searched_with(1),
+        Method::bt(&pair).tuned_l2(&grid).searched_with(1),
+    ];
+    let singles = [
+        Method::r4_pav(&tiny()).pooled_l2(&grid),
+        Method::bt(&tiny()).tuned_l2(&grid),
+    ];
+    let a = experiment::baselines(&tasks, &methods, &seeds, 2, &quiet).unwrap();
+    let b = experiment::baselines(&tasks, &singles, &seeds, 2, &quiet).unwrap();
+    assert_eq!(a.len(), b.len());
+    for (x, y) in a.iter().zip(&b) {
+        assert_eq!((&x.method, x.seed), (&y.method, y.seed));
+        assert_eq!(x.l2, y.l2, "the same validation trainings, the same choice");
+        // The chosen λ trains both members.
+        let m = methods.iter().find(|m| m.name == x.method).unwrap();
+        let fixed = TrainConfig {
+            l2: x.l2.unwrap() as f32,
+            ..run_cfg(m, x.seed)
+        };
+        assert_eq!(fixed.ensemble, 2);
+        let (tac, _) = experiment::run_one(&fixed, &tasks[0].train, &tasks[0].test).unwrap();
+        assert_eq!(x.tac, tac);
+    }
+}

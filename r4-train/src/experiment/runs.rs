@@ -396,21 +396,28 @@ fn split_scores(
 /// The record of a choice from `scores` ([`validation_scores`], or
 /// [`validation_scores_with_stop`] over `splits` splits): the grid, each
 /// candidate's validation accuracy (its mean over the splits), the held-out
-/// share, the number of splits and the value chosen ([`best_of`]; `null` for
+/// share, the number of splits, the ensemble members of each validation
+/// training and the value chosen ([`best_of`]; `null` for
 /// no scores). `r4 train --l2-choose` and Python's `r4.train(l2_choose=...)`
 /// put it in the report as `l2_choice`.
 ///
 /// ```
-/// let j = r4_train::experiment::choice_json(&[(0.0, 0.8), (0.1, 0.9)], std::num::NonZeroUsize::MIN);
+/// let j = r4_train::experiment::choice_json(&[(0.0, 0.8), (0.1, 0.9)], std::num::NonZeroUsize::MIN, 4);
 /// assert_eq!(j["grid"], serde_json::json!([0.0, 0.1]));
 /// assert_eq!((j["chosen"].as_f64(), j["splits"].as_u64()), (Some(0.1), Some(1)));
+/// assert_eq!(j["members"].as_u64(), Some(4));
 /// ```
-pub fn choice_json(scores: &[(f64, f64)], splits: NonZeroUsize) -> serde_json::Value {
+pub fn choice_json(
+    scores: &[(f64, f64)],
+    splits: NonZeroUsize,
+    members: usize,
+) -> serde_json::Value {
     serde_json::json!({
         "grid": scores.iter().map(|s| s.0).collect::<Vec<_>>(),
         "validation_accuracy": scores.iter().map(|s| s.1).collect::<Vec<_>>(),
         "validation_frac": VALIDATION_FRAC,
         "splits": splits.get(),
+        "members": members,
         "chosen": best_of(scores).map(|b| b.0),
     })
 }
@@ -519,10 +526,11 @@ fn per_task_choices(
     let done = AtomicUsize::new(0);
     let scores = crate::par::map(pooled.len(), threads, |k| {
         let (j, knob, grid) = pooled[k];
+        let m = &methods[j.method];
         let cfg = TrainConfig {
             seed: j.seed,
             threads: 1,
-            ..methods[j.method].cfg.clone()
+            ..m.search_cfg(&m.cfg)
         };
         validation_scores(&cfg, &data(j)?, knob, grid, &mut |value, accuracy| {
             report(Event::Search {
@@ -604,7 +612,7 @@ fn run_jobs(
                 Some((*knob, v))
             }
             Some((knob, grid)) => {
-                let v = choose(&cfg, &ds, *knob, grid)?.0;
+                let v = choose(&m.search_cfg(&cfg), &ds, *knob, grid)?.0;
                 cfg = knob.set(&cfg, v);
                 Some((*knob, v))
             }

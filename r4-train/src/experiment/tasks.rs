@@ -88,6 +88,11 @@ pub struct Method {
     /// own candidates), so that every seed trains with the one setting. The
     /// average over the seeds' splits varies less than one split's choice.
     pub per_task: bool,
+    /// With `tune`: the ensemble members of each validation training (`None`:
+    /// `cfg.ensemble`, the members the method trains with). One member makes
+    /// the search of a 4-member method a quarter of the cost; the chosen
+    /// setting then trains the whole ensemble.
+    pub search_members: Option<usize>,
 }
 
 /// A training setting that a tuned method chooses per run on a validation
@@ -181,81 +186,107 @@ impl Method {
 }
 
 impl Method {
+    /// A method with fixed settings.
+    fn untuned(name: &str, cfg: TrainConfig) -> Self {
+        Self {
+            name: name.into(),
+            cfg,
+            tune: None,
+            per_task: false,
+            search_members: None,
+        }
+    }
+
+    /// The configuration of this method's validation trainings: `cfg` with
+    /// [`Method::search_members`] members when set.
+    ///
+    /// ```
+    /// use r4_train::experiment::Method;
+    /// use r4_train::train::TrainConfig;
+    /// let m = Method::bt(&TrainConfig::default()).pooled_l2(&[1e-2, 1e-1]);
+    /// assert_eq!(m.search_cfg(&m.cfg).ensemble, 4);
+    /// let m = m.searched_with(1);
+    /// assert_eq!((m.search_cfg(&m.cfg).ensemble, m.cfg.ensemble), (1, 4));
+    /// ```
+    pub fn search_cfg(&self, cfg: &TrainConfig) -> TrainConfig {
+        TrainConfig {
+            ensemble: self.search_members.unwrap_or(cfg.ensemble),
+            ..cfg.clone()
+        }
+    }
+
+    /// The same method with `members` ensemble members in each validation
+    /// training ([`Method::search_members`]); the name is unchanged.
+    pub fn searched_with(mut self, members: usize) -> Self {
+        self.search_members = Some(members);
+        self
+    }
+
     /// R4 with the PAV L2 soft rank (the paper's recipe).
     pub fn r4_pav(base: &TrainConfig) -> Self {
-        Self {
-            name: "r4-pav".into(),
-            cfg: TrainConfig {
+        Self::untuned(
+            "r4-pav",
+            TrainConfig {
                 loss: Loss::Rmse,
                 soft_rank: SoftRankKind::PavL2,
                 ..base.clone()
             },
-            tune: None,
-            per_task: false,
-        }
+        )
     }
 
     /// R4 with the paper's offline network (`models/mini.py` of IRLL/R4: one
     /// hidden layer of 5 ReLU units).
     pub fn r4_mini(base: &TrainConfig) -> Self {
-        Self {
-            name: "r4-mini".into(),
-            cfg: TrainConfig {
+        Self::untuned(
+            "r4-mini",
+            TrainConfig {
                 loss: Loss::Rmse,
                 soft_rank: SoftRankKind::PavL2,
                 hidden: vec![5],
                 ..base.clone()
             },
-            tune: None,
-            per_task: false,
-        }
+        )
     }
 
     /// R4 with the Sinkhorn soft rank, ε = [`SINKHORN_EPS`].
     pub fn r4_sinkhorn(base: &TrainConfig) -> Self {
-        Self {
-            name: "r4-sinkhorn".into(),
-            cfg: TrainConfig {
+        Self::untuned(
+            "r4-sinkhorn",
+            TrainConfig {
                 loss: Loss::Rmse,
                 soft_rank: SoftRankKind::Sinkhorn,
                 eps: SINKHORN_EPS,
                 ..base.clone()
             },
-            tune: None,
-            per_task: false,
-        }
+        )
     }
 
     /// R4 with the OT soft rank as the R4 authors wrote it
     /// (`lossFunctions/rMSE_ot.py`: z-scored returns, no squash), at strength
     /// `eps` (theirs is [`SINKHORN_ZSCORE_EPS`](crate::train::SINKHORN_ZSCORE_EPS)).
     pub fn r4_ot(base: &TrainConfig, eps: f64) -> Self {
-        Self {
-            name: "r4-ot".into(),
-            cfg: TrainConfig {
+        Self::untuned(
+            "r4-ot",
+            TrainConfig {
                 loss: Loss::Rmse,
                 soft_rank: SoftRankKind::SinkhornZscore,
                 eps,
                 ..base.clone()
             },
-            tune: None,
-            per_task: false,
-        }
+        )
     }
 
     /// R4 (PAV, the paper's settings) plus a logistic term on the misordered
     /// cross-class pairs of each group ([`Loss::RmseLogistic`]).
     pub fn r4_logistic(base: &TrainConfig) -> Self {
-        Self {
-            name: "r4-logistic".into(),
-            cfg: TrainConfig {
+        Self::untuned(
+            "r4-logistic",
+            TrainConfig {
                 loss: Loss::RmseLogistic,
                 soft_rank: SoftRankKind::PavL2,
                 ..base.clone()
             },
-            tune: None,
-            per_task: false,
-        }
+        )
     }
 
     /// R4 (PAV) on bigger groups whose within-class targets follow the
@@ -263,9 +294,9 @@ impl Method {
     /// per class and a quarter of `base`'s groups, so a step sees as many
     /// trajectories as `base`'s.
     pub fn r4_predicted(base: &TrainConfig) -> Self {
-        Self {
-            name: "r4-predicted".into(),
-            cfg: TrainConfig {
+        Self::untuned(
+            "r4-predicted",
+            TrainConfig {
                 loss: Loss::Rmse,
                 soft_rank: SoftRankKind::PavL2,
                 per_class: 4 * base.per_class.max(1),
@@ -273,9 +304,7 @@ impl Method {
                 within_class: WithinClass::Predicted,
                 ..base.clone()
             },
-            tune: None,
-            per_task: false,
-        }
+        )
     }
 
     /// R4 (PAV) trained twice as long with the learning rate decayed to 0 on
@@ -283,9 +312,9 @@ impl Method {
     /// on a class-stratified 20% of the training set (evaluated every 100
     /// steps).
     pub fn r4_decay(base: &TrainConfig) -> Self {
-        Self {
-            name: "r4-decay".into(),
-            cfg: TrainConfig {
+        Self::untuned(
+            "r4-decay",
+            TrainConfig {
                 loss: Loss::Rmse,
                 soft_rank: SoftRankKind::PavL2,
                 steps: 2 * base.steps,
@@ -294,25 +323,21 @@ impl Method {
                 eval_every: 100,
                 ..base.clone()
             },
-            tune: None,
-            per_task: false,
-        }
+        )
     }
 
     /// R4 (PAV) with ε relative to the step's detached return spread
     /// ([`Loss::RmseScaled`]) at strength `eps`.
     pub fn r4_scaled(base: &TrainConfig, eps: f64) -> Self {
-        Self {
-            name: "r4-scaled".into(),
-            cfg: TrainConfig {
+        Self::untuned(
+            "r4-scaled",
+            TrainConfig {
                 loss: Loss::RmseScaled,
                 soft_rank: SoftRankKind::PavL2,
                 eps,
                 ..base.clone()
             },
-            tune: None,
-            per_task: false,
-        }
+        )
     }
 
     /// White et al.'s own RbRL recipe ([`TrainConfig::rbrl`]: their loss,
@@ -326,9 +351,9 @@ impl Method {
     /// ```
     pub fn rbrl_net(base: &TrainConfig) -> Self {
         let own = TrainConfig::rbrl();
-        Self {
-            name: "rbrl-net".into(),
-            cfg: TrainConfig {
+        Self::untuned(
+            "rbrl-net",
+            TrainConfig {
                 loss: own.loss,
                 hidden: own.hidden,
                 activation: own.activation,
@@ -336,47 +361,39 @@ impl Method {
                 ensemble: own.ensemble,
                 ..base.clone()
             },
-            tune: None,
-            per_task: false,
-        }
+        )
     }
 
     /// The RbRL baseline.
     pub fn rbrl(base: &TrainConfig) -> Self {
-        Self {
-            name: "rbrl".into(),
-            cfg: TrainConfig {
+        Self::untuned(
+            "rbrl",
+            TrainConfig {
                 loss: Loss::Rbrl,
                 ..base.clone()
             },
-            tune: None,
-            per_task: false,
-        }
+        )
     }
 
     /// The RbRL variant with boundaries fixed at the class shares.
     pub fn rbrl_fixed(base: &TrainConfig) -> Self {
-        Self {
-            name: "rbrl-fixed".into(),
-            cfg: TrainConfig {
+        Self::untuned(
+            "rbrl-fixed",
+            TrainConfig {
                 loss: Loss::RbrlFixed,
                 ..base.clone()
             },
-            tune: None,
-            per_task: false,
-        }
+        )
     }
 
     /// The Bradley–Terry baseline.
     pub fn bt(base: &TrainConfig) -> Self {
-        Self {
-            name: "bt".into(),
-            cfg: TrainConfig {
+        Self::untuned(
+            "bt",
+            TrainConfig {
                 loss: Loss::BradleyTerry,
                 ..base.clone()
             },
-            tune: None,
-            per_task: false,
-        }
+        )
     }
 }

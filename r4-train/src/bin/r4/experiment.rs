@@ -65,6 +65,12 @@ pub struct ExperimentArgs {
     /// ensembles are compared with ensembles).
     #[arg(long, default_value_t = 1)]
     ensemble: usize,
+    /// Ensemble members of each validation training of a tuned method
+    /// (`-tuned`, `-l2-tuned`, `-l2-pooled`) [default: --ensemble]: with
+    /// `--ensemble 4 --search-members 1` the setting is chosen on single
+    /// models, a quarter of the search's cost, then trains the 4 members.
+    #[arg(long)]
+    search_members: Option<usize>,
     /// How label noise is made (noise): swap the labels of pairs of
     /// trajectories in neighbouring classes, as the R4 paper's code does, or
     /// move single ratings to a neighbouring class.
@@ -185,6 +191,33 @@ fn pick(
             }
         })
         .collect()
+}
+
+/// The methods with `--search-members` applied to the tuned ones; refused
+/// when none is tuned (the flag would change nothing) or out of range.
+fn with_search_members(methods: Vec<Method>, members: Option<usize>) -> Result<Vec<Method>> {
+    let Some(k) = members else {
+        return Ok(methods);
+    };
+    let max = r4_infer::MAX_MEMBERS as usize;
+    if !(1..=max).contains(&k) {
+        bail!("--search-members must be 1 to {max}, got {k}");
+    }
+    if !methods.iter().any(|m| m.tune.is_some()) {
+        bail!(
+            "--search-members sets the members of validation trainings, and none of the methods is tuned: name one with -tuned, -l2-tuned or -l2-pooled"
+        );
+    }
+    Ok(methods
+        .into_iter()
+        .map(|m| {
+            if m.tune.is_some() {
+                m.searched_with(k)
+            } else {
+                m
+            }
+        })
+        .collect())
 }
 
 /// Says what the `-l2-pooled` methods' search costs before it starts: their
@@ -310,7 +343,8 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
             if etas.iter().any(|e| !(0.0..=1.0).contains(e)) {
                 bail!("noise fractions must be in [0, 1]");
             }
-            let methods = pick(&base, a.methods.as_deref(), &["r4-pav", "rbrl"], &a.l2_grid)?;
+            let methods = pick(&base, a.methods.as_deref(), &["r4-pav", "rbrl"], &a.l2_grid)
+                .and_then(|m| with_search_members(m, a.search_members))?;
             let model = match a.noise_model {
                 NoiseArg::Swap => experiment::NoiseModel::Swap,
                 NoiseArg::Move => experiment::NoiseModel::Move,
@@ -328,7 +362,8 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
                 .into_iter()
                 .map(|v| v as usize)
                 .collect();
-            let methods = pick(&base, a.methods.as_deref(), &["r4-pav", "rbrl"], &a.l2_grid)?;
+            let methods = pick(&base, a.methods.as_deref(), &["r4-pav", "rbrl"], &a.l2_grid)
+                .and_then(|m| with_search_members(m, a.search_members))?;
             announce_pooled(&methods, tasks.len() * ns.len() * seeds.len(), a.quiet);
             let rows = experiment::classes(&tasks, &methods, &ns, &seeds, a.threads, &progress)?;
             (Some("number of rating classes"), rows)
@@ -336,7 +371,8 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
         Which::Baselines => {
             let all = METHODS.map(|(m, _)| m);
             let default: Vec<&str> = all.into_iter().filter(|&m| m != "rbrl-net").collect();
-            let methods = pick(&base, a.methods.as_deref(), &default, &a.l2_grid)?;
+            let methods = pick(&base, a.methods.as_deref(), &default, &a.l2_grid)
+                .and_then(|m| with_search_members(m, a.search_members))?;
             announce_pooled(&methods, tasks.len() * seeds.len(), a.quiet);
             let rows = experiment::baselines(&tasks, &methods, &seeds, a.threads, &progress)?;
             (None, rows)

@@ -138,6 +138,12 @@ pub struct TrainArgs {
     /// the trainings of one split.
     #[arg(long, default_value = "1", requires = "l2_choose")]
     l2_splits: NonZeroUsize,
+    /// With --l2-choose: ensemble members of each validation training
+    /// [default: --ensemble]; `--l2-members 1` chooses λ on single models,
+    /// a fraction of the search's cost, and trains the --ensemble members
+    /// with it.
+    #[arg(long, requires = "l2_choose")]
+    l2_members: Option<usize>,
     /// Soft-rank operator.
     #[arg(long, value_enum, default_value_t = SoftRank::PavL2)]
     soft_rank: SoftRank,
@@ -269,6 +275,12 @@ pub fn run(a: TrainArgs) -> Result<()> {
     {
         bail!("--l2-choose must list finite penalties >= 0, got {grid:?}");
     }
+    let max = r4_infer::MAX_MEMBERS as usize;
+    if let Some(k) = a.l2_members
+        && !(1..=max).contains(&k)
+    {
+        bail!("--l2-members must be 1 to {max}, got {k}");
+    }
     let data = a.input.load(&a.data)?;
     let test = a
         .test
@@ -288,7 +300,12 @@ pub fn run(a: TrainArgs) -> Result<()> {
     let (cfg, choice) = match &a.l2_choose {
         None => (cfg, None),
         Some(grid) => {
-            let (c, choice) = choose_l2(cfg, &data, grid, a.l2_splits, a.quiet)?;
+            let search = TrainConfig {
+                ensemble: a.l2_members.unwrap_or(cfg.ensemble),
+                ..cfg.clone()
+            };
+            let (l2, choice) = choose_l2(&search, &data, grid, a.l2_splits, a.quiet)?;
+            let c = Knob::L2.set(&cfg, l2);
             (c, Some(choice))
         }
     };
@@ -336,12 +353,12 @@ pub fn run(a: TrainArgs) -> Result<()> {
 /// `--l2-choose`: λ chosen from `grid` on `splits` validation splits of
 /// `data`, and the choice as it goes in the report.
 fn choose_l2(
-    cfg: TrainConfig,
+    cfg: &TrainConfig,
     data: &r4_train::data::Dataset,
     grid: &[f64],
     splits: NonZeroUsize,
     quiet: bool,
-) -> Result<(TrainConfig, serde_json::Value)> {
+) -> Result<(f64, serde_json::Value)> {
     let k = splits.get();
     if !quiet {
         let on = if k == 1 {
@@ -357,7 +374,7 @@ fn choose_l2(
     }
     let never = AtomicBool::new(false);
     let scores = validation_scores_with_stop(
-        &cfg,
+        cfg,
         data,
         Knob::L2,
         grid,
@@ -378,5 +395,5 @@ fn choose_l2(
     let (l2, acc) = best_of(&scores).context("no candidate λ")?;
     let mean = if k == 1 { "" } else { "mean " };
     println!("chose λ = {l2} ({mean}validation pairwise accuracy {acc:.4})");
-    Ok((Knob::L2.set(&cfg, l2), choice_json(&scores, splits)))
+    Ok((l2, choice_json(&scores, splits, cfg.ensemble)))
 }
