@@ -157,18 +157,26 @@ def test_ctrl_c_stops_promptly(search):
     assert time.monotonic() - start < 120
 
 
-def test_l2_choose_is_r4_train_l2_choose(arm_npz, r4_bin, tmp_path):
+def _search_as_cli(r4_bin, arm_npz, tmp_path, cli_flags, ensemble=1, **search):
+    """`r4 train --l2-choose 0,0.01,1 CLI_FLAGS` and `r4.train(l2_choose=..., **search)`
+    on the same data and settings: the same model bytes and the same
+    `l2_choice`, returned with the progress calls of the Python run."""
     out = tmp_path / "cli.r4"
     run([r4_bin, "train", "--data", arm_npz, "--out", out, "--quiet", "--steps", "20",
-         "--hidden", "8", "--ensemble", "1", "--l2-choose", "0,0.01,1"])
-    data = r4.Dataset.load(arm_npz)
+         "--hidden", "8", "--ensemble", str(ensemble), "--l2-choose", "0,0.01,1", *cli_flags])
     seen = []
-    trained = r4.train(data, steps=20, hidden=[8], ensemble=1, l2_choose=[0, 0.01, 1],
-                       progress=lambda done, total, msg: seen.append((done, total, msg)))
+    trained = r4.train(r4.Dataset.load(arm_npz), steps=20, hidden=[8], ensemble=ensemble,
+                       l2_choose=[0, 0.01, 1],
+                       progress=lambda done, total, msg: seen.append((done, total, msg)),
+                       **search)
     assert trained.to_bytes() == out.read_bytes()
-    cli_report = json.loads((tmp_path / "cli.r4.report.json").read_text())
     choice = trained.report["l2_choice"]
-    assert choice == cli_report["l2_choice"]
+    assert choice == json.loads((tmp_path / "cli.r4.report.json").read_text())["l2_choice"]
+    return trained, choice, seen
+
+
+def test_l2_choose_is_r4_train_l2_choose(arm_npz, r4_bin, tmp_path):
+    trained, choice, seen = _search_as_cli(r4_bin, arm_npz, tmp_path, [])
     assert choice["grid"] == [0, 0.01, 1] and len(choice["validation_accuracy"]) == 3
     assert choice["chosen"] in choice["grid"]
     assert trained.report["train"]["config"]["l2"] == pytest.approx(choice["chosen"])
@@ -181,17 +189,9 @@ def test_l2_choose_is_r4_train_l2_choose(arm_npz, r4_bin, tmp_path):
 
 
 def test_l2_splits_is_r4_train_l2_splits(arm_npz, r4_bin, tmp_path):
-    out = tmp_path / "cli.r4"
-    run([r4_bin, "train", "--data", arm_npz, "--out", out, "--quiet", "--steps", "20",
-         "--hidden", "8", "--ensemble", "1", "--l2-choose", "0,0.01,1", "--l2-splits", "2"])
+    _, choice, seen = _search_as_cli(r4_bin, arm_npz, tmp_path, ["--l2-splits", "2"],
+                                     l2_splits=2)
     data = r4.Dataset.load(arm_npz)
-    seen = []
-    trained = r4.train(data, steps=20, hidden=[8], ensemble=1, l2_choose=[0, 0.01, 1],
-                       l2_splits=2,
-                       progress=lambda done, total, msg: seen.append((done, total, msg)))
-    assert trained.to_bytes() == out.read_bytes()
-    choice = trained.report["l2_choice"]
-    assert choice == json.loads((tmp_path / "cli.r4.report.json").read_text())["l2_choice"]
     assert choice["splits"] == 2
     assert seen[-1][0] == seen[-1][1] == 20 * (1 + 3 * 2)
     results = [m for _, _, m in seen if "validation pairwise accuracy" in m]
@@ -206,17 +206,9 @@ def test_l2_splits_is_r4_train_l2_splits(arm_npz, r4_bin, tmp_path):
 
 
 def test_l2_members_is_r4_train_l2_members(arm_npz, r4_bin, tmp_path):
-    out = tmp_path / "cli.r4"
-    run([r4_bin, "train", "--data", arm_npz, "--out", out, "--quiet", "--steps", "20",
-         "--hidden", "8", "--ensemble", "2", "--l2-choose", "0,0.01,1", "--l2-members", "1"])
+    _, choice, seen = _search_as_cli(r4_bin, arm_npz, tmp_path, ["--l2-members", "1"],
+                                     ensemble=2, l2_members=1)
     data = r4.Dataset.load(arm_npz)
-    seen = []
-    trained = r4.train(data, steps=20, hidden=[8], ensemble=2, l2_choose=[0, 0.01, 1],
-                       l2_members=1,
-                       progress=lambda done, total, msg: seen.append((done, total, msg)))
-    assert trained.to_bytes() == out.read_bytes()
-    choice = trained.report["l2_choice"]
-    assert choice == json.loads((tmp_path / "cli.r4.report.json").read_text())["l2_choice"]
     assert choice["members"] == 1
     # Three single-member trainings, then the two members of the model.
     assert seen[-1][0] == seen[-1][1] == 20 * (3 + 2)
