@@ -265,10 +265,9 @@ pub fn train_config(
                     continue;
                 }
                 "l2_members" => {
-                    let max = r4_infer::MAX_MEMBERS as usize;
-                    let want = format!("an integer from 1 to {max}");
+                    let want = format!("an integer from 1 to {}", r4_infer::MAX_MEMBERS);
                     let n: usize = get(&key, &want, &v)?;
-                    if !(1..=max).contains(&n) {
+                    if !r4_train::experiment::valid_search_members(n) {
                         return Err(bad(&key, &want, &v));
                     }
                     members = Some(n);

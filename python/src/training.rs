@@ -11,9 +11,9 @@ use pyo3::types::{PyBytes, PyDict};
 
 use r4_infer::OwnedModel;
 use r4_train::experiment::{
-    ExperimentError, Knob, best_of, choice_json, validation_scores_with_stop,
+    ExperimentError, Knob, best_of, choice_json, search_cfg, validation_scores_with_stop,
 };
-use r4_train::train::{TrainConfig, finish, report_json, train_with_stop};
+use r4_train::train::{finish, report_json, train_with_stop};
 
 use crate::dataset::Dataset;
 use crate::errors::{IntoPy, os_error};
@@ -144,12 +144,8 @@ pub fn train(
                             ));
                         }
                     };
-                    let search_cfg = TrainConfig {
-                        ensemble: search.members,
-                        ..cfg.clone()
-                    };
                     let scores = validation_scores_with_stop(
-                        &search_cfg,
+                        &search_cfg(&cfg, Some(search.members)),
                         &data,
                         Knob::L2,
                         &search.grid,

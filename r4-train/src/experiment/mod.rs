@@ -40,8 +40,8 @@ pub use output::{CSV_HEADER, csv_line, write_csv, write_summary_csv};
 pub use perturb::{NoiseModel, add_noise, rerate, swap_noise};
 pub use runs::{
     Event, Report, Row, Summary, VALIDATION_FRAC, baselines, best_of, choice_json, choose,
-    choose_eps, classes, noise, run_one, summarize, valid_l2_grid, validation_scores,
-    validation_scores_with_stop,
+    choose_eps, classes, noise, run_one, search_cfg, summarize, valid_l2_grid,
+    valid_search_members, validation_scores, validation_scores_with_stop,
 };
 pub use tasks::{Knob, Method, Task};
 

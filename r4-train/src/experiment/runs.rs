@@ -422,6 +422,37 @@ pub fn choice_json(
     })
 }
 
+/// `cfg` as a search trains it: with `members` ensemble members in each
+/// validation training when given (`None`: `cfg.ensemble`). `r4 train
+/// --l2-members`, Python's `l2_members` and [`Method::search_members`](super::Method::search_members)
+/// all go through it.
+///
+/// ```
+/// use r4_train::experiment::search_cfg;
+/// use r4_train::train::TrainConfig;
+/// let cfg = TrainConfig::default();
+/// assert_eq!((search_cfg(&cfg, None).ensemble, search_cfg(&cfg, Some(1)).ensemble), (4, 1));
+/// ```
+pub fn search_cfg(cfg: &TrainConfig, members: Option<usize>) -> TrainConfig {
+    TrainConfig {
+        ensemble: members.unwrap_or(cfg.ensemble),
+        ..cfg.clone()
+    }
+}
+
+/// Whether `members` is a usable count of ensemble members for the
+/// validation trainings of a search (1 to [`r4_infer::MAX_MEMBERS`]; what
+/// `--l2-members`, `--search-members` and Python's `l2_members` accept).
+///
+/// ```
+/// use r4_train::experiment::valid_search_members;
+/// assert!(valid_search_members(1) && !valid_search_members(0));
+/// assert!(!valid_search_members(r4_infer::MAX_MEMBERS as usize + 1));
+/// ```
+pub fn valid_search_members(members: usize) -> bool {
+    (1..=r4_infer::MAX_MEMBERS as usize).contains(&members)
+}
+
 /// Whether `grid` is a usable list of L2 penalties: not empty, every value
 /// finite and `>= 0` (what `--l2-grid`, `--l2-choose` and Python's
 /// `l2_choose` accept).

@@ -209,10 +209,7 @@ impl Method {
     /// assert_eq!((m.search_cfg(&m.cfg).ensemble, m.cfg.ensemble), (1, 4));
     /// ```
     pub fn search_cfg(&self, cfg: &TrainConfig) -> TrainConfig {
-        TrainConfig {
-            ensemble: self.search_members.unwrap_or(cfg.ensemble),
-            ..cfg.clone()
-        }
+        super::search_cfg(cfg, self.search_members)
     }
 
     /// The same method with `members` ensemble members in each validation

@@ -199,9 +199,11 @@ fn with_search_members(methods: Vec<Method>, members: Option<usize>) -> Result<V
     let Some(k) = members else {
         return Ok(methods);
     };
-    let max = r4_infer::MAX_MEMBERS as usize;
-    if !(1..=max).contains(&k) {
-        bail!("--search-members must be 1 to {max}, got {k}");
+    if !experiment::valid_search_members(k) {
+        bail!(
+            "--search-members must be 1 to {}, got {k}",
+            r4_infer::MAX_MEMBERS
+        );
     }
     if !methods.iter().any(|m| m.tune.is_some()) {
         bail!(

@@ -8,7 +8,8 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use r4_infer::{Activation, OutputActivation, SoftRankKind};
 use r4_train::experiment::{
-    Knob, VALIDATION_FRAC, best_of, choice_json, valid_l2_grid, validation_scores_with_stop,
+    Knob, VALIDATION_FRAC, best_of, choice_json, search_cfg, valid_l2_grid, valid_search_members,
+    validation_scores_with_stop,
 };
 use r4_train::train::{Loss, TrainConfig, WithinClass, default_eps, finish, report_json};
 
@@ -275,11 +276,13 @@ pub fn run(a: TrainArgs) -> Result<()> {
     {
         bail!("--l2-choose must list finite penalties >= 0, got {grid:?}");
     }
-    let max = r4_infer::MAX_MEMBERS as usize;
     if let Some(k) = a.l2_members
-        && !(1..=max).contains(&k)
+        && !valid_search_members(k)
     {
-        bail!("--l2-members must be 1 to {max}, got {k}");
+        bail!(
+            "--l2-members must be 1 to {}, got {k}",
+            r4_infer::MAX_MEMBERS
+        );
     }
     let data = a.input.load(&a.data)?;
     let test = a
@@ -300,10 +303,7 @@ pub fn run(a: TrainArgs) -> Result<()> {
     let (cfg, choice) = match &a.l2_choose {
         None => (cfg, None),
         Some(grid) => {
-            let search = TrainConfig {
-                ensemble: a.l2_members.unwrap_or(cfg.ensemble),
-                ..cfg.clone()
-            };
+            let search = search_cfg(&cfg, a.l2_members);
             let (l2, choice) = choose_l2(&search, &data, grid, a.l2_splits, a.quiet)?;
             let c = Knob::L2.set(&cfg, l2);
             (c, Some(choice))
