@@ -72,7 +72,7 @@ def train(
     """Trains a reward model, as ``r4 train`` does, in this process.
 
     Every ``r4 train`` option is a keyword with the same default: ``loss``
-    ("rmse", "rmse-logistic", "rmse-scaled", "rbrl", "rbrl-fixed" or "bt"),
+    ("rmse", "rmse-logistic", "rmse-bt", "rmse-scaled", "rbrl", "rbrl-fixed" or "bt"),
     ``steps`` (1500), ``batch`` (64), ``lr`` (3e-4), ``lr_decay`` (False: a
     constant rate; True: a half cosine to 0), ``hidden`` ([100, 100]),
     ``linear`` (False: ``hidden=[]``), ``activation`` ("relu" or

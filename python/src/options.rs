@@ -118,6 +118,7 @@ fn apply_train(
                 &[
                     ("rmse", Loss::Rmse),
                     ("rmse-logistic", Loss::RmseLogistic),
+                    ("rmse-bt", Loss::RmseBt),
                     ("rmse-scaled", Loss::RmseScaled),
                     ("rbrl", Loss::Rbrl),
                     ("rbrl-fixed", Loss::RbrlFixed),

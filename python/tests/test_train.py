@@ -29,6 +29,8 @@ SETTINGS = [
     ({"steps": 20, "hidden": [8], "soft_rank": "sinkhorn-zscore", "loss": "rmse-logistic", "ensemble": 1},
      ["--steps", "20", "--hidden", "8", "--soft-rank", "sinkhorn-zscore", "--loss", "rmse-logistic",
       "--ensemble", "1"]),
+    ({"steps": 20, "hidden": [8], "loss": "rmse-bt", "ensemble": 1, "l2": 1e-2},
+     ["--steps", "20", "--hidden", "8", "--loss", "rmse-bt", "--ensemble", "1", "--l2", "0.01"]),
     ({"steps": 25, "hidden": [8], "loss": "rbrl", "ensemble": 2, "gamma": 0.99, "bootstrap": True},
      ["--steps", "25", "--hidden", "8", "--loss", "rbrl", "--ensemble", "2", "--gamma", "0.99",
       "--bootstrap"]),

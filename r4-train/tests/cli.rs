@@ -264,6 +264,8 @@ fn baseline_losses_and_experiment_command() {
         "r4-mini",
         "r4-sinkhorn",
         "r4-ot",
+        "r4-logistic",
+        "r4-bt",
         "r4-predicted",
         "r4-decay",
         "rbrl",
@@ -327,8 +329,39 @@ fn baseline_losses_and_experiment_command() {
         runs.lines().nth(1).unwrap().contains(",bt-l2=0.01,"),
         "{runs}"
     );
+    // --first-seed 1 --seeds 1 makes the seed-1 row of a two-seed run.
+    let (ok, out, err) = r4_argv(
+        "experiment baselines --arm-trajectories 40 --steps 5 --batch 4 --seeds 2 --methods bt,r4-bt --out {} --quiet",
+        &[&s("exp10")],
+    );
+    assert!(ok, "{out}{err}");
+    let (ok, out, err) = r4_argv(
+        "experiment baselines --arm-trajectories 40 --steps 5 --batch 4 --seeds 1 --first-seed 1 --methods bt,r4-bt --out {} --quiet",
+        &[&s("exp11")],
+    );
+    assert!(ok, "{out}{err}");
+    // Every column but the wall time.
+    let rows = |dir: &str| -> Vec<String> {
+        std::fs::read_to_string(d.join(dir).join("baselines.csv"))
+            .unwrap()
+            .lines()
+            .skip(1)
+            .map(|l| l.rsplit_once(',').unwrap().0.to_string())
+            .collect()
+    };
+    let (whole, part) = (rows("exp10"), rows("exp11"));
+    assert_eq!(part.len(), 2, "{part:?}");
+    for row in &part {
+        assert_eq!(row.split(',').nth(4), Some("1"), "{row}");
+        assert!(whole.contains(row), "{row} not in {whole:?}");
+    }
     for (args, says) in [
         (&["--l2", "-1"][..], "--l2 must"),
+        (&["--seeds", "0"][..], "--seeds must"),
+        (
+            &["--first-seed", "18446744073709551615", "--seeds", "2"][..],
+            "runs past",
+        ),
         (
             &["--l2", "0.1", "--methods", "r4-pav-l2-tuned"][..],
             "drop --l2",

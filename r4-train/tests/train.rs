@@ -46,6 +46,7 @@ fn batched_step_gradient_matches_finite_differences() {
             2,
             false,
         ),
+        (Loss::RmseBt, SoftRankKind::PavL2, false, 0.95, 2, false),
         // (`Loss::RmseScaled` detaches its batch scale: checked below)
         // (`Loss::Rbrl` detaches its boundaries, as its reference does, so
         // its step gradient is not the full derivative; its loss-level

@@ -286,6 +286,26 @@ impl Method {
         )
     }
 
+    /// R4 (PAV, the paper's settings) plus Bradley–Terry over every
+    /// cross-class pair of each group ([`Loss::RmseBt`]).
+    ///
+    /// ```
+    /// use r4_train::experiment::Method;
+    /// use r4_train::train::{Loss, TrainConfig};
+    /// let m = Method::r4_bt(&TrainConfig::paper());
+    /// assert_eq!((m.name.as_str(), m.cfg.loss), ("r4-bt", Loss::RmseBt));
+    /// ```
+    pub fn r4_bt(base: &TrainConfig) -> Self {
+        Self::untuned(
+            "r4-bt",
+            TrainConfig {
+                loss: Loss::RmseBt,
+                soft_rank: SoftRankKind::PavL2,
+                ..base.clone()
+            },
+        )
+    }
+
     /// R4 (PAV) on bigger groups whose within-class targets follow the
     /// current predicted order ([`WithinClass::Predicted`]): 4 trajectories
     /// per class and a quarter of `base`'s groups, so a step sees as many

@@ -182,6 +182,11 @@ pub enum Loss {
     /// loss keeps its gradient where PAV's vanishes.
     #[serde(rename = "rmse-logistic")]
     RmseLogistic,
+    /// R4 plus Bradley–Terry over every cross-class pair of each group
+    /// ([`crate::losses::bradley_terry`]), weight 1: rMSE's soft ranks with
+    /// a pairwise margin that never saturates.
+    #[serde(rename = "rmse-bt")]
+    RmseBt,
     /// R4 with every return of a step divided by the standard deviation of
     /// the step's returns, detached: ε is then relative to the batch's spread,
     /// so the network cannot make the PAV soft ranks hard (and their gradient
@@ -428,11 +433,11 @@ impl TrainConfig {
             }
             if !matches!(
                 self.loss,
-                Loss::Rmse | Loss::RmseLogistic | Loss::RmseScaled
+                Loss::Rmse | Loss::RmseLogistic | Loss::RmseBt | Loss::RmseScaled
             ) {
                 return Err(ConfigError::Requires {
                     field: "within_class",
-                    needs: "an R4 loss (rmse, rmse-logistic or rmse-scaled)",
+                    needs: "an R4 loss (rmse, rmse-logistic, rmse-bt or rmse-scaled)",
                 });
             }
         }

@@ -277,7 +277,10 @@ impl<'a> StepEngine<'a> {
             for (x, &t) in self.xr.iter_mut().zip(g) {
                 *x = returns[self.slot[t]] * inv_scale;
             }
-            if matches!(self.loss, Loss::BradleyTerry | Loss::RmseLogistic) {
+            if matches!(
+                self.loss,
+                Loss::BradleyTerry | Loss::RmseLogistic | Loss::RmseBt
+            ) {
                 for (c, &t) in cls.iter_mut().zip(g) {
                     *c = self.ds.ratings[t];
                 }
@@ -303,8 +306,13 @@ impl<'a> StepEngine<'a> {
                     &mut self.scratch,
                     &mut self.gbuf,
                 );
-                if self.loss == Loss::RmseLogistic {
-                    l += crate::losses::misordered_logistic(&self.xr, &cls, &mut self.glog);
+                let pairwise = match self.loss {
+                    Loss::RmseLogistic => Some(crate::losses::misordered_logistic as PairLoss),
+                    Loss::RmseBt => Some(crate::losses::bradley_terry as PairLoss),
+                    _ => None,
+                };
+                if let Some(f) = pairwise {
+                    l += f(&self.xr, &cls, &mut self.glog);
                     for (a, b) in self.gbuf.iter_mut().zip(&self.glog) {
                         *a += b;
                     }
@@ -318,6 +326,10 @@ impl<'a> StepEngine<'a> {
         (loss / groups.max(1) as f64, d_ret)
     }
 }
+
+/// A pairwise term added to rMSE: loss of a group's returns and classes,
+/// its gradient written to the last argument.
+type PairLoss = fn(&[f64], &[u32], &mut [f64]) -> f64;
 
 /// Targets of one group whose positions hold `m` trajectories per class in
 /// class order: class `k`'s ranks `k m .. k m + m - 1`, given in the order of

@@ -49,6 +49,10 @@ pub struct ExperimentArgs {
     /// Seeds per point [default: 3 for noise and classes, 5 for baselines].
     #[arg(long)]
     seeds: Option<usize>,
+    /// The first seed: runs use seeds FIRST .. FIRST + seeds, so a long
+    /// comparison can be run in parts whose rows match one whole run's.
+    #[arg(long, default_value_t = 0)]
+    first_seed: u64,
     /// Optimiser steps per run.
     #[arg(long, default_value_t = 1500)]
     steps: usize,
@@ -80,7 +84,7 @@ pub struct ExperimentArgs {
     #[arg(long, default_value_t = 0)]
     threads: usize,
     /// Methods to compare, by name, among r4-pav, r4-mini, r4-sinkhorn,
-    /// r4-ot, r4-logistic, r4-scaled, r4-predicted, r4-decay, rbrl,
+    /// r4-ot, r4-logistic, r4-bt, r4-scaled, r4-predicted, r4-decay, rbrl,
     /// rbrl-fixed, rbrl-net, bt; an R4 method named with `-tuned`
     /// (`r4-ot-tuned`) chooses its ε per run on a validation split of the
     /// training data, and any method named with `-l2-tuned`
@@ -108,12 +112,13 @@ pub struct ExperimentArgs {
 type Build = fn(&TrainConfig) -> Method;
 
 /// Every method by name, in table order.
-const METHODS: [(&str, Build); 12] = [
+const METHODS: [(&str, Build); 13] = [
     ("r4-pav", Method::r4_pav),
     ("r4-mini", Method::r4_mini),
     ("r4-sinkhorn", Method::r4_sinkhorn),
     ("r4-ot", |b| Method::r4_ot(b, SINKHORN_ZSCORE_EPS)),
     ("r4-logistic", Method::r4_logistic),
+    ("r4-bt", Method::r4_bt),
     ("r4-scaled", |b| Method::r4_scaled(b, 0.1)),
     ("r4-predicted", Method::r4_predicted),
     ("r4-decay", Method::r4_decay),
@@ -127,7 +132,10 @@ const METHODS: [(&str, Build); 12] = [
 /// default, on its own scale (return units for PAV, the standardised scale
 /// for Sinkhorn). `None` for losses without a soft rank.
 fn eps_grid(cfg: &TrainConfig) -> Option<&'static [f64]> {
-    if !matches!(cfg.loss, Loss::Rmse | Loss::RmseLogistic | Loss::RmseScaled) {
+    if !matches!(
+        cfg.loss,
+        Loss::Rmse | Loss::RmseLogistic | Loss::RmseBt | Loss::RmseScaled
+    ) {
         return None;
     }
     Some(match cfg.soft_rank {
@@ -266,14 +274,19 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
         l2: a.l2,
         ..TrainConfig::paper()
     };
-    let seeds: Vec<u64> = (0..a
+    let count = a
         .seeds
-        .unwrap_or(if a.which == Which::Baselines { 5 } else { 3 })
-        as u64)
-        .collect();
-    if seeds.is_empty() {
+        .unwrap_or(if a.which == Which::Baselines { 5 } else { 3 }) as u64;
+    if count == 0 {
         bail!("--seeds must be at least 1");
     }
+    let Some(end) = a.first_seed.checked_add(count) else {
+        bail!(
+            "--first-seed {} with --seeds {count} runs past the largest seed",
+            a.first_seed
+        );
+    };
+    let seeds: Vec<u64> = (a.first_seed..end).collect();
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("cannot create {}", a.out.display()))?;
     let name = match a.which {

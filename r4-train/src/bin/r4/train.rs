@@ -28,6 +28,8 @@ enum LossArg {
     Bt,
     /// R4 plus a logistic term on the misordered cross-class pairs of each group.
     RmseLogistic,
+    /// R4 plus Bradley–Terry over every cross-class pair of each group.
+    RmseBt,
     /// R4 with returns divided by the step's (detached) return std, so ε is relative.
     RmseScaled,
 }
@@ -40,6 +42,7 @@ impl LossArg {
             Self::RbrlFixed => Loss::RbrlFixed,
             Self::Bt => Loss::BradleyTerry,
             Self::RmseLogistic => Loss::RmseLogistic,
+            Self::RmseBt => Loss::RmseBt,
             Self::RmseScaled => Loss::RmseScaled,
         }
     }
