@@ -1,6 +1,7 @@
 //! The per-step loss on predicted returns alone (no network): 64 groups of 4
 //! trajectories, loss and gradient, for R4 (PAV L2, Sinkhorn at the default
-//! ε) and the RbRL and Bradley–Terry baselines.
+//! ε), R4 plus Bradley–Terry (`--loss rmse-bt`) and the RbRL and
+//! Bradley–Terry baselines.
 //!
 //! `cargo bench -p r4-train --bench losses`
 
@@ -54,6 +55,22 @@ fn bench(c: &mut Criterion) {
                 .zip(grad.chunks_mut(K))
             {
                 total += bradley_terry(r, c, gr);
+            }
+            total
+        })
+    });
+    let mut gbt = vec![0.0; K];
+    g.bench_function("r4-pav-l2+bradley-terry", |b| {
+        b.iter(|| {
+            let mut total = 0.0;
+            for ((r, c), gr) in returns
+                .chunks(K)
+                .zip(classes.chunks(K))
+                .zip(grad.chunks_mut(K))
+            {
+                total += rmse(&mut pav, r, &targets, false, &mut scratch, gr).unwrap();
+                total += bradley_terry(r, c, &mut gbt);
+                gr.iter_mut().zip(&gbt).for_each(|(a, b)| *a += b);
             }
             total
         })

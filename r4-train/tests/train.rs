@@ -185,6 +185,43 @@ fn batch_scaled_rmse_ignores_the_output_scale_and_descends() {
     assert!(engine.loss_grad(&step, &picks).0 < loss);
 }
 
+#[test]
+fn rmse_bt_step_is_the_rank_loss_plus_bradley_terry() {
+    let ds = synthetic(24, 4, 1, true);
+    let (mean, inv) = normalization(&ds, false);
+    let x = inputs(&ds, false, &mean, &inv);
+    let shape = MlpShape::new(7, &[6, 5]).unwrap();
+    let sampler = Sampler::new(&ds.ratings, 4, 1);
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let mut picks = Vec::new();
+    sampler.sample(&mut rng, 5, &mut picks);
+    let params = r4_train::train::net::init_params(&shape, &mut rng);
+    let step = |loss| {
+        let cfg = TrainConfig {
+            loss,
+            hidden: vec![6, 5],
+            ..TrainConfig::default()
+        };
+        let mut engine = StepEngine::new(shape, &ds, &x, &cfg, sampler.targets(), 1).unwrap();
+        let (l, g) = engine.loss_grad(&params, &picks);
+        (l, g.to_vec())
+    };
+    let (both, g_both) = step(Loss::RmseBt);
+    let (rank, g_rank) = step(Loss::Rmse);
+    let (bt, g_bt) = step(Loss::BradleyTerry);
+    assert!(rank > 0.0 && bt > 0.0);
+    assert!(
+        (both - (rank + bt)).abs() <= 1e-9 * both,
+        "{both} vs {rank} + {bt}"
+    );
+    for ((a, r), b) in g_both.iter().zip(&g_rank).zip(&g_bt) {
+        assert!(
+            (a - (r + b)).abs() <= 1e-5 * (1.0 + a.abs()),
+            "{a} vs {r} + {b}"
+        );
+    }
+}
+
 fn tiny(threads: usize, seed: u64) -> TrainConfig {
     TrainConfig {
         steps: 30,
