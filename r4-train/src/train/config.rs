@@ -195,6 +195,23 @@ pub enum Loss {
     RmseScaled,
 }
 
+impl Loss {
+    /// Whether the loss is R4's rMSE over soft ranks (alone or with a term
+    /// added), so that ε and the soft rank apply.
+    ///
+    /// ```
+    /// use r4_train::train::Loss;
+    /// assert!(Loss::RmseBt.is_rank_loss());
+    /// assert!(!Loss::BradleyTerry.is_rank_loss());
+    /// ```
+    pub fn is_rank_loss(self) -> bool {
+        matches!(
+            self,
+            Self::Rmse | Self::RmseLogistic | Self::RmseBt | Self::RmseScaled
+        )
+    }
+}
+
 /// The target ranks of a class's trajectories within a group.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
@@ -431,10 +448,7 @@ impl TrainConfig {
                     needs: "more than one trajectory per class in a group (`per_class` > 1)",
                 });
             }
-            if !matches!(
-                self.loss,
-                Loss::Rmse | Loss::RmseLogistic | Loss::RmseBt | Loss::RmseScaled
-            ) {
+            if !self.loss.is_rank_loss() {
                 return Err(ConfigError::Requires {
                     field: "within_class",
                     needs: "an R4 loss (rmse, rmse-logistic, rmse-bt or rmse-scaled)",

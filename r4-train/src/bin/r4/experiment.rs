@@ -132,10 +132,7 @@ const METHODS: [(&str, Build); 13] = [
 /// default, on its own scale (return units for PAV, the standardised scale
 /// for Sinkhorn). `None` for losses without a soft rank.
 fn eps_grid(cfg: &TrainConfig) -> Option<&'static [f64]> {
-    if !matches!(
-        cfg.loss,
-        Loss::Rmse | Loss::RmseLogistic | Loss::RmseBt | Loss::RmseScaled
-    ) {
+    if !cfg.loss.is_rank_loss() {
         return None;
     }
     Some(match cfg.soft_rank {
