@@ -50,7 +50,8 @@ pub struct ExperimentArgs {
     #[arg(long)]
     seeds: Option<usize>,
     /// The first seed: runs use seeds FIRST .. FIRST + seeds, so a long
-    /// comparison can be run in parts whose rows match one whole run's.
+    /// comparison can be run in parts whose rows match one whole run's
+    /// (except for `-l2-pooled` methods, whose choice pools the seeds run).
     #[arg(long, default_value_t = 0)]
     first_seed: u64,
     /// Optimiser steps per run.
