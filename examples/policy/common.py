@@ -18,6 +18,27 @@ import numpy as np
 #: Evaluation episodes use seeds from here on, apart from every training seed.
 EVAL_SEED = 1_000_000
 
+#: Each method's reward loss (`r4.train`'s `loss`); `true` is SAC on the task's own reward.
+METHODS = {"true": None, "r4": "rmse", "rbrl": "rbrl-fixed", "bt": "bt"}
+
+
+def run_csv(out: Path, method: str, seed: int) -> Path:
+    """Where run (method, seed) keeps its true-return curve; it exists only
+    once the run has finished."""
+    return out / "runs" / f"{method}_seed{seed}.csv"
+
+
+def pending_jobs(out: Path, methods: str, seeds: str, common: List[str]) -> List[List[str]]:
+    """The `--run METHOD SEED` argument lists (after `common`) of every run not
+    yet finished, seed-major, so every method gets its first seeds before any
+    gets more. An unknown method name is refused."""
+    names = parse_list(methods)
+    for m in names:
+        if m not in METHODS:
+            raise SystemExit(f"unknown method {m}; methods: {', '.join(METHODS)}")
+    return [[*common, "--run", m, str(s)] for s in parse_list(seeds, int) for m in names
+            if not run_csv(out, m, s).exists()]
+
 
 def parse_list(s: str, kind: Callable = str) -> List:
     """`"0,1,2"` or `"0-4"` (ints) as a list."""

@@ -25,15 +25,13 @@ import json
 import time
 from pathlib import Path
 
-from common import evaluate, one_thread, parse_list, run_jobs, summarize, write_csv
-
-METHODS = {"true": None, "r4": "rmse", "rbrl": "rbrl-fixed", "bt": "bt"}
+from common import METHODS, evaluate, one_thread, pending_jobs, run_csv, run_jobs, summarize, write_csv
 
 
 def run_one(env_name: str, data: Path, method: str, seed: int, steps: int, eval_every: int,
             eval_episodes: int, out: Path, reward_steps: int = 1500) -> Path:
     """One run; returns its CSV."""
-    path = out / "runs" / f"{method}_seed{seed}.csv"
+    path = run_csv(out, method, seed)
     if path.exists():
         return path
     one_thread()
@@ -93,16 +91,10 @@ def main() -> None:
         run_one(a.env, a.data, a.run[0], int(a.run[1]), a.steps, a.eval_every, a.eval_episodes, a.out,
                 a.reward_steps)
         return
-    methods = parse_list(a.methods)
-    for m in methods:
-        if m not in METHODS:
-            raise SystemExit(f"unknown method {m}; methods: {', '.join(METHODS)}")
     common = ["--env", a.env, "--data", str(a.data), "--steps", str(a.steps), "--eval-every",
               str(a.eval_every), "--eval-episodes", str(a.eval_episodes), "--reward-steps",
               str(a.reward_steps), "--out", str(a.out)]
-    # Seed-major order: every method gets its first seeds before any gets more.
-    jobs = [[*common, "--run", m, str(s)] for s in parse_list(a.seeds, int) for m in methods
-            if not (a.out / "runs" / f"{m}_seed{s}.csv").exists()]
+    jobs = pending_jobs(a.out, a.methods, a.seeds, common)
     run_jobs(Path(__file__), jobs, a.jobs)
     print(summarize(a.out, f"{a.env}: SAC on learned rewards (offline ratings)"))
 

@@ -35,15 +35,14 @@ from pathlib import Path
 
 import numpy as np
 
-from common import evaluate, one_thread, parse_list, run_jobs, summarize, write_csv
-
-METHODS = {"true": None, "r4": "rmse", "rbrl": "rbrl-fixed", "bt": "bt"}
+from common import (METHODS, evaluate, one_thread, parse_list, pending_jobs, run_csv, run_jobs,
+                    summarize, write_csv)
 
 
 def run_one(env_name: str, method: str, seed: int, steps: int, budget: int, per_round: int,
             gaps: list, window: int, bins: list, reward_steps: int, eval_every: int,
             eval_episodes: int, out: Path, learning_starts: int = 100) -> Path:
-    path = out / "runs" / f"{method}_seed{seed}.csv"
+    path = run_csv(out, method, seed)
     if path.exists():
         return path
     one_thread()
@@ -155,16 +154,11 @@ def main() -> None:
         run_one(a.env, a.run[0], int(a.run[1]), a.steps, a.budget, a.per_round, gaps, a.window, bins,
                 a.reward_steps, a.eval_every, a.eval_episodes, a.out)
         return
-    methods = parse_list(a.methods)
-    for m in methods:
-        if m not in METHODS:
-            raise SystemExit(f"unknown method {m}; methods: {', '.join(METHODS)}")
     common = ["--env", a.env, "--steps", str(a.steps), "--budget", str(a.budget), "--per-round",
               str(a.per_round), "--gaps", a.gaps, "--window", str(a.window), "--bins=" + a.bins,
               "--reward-steps", str(a.reward_steps), "--eval-every", str(a.eval_every),
               "--eval-episodes", str(a.eval_episodes), "--out", str(a.out)]
-    jobs = [[*common, "--run", m, str(s)] for s in parse_list(a.seeds, int) for m in methods
-            if not (a.out / "runs" / f"{m}_seed{s}.csv").exists()]
+    jobs = pending_jobs(a.out, a.methods, a.seeds, common)
     run_jobs(Path(__file__), jobs, a.jobs)
     print(summarize(a.out, f"{a.env}: SAC with online ratings (budget {a.budget})"))
 
