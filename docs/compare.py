@@ -50,7 +50,7 @@ def main(a_pat: str, b_pat: str, paths: list) -> None:
             continue
         ma, mb = sum(a) / len(a), sum(b) / len(b)
         print(f"| {task} | {ma:.4f} ({len(a)}) | {mb:.4f} ({len(b)}) | {ma - mb:+.4f} "
-              f"| {permutation_p(a, b):.3f} |")
+              f"| {permutation_p(a, b):.2g} |")
 
 
 if __name__ == "__main__":
