@@ -14,6 +14,7 @@ table, tasks in the order they first appear."""
 import csv
 import fnmatch
 import itertools
+import math
 import sys
 from collections import OrderedDict
 
@@ -23,13 +24,11 @@ def permutation_p(a: list, b: list) -> float:
     pooled = a + b
     n, total = len(a), sum(a) + sum(b)
     observed = abs(sum(a) / n - sum(b) / len(b))
-    hits = count = 0
+    hits = 0
     for idx in itertools.combinations(range(len(pooled)), n):
         sa = sum(pooled[i] for i in idx)
-        d = abs(sa / n - (total - sa) / len(b))
-        hits += d >= observed - 1e-12
-        count += 1
-    return hits / count
+        hits += abs(sa / n - (total - sa) / len(b)) >= observed - 1e-12
+    return hits / math.comb(len(pooled), n)
 
 
 def main(a_pat: str, b_pat: str, paths: list) -> None:
@@ -37,10 +36,8 @@ def main(a_pat: str, b_pat: str, paths: list) -> None:
     for path in paths:
         with open(path) as f:
             for r in csv.DictReader(f):
-                side = {"a": fnmatch.fnmatchcase(r["method"], a_pat),
-                        "b": fnmatch.fnmatchcase(r["method"], b_pat)}
-                for k, hit in side.items():
-                    if hit:
+                for k, pat in (("a", a_pat), ("b", b_pat)):
+                    if fnmatch.fnmatchcase(r["method"], pat):
                         runs.setdefault(r["task"], {"a": [], "b": []})[k].append(float(r["tac"]))
     print(f"| task | {a_pat} | {b_pat} | difference | p |")
     print("|---|---|---|---|---|")

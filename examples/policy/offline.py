@@ -69,7 +69,7 @@ def run_one(env_name: str, data: Path, method: str, seed: int, steps: int, eval_
     agent.learn(steps, callback=Eval())
     write_csv(path, ["method", "seed", "step", "true_return", "seconds"], rows)
     meta["seconds"] = round(time.time() - t0, 1)
-    (out / "runs" / f"{method}_seed{seed}.json").write_text(json.dumps(meta))
+    path.with_suffix(".json").write_text(json.dumps(meta))
     return path
 
 

@@ -123,7 +123,7 @@ def run_one(env_name: str, method: str, seed: int, steps: int, budget: int, per_
             rows.append((method, seed, t, g, round(time.time() - t0, 1), labels))
             print(f"{method} seed {seed} step {t}: true return {g:.2f}, labels {labels}", flush=True)
     write_csv(path, ["method", "seed", "step", "true_return", "seconds", "labels"], rows)
-    (out / "runs" / f"{method}_seed{seed}.json").write_text(
+    path.with_suffix(".json").write_text(
         json.dumps({"method": method, "seed": seed, "seconds": round(time.time() - t0, 1), "updates": updates}))
     return path
 
