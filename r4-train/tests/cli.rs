@@ -318,6 +318,45 @@ fn baseline_losses_and_experiment_command() {
         let row = runs.lines().find(|l| l.contains(method)).unwrap();
         assert_eq!(row.split(',').nth(7), Some("0.7"), "{row}");
     }
+    // Every validation score of a pooled search is kept in the search CSV,
+    // and the choice in the runs CSV is the candidate with the best mean.
+    assert!(!d.join("exp2").join("baselines_search.csv").exists());
+    let (ok, out, err) = r4_argv(
+        "experiment baselines --arm-trajectories 40 --steps 5 --batch 4 --seeds 2 --methods bt-l2-pooled --l2-grid 0.01,0.7 --out {} --quiet",
+        &[&s("exp7")],
+    );
+    assert!(ok && out.contains("baselines_search.csv"), "{out}{err}");
+    let search = std::fs::read_to_string(d.join("exp7").join("baselines_search.csv")).unwrap();
+    let mut lines = search.lines();
+    assert_eq!(
+        lines.next(),
+        Some("experiment,task,method,x,seed,setting,value,accuracy")
+    );
+    let scores: Vec<(u64, f64, f64)> = lines
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            assert_eq!(&f[..4], ["baselines", "arm", "bt-l2-pooled", "0"], "{l}");
+            assert_eq!(f[5], "l2", "{l}");
+            (
+                f[4].parse().unwrap(),
+                f[6].parse().unwrap(),
+                f[7].parse().unwrap(),
+            )
+        })
+        .collect();
+    let mut seen: Vec<(u64, f64)> = scores.iter().map(|&(s, v, _)| (s, v)).collect();
+    seen.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    assert_eq!(seen, [(0, 0.01), (0, 0.7), (1, 0.01), (1, 0.7)], "{search}");
+    let total = |v: f64| -> f64 { scores.iter().filter(|s| s.1 == v).map(|s| s.2).sum() };
+    let best = if total(0.7) > total(0.01) {
+        "0.7"
+    } else {
+        "0.01"
+    };
+    let runs = std::fs::read_to_string(d.join("exp7").join("baselines.csv")).unwrap();
+    for row in runs.lines().skip(1) {
+        assert_eq!(row.split(',').nth(7), Some(best), "{row}\n{search}");
+    }
     // A fixed --l2 trains every method with it, under a name of its own.
     let (ok, out, err) = r4_argv(
         "experiment baselines --arm-trajectories 40 --steps 5 --batch 4 --seeds 1 --methods bt --l2 0.01 --out {} --quiet",

@@ -36,7 +36,9 @@ mod perturb;
 mod runs;
 mod tasks;
 
-pub use output::{CSV_HEADER, csv_line, write_csv, write_summary_csv};
+pub use output::{
+    CSV_HEADER, SEARCH_CSV_HEADER, csv_line, search_csv_line, write_csv, write_summary_csv,
+};
 pub use perturb::{NoiseModel, add_noise, rerate, swap_noise};
 pub use runs::{
     Event, Report, Row, Summary, VALIDATION_FRAC, baselines, best_of, choice_json, choose,

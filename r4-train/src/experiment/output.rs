@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use super::{ExperimentError, Row, Summary};
+use super::{Event, ExperimentError, Row, Summary};
 
 /// Writes the runs as CSV (`experiment,task,method,x,seed,tac,eps,l2,seconds`;
 /// `eps` and `l2` are empty unless chosen on a validation split).
@@ -46,4 +46,38 @@ pub fn write_summary_csv(path: &Path, sums: &[Summary]) -> Result<(), Experiment
     }
     r4_infer::write_atomic(path, |f| std::io::Write::write_all(f, s.as_bytes()))
         .map_err(|e| ExperimentError::io(path, e))
+}
+
+/// The header line of the search CSV: one line per candidate scored on one
+/// seed's validation split by a per-task search (`-l2-pooled` methods).
+pub const SEARCH_CSV_HEADER: &str = "experiment,task,method,x,seed,setting,value,accuracy\n";
+
+/// An [`Event::Search`] as a line of the search CSV (after
+/// [`SEARCH_CSV_HEADER`]); `None` for any other event. The accuracy is
+/// written in full, so sums over splits can be recomputed exactly.
+///
+/// ```
+/// use r4_train::experiment::{Event, Knob, search_csv_line};
+/// let e = Event::Search { done: 1, total: 4, task: "arm", method: "bt-l2-pooled", x: 0.0,
+///                         seed: 3, knob: Knob::L2, value: 0.01, accuracy: 0.9975 };
+/// assert_eq!(search_csv_line("baselines", &e).unwrap(),
+///            "baselines,arm,bt-l2-pooled,0,3,l2,0.01,0.9975\n");
+/// ```
+pub fn search_csv_line(experiment: &str, e: &Event<'_>) -> Option<String> {
+    match *e {
+        Event::Search {
+            task,
+            method,
+            x,
+            seed,
+            knob,
+            value,
+            accuracy,
+            ..
+        } => Some(format!(
+            "{experiment},{task},{method},{x},{seed},{},{value},{accuracy}\n",
+            knob.name()
+        )),
+        _ => None,
+    }
 }

@@ -135,6 +135,19 @@ impl Knob {
             Self::L2 => "λ",
         }
     }
+
+    /// The setting's name as a CSV column: `eps` or `l2`, the runs CSV's
+    /// columns for a chosen ε or λ.
+    ///
+    /// ```
+    /// assert_eq!(r4_train::experiment::Knob::Eps.name(), "eps");
+    /// ```
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Eps => "eps",
+            Self::L2 => "l2",
+        }
+    }
 }
 
 impl Method {

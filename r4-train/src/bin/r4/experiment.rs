@@ -1,7 +1,7 @@
 //! `r4 experiment`: the paper's claims, each in one command.
 
 use std::io::Write;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 
@@ -243,6 +243,27 @@ fn announce_pooled(methods: &[Method], runs_per_method: usize, quiet: bool) {
     }
 }
 
+/// Appends `line` to the search CSV at `path`, creating it (with its
+/// header, replacing an older one) at the first line; a failure warns once
+/// per line and never stops the experiment.
+fn append_search(file: &std::sync::Mutex<Option<std::fs::File>>, path: &Path, line: &str) {
+    let Ok(mut f) = file.lock() else { return };
+    let ok = (|| {
+        if f.is_none() {
+            let mut new = std::fs::File::create(path)?;
+            new.write_all(experiment::SEARCH_CSV_HEADER.as_bytes())?;
+            *f = Some(new);
+        }
+        match f.as_mut() {
+            Some(out) => out.write_all(line.as_bytes()).and_then(|()| out.flush()),
+            None => Ok(()),
+        }
+    })();
+    if let Err(e) = ok {
+        eprintln!("warning: cannot append to {}: {e}", path.display());
+    }
+}
+
 /// `r4 experiment`.
 pub fn run(a: ExperimentArgs) -> Result<()> {
     let mut tasks = Vec::new();
@@ -301,7 +322,7 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
     partial.write_all(experiment::CSV_HEADER.as_bytes())?;
     let partial = std::sync::Mutex::new(partial);
     let quiet = a.quiet;
-    let progress = |e: Event<'_>| match e {
+    let report = |e: Event<'_>| match e {
         Event::Run {
             done,
             total,
@@ -349,6 +370,16 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
             knob.symbol()
         ),
         _ => {}
+    };
+    // Every validation score of a per-task search, a line as it comes (the
+    // file is made at the first one): the evidence behind each choice.
+    let search_path = a.out.join(format!("{name}_search.csv"));
+    let search = std::sync::Mutex::new(None::<std::fs::File>);
+    let progress = |e: Event<'_>| {
+        if let Some(line) = experiment::search_csv_line(name, &e) {
+            append_search(&search, &search_path, &line);
+        }
+        report(e);
     };
     let (x_desc, rows) = match a.which {
         Which::Noise => {
@@ -419,5 +450,8 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
         sum_csv.display(),
         svg.display()
     );
+    if search.lock().is_ok_and(|f| f.is_some()) {
+        println!("wrote {} (every validation score)", search_path.display());
+    }
     Ok(())
 }
