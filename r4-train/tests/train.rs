@@ -16,6 +16,70 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 #[test]
+fn engine_threads_agree_with_one_thread_and_with_themselves() {
+    // The engine's threads live across steps and get their buffers back
+    // after each one: any thread count gives one thread's loss and gradient
+    // up to the order of the final sum, and a step repeated, or taken after
+    // other steps, gives the same bits.
+    let ds = synthetic(30, 4, 5, true);
+    let cfg = TrainConfig {
+        hidden: vec![6, 5],
+        gamma: 0.95,
+        ..TrainConfig::default()
+    };
+    let (mean, inv) = normalization(&ds, false);
+    let x = inputs(&ds, false, &mean, &inv);
+    let shape = cfg.shape(7).unwrap();
+    let sampler = Sampler::new(&ds.ratings, 4, 1);
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let params = r4_train::train::net::init_params(&shape, &mut rng);
+    let batches: Vec<Vec<usize>> = (0..3)
+        .map(|_| {
+            let mut p = Vec::new();
+            sampler.sample(&mut rng, 6, &mut p);
+            p
+        })
+        .collect();
+    let mut one = StepEngine::new(shape, &ds, &x, &cfg, sampler.targets(), 1).unwrap();
+    let want: Vec<(f64, Vec<f32>)> = batches
+        .iter()
+        .map(|b| {
+            let (l, g) = one.loss_grad(&params, b);
+            (l, g.to_vec())
+        })
+        .collect();
+    // More threads than trajectories too: some shares are empty.
+    for threads in [2, 3, 64] {
+        let mut engine = StepEngine::new(shape, &ds, &x, &cfg, sampler.targets(), threads).unwrap();
+        let first: Vec<(f64, Vec<f32>)> = batches
+            .iter()
+            .map(|b| {
+                let (l, g) = engine.loss_grad(&params, b);
+                (l, g.to_vec())
+            })
+            .collect();
+        for ((l, g), (wl, wg)) in first.iter().zip(&want) {
+            assert_eq!(
+                l, wl,
+                "threads {threads}: the loss does not depend on shares"
+            );
+            let scale = wg.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+            for (a, b) in g.iter().zip(wg) {
+                assert!(
+                    (a - b).abs() <= 1e-5 * scale,
+                    "threads {threads}: {a} vs {b}"
+                );
+            }
+        }
+        // Again, in reverse order, on the same engine: the same bits.
+        for (b, (l, g)) in batches.iter().zip(&first).rev() {
+            let (l2, g2) = engine.loss_grad(&params, b);
+            assert_eq!((l2, g2.to_vec()), (*l, g.clone()), "threads {threads}");
+        }
+    }
+}
+
+#[test]
 fn batched_step_gradient_matches_finite_differences() {
     let ds = synthetic(24, 4, 1, true);
     for (loss, kind, zscore, gamma, threads, leaky_tanh) in [

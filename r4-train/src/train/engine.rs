@@ -6,16 +6,19 @@
 //! forms the returns `G(T) = Σ_t γ^t f(s_t, a_t)` (f64), applies the loss per
 //! group, and back-propagates `∂L/∂G · γ^t`, summing the threads' gradients
 //! in a fixed order (so the result depends on the thread count, never on
-//! timing).
+//! timing). The threads are the engine's own ([`super::workers`]), spawned
+//! once, not per pass.
 
 use r4_core::MlpShape;
 use r4_core::loss::{rmse, rmse_scratch_len};
 use r4_core::softrank::{Pav, Regularization, Sinkhorn, SinkhornConfig, SoftRanker};
 use r4_infer::SoftRankKind;
+use std::sync::Arc;
 
 use super::config::{Loss, MAX_GROUP, TrainConfig, WithinClass};
 use super::error::TrainError;
 use super::net::{self, Tape};
+use super::workers::{StepData, Workers};
 use crate::data::Dataset;
 
 enum Ranker {
@@ -89,10 +92,18 @@ pub struct StepEngine<'a> {
     slot: Vec<usize>,
     unique: Vec<usize>,
     seg: Vec<usize>,
-    xb: Vec<f32>,
+    /// The gathered inputs (and, with workers, a copy of the parameters):
+    /// lent to the workers behind an `Arc` during a step.
+    step: StepData,
     y: Vec<f32>,
     dy: Vec<f32>,
-    tapes: Vec<Tape>,
+    /// This thread's activations, for the first share of the rows.
+    tape: Tape,
+    /// Threads for the other shares; `None` with one thread.
+    workers: Option<Workers>,
+    /// Each worker's output buffer, lent to it during the forward pass.
+    ybufs: Vec<Vec<f32>>,
+    /// Gradient of each share: this thread's first, then each worker's.
     grads: Vec<Vec<f32>>,
 }
 
@@ -137,10 +148,12 @@ impl<'a> StepEngine<'a> {
             slot: vec![usize::MAX; ds.len()],
             unique: Vec::new(),
             seg: Vec::new(),
-            xb: Vec::new(),
+            step: StepData::default(),
             y: Vec::new(),
             dy: Vec::new(),
-            tapes: (0..threads).map(|_| Tape::default()).collect(),
+            tape: Tape::default(),
+            workers: (threads > 1).then(|| Workers::new(shape, threads - 1)),
+            ybufs: vec![Vec::new(); threads - 1],
             grads: (0..threads)
                 .map(|_| vec![0.0; shape.param_count()])
                 .collect(),
@@ -156,22 +169,42 @@ impl<'a> StepEngine<'a> {
         self.gather(picks);
         let rows = *self.seg.last().unwrap_or(&0);
         self.y.resize(rows, 0.0);
-        let cuts = chunk_cuts(&self.seg, self.tapes.len());
+        let cuts = chunk_cuts(&self.seg, self.grads.len());
         let shape = self.shape;
-        let shape = &shape;
-        let xb = &self.xb;
-        // Forward, each thread over its own rows.
-        let mut parts = Vec::with_capacity(cuts.len());
-        let mut rest = &mut self.y[..];
-        for (&c, tape) in cuts.iter().zip(self.tapes.iter_mut()) {
-            let (head, tail) = rest.split_at_mut(c.1 - c.0);
-            parts.push((c, tape, head));
-            rest = tail;
-        }
-        crate::par::for_each_mut(&mut parts, cuts.len(), |_, ((r0, r1), tape, yc)| {
-            net::forward(shape, params, &xb[*r0 * d..*r1 * d], *r1 - *r0, yc, tape)
+        // Forward: the workers over the later shares of the rows (with their
+        // own copy of the parameters), this thread over the first.
+        let lent = self.workers.as_ref().map(|w| {
+            let mut step = std::mem::take(&mut self.step);
+            step.params.clear();
+            step.params.extend_from_slice(params);
+            let step = Arc::new(step);
+            for (i, (&c, y)) in cuts[1..]
+                .iter()
+                .zip(&mut self.ybufs)
+                .enumerate()
+                .take(w.len())
+            {
+                w.forward(i, &step, c, std::mem::take(y));
+            }
+            step
         });
-        drop(parts);
+        let (r0, r1) = cuts[0];
+        let xb: &[f32] = lent.as_ref().map_or(&self.step.xb, |s| &s.xb);
+        net::forward(
+            &shape,
+            params,
+            &xb[r0 * d..r1 * d],
+            r1 - r0,
+            &mut self.y[r0..r1],
+            &mut self.tape,
+        );
+        if let Some(w) = self.workers.as_mut() {
+            for (i, (&(a, b), buf)) in cuts[1..].iter().zip(&mut self.ybufs).enumerate() {
+                let y = w.finish(i);
+                self.y[a..b].copy_from_slice(&y[..b - a]);
+                *buf = y;
+            }
+        }
         let returns: Vec<f64> = (0..self.unique.len())
             .map(|k| {
                 r4_core::returns::discounted_return(
@@ -194,26 +227,34 @@ impl<'a> StepEngine<'a> {
                 w *= self.gamma;
             }
         }
-        // Backward, each thread into its own gradient buffer.
-        let (xb, dy) = (&self.xb, &self.dy);
-        let mut parts: Vec<_> = cuts
-            .iter()
-            .zip(self.tapes.iter_mut())
-            .zip(self.grads.iter_mut())
-            .map(|((&c, tape), grad)| (c, tape, grad))
-            .collect();
-        crate::par::for_each_mut(&mut parts, cuts.len(), |_, ((r0, r1), tape, grad)| {
-            grad.iter_mut().for_each(|v| *v = 0.0);
-            net::backward(
-                shape,
-                params,
-                &xb[*r0 * d..*r1 * d],
-                &dy[*r0..*r1],
-                tape,
-                grad,
-            )
-        });
-        drop(parts);
+        // Backward: each share into its own gradient buffer.
+        let dy = Arc::new(std::mem::take(&mut self.dy));
+        if let Some(w) = self.workers.as_ref() {
+            for (i, grad) in self.grads[1..].iter_mut().enumerate().take(w.len()) {
+                w.backward(i, &dy, std::mem::take(grad));
+            }
+        }
+        let xb: &[f32] = lent.as_ref().map_or(&self.step.xb, |s| &s.xb);
+        let first = &mut self.grads[0];
+        first.iter_mut().for_each(|v| *v = 0.0);
+        net::backward(
+            &shape,
+            params,
+            &xb[r0 * d..r1 * d],
+            &dy[r0..r1],
+            &mut self.tape,
+            first,
+        );
+        if let Some(w) = self.workers.as_mut() {
+            for (i, grad) in self.grads[1..].iter_mut().enumerate() {
+                *grad = w.finish(i);
+            }
+        }
+        // The workers hold no `Arc` of the step once they have answered.
+        self.dy = Arc::try_unwrap(dy).unwrap_or_default();
+        if let Some(step) = lent {
+            self.step = Arc::try_unwrap(step).unwrap_or_default();
+        }
         let (first, rest) = self.grads.split_at_mut(1);
         for g in rest.iter() {
             for (a, b) in first[0].iter_mut().zip(g) {
@@ -235,11 +276,11 @@ impl<'a> StepEngine<'a> {
         self.unique.dedup();
         self.seg.clear();
         self.seg.push(0);
-        self.xb.clear();
+        self.step.xb.clear();
         for (k, &u) in self.unique.iter().enumerate() {
             self.slot[u] = k;
             let (a, b) = (self.ds.offsets[u], self.ds.offsets[u + 1]);
-            self.xb.extend_from_slice(&self.x[a * d..b * d]);
+            self.step.xb.extend_from_slice(&self.x[a * d..b * d]);
             self.seg.push(self.seg[k] + b - a);
         }
     }

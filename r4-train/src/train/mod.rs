@@ -7,6 +7,7 @@
 //!   ├─ inputs.rs    [s, a] rows, normalisation (frozen into the model)
 //!   ├─ member.rs    per member: Sampler ─> StepEngine ─> Adam, evaluation, best checkpoint
 //!   │    └─ engine.rs  one step: unique trajectories ─> net.rs (faer) ─> returns ─> loss ─> gradient
+//!   │         └─ workers.rs  the engine's threads, spawned once, one share of the rows each
 //!   └─ export.rs    Trained: spec (output scale), parameters, history ─> r4_infer::save
 //! ```
 //!
@@ -35,6 +36,7 @@ mod member;
 pub mod net;
 mod report;
 mod split;
+mod workers;
 
 pub(crate) use config::check;
 pub use config::{
