@@ -1,0 +1,55 @@
+"""The analysis scripts under docs/ that experiments.md quotes: the exact
+permutation test (compare.py) and the summary of per-task searches (search.py)."""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+DOCS = Path(__file__).resolve().parents[2] / "docs"
+
+
+def _load(name: str):
+    spec = importlib.util.spec_from_file_location(name, DOCS / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_permutation_p_counts_every_split():
+    compare = _load("compare")
+    # Completely separated groups of 5: only the observed split and its mirror
+    # are as extreme, 2 of C(10, 5) = 252.
+    assert math.isclose(compare.permutation_p([5, 6, 7, 8, 9], [0, 1, 2, 3, 4]), 2 / 252)
+    # Identical groups: every split is at least as extreme.
+    assert compare.permutation_p([1, 1, 1], [1, 1, 1]) == 1.0
+    # Unequal sizes: C(5, 2) = 10 splits; {1, 1} against {0, 0, 0} is the only
+    # split as extreme (the mirror would need three 1s).
+    assert math.isclose(compare.permutation_p([1, 1], [0, 0, 0]), 1 / 10)
+
+
+def _search_csv(path: Path, rows: list) -> None:
+    lines = ["experiment,task,method,x,seed,setting,value,accuracy"]
+    lines += [f"baselines,{t},{m},0,{s},l2,{v},{a}" for t, m, s, v, a in rows]
+    path.write_text("\n".join(lines) + "\n")
+
+
+def test_search_summary_reports_the_choice_margin_and_ties(tmp_path):
+    p = tmp_path / "baselines_search.csv"
+    _search_csv(p, [
+        # Split 0 tells the candidates apart, split 1 ties at a perfect 1.
+        ("arm", "bt-l2-pooled", 0, 0.01, 0.99), ("arm", "bt-l2-pooled", 0, 0.1, 0.98),
+        ("arm", "bt-l2-pooled", 1, 0.01, 1.0), ("arm", "bt-l2-pooled", 1, 0.1, 1.0),
+        # A tie on every split: the first candidate, as r4 chooses.
+        ("idp", "r4-bt-l2-pooled", 0, 0.01, 0.995), ("idp", "r4-bt-l2-pooled", 0, 0.1, 0.995),
+    ])
+    out = subprocess.run([sys.executable, str(DOCS / "search.py"), str(p)], capture_output=True,
+                         text=True, check=True).stdout.splitlines()
+    assert out[0].startswith("| task | method |")
+    arm = next(line for line in out if line.startswith("| arm "))
+    assert arm == ("| arm | bt-l2-pooled | 0.01: 0.9950, 0.1: 0.9900 | 0.01 | 0.0050 | 2 | 1 | 1 |")
+    idp = next(line for line in out if line.startswith("| idp "))
+    assert idp == "| idp | r4-bt-l2-pooled | 0.01: 0.9950, 0.1: 0.9950 | 0.01 | 0.0000 | 1 | 1 | 0 |"
