@@ -379,13 +379,13 @@ fn baseline_losses_and_experiment_command() {
         &[&s("exp11")],
     );
     assert!(ok, "{out}{err}");
-    // Every column but the wall time.
+    // Every column but the times (wall and CPU), the last two.
     let rows = |dir: &str| -> Vec<String> {
         std::fs::read_to_string(d.join(dir).join("baselines.csv"))
             .unwrap()
             .lines()
             .skip(1)
-            .map(|l| l.rsplit_once(',').unwrap().0.to_string())
+            .map(|l| l.rsplitn(3, ',').nth(2).unwrap().to_string())
             .collect()
     };
     let (whole, part) = (rows("exp10"), rows("exp11"));

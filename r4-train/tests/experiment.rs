@@ -160,7 +160,18 @@ fn tiny_experiments_are_deterministic_and_write_files() {
     write_experiment_svg(&dir.join("n.svg"), "noise", Some("η"), &summarize(&noise)).unwrap();
     let csv = std::fs::read_to_string(dir.join("runs.csv")).unwrap();
     assert_eq!(csv.lines().count(), 9);
-    assert!(csv.starts_with("experiment,task,method,x,seed,tac,eps,l2,seconds"));
+    assert!(csv.starts_with("experiment,task,method,x,seed,tac,eps,l2,seconds,cpu_seconds\n"));
+    // Each run's own CPU time, where the platform reports it (Linux does).
+    if experiment::thread_cpu_seconds().is_some() {
+        for r in &a {
+            let cpu = r.cpu_seconds.expect("Linux reports a thread's CPU time");
+            assert!(cpu.is_finite() && cpu >= 0.0, "{r:?}");
+        }
+        for line in csv.lines().skip(1) {
+            let cpu: f64 = line.rsplit(',').next().unwrap().parse().unwrap();
+            assert!(cpu >= 0.0, "{line}");
+        }
+    }
     for f in ["b.svg", "n.svg"] {
         let svg = std::fs::read_to_string(dir.join(f)).unwrap();
         assert!(svg.starts_with("<svg") && svg.contains("test TAC"));

@@ -42,7 +42,7 @@ pub use output::{
 pub use perturb::{NoiseModel, add_noise, rerate, swap_noise};
 pub use runs::{
     Event, Report, Row, Summary, VALIDATION_FRAC, baselines, best_of, choice_json, choose,
-    choose_eps, classes, noise, run_one, search_cfg, summarize, valid_l2_grid,
+    choose_eps, classes, noise, run_one, search_cfg, summarize, thread_cpu_seconds, valid_l2_grid,
     valid_search_members, validation_scores, validation_scores_with_stop,
 };
 pub use tasks::{Knob, Method, Task};

@@ -4,8 +4,10 @@ use std::path::Path;
 
 use super::{Event, ExperimentError, Row, Summary};
 
-/// Writes the runs as CSV (`experiment,task,method,x,seed,tac,eps,l2,seconds`;
-/// `eps` and `l2` are empty unless chosen on a validation split).
+/// Writes the runs as CSV
+/// (`experiment,task,method,x,seed,tac,eps,l2,seconds,cpu_seconds`; `eps` and
+/// `l2` are empty unless chosen on a validation split, `cpu_seconds` is empty where
+/// the platform does not report it).
 pub fn write_csv(path: &Path, rows: &[Row]) -> Result<(), ExperimentError> {
     let mut s = String::from(CSV_HEADER);
     for r in rows {
@@ -16,21 +18,23 @@ pub fn write_csv(path: &Path, rows: &[Row]) -> Result<(), ExperimentError> {
 }
 
 /// The header line of the runs CSV.
-pub const CSV_HEADER: &str = "experiment,task,method,x,seed,tac,eps,l2,seconds\n";
+pub const CSV_HEADER: &str = "experiment,task,method,x,seed,tac,eps,l2,seconds,cpu_seconds\n";
 
 /// One run as a line of the runs CSV (after [`CSV_HEADER`]).
 ///
 /// ```
 /// use r4_train::experiment::{Row, csv_line};
 /// let r = Row { experiment: "baselines".into(), task: "arm".into(), method: "bt".into(),
-///               x: 0.0, seed: 1, tac: 0.5, eps: None, l2: Some(0.001), seconds: 2.0 };
-/// assert_eq!(csv_line(&r), "baselines,arm,bt,0,1,0.5,,0.001,2.000\n");
+///               x: 0.0, seed: 1, tac: 0.5, eps: None, l2: Some(0.001), seconds: 2.0,
+///               cpu_seconds: Some(1.5) };
+/// assert_eq!(csv_line(&r), "baselines,arm,bt,0,1,0.5,,0.001,2.000,1.500\n");
 /// ```
 pub fn csv_line(r: &Row) -> String {
     let eps = r.eps.map(|e| e.to_string()).unwrap_or_default();
     let l2 = r.l2.map(|e| e.to_string()).unwrap_or_default();
+    let cpu = r.cpu_seconds.map(|c| format!("{c:.3}")).unwrap_or_default();
     format!(
-        "{},{},{},{},{},{},{eps},{l2},{:.3}\n",
+        "{},{},{},{},{},{},{eps},{l2},{:.3},{cpu}\n",
         r.experiment, r.task, r.method, r.x, r.seed, r.tac, r.seconds
     )
 }

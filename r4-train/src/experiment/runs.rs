@@ -37,8 +37,15 @@ pub struct Row {
     /// The L2 penalty λ the run trained with, when it was chosen on a
     /// validation split; `None` when fixed.
     pub l2: Option<f64>,
-    /// Training seconds.
+    /// Training seconds, wall time (a validation search included, for
+    /// methods that choose a setting per run): other load on the machine
+    /// lengthens it.
     pub seconds: f64,
+    /// CPU seconds of the thread that ran it, over the same span with the
+    /// test evaluation included: unlike `seconds`, load from other processes
+    /// does not change it. `None` where the platform does not report it
+    /// (read from Linux's `/proc/thread-self/schedstat`).
+    pub cpu_seconds: Option<f64>,
 }
 
 /// Mean and spread of the runs of one (task, method, x).
@@ -179,6 +186,23 @@ pub fn summarize(rows: &[Row]) -> Vec<Summary> {
             }
         })
         .collect()
+}
+
+/// CPU seconds the calling thread has run, from Linux's
+/// `/proc/thread-self/schedstat` (nanoseconds on the CPU); `None` where it
+/// cannot be read.
+///
+/// ```
+/// if let Some(a) = r4_train::experiment::thread_cpu_seconds() {
+///     let mut x = 0u64;
+///     for i in 0..2_000_000u64 { x = x.wrapping_add(std::hint::black_box(i)); }
+///     assert!(r4_train::experiment::thread_cpu_seconds().unwrap() > a, "{x}");
+/// }
+/// ```
+pub fn thread_cpu_seconds() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    let ns: u64 = s.split_whitespace().next()?.parse().ok()?;
+    Some(ns as f64 * 1e-9)
 }
 
 /// Test TAC of a single-member model trained with `cfg` on `train`.
@@ -636,6 +660,7 @@ fn run_jobs(
         };
         let ds = data(j)?;
         let start = Instant::now();
+        let cpu_start = thread_cpu_seconds();
         let chosen = match &m.tune {
             Some((knob, _)) if m.per_task => {
                 let v = per_task[&pool_key(j)];
@@ -649,12 +674,16 @@ fn run_jobs(
             }
             None => None,
         };
+        let cpu_train = thread_cpu_seconds();
         let (tac, train_seconds) = run_one(&cfg, &ds, &tasks[j.task].test)?;
-        let seconds = if chosen.is_some() {
-            start.elapsed().as_secs_f64()
+        let (seconds, cpu_from) = if chosen.is_some() {
+            (start.elapsed().as_secs_f64(), cpu_start)
         } else {
-            train_seconds
+            (train_seconds, cpu_train)
         };
+        let cpu_seconds = cpu_from
+            .zip(thread_cpu_seconds())
+            .map(|(a, b)| (b - a).max(0.0));
         let row = Row {
             experiment: experiment.into(),
             task: tasks[j.task].name.clone(),
@@ -665,6 +694,7 @@ fn run_jobs(
             eps: chosen.and_then(|(k, v)| (k == Knob::Eps).then_some(v)),
             l2: chosen.and_then(|(k, v)| (k == Knob::L2).then_some(v)),
             seconds,
+            cpu_seconds,
         };
         report(Event::Run {
             done: done.fetch_add(1, Ordering::Relaxed) + 1,

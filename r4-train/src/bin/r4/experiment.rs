@@ -337,8 +337,12 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
                 }
             }
             if !quiet {
+                let cpu = r
+                    .cpu_seconds
+                    .map(|c| format!(", {c:.1} s CPU"))
+                    .unwrap_or_default();
                 eprintln!(
-                    "[{done}/{total}] {} {} x={} seed {}: TAC {:.4} ({:.1} s)",
+                    "[{done}/{total}] {} {} x={} seed {}: TAC {:.4} ({:.1} s{cpu})",
                     r.task, r.method, r.x, r.seed, r.tac, r.seconds
                 );
             }
