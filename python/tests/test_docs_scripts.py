@@ -53,3 +53,40 @@ def test_search_summary_reports_the_choice_margin_and_ties(tmp_path):
     assert arm == ("| arm | bt-l2-pooled | 0.01: 0.9950, 0.1: 0.9900 | 0.01 | 0.0050 | 2 | 1 | 1 |")
     idp = next(line for line in out if line.startswith("| idp "))
     assert idp == "| idp | r4-bt-l2-pooled | 0.01: 0.9950, 0.1: 0.9950 | 0.01 | 0.0000 | 1 | 1 | 0 |"
+
+
+def _runs_csv(path: Path, rows: list) -> None:
+    lines = ["experiment,task,method,x,seed,tac,eps,l2,seconds"]
+    lines += [f"baselines,{t},{m},0,{s},{tac},,{l2},1.0" for t, m, s, tac, l2 in rows]
+    path.write_text("\n".join(lines) + "\n")
+
+
+def test_pooled_choice_collects_the_runs_at_that_lambda(tmp_path):
+    search = tmp_path / "search.csv"
+    # Over both seeds 0.1 wins (seed 0 alone would choose 0.01).
+    _search_csv(search, [
+        ("arm", "bt-l2-pooled", 0, 0.01, 0.99), ("arm", "bt-l2-pooled", 0, 0.1, 0.98),
+        ("arm", "bt-l2-pooled", 1, 0.01, 0.97), ("arm", "bt-l2-pooled", 1, 0.1, 1.0),
+    ])
+    first, second = tmp_path / "a.csv", tmp_path / "b.csv"
+    # Seed 0 at 0.1 only as a fixed-λ run; seed 1 as the pooled method's own
+    # run and again as a fixed-λ run (the same training, the same TAC).
+    _runs_csv(first, [("arm", "bt-l2-pooled", 0, 0.5, 0.01), ("arm", "bt-l2=0.1", 0, 0.7, ""),
+                      ("arm", "bt", 0, 0.1, "")])
+    _runs_csv(second, [("arm", "bt-l2-pooled", 1, 0.8, 0.1), ("arm", "bt-l2=0.1", 1, 0.8, "")])
+    script = [sys.executable, str(DOCS / "pooled.py"), "bt-l2-pooled", "--search", str(search)]
+    p = subprocess.run(script + ["--runs", str(first), str(second)], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    assert "arm x=0: λ = 0.1 over 2 seeds' splits (margin 0.0100)" in p.stderr
+    rows = [line.split(",") for line in p.stdout.splitlines()[1:]]
+    assert [(r[2], r[4], r[5], r[7]) for r in rows] == [
+        ("bt-l2-pooled2", "0", "0.7", "0.1"), ("bt-l2-pooled2", "1", "0.8", "0.1")]
+    # Without seed 0's fixed-λ run, seed 0 is missing: listed, status 1.
+    p = subprocess.run(script + ["--runs", str(second)], capture_output=True, text=True)
+    assert p.returncode == 1 and "missing: arm seed 0 at λ = 0.1" in p.stderr
+    # Two runs of one training that disagree are an error.
+    bad = tmp_path / "c.csv"
+    _runs_csv(bad, [("arm", "bt-l2=0.1", 1, 0.81, "")])
+    p = subprocess.run(script + ["--runs", str(first), str(second), str(bad)], capture_output=True,
+                       text=True)
+    assert p.returncode != 0 and "disagree" in p.stderr
