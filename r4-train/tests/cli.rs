@@ -298,6 +298,15 @@ fn baseline_losses_and_experiment_command() {
     let l2_tuned = runs.lines().find(|l| l.contains("bt-l2-tuned")).unwrap();
     let l2: f64 = l2_tuned.split(',').nth(7).unwrap().parse().unwrap();
     assert!([0.0, 1e-3, 1e-2, 1e-1].contains(&l2), "{l2_tuned}");
+    // A run's own search is in the search CSV too: every candidate of it.
+    let search = std::fs::read_to_string(d.join("exp4").join("baselines_search.csv")).unwrap();
+    for (method, setting) in [("r4-ot-tuned", "eps"), ("bt-l2-tuned", "l2")] {
+        let lines: Vec<&str> = search
+            .lines()
+            .filter(|l| l.contains(&format!(",{method},0,0,{setting},")))
+            .collect();
+        assert_eq!(lines.len(), 4, "{method}: {search}");
+    }
     // --l2-grid replaces the default grid: with one candidate, it is the choice.
     let (ok, out, err) = r4_argv(
         "experiment baselines --arm-trajectories 40 --steps 5 --batch 4 --seeds 1 --methods r4-pav-l2-tuned,bt-l2-pooled --l2-grid 0.7 --out {}",

@@ -53,7 +53,8 @@ pub fn write_summary_csv(path: &Path, sums: &[Summary]) -> Result<(), Experiment
 }
 
 /// The header line of the search CSV: one line per candidate scored on one
-/// seed's validation split by a per-task search (`-l2-pooled` methods).
+/// seed's validation split by a search: per task (`-l2-pooled` methods) or
+/// inside one run (`-tuned`, `-l2-tuned`).
 pub const SEARCH_CSV_HEADER: &str = "experiment,task,method,x,seed,setting,value,accuracy\n";
 
 /// An [`Event::Search`] as a line of the search CSV (after

@@ -72,7 +72,8 @@ pub struct Summary {
 /// What an experiment reports as it goes ([`noise`], [`classes`],
 /// [`baselines`]): the validation trainings of per-task searches
 /// (`-l2-pooled` methods, which run before any run can finish), each
-/// per-task choice, then every finished run.
+/// per-task choice, then every finished run, with the validation trainings
+/// of a run's own search (`-tuned`, `-l2-tuned`) before it.
 ///
 /// ```
 /// use std::sync::Mutex;
@@ -97,12 +98,15 @@ pub struct Summary {
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Event<'a> {
-    /// One candidate of a per-task search was scored on one seed's
-    /// validation split.
+    /// One candidate of a search was scored on one seed's validation split:
+    /// of a per-task search (`-l2-pooled` methods, before any run), or of a
+    /// run's own search (`-tuned`, `-l2-tuned`, while the runs go).
     Search {
-        /// Candidates scored so far, over every search.
+        /// Candidates scored so far: over every per-task search, or within
+        /// the run's grid for a run's own search.
         done: usize,
-        /// Candidates to score in all.
+        /// Candidates to score in all (every per-task search's, or the
+        /// run's grid).
         total: usize,
         /// Task.
         task: &'a str,
@@ -668,7 +672,30 @@ fn run_jobs(
                 Some((*knob, v))
             }
             Some((knob, grid)) => {
-                let v = choose(&m.search_cfg(&cfg), &ds, *knob, grid)?.0;
+                // A per-run search: its scores are reported too, counted
+                // within this run's grid.
+                let mut k = 0;
+                let scores = validation_scores(
+                    &m.search_cfg(&cfg),
+                    &ds,
+                    *knob,
+                    grid,
+                    &mut |value, accuracy| {
+                        k += 1;
+                        report(Event::Search {
+                            done: k,
+                            total: grid.len(),
+                            task: &tasks[j.task].name,
+                            method: &m.name,
+                            x: j.x,
+                            seed: j.seed,
+                            knob: *knob,
+                            value,
+                            accuracy,
+                        });
+                    },
+                )?;
+                let v = best_of(&scores).ok_or(ExperimentError::EmptyGrid)?.0;
                 cfg = knob.set(&cfg, v);
                 Some((*knob, v))
             }

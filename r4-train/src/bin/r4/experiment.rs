@@ -375,8 +375,9 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
         ),
         _ => {}
     };
-    // Every validation score of a per-task search, a line as it comes (the
-    // file is made at the first one): the evidence behind each choice.
+    // Every validation score of a search (per task or per run), a line as
+    // it comes (the file is made at the first one): the evidence behind
+    // each choice.
     let search_path = a.out.join(format!("{name}_search.csv"));
     let search = std::sync::Mutex::new(None::<std::fs::File>);
     let progress = |e: Event<'_>| {
