@@ -21,27 +21,18 @@ import csv
 import sys
 from collections import OrderedDict
 
+import search  # docs/search.py, beside this script
+
 FIELDS = ["experiment", "task", "method", "x", "seed", "tac", "eps", "l2", "seconds", "cpu_seconds"]
 
 
 def choices(method: str, paths: list) -> OrderedDict:
     """(task, x) -> (chosen λ, seeds, margin), from the search CSVs."""
-    scores = OrderedDict()
-    for path in paths:
-        with open(path) as f:
-            for r in csv.DictReader(f):
-                if r["method"] != method or r["setting"] != "l2":
-                    continue
-                split = scores.setdefault((r["task"], r["x"]), OrderedDict()).setdefault(r["seed"], OrderedDict())
-                split[float(r["value"])] = float(r["accuracy"])
     out = OrderedDict()
-    for key, splits in scores.items():
-        grid = list(next(iter(splits.values())))
-        seeds = [s for s, sc in splits.items() if all(v in sc for v in grid)]
-        means = [sum(splits[s][v] for s in seeds) / len(seeds) for v in grid]
-        best = max(range(len(grid)), key=lambda i: (means[i], -i))
-        rest = [m for i, m in enumerate(means) if i != best]
-        out[key] = (grid[best], seeds, means[best] - max(rest) if rest else float("nan"))
+    for (task, _, x), splits in search.load(paths, method).items():
+        grid, _, best, margin, seeds = search.choose(splits)
+        if seeds:
+            out[(task, x)] = (grid[best], seeds, margin)
     return out
 
 

@@ -31,10 +31,13 @@ def test_permutation_p_counts_every_split():
     assert math.isclose(compare.permutation_p([1, 1], [0, 0, 0]), 1 / 10)
 
 
+def _csv(path: Path, header: str, lines: list) -> None:
+    path.write_text("\n".join([header] + lines) + "\n")
+
+
 def _search_csv(path: Path, rows: list) -> None:
-    lines = ["experiment,task,method,x,seed,setting,value,accuracy"]
-    lines += [f"baselines,{t},{m},0,{s},l2,{v},{a}" for t, m, s, v, a in rows]
-    path.write_text("\n".join(lines) + "\n")
+    _csv(path, "experiment,task,method,x,seed,setting,value,accuracy",
+         [f"baselines,{t},{m},0,{s},l2,{v},{a}" for t, m, s, v, a in rows])
 
 
 def test_search_summary_reports_the_choice_margin_and_ties(tmp_path):
@@ -56,9 +59,8 @@ def test_search_summary_reports_the_choice_margin_and_ties(tmp_path):
 
 
 def _runs_csv(path: Path, rows: list) -> None:
-    lines = ["experiment,task,method,x,seed,tac,eps,l2,seconds"]
-    lines += [f"baselines,{t},{m},0,{s},{tac},,{l2},1.0" for t, m, s, tac, l2 in rows]
-    path.write_text("\n".join(lines) + "\n")
+    _csv(path, "experiment,task,method,x,seed,tac,eps,l2,seconds",
+         [f"baselines,{t},{m},0,{s},{tac},,{l2},1.0" for t, m, s, tac, l2 in rows])
 
 
 def test_pooled_choice_collects_the_runs_at_that_lambda(tmp_path):

@@ -701,14 +701,13 @@ fn run_jobs(
             }
             None => None,
         };
-        let cpu_train = thread_cpu_seconds();
         let (tac, train_seconds) = run_one(&cfg, &ds, &tasks[j.task].test)?;
-        let (seconds, cpu_from) = if chosen.is_some() {
-            (start.elapsed().as_secs_f64(), cpu_start)
+        let seconds = if chosen.is_some() {
+            start.elapsed().as_secs_f64()
         } else {
-            (train_seconds, cpu_train)
+            train_seconds
         };
-        let cpu_seconds = cpu_from
+        let cpu_seconds = cpu_start
             .zip(thread_cpu_seconds())
             .map(|(a, b)| (b - a).max(0.0));
         let row = Row {

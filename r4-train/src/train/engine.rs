@@ -178,12 +178,7 @@ impl<'a> StepEngine<'a> {
             step.params.clear();
             step.params.extend_from_slice(params);
             let step = Arc::new(step);
-            for (i, (&c, y)) in cuts[1..]
-                .iter()
-                .zip(&mut self.ybufs)
-                .enumerate()
-                .take(w.len())
-            {
+            for (i, (&c, y)) in cuts[1..].iter().zip(&mut self.ybufs).enumerate() {
                 w.forward(i, &step, c, std::mem::take(y));
             }
             step
@@ -230,7 +225,7 @@ impl<'a> StepEngine<'a> {
         // Backward: each share into its own gradient buffer.
         let dy = Arc::new(std::mem::take(&mut self.dy));
         if let Some(w) = self.workers.as_ref() {
-            for (i, grad) in self.grads[1..].iter_mut().enumerate().take(w.len()) {
+            for (i, grad) in self.grads[1..].iter_mut().enumerate() {
                 w.backward(i, &dy, std::mem::take(grad));
             }
         }

@@ -68,11 +68,6 @@ impl Workers {
         Self { workers }
     }
 
-    /// How many workers there are.
-    pub fn len(&self) -> usize {
-        self.workers.len()
-    }
-
     /// Starts the forward pass of worker `i` over `rows` of `data`; its
     /// outputs come back from [`Self::finish`].
     pub fn forward(&self, i: usize, data: &Arc<StepData>, rows: (usize, usize), y: Vec<f32>) {
@@ -108,9 +103,10 @@ impl Workers {
     }
 
     fn send(&self, i: usize, job: Job) {
-        let sent = self.workers[i].jobs.as_ref().map(|j| j.send(job));
-        // A failed send means the worker stopped; `finish` reports why.
-        let _ = sent;
+        if let Some(jobs) = &self.workers[i].jobs {
+            // A failed send means the worker stopped; `finish` reports why.
+            let _ = jobs.send(job);
+        }
     }
 
     fn resume_panic(&mut self, i: usize) -> ! {
