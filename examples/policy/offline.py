@@ -4,7 +4,8 @@ return (the R4 paper's offline policy experiment).
 
 For each method and seed: train a reward model on the rated data with
 `r4.train` (R4's rMSE, RbRL or Bradley–Terry, each with r4's default
-settings, the seed varied), then train SAC (Stable-Baselines3 defaults) on
+settings but no L2 penalty, `l2=0`, as the committed results were made; the
+seed varied), then train SAC (Stable-Baselines3 defaults) on
 `r4.gym.LearnedReward(env, model)` — or on the task's own reward for
 `true` — and evaluate the deterministic policy's *true* return every
 `--eval-every` steps on `--eval-episodes` separate episodes.
@@ -47,7 +48,8 @@ def run_one(env_name: str, data: Path, method: str, seed: int, steps: int, eval_
     meta = {"method": method, "seed": seed}
     if METHODS[method] is not None:
         ds = r4.Dataset.load(data)
-        trained = r4.train(ds, loss=METHODS[method], seed=seed, steps=reward_steps, threads=1, progress=False)
+        trained = r4.train(ds, loss=METHODS[method], l2=0, seed=seed, steps=reward_steps, threads=1,
+                           progress=False)
         model = trained.model
         meta["reward_train_tau_b"] = trained.report["final"]["train"]["tau_b"]
         meta["reward_seconds"] = trained.report["train"]["seconds"]

@@ -72,22 +72,27 @@ def train(
     """Trains a reward model, as ``r4 train`` does, in this process.
 
     Every ``r4 train`` option is a keyword with the same default: ``loss``
-    ("rmse", "rmse-logistic", "rmse-bt", "rmse-scaled", "rbrl", "rbrl-fixed" or "bt"),
+    ("rmse-bt", the default: R4 plus Bradley–Terry; "rmse", the paper's;
+    "rmse-logistic", "rmse-scaled", "rbrl", "rbrl-fixed" or "bt"),
     ``steps`` (1500), ``batch`` (64), ``lr`` (3e-4), ``lr_decay`` (False: a
     constant rate; True: a half cosine to 0), ``hidden`` ([100, 100]),
     ``linear`` (False: ``hidden=[]``), ``activation`` ("relu" or
     "leaky-relu"), ``output_activation`` ("linear" or "tanh"; White et al.'s
     RbRL network is ``loss="rbrl", hidden=[256, 256, 256],
     activation="leaky-relu", output_activation="tanh", ensemble=3``),
-    ``l2`` (0), ``l2_choose`` (a list of penalties, as ``--l2-choose``:
-    each trains on a class-stratified 80% of ``dataset`` and is scored by
-    pairwise accuracy on the other 20%, the best trains the model on all of
-    it, and ``report["l2_choice"]`` holds the scores), ``l2_splits`` (1;
-    with ``l2_choose``, as ``--l2-splits``: each penalty is scored on this
+    ``l2`` (a fixed L2 penalty; ``l2=0, loss="rmse", ensemble=1`` is the
+    paper's recipe), or when ``l2`` is not given a search for it:
+    ``l2_choose`` ([0.01, 0.1], as ``--l2-choose``: each penalty trains on
+    a class-stratified 80% of ``dataset`` and is scored by pairwise accuracy
+    on the other 20%, the best trains the model on all of it, and
+    ``report["l2_choice"]`` holds the scores; on data too small for a
+    validation split the default list trains with 0.01 and says so in
+    ``report["l2_choice"]["skipped"]``, a given list raises ``DataError``),
+    ``l2_splits`` (5, as ``--l2-splits``: each penalty is scored on this
     many splits, split i by seed ``seed + i``, and chosen on the mean),
-    ``l2_members`` (``ensemble``; with ``l2_choose``, as ``--l2-members``:
-    the members of each validation training, so ``l2_members=1`` chooses
-    on single models and trains the ensemble with the choice),
+    ``l2_members`` (1, as ``--l2-members``: the members of each validation
+    training, so λ is chosen on single models and the ensemble trains with
+    the choice),
     ``soft_rank`` ("pav-l2", "pav-kl", "sinkhorn",
     "sinkhorn-zscore"), ``eps`` (1, 0.01 for "sinkhorn", 0.1 for
     "sinkhorn-zscore"), ``zscore``, ``per_class`` (1), ``within_class`` ("mid-rank" or
@@ -104,7 +109,8 @@ def train(
     nothing; a callable is called as ``progress(done, total, message)``.
     Calls are made every few milliseconds while steps complete; each result
     of an ``l2_choose`` search (``"λ = 0.01: validation pairwise accuracy
-    0.9120"``) is passed in a call of its own, so none is skipped.
+    0.9120"``, or why the search did not run) is passed in a call of its
+    own, so none is skipped.
     Ctrl-C stops training within a few milliseconds and raises
     ``KeyboardInterrupt``.
 

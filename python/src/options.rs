@@ -10,6 +10,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use r4_infer::{Activation, OutputActivation, SoftRankKind};
+use r4_train::experiment::{DEFAULT_L2_MEMBERS, L2Search};
 use r4_train::online::{OnlineConfig, QueryStrategy};
 use r4_train::train::{Loss, TrainConfig, WithinClass, default_eps};
 
@@ -224,23 +225,12 @@ fn finish_eps(cfg: &mut TrainConfig, eps_given: bool) {
     }
 }
 
-/// The λ search of `r4.train(l2_choose=..., l2_splits=..., l2_members=...)`
-/// (`r4 train --l2-choose --l2-splits --l2-members`).
-pub struct L2Search {
-    /// The candidates.
-    pub grid: Vec<f64>,
-    /// How many validation splits score each.
-    pub splits: NonZeroUsize,
-    /// Ensemble members of each validation training.
-    pub members: usize,
-}
-
 /// `r4.train`'s keywords, validated as `r4 train` validates its flags, and
 /// the λ search of `l2_choose` / `l2_splits` / `l2_members` when asked for.
 pub fn train_config(
     options: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<(TrainConfig, Option<L2Search>)> {
-    let mut cfg = TrainConfig::default();
+    let mut cfg = TrainConfig::recommended();
     let mut eps_given = false;
     let mut l2_given = false;
     let mut l2_choose = None;
@@ -285,21 +275,36 @@ pub fn train_config(
             }
         }
     }
-    if l2_given && l2_choose.is_some() {
-        return Err(err(Kind::Config, "give `l2` or `l2_choose`, not both"));
-    }
-    if splits.is_some() && l2_choose.is_none() {
-        return Err(err(Kind::Config, "`l2_splits` needs `l2_choose`"));
-    }
-    if members.is_some() && l2_choose.is_none() {
-        return Err(err(Kind::Config, "`l2_members` needs `l2_choose`"));
+    if l2_given {
+        for (given, key) in [
+            (l2_choose.is_some(), "l2_choose"),
+            (splits.is_some(), "l2_splits"),
+            (members.is_some(), "l2_members"),
+        ] {
+            if given {
+                return Err(err(
+                    Kind::Config,
+                    format!("give `l2` (a fixed λ) or `{key}` (a search for λ), not both"),
+                ));
+            }
+        }
     }
     finish_eps(&mut cfg, eps_given);
     cfg.validate().map_err(|e| err(Kind::Config, e))?;
-    let search = l2_choose.map(|grid| L2Search {
-        grid,
-        splits: splits.unwrap_or(NonZeroUsize::MIN),
-        members: members.unwrap_or(cfg.ensemble),
+    // Without `l2`, λ is chosen: on `l2_choose` (refused on data too small
+    // for a validation split) or on the default grid (which falls back).
+    let search = (!l2_given).then(|| {
+        let d = L2Search::default();
+        L2Search {
+            fallback: if l2_choose.is_some() {
+                None
+            } else {
+                d.fallback
+            },
+            grid: l2_choose.unwrap_or(d.grid),
+            splits: splits.unwrap_or(d.splits),
+            members: Some(members.unwrap_or(DEFAULT_L2_MEMBERS)),
+        }
     });
     Ok((cfg, search))
 }

@@ -10,10 +10,8 @@ use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict};
 
 use r4_infer::OwnedModel;
-use r4_train::experiment::{
-    ExperimentError, Knob, best_of, choice_json, search_cfg, validation_scores_with_stop,
-};
-use r4_train::train::{finish, report_json, train_with_stop};
+use r4_train::experiment::{ExperimentError, Knob, choose_l2};
+use r4_train::train::{check_training, finish, report_json, train_with_stop};
 
 use crate::dataset::Dataset;
 use crate::errors::{IntoPy, os_error};
@@ -111,7 +109,7 @@ pub fn train(
         * (cfg.ensemble
             + l2_choose
                 .as_ref()
-                .map_or(0, |s| s.grid.len() * s.splits.get() * s.members));
+                .map_or(0, |s| s.trainings(&data) * s.members_of(&cfg)));
     let stop = AtomicBool::new(false);
     let done = AtomicUsize::new(0);
     let message = Mutex::new(String::new());
@@ -128,6 +126,8 @@ pub fn train(
     };
     let outcome: PyResult<_> = std::thread::scope(|s| {
         let worker = s.spawn(|| {
+            // Refused before a search trains anything, as `r4 train` does.
+            check_training(&cfg, &data, test.as_deref())?;
             let (cfg, choice) = match &l2_choose {
                 None => (cfg.clone(), None),
                 Some(search) => {
@@ -144,21 +144,14 @@ pub fn train(
                             ));
                         }
                     };
-                    let scores = validation_scores_with_stop(
-                        &search_cfg(&cfg, Some(search.members)),
-                        &data,
-                        Knob::L2,
-                        &search.grid,
-                        search.splits,
-                        &cb,
-                        &mut each,
-                        &stop,
-                    )?;
-                    let best = best_of(&scores).ok_or(ExperimentError::EmptyGrid)?;
-                    (
-                        Knob::L2.set(&cfg, best.0),
-                        Some(choice_json(&scores, search.splits, search.members)),
-                    )
+                    let choice = choose_l2(&cfg, &data, search, &cb, &mut each, &stop)?;
+                    if let (Some(why), Ok(mut n)) = (&choice.skipped, notes.lock()) {
+                        n.push(format!(
+                            "λ not chosen: {why}; training with λ = {}",
+                            choice.l2
+                        ));
+                    }
+                    (Knob::L2.set(&cfg, choice.l2), Some(choice.report))
                 }
             };
             let trained = train_with_stop(&cfg, &data, test.as_deref(), &cb, &stop)?;

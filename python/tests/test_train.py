@@ -61,7 +61,9 @@ def test_same_model_as_r4_train(opts, flags, arm_npz, r4_bin, tmp_path):
     assert rep["model"] is None and rep["data"] is None
     # The reports name settings as the CLI does.
     cfg = rep["train"]["config"]
-    assert cfg["loss"] == opts.get("loss", "rmse")
+    assert cfg["loss"] == opts.get("loss", "rmse-bt")
+    # Without `l2`, both chose λ with the default search.
+    assert ("l2_choice" in rep) == ("l2" not in opts)
     assert cfg["soft_rank"] == opts.get("soft_rank", "pav-l2")
     assert cfg["hidden"] == ([] if opts.get("linear") else opts.get("hidden", [100, 100]))
     inspect = json.loads(run([r4_bin, "inspect", out, "--json"]).stdout)
@@ -99,7 +101,7 @@ def test_progress_callback():
     obs, act, ratings, lengths, _ = synthetic(seed=2)
     data = r4.Dataset(obs, act, ratings, lengths)
     seen = []
-    r4.train(data, steps=30, hidden=[8], ensemble=2, eval_every=10,
+    r4.train(data, steps=30, hidden=[8], ensemble=2, eval_every=10, l2=0,
              progress=lambda done, total, msg: seen.append((done, total, msg)))
     assert seen and seen[-1][0] == seen[-1][1] == 60
     assert all(b[0] >= a[0] for a, b in zip(seen, seen[1:]))
@@ -178,7 +180,8 @@ def _search_as_cli(r4_bin, arm_npz, tmp_path, cli_flags, ensemble=1, **search):
 
 
 def test_l2_choose_is_r4_train_l2_choose(arm_npz, r4_bin, tmp_path):
-    trained, choice, seen = _search_as_cli(r4_bin, arm_npz, tmp_path, [])
+    trained, choice, seen = _search_as_cli(r4_bin, arm_npz, tmp_path, ["--l2-splits", "1"],
+                                           l2_splits=1)
     assert choice["grid"] == [0, 0.01, 1] and len(choice["validation_accuracy"]) == 3
     assert choice["chosen"] in choice["grid"]
     assert trained.report["train"]["config"]["l2"] == pytest.approx(choice["chosen"])
@@ -199,12 +202,13 @@ def test_l2_splits_is_r4_train_l2_splits(arm_npz, r4_bin, tmp_path):
     results = [m for _, _, m in seen if "validation pairwise accuracy" in m]
     assert [m.split(":")[0] for m in results] == [
         f"split {k}/2, λ = {l2}" for k in (1, 2) for l2 in ("0", "0.01", "1")]
-    # One split is the plain l2_choose search.
-    one = r4.train(data, steps=20, hidden=[8], ensemble=1, l2_choose=[0, 0.01, 1],
-                   l2_splits=1, progress=False)
+    # Five splits are the plain l2_choose search.
+    five = r4.train(data, steps=20, hidden=[8], ensemble=1, l2_choose=[0, 0.01, 1],
+                    l2_splits=5, progress=False)
     plain = r4.train(data, steps=20, hidden=[8], ensemble=1, l2_choose=[0, 0.01, 1],
                      progress=False)
-    assert one.report["l2_choice"] == plain.report["l2_choice"]
+    assert five.report["l2_choice"] == plain.report["l2_choice"]
+    assert plain.report["l2_choice"]["splits"] == 5
 
 
 def test_l2_members_is_r4_train_l2_members(arm_npz, r4_bin, tmp_path):
@@ -212,8 +216,9 @@ def test_l2_members_is_r4_train_l2_members(arm_npz, r4_bin, tmp_path):
                                      ensemble=2, l2_members=1)
     data = r4.Dataset.load(arm_npz)
     assert choice["members"] == 1
-    # Three single-member trainings, then the two members of the model.
-    assert seen[-1][0] == seen[-1][1] == 20 * (3 + 2)
+    # Three single-member trainings on each of five splits, then the two
+    # members of the model.
+    assert seen[-1][0] == seen[-1][1] == 20 * (3 * 5 + 2)
     # The single-model search is the one a 1-member model makes.
     single = r4.train(data, steps=20, hidden=[8], ensemble=1, l2_choose=[0, 0.01, 1],
                       progress=False)
@@ -224,7 +229,7 @@ def test_l2_members_is_r4_train_l2_members(arm_npz, r4_bin, tmp_path):
     ({"l2_choose": []}, r4.ConfigError),
     ({"l2_choose": [0, 0.1], "l2_members": 0}, r4.ConfigError),
     ({"l2_choose": [0, 0.1], "l2_members": 257}, r4.ConfigError),
-    ({"l2_members": 1}, r4.ConfigError),
+    ({"l2_members": 1, "l2": 0.1}, r4.ConfigError),
     ({"l2_choose": [0, -1]}, r4.ConfigError),
     ({"l2_choose": [float("nan")]}, r4.ConfigError),
     ({"l2_choose": "0.1"}, r4.ConfigError),
@@ -232,7 +237,7 @@ def test_l2_members_is_r4_train_l2_members(arm_npz, r4_bin, tmp_path):
     ({"l2_choose": [0, 0.1], "l2_splits": 0}, r4.ConfigError),
     ({"l2_choose": [0, 0.1], "l2_splits": -1}, r4.ConfigError),
     ({"l2_choose": [0, 0.1], "l2_splits": "2"}, r4.ConfigError),
-    ({"l2_splits": 2}, r4.ConfigError),
+    ({"l2_splits": 2, "l2": 0}, r4.ConfigError),
     ({"steps": 0}, r4.ConfigError),
     ({"lr": -1.0}, r4.ConfigError),
     ({"val_frac": 1.5}, r4.ConfigError),
@@ -276,6 +281,49 @@ def test_tqdm_bar(capsys):
     pytest.importorskip("tqdm")  # installed by python/requirements-test.txt
     obs, act, ratings, lengths, _ = synthetic(seed=9)
     data = r4.Dataset(obs, act, ratings, lengths)
-    r4.train(data, steps=20, hidden=[8], ensemble=1, eval_every=10)
+    r4.train(data, steps=20, hidden=[8], ensemble=1, eval_every=10, l2=0)
     err = capsys.readouterr().err
     assert "r4 train" in err and "20/20" in err
+
+
+def test_default_chooses_l2_for_r4_plus_bt(arm_npz):
+    """Without `l2`, `r4.train` trains R4 plus Bradley–Terry with λ chosen
+    from {0.01, 0.1} on five single-member validation splits: the search the
+    same keywords spell out, and the model that λ trains by hand."""
+    data = r4.Dataset.load(arm_npz)
+    seen = []
+    t = r4.train(data, steps=20, hidden=[8], ensemble=2,
+                 progress=lambda done, total, msg: seen.append((done, total, msg)))
+    c = t.report["l2_choice"]
+    assert c["grid"] == [0.01, 0.1] and (c["splits"], c["members"]) == (5, 1)
+    assert len(c["validation_accuracy"]) == 2 and "skipped" not in c
+    assert t.report["train"]["config"]["loss"] == "rmse-bt"
+    # Ten single-member trainings, then the two members.
+    assert seen[-1][0] == seen[-1][1] == 20 * (10 + 2)
+    spelled = r4.train(data, steps=20, hidden=[8], ensemble=2, loss="rmse-bt",
+                       l2_choose=[0.01, 0.1], l2_splits=5, l2_members=1, progress=False)
+    by_hand = r4.train(data, steps=20, hidden=[8], ensemble=2, loss="rmse-bt",
+                       l2=c["chosen"], progress=False)
+    assert t.to_bytes() == spelled.to_bytes() == by_hand.to_bytes()
+    # `l2=0, loss="rmse"` is the paper's rMSE, with no search.
+    paper = r4.train(data, steps=20, hidden=[8], ensemble=2, loss="rmse", l2=0, progress=False)
+    assert "l2_choice" not in paper.report
+    assert paper.report["train"]["config"]["loss"] == "rmse"
+
+
+def test_default_search_falls_back_on_tiny_data():
+    """Two ratings a class leave none for a validation split: the default
+    search trains with λ = 0.01 and says so; a given `l2_choose` is refused."""
+    obs, act, ratings, lengths, _ = synthetic(n=6, seed=7)
+    data = r4.Dataset(obs, act, ratings, lengths)
+    seen = []
+    t = r4.train(data, steps=5, hidden=[4], ensemble=1,
+                 progress=lambda done, total, msg: seen.append((done, total, msg)))
+    c = t.report["l2_choice"]
+    assert c["chosen"] == 0.01 and "too few ratings" in c["skipped"]
+    assert t.report["train"]["config"]["l2"] == pytest.approx(0.01)
+    assert any("λ not chosen" in m for _, _, m in seen)
+    # The progress total counts no search that did not run.
+    assert seen[-1][0] == seen[-1][1] == 5
+    with pytest.raises(r4.DataError, match="too few ratings"):
+        r4.train(data, steps=5, hidden=[4], ensemble=1, l2_choose=[0.01, 0.1], progress=False)

@@ -47,6 +47,25 @@
 //! r4_infer::save("model.r4", &model.parts())?;
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
+//!
+//! `TrainConfig::default()` is the R4 paper's recipe with 4 members. What
+//! `r4 train` trains by default (R4 plus Bradley–Terry, its L2 penalty chosen
+//! on validation splits of the data, the best learner of
+//! `docs/experiments.md`) is that search, then the training:
+//!
+//! ```no_run
+//! use std::sync::atomic::AtomicBool;
+//! use r4_train::data::Dataset;
+//! use r4_train::experiment::{Knob, L2Search, choose_l2};
+//! use r4_train::train::{TrainConfig, train};
+//!
+//! let data = Dataset::load("ratings.npz")?;
+//! let cfg = TrainConfig::recommended();
+//! let never = AtomicBool::new(false);
+//! let choice = choose_l2(&cfg, &data, &L2Search::default(), &|_, _, _| {}, &mut |_, _, _| {}, &never)?;
+//! let model = train(&Knob::L2.set(&cfg, choice.l2), &data, None, &|_, _, _| {})?;
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 #![deny(missing_docs)]
 #![forbid(unsafe_code)]
 

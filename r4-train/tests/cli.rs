@@ -595,7 +595,7 @@ fn train_chooses_l2_on_a_validation_split() {
         r4(&args.iter().map(String::as_str).collect::<Vec<_>>())
     };
     let train = |extra: &[&str], model: &str| train_members("1", extra, model);
-    let (ok, out, err) = train(&["--l2-choose", "0,0.5,2"], "m.r4");
+    let (ok, out, err) = train(&["--l2-choose", "0,0.5,2", "--l2-splits", "1"], "m.r4");
     assert!(ok && out.contains("chose λ = "), "{out}{err}");
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(s("m.r4.report.json")).unwrap()).unwrap();
@@ -656,7 +656,14 @@ fn train_chooses_l2_on_a_validation_split() {
     // `--ensemble 2 --l2 <chosen>` trains.
     let (ok, out, err) = train_members(
         "2",
-        &["--l2-choose", "0,0.5,2", "--l2-members", "1"],
+        &[
+            "--l2-choose",
+            "0,0.5,2",
+            "--l2-splits",
+            "1",
+            "--l2-members",
+            "1",
+        ],
         "m2.r4",
     );
     assert!(ok, "{out}{err}");
@@ -675,8 +682,29 @@ fn train_chooses_l2_on_a_validation_split() {
         std::fs::read(s("m2.r4")).unwrap(),
         std::fs::read(s("by_hand_m2.r4")).unwrap()
     );
-    // Without --l2-members the search trains as many members as the model.
-    let (ok, out, err) = train_members("2", &["--l2-choose", "0,0.5,2"], "m2all.r4");
+    // Without --l2-members or --l2-splits the search trains single members
+    // on five splits; --l2-members 2 trains as many members as the model.
+    let (ok, out, err) = train_members("2", &["--l2-choose", "0,0.5,2"], "m2one.r4");
+    assert!(ok, "{out}{err}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(s("m2one.r4.report.json")).unwrap()).unwrap();
+    let c5 = &report["l2_choice"];
+    assert_eq!(
+        (c5["members"].as_u64(), c5["splits"].as_u64()),
+        (Some(1), Some(5))
+    );
+    let (ok, out, err) = train_members(
+        "2",
+        &[
+            "--l2-choose",
+            "0,0.5,2",
+            "--l2-splits",
+            "1",
+            "--l2-members",
+            "2",
+        ],
+        "m2all.r4",
+    );
     assert!(ok, "{out}{err}");
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(s("m2all.r4.report.json")).unwrap()).unwrap();
@@ -686,7 +714,10 @@ fn train_chooses_l2_on_a_validation_split() {
             &["--l2-choose", "0,1", "--l2-splits", "0"][..],
             "--l2-splits",
         ),
-        (&["--l2-members", "1"][..], "--l2-choose"),
+        (
+            &["--l2-members", "1", "--l2", "0"][..],
+            "cannot be used with",
+        ),
         (
             &["--l2-choose", "0,1", "--l2-members", "0"][..],
             "--l2-members",
@@ -695,7 +726,10 @@ fn train_chooses_l2_on_a_validation_split() {
             &["--l2-choose", "0,1", "--l2-members", "257"][..],
             "--l2-members",
         ),
-        (&["--l2-splits", "2"][..], "--l2-choose"),
+        (
+            &["--l2-splits", "2", "--l2", "0.1"][..],
+            "cannot be used with",
+        ),
         (&["--l2-choose", "0,-1"][..], "--l2-choose"),
         (&["--l2-choose", "nan"][..], "--l2-choose"),
         (
@@ -719,4 +753,85 @@ fn train_chooses_l2_on_a_validation_split() {
     );
     assert!(!ok && err.contains("too few ratings"), "{err}");
     assert!(!d.join("tiny.r4").exists());
+    // The default search, on the same data, trains with its fallback λ and
+    // says so, on stderr and in the report.
+    let (ok, out, err) = r4_argv(
+        "train --data {} --out {} --steps 5 --batch 4 --quiet",
+        &[&s("tiny.npz"), &s("tiny.r4")],
+    );
+    assert!(
+        ok && err.contains("λ not chosen") && err.contains("λ = 0.01"),
+        "{out}{err}"
+    );
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(s("tiny.r4.report.json")).unwrap()).unwrap();
+    assert_eq!(report["l2_choice"]["chosen"].as_f64(), Some(0.01));
+    assert!(
+        report["l2_choice"]["skipped"]
+            .as_str()
+            .unwrap()
+            .contains("too few ratings")
+    );
+    assert_eq!(
+        report["train"]["config"]["l2"].as_f64(),
+        Some(0.01f32 as f64)
+    );
+}
+
+#[test]
+fn train_defaults_to_r4_plus_bt_with_a_chosen_l2() {
+    let tmp = common::tempdir();
+    let d = tmp.path();
+    let s = |p: &str| d.join(p).to_string_lossy().into_owned();
+    let (ok, out, err) = r4_argv(
+        "gen --env reacher --n 40 --seed 3 --out {}",
+        &[&s("data.npz")],
+    );
+    assert!(ok, "{out}{err}");
+    let base = "--steps 10 --batch 4 --hidden 8 --ensemble 2 --quiet";
+    let (ok, out, err) = r4_argv(
+        &format!("train --data {{}} --out {{}} {base}"),
+        &[&s("data.npz"), &s("d.r4")],
+    );
+    assert!(ok && out.contains("chose λ = "), "{out}{err}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(s("d.r4.report.json")).unwrap()).unwrap();
+    let c = &report["l2_choice"];
+    assert_eq!(c["grid"], serde_json::json!([0.01, 0.1]), "{c}");
+    assert_eq!(
+        (c["splits"].as_u64(), c["members"].as_u64()),
+        (Some(5), Some(1))
+    );
+    assert_eq!(c["validation_accuracy"].as_array().unwrap().len(), 2);
+    assert_eq!(report["train"]["config"]["loss"], "rmse-bt");
+    // The same search spelled out, and the chosen λ by hand, give this model.
+    let chosen = c["chosen"].as_f64().unwrap();
+    for (extra, name) in [
+        (
+            "--loss rmse-bt --l2-choose 0.01,0.1 --l2-splits 5 --l2-members 1".to_string(),
+            "spelled.r4",
+        ),
+        (format!("--loss rmse-bt --l2 {chosen}"), "by_hand.r4"),
+    ] {
+        let (ok, out, err) = r4_argv(
+            &format!("train --data {{}} --out {{}} {base} {extra}"),
+            &[&s("data.npz"), &s(name)],
+        );
+        assert!(ok, "{extra}: {out}{err}");
+        assert_eq!(
+            std::fs::read(s("d.r4")).unwrap(),
+            std::fs::read(s(name)).unwrap(),
+            "{extra}"
+        );
+    }
+    // `--l2 0 --loss rmse` is the paper's rMSE with no search.
+    let (ok, out, err) = r4_argv(
+        &format!("train --data {{}} --out {{}} {base} --loss rmse --l2 0"),
+        &[&s("data.npz"), &s("paper.r4")],
+    );
+    assert!(ok && !out.contains("chose λ"), "{out}{err}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(s("paper.r4.report.json")).unwrap()).unwrap();
+    assert!(report.get("l2_choice").is_none());
+    assert_eq!(report["train"]["config"]["loss"], "rmse");
 }

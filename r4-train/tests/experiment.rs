@@ -424,3 +424,60 @@ fn a_search_on_single_models_chooses_for_the_whole_ensemble() {
         assert_eq!(x.tac, tac);
     }
 }
+
+/// The default λ search refuses what its final training would refuse before
+/// it trains anything, and scores every candidate on every split otherwise.
+#[test]
+fn l2_search_refuses_the_final_training_first() {
+    use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+    let (ds, _) = r4_train::sim::arm::generate(60, 3, 0);
+    let never = AtomicBool::new(false);
+    let steps = AtomicUsize::new(0);
+    let search = experiment::L2Search::default();
+    // Groups too large for the final training: refused, no step taken.
+    let bad = TrainConfig {
+        per_class: 100,
+        ..tiny()
+    };
+    let r = experiment::choose_l2(
+        &bad,
+        &ds,
+        &search,
+        &|_, _, _| {
+            steps.fetch_add(1, Ordering::Relaxed);
+        },
+        &mut |_, _, _| {},
+        &never,
+    );
+    assert!(
+        matches!(
+            r,
+            Err(experiment::ExperimentError::Train(
+                r4_train::train::TrainError::GroupTooLarge { .. }
+            ))
+        ),
+        "{r:?}"
+    );
+    assert_eq!(steps.load(Ordering::Relaxed), 0);
+    // A usable one: ten single-member trainings, each scored once.
+    let mut scored = Vec::new();
+    let c = experiment::choose_l2(
+        &TrainConfig {
+            ensemble: 3,
+            ..tiny()
+        },
+        &ds,
+        &search,
+        &|_, _, _| {
+            steps.fetch_add(1, Ordering::Relaxed);
+        },
+        &mut |split, l2, _| scored.push((split, l2)),
+        &never,
+    )
+    .unwrap();
+    assert_eq!(scored.len(), 10);
+    assert_eq!(steps.load(Ordering::Relaxed), 10 * tiny().steps);
+    assert_eq!(c.report["members"], 1);
+    assert!(c.skipped.is_none() && c.accuracy.is_some());
+    assert_eq!(search.trainings(&ds), 10);
+}

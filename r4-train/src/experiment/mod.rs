@@ -31,11 +31,15 @@ use std::path::{Path, PathBuf};
 use crate::data::DataError;
 use crate::train::TrainError;
 
+mod choose;
 mod output;
 mod perturb;
 mod runs;
 mod tasks;
 
+pub use choose::{
+    DEFAULT_L2_GRID, DEFAULT_L2_MEMBERS, DEFAULT_L2_SPLITS, L2Choice, L2Search, choose_l2,
+};
 pub use output::{
     CSV_HEADER, SEARCH_CSV_HEADER, csv_line, search_csv_line, write_csv, write_summary_csv,
 };

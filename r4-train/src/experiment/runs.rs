@@ -319,13 +319,19 @@ pub fn validation_scores(
 /// class by seed `cfg.seed + i` and trains with that seed, and a candidate's
 /// score is its mean accuracy over the k splits (summed in split order, then
 /// divided by k), so one lucky split weighs less. With k = 1 the scores are
-/// those of [`validation_scores`]; with k seeds this is the choice the
-/// experiments' `-l2-pooled` methods make for the seeds `cfg.seed..`.
+/// those of [`validation_scores`] with one thread; with k seeds this is the
+/// choice the experiments' `-l2-pooled` methods make for the seeds
+/// `cfg.seed..`.
+///
+/// Each validation training runs on one thread, up to `cfg.threads` of them
+/// at once (0: all cores), so the scores do not depend on the thread count:
+/// the candidates of one split, or of several when there are more threads
+/// than candidates, train side by side.
 ///
 /// Every training reports its steps to `progress` (as [`train_with_stop`]
 /// does, so a search reports `k × grid × steps × ensemble` steps),
-/// `each(split, value, accuracy)` is called as each training is scored, and
-/// a set `stop` ends the search with
+/// `each(split, value, accuracy)` is called in split and grid order as the
+/// trainings are scored, and a set `stop` ends the search with
 /// [`TrainError::Cancelled`](crate::train::TrainError::Cancelled).
 ///
 /// ```
@@ -334,7 +340,7 @@ pub fn validation_scores(
 /// use r4_train::experiment::{ExperimentError, Knob, validation_scores, validation_scores_with_stop};
 /// use r4_train::train::{TrainConfig, TrainError};
 /// let (ds, _) = r4_train::sim::arm::generate(60, 3, 0);
-/// let cfg = TrainConfig { steps: 20, hidden: vec![8], ensemble: 1, ..TrainConfig::paper() };
+/// let cfg = TrainConfig { steps: 20, hidden: vec![8], ensemble: 1, threads: 2, ..TrainConfig::paper() };
 /// let never = AtomicBool::new(false);
 /// let one = NonZeroUsize::MIN;
 /// let three = NonZeroUsize::new(3).unwrap();
@@ -345,7 +351,8 @@ pub fn validation_scores(
 /// assert_eq!(seen, [(0, 0.0), (0, 0.1), (1, 0.0), (1, 0.1), (2, 0.0), (2, 0.1)]);
 /// let single = validation_scores_with_stop(
 ///     &cfg, &ds, Knob::L2, &[0.0, 0.1], one, &|_, _, _| {}, &mut |_, _, _| {}, &never).unwrap();
-/// assert_eq!(single, validation_scores(&cfg, &ds, Knob::L2, &[0.0, 0.1], &mut |_, _| {}).unwrap());
+/// let serial = TrainConfig { threads: 1, ..cfg.clone() };
+/// assert_eq!(single, validation_scores(&serial, &ds, Knob::L2, &[0.0, 0.1], &mut |_, _| {}).unwrap());
 /// let stopped = validation_scores_with_stop(
 ///     &cfg, &ds, Knob::L2, &[0.0], one, &|_, _, _| {}, &mut |_, _, _| {}, &AtomicBool::new(true));
 /// assert!(matches!(stopped, Err(ExperimentError::Train(TrainError::Cancelled { .. }))));
@@ -364,28 +371,55 @@ pub fn validation_scores_with_stop(
     if grid.is_empty() {
         return Err(ExperimentError::EmptyGrid);
     }
+    let k = splits.get();
+    let workers = crate::par::threads_or_all(cfg.threads).max(1);
+    // Whole splits at a time, as many as keep the workers busy.
+    let per_wave = (workers / grid.len()).max(1);
     let mut sums: Vec<(f64, f64)> = grid.iter().map(|&v| (v, 0.0)).collect();
-    for split in 0..splits.get() {
-        let seed = cfg.seed.wrapping_add(split as u64);
-        let split_cfg = TrainConfig {
-            seed,
-            ..cfg.clone()
-        };
-        let scores = split_scores(
-            &split_cfg,
-            train_ds,
-            knob,
-            grid,
-            progress,
-            stop,
-            &mut |v, acc| each(split, v, acc),
-        )?;
-        for (sum, (_, acc)) in sums.iter_mut().zip(scores) {
-            sum.1 += acc;
+    for first in (0..k).step_by(per_wave) {
+        let wave: Vec<usize> = (first..(first + per_wave).min(k)).collect();
+        let parts = wave
+            .iter()
+            .map(|&split| {
+                let seed = cfg.seed.wrapping_add(split as u64);
+                split_sets(train_ds, seed).map(|(fit, val)| (seed, fit, val))
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let accs = crate::par::map(parts.len() * grid.len(), workers, |job| {
+            let (seed, fit_ds, val_ds) = &parts[job / grid.len()];
+            let c = TrainConfig {
+                seed: *seed,
+                threads: 1,
+                val_frac: 0.0,
+                ..knob.set(cfg, grid[job % grid.len()])
+            };
+            let t = train_with_stop(&c, fit_ds, None, progress, stop)?;
+            let pred = ensemble_returns(&t, &c, val_ds);
+            Ok::<_, ExperimentError>(pairwise_accuracy(&pred, &val_ds.ratings).unwrap_or(0.0))
+        });
+        for (job, acc) in accs.into_iter().enumerate() {
+            let acc = acc?;
+            let g = job % grid.len();
+            each(wave[job / grid.len()], grid[g], acc);
+            sums[g].1 += acc;
         }
     }
-    let k = splits.get() as f64;
+    let k = k as f64;
     Ok(sums.into_iter().map(|(v, sum)| (v, sum / k)).collect())
+}
+
+/// The fit and validation sets of the split `seed` makes of `train_ds`, or
+/// [`ExperimentError::NoValidation`] when the validation set holds fewer
+/// than two classes.
+fn split_sets(train_ds: &Dataset, seed: u64) -> Result<(Dataset, Dataset), ExperimentError> {
+    let (fit, val) = stratified_split(train_ds, VALIDATION_FRAC, seed);
+    let val_ds = train_ds.subset(&val);
+    if val_ds.class_counts().iter().filter(|&&c| c > 0).count() < 2 {
+        return Err(ExperimentError::NoValidation {
+            counts: train_ds.class_counts(),
+        });
+    }
+    Ok((train_ds.subset(&fit), val_ds))
 }
 
 /// Every candidate's validation accuracy on the one split `cfg.seed` makes.
@@ -398,14 +432,7 @@ fn split_scores(
     stop: &AtomicBool,
     each: &mut dyn FnMut(f64, f64),
 ) -> Result<Vec<(f64, f64)>, ExperimentError> {
-    let (fit, val) = stratified_split(train_ds, VALIDATION_FRAC, cfg.seed);
-    let fit_ds = train_ds.subset(&fit);
-    let val_ds = train_ds.subset(&val);
-    if val_ds.class_counts().iter().filter(|&&c| c > 0).count() < 2 {
-        return Err(ExperimentError::NoValidation {
-            counts: train_ds.class_counts(),
-        });
-    }
+    let (fit_ds, val_ds) = split_sets(train_ds, cfg.seed)?;
     let mut scores = Vec::with_capacity(grid.len());
     for &v in grid {
         let c = TrainConfig {

@@ -55,7 +55,10 @@ pub fn default_eps(kind: SoftRankKind) -> f64 {
 /// Four members keep two cores evenly busy (members train in parallel, one
 /// thread each).
 ///
-/// [`TrainConfig::paper`] is the single-member recipe. [`TrainConfig::validate`]
+/// [`TrainConfig::paper`] is the single-member recipe. What `r4 train` and
+/// Python's `r4.train` train by default is [`TrainConfig::recommended`] with
+/// its L2 penalty chosen by [`L2Search::default`](crate::experiment::L2Search).
+/// [`TrainConfig::validate`]
 /// checks every field; [`train`](crate::train::train) and
 /// [`OnlineLearner::new`](crate::online::OnlineLearner::new) call it.
 ///
@@ -312,6 +315,26 @@ impl TrainConfig {
     pub fn paper() -> Self {
         Self {
             ensemble: 1,
+            ..Self::default()
+        }
+    }
+
+    /// The settings `r4 train` and Python's `r4.train` start from: the
+    /// defaults with R4's rMSE plus Bradley–Terry ([`Loss::RmseBt`]). Those
+    /// two then choose λ with
+    /// [`L2Search::default`](crate::experiment::L2Search) unless it is given,
+    /// which makes the learner `r4-bt-l2-pooled` of `docs/experiments.md`:
+    /// ahead of the paper's recipe and of Bradley–Terry on all 8 of its tasks,
+    /// with one member and with four.
+    ///
+    /// ```
+    /// use r4_train::train::{Loss, TrainConfig};
+    /// let cfg = TrainConfig::recommended();
+    /// assert_eq!((cfg.loss, cfg.ensemble, cfg.l2), (Loss::RmseBt, 4, 0.0));
+    /// ```
+    pub fn recommended() -> Self {
+        Self {
+            loss: Loss::RmseBt,
             ..Self::default()
         }
     }

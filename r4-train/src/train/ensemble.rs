@@ -34,26 +34,25 @@ pub fn train(
     train_with_stop(cfg, data, test, progress, &AtomicBool::new(false))
 }
 
-/// [`train`] that another thread can stop: once `stop` is set, every member
-/// returns before its next step and the result is [`TrainError::Cancelled`]
-/// (a front end sets it on Ctrl-C). The flag is only read, so an unset flag
-/// gives exactly the model [`train`] gives.
+/// Everything [`train_with_stop`] refuses before its first step, without
+/// training: the settings ([`TrainConfig::validate`]), a `test` set whose
+/// dimensions differ from `data`'s, unrated data, a model that needs actions
+/// the data lack, a group or input layer too large, and a run that would not
+/// fit in the memory available. A search that trains other settings first
+/// calls it for the final training, so that it refuses before any work.
 ///
 /// ```
-/// use std::sync::atomic::AtomicBool;
-/// use r4_train::train::{TrainConfig, TrainError, train_with_stop};
+/// use r4_train::train::{TrainConfig, TrainError, check_training};
 /// let (data, _) = r4_train::sim::arm::generate(40, 4, 0);
-/// let cfg = TrainConfig { steps: 20, hidden: vec![8], ensemble: 1, ..TrainConfig::default() };
-/// let stopped = train_with_stop(&cfg, &data, None, &|_, _, _| {}, &AtomicBool::new(true));
-/// assert!(matches!(stopped, Err(TrainError::Cancelled { step: 1, .. })));
+/// assert!(check_training(&TrainConfig::default(), &data, None).is_ok());
+/// let big_groups = TrainConfig { per_class: 100, ..TrainConfig::default() };
+/// assert!(matches!(check_training(&big_groups, &data, None), Err(TrainError::GroupTooLarge { .. })));
 /// ```
-pub fn train_with_stop(
+pub fn check_training(
     cfg: &TrainConfig,
     data: &Dataset,
     test: Option<&Dataset>,
-    progress: Progress<'_>,
-    stop: &AtomicBool,
-) -> Result<Trained, TrainError> {
+) -> Result<(), TrainError> {
     cfg.validate()?;
     if let Some(t) = test {
         if t.obs_dim != data.obs_dim {
@@ -100,6 +99,31 @@ pub fn train_with_stop(
         ),
         cfg.memory_estimate(data),
     )?;
+    Ok(())
+}
+
+/// [`train`] that another thread can stop: once `stop` is set, every member
+/// returns before its next step and the result is [`TrainError::Cancelled`]
+/// (a front end sets it on Ctrl-C). The flag is only read, so an unset flag
+/// gives exactly the model [`train`] gives.
+///
+/// ```
+/// use std::sync::atomic::AtomicBool;
+/// use r4_train::train::{TrainConfig, TrainError, train_with_stop};
+/// let (data, _) = r4_train::sim::arm::generate(40, 4, 0);
+/// let cfg = TrainConfig { steps: 20, hidden: vec![8], ensemble: 1, ..TrainConfig::default() };
+/// let stopped = train_with_stop(&cfg, &data, None, &|_, _, _| {}, &AtomicBool::new(true));
+/// assert!(matches!(stopped, Err(TrainError::Cancelled { step: 1, .. })));
+/// ```
+pub fn train_with_stop(
+    cfg: &TrainConfig,
+    data: &Dataset,
+    test: Option<&Dataset>,
+    progress: Progress<'_>,
+    stop: &AtomicBool,
+) -> Result<Trained, TrainError> {
+    check_training(cfg, data, test)?;
+    let d = data.obs_dim + if cfg.state_only { 0 } else { data.act_dim };
     let (train_idx, val_idx) = if cfg.val_frac > 0.0 {
         stratified_split(data, cfg.val_frac, cfg.seed)
     } else {

@@ -44,7 +44,7 @@ pub use config::{
     WithinClass, default_eps, member_seed,
 };
 pub use engine::StepEngine;
-pub use ensemble::{train, train_with_stop};
+pub use ensemble::{check_training, train, train_with_stop};
 pub use error::TrainError;
 pub use export::{EvalPoint, Trained};
 pub(crate) use export::{SpecInputs, model_spec, unit_std_scale};

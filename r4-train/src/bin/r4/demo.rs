@@ -1,10 +1,12 @@
 //! `r4 demo`: the main job on built-in data, end to end.
 
 use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use r4_train::data::write_dataset_npz;
+use r4_train::experiment::{Knob, L2Search, choose_l2};
 use r4_train::sim::arm;
 use r4_train::train::{TrainConfig, inputs, net, stratified_split};
 use r4_train::{eval, plot};
@@ -36,7 +38,7 @@ pub fn run(a: DemoArgs) -> Result<()> {
     let cfg = TrainConfig {
         steps,
         seed,
-        ..TrainConfig::default()
+        ..TrainConfig::recommended()
     };
     // Refuse bad settings before anything is written.
     cfg.validate()?;
@@ -58,10 +60,45 @@ pub fn run(a: DemoArgs) -> Result<()> {
         test_ds.len(),
         dir.display()
     );
-    // 2. training
+    // 2. training: λ chosen on validation splits of the training data, as
+    // `r4 train` does by default, then the ensemble on all of it.
+    let search = L2Search::default();
+    let t_search = std::time::Instant::now();
+    if !quiet {
+        eprintln!(
+            "r4 demo: choosing λ from {:?} on {} validation splits ({} single-member trainings)",
+            search.grid,
+            search.splits,
+            search.trainings(&train_ds)
+        );
+    }
+    let choice = choose_l2(
+        &cfg,
+        &train_ds,
+        &search,
+        &|_, _, _| {},
+        &mut |_, _, _| {},
+        &AtomicBool::new(false),
+    )?;
+    let search_seconds = t_search.elapsed().as_secs_f64();
+    let cfg = Knob::L2.set(&cfg, choice.l2);
     let trained = run_training(&cfg, &train_ds, Some(&test_ds), quiet)?;
+    let chosen = match (&choice.skipped, choice.accuracy) {
+        (None, Some(acc)) => format!(
+            "λ = {} chosen from {:?} on {} validation splits of the training data (mean pairwise accuracy {acc:.4}; {} single-member trainings, {search_seconds:.1} s)",
+            choice.l2,
+            search.grid,
+            search.splits,
+            search.trainings(&train_ds)
+        ),
+        (why, _) => format!(
+            "λ = {} (not chosen: {})",
+            choice.l2,
+            why.as_deref().unwrap_or("no score")
+        ),
+    };
     println!(
-        "2. training R4 (PAV L2 soft rank, eps 1, 64 groups/step, MLP 12-100-100-1, {} members):\n             {} steps each in {:.1} s ({:.2} ms/step, {} threads)",
+        "2. training R4 plus Bradley–Terry (PAV L2 soft rank, eps 1, 64 groups/step, MLP 12-100-100-1, {} members):\n             {chosen};\n             {} steps each in {:.1} s ({:.2} ms/step, {} threads)",
         cfg.ensemble,
         steps,
         trained.seconds,
@@ -145,7 +182,8 @@ pub fn run(a: DemoArgs) -> Result<()> {
     println!("             picture: {}", plot_path.display());
     let report = serde_json::json!({
         "seed": seed, "steps": steps, "train_trajectories": train_ds.len(), "test_trajectories": test_ds.len(),
-        "thresholds": th, "seconds_total": t0.elapsed().as_secs_f64(), "training": trained,
+        "thresholds": th, "seconds_total": t0.elapsed().as_secs_f64(), "l2_choice": choice.report,
+        "training": trained,
         "train": m_train, "test": m_test, "model": model_path, "model_bytes": bytes.len(),
         "bit_identical_steps": identical, "max_rel_diff_batched_trainer": max_batched_diff,
     });

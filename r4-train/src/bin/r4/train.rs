@@ -8,10 +8,12 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use r4_infer::{Activation, OutputActivation, SoftRankKind};
 use r4_train::experiment::{
-    Knob, VALIDATION_FRAC, best_of, choice_json, search_cfg, valid_l2_grid, valid_search_members,
-    validation_scores_with_stop,
+    DEFAULT_L2_GRID, DEFAULT_L2_MEMBERS, DEFAULT_L2_SPLITS, Knob, L2Search, VALIDATION_FRAC,
+    choose_l2, valid_l2_grid, valid_search_members,
 };
-use r4_train::train::{Loss, TrainConfig, WithinClass, default_eps, finish, report_json};
+use r4_train::train::{
+    Loss, TrainConfig, WithinClass, check_training, default_eps, finish, report_json,
+};
 
 use crate::common::{InputArgs, check_io, fmt_metrics, run_training, with_ext, write_text};
 
@@ -99,8 +101,10 @@ pub struct TrainArgs {
     /// JSON report of the run [default: OUT with extension .report.json].
     #[arg(long)]
     report: Option<PathBuf>,
-    /// Loss: R4's rMSE, or the RbRL or Bradley–Terry baseline.
-    #[arg(long, value_enum, default_value = "rmse")]
+    /// Loss: R4's rMSE plus Bradley–Terry (the default, which beat the paper's
+    /// rMSE and Bradley–Terry on all 8 tasks of docs/experiments.md with λ
+    /// chosen as below), the paper's rMSE alone (`rmse`), or a baseline.
+    #[arg(long, value_enum, default_value = "rmse-bt")]
     loss: LossArg,
     /// Optimiser steps (per ensemble member).
     #[arg(long, default_value_t = 1500)]
@@ -127,26 +131,28 @@ pub struct TrainArgs {
     /// Activation of the output, before the output scale.
     #[arg(long, value_enum, default_value_t = OutputArg::Linear)]
     output_activation: OutputArg,
-    /// L2 penalty λ on all parameters.
-    #[arg(long, default_value_t = 0.0)]
-    l2: f32,
-    /// Choose λ from these penalties instead (e.g. `0,1e-3,1e-2,1e-1`): each
-    /// candidate trains on a class-stratified 80% of --data and is scored by
-    /// pairwise accuracy on the other 20%; the best then trains on all of
-    /// --data. The scores go in the report (`l2_choice`).
+    /// L2 penalty λ on all parameters, fixed (`--l2 0`: none, the paper's
+    /// recipe). Without it λ is chosen as --l2-choose says.
+    #[arg(long)]
+    l2: Option<f32>,
+    /// Choose λ from these penalties [default: 0.01,0.1]: each candidate
+    /// trains on a class-stratified 80% of --data and is scored by pairwise
+    /// accuracy on the other 20%; the best then trains on all of --data. The
+    /// scores go in the report (`l2_choice`). When the data are too small for
+    /// a validation split (a class needs 3 or more ratings to give one), the
+    /// default search trains with 0.01 and says so; a given list is refused.
     #[arg(long, value_delimiter = ',', conflicts_with = "l2")]
     l2_choose: Option<Vec<f64>>,
-    /// With --l2-choose: score each λ on this many different splits (split
-    /// i by seed --seed + i, trained with that seed) and choose on the mean
-    /// accuracy, so that one lucky split weighs less; costs this many times
-    /// the trainings of one split.
-    #[arg(long, default_value = "1", requires = "l2_choose")]
-    l2_splits: NonZeroUsize,
-    /// With --l2-choose: ensemble members of each validation training
-    /// [default: --ensemble]; `--l2-members 1` chooses λ on single models,
-    /// a fraction of the search's cost, and trains the --ensemble members
-    /// with it.
-    #[arg(long, requires = "l2_choose")]
+    /// Score each λ on this many different splits (split i by seed --seed +
+    /// i, trained with that seed) and choose on the mean accuracy, so that one
+    /// lucky split weighs less; costs this many times the trainings of one
+    /// split [default: 5].
+    #[arg(long, conflicts_with = "l2")]
+    l2_splits: Option<NonZeroUsize>,
+    /// Ensemble members of each validation training [default: 1]: λ is
+    /// chosen on single models, a fraction of the search's cost, and the
+    /// --ensemble members train with it.
+    #[arg(long, conflicts_with = "l2")]
     l2_members: Option<usize>,
     /// Soft-rank operator.
     #[arg(long, value_enum, default_value_t = SoftRank::PavL2)]
@@ -232,7 +238,7 @@ fn config(a: &TrainArgs) -> TrainConfig {
             OutputArg::Linear => OutputActivation::Linear,
             OutputArg::Tanh => OutputActivation::Tanh,
         },
-        l2: a.l2,
+        l2: a.l2.unwrap_or(0.0),
         soft_rank,
         eps: a.eps.unwrap_or(default_eps(soft_rank)),
         zscore: a.zscore,
@@ -274,6 +280,18 @@ pub fn run(a: TrainArgs) -> Result<()> {
             ("--report", report_path.as_path()),
         ],
     )?;
+    let search = (a.l2.is_none()).then(|| L2Search {
+        grid: a
+            .l2_choose
+            .clone()
+            .unwrap_or_else(|| DEFAULT_L2_GRID.to_vec()),
+        splits: a
+            .l2_splits
+            .unwrap_or(NonZeroUsize::new(DEFAULT_L2_SPLITS).unwrap_or(NonZeroUsize::MIN)),
+        members: Some(a.l2_members.unwrap_or(DEFAULT_L2_MEMBERS)),
+        // A list the user gave is refused on data too small to score it.
+        fallback: a.l2_choose.is_none().then_some(DEFAULT_L2_GRID[0]),
+    });
     if let Some(grid) = &a.l2_choose
         && !valid_l2_grid(grid)
     {
@@ -303,11 +321,13 @@ pub fn run(a: TrainArgs) -> Result<()> {
             a.data.display()
         );
     }
-    let (cfg, choice) = match &a.l2_choose {
+    // What the training would refuse (a test set of other dimensions, a
+    // run too large for memory) is refused before a search trains anything.
+    check_training(&cfg, &data, test.as_ref())?;
+    let (cfg, choice) = match &search {
         None => (cfg, None),
-        Some(grid) => {
-            let search = search_cfg(&cfg, a.l2_members);
-            let (l2, choice) = choose_l2(&search, &data, grid, a.l2_splits, a.quiet)?;
+        Some(search) => {
+            let (l2, choice) = search_l2(&cfg, &data, search, a.quiet)?;
             let c = Knob::L2.set(&cfg, l2);
             (c, Some(choice))
         }
@@ -353,16 +373,16 @@ pub fn run(a: TrainArgs) -> Result<()> {
     Ok(())
 }
 
-/// `--l2-choose`: λ chosen from `grid` on `splits` validation splits of
-/// `data`, and the choice as it goes in the report.
-fn choose_l2(
+/// λ chosen by `search` on validation splits of `data` (or its fallback on
+/// data too small for one), and the choice as it goes in the report.
+fn search_l2(
     cfg: &TrainConfig,
     data: &r4_train::data::Dataset,
-    grid: &[f64],
-    splits: NonZeroUsize,
+    search: &L2Search,
     quiet: bool,
 ) -> Result<(f64, serde_json::Value)> {
-    let k = splits.get();
+    let k = search.splits.get();
+    let grid = &search.grid;
     if !quiet {
         let on = if k == 1 {
             "a split".to_string()
@@ -370,18 +390,17 @@ fn choose_l2(
             format!("each of {k} splits")
         };
         eprintln!(
-            "r4: choosing λ from {grid:?}: {} trainings on {:.0}% of --data in {on}, scored on the rest",
+            "r4: choosing λ from {grid:?}: {} trainings of {} member(s) on {:.0}% of --data in {on}, scored on the rest (--l2 fixes λ instead)",
             grid.len() * k,
+            search.members.unwrap_or(cfg.ensemble),
             100.0 * (1.0 - VALIDATION_FRAC)
         );
     }
     let never = AtomicBool::new(false);
-    let scores = validation_scores_with_stop(
+    let choice = choose_l2(
         cfg,
         data,
-        Knob::L2,
-        grid,
-        splits,
+        search,
         &|_, _, _| {},
         &mut |split, l2, acc| {
             if !quiet {
@@ -395,8 +414,17 @@ fn choose_l2(
         },
         &never,
     )?;
-    let (l2, acc) = best_of(&scores).context("no candidate λ")?;
-    let mean = if k == 1 { "" } else { "mean " };
-    println!("chose λ = {l2} ({mean}validation pairwise accuracy {acc:.4})");
-    Ok((l2, choice_json(&scores, splits, cfg.ensemble)))
+    match &choice.skipped {
+        // Said whether or not --quiet: the training is not what was asked.
+        Some(why) => eprintln!("r4: λ not chosen: {why}; training with λ = {}", choice.l2),
+        None => {
+            let mean = if k == 1 { "" } else { "mean " };
+            let acc = choice.accuracy.unwrap_or(f64::NAN);
+            println!(
+                "chose λ = {} ({mean}validation pairwise accuracy {acc:.4})",
+                choice.l2
+            );
+        }
+    }
+    Ok((choice.l2, choice.report))
 }
