@@ -6,16 +6,23 @@ mod cli_util;
 mod common;
 use cli_util::{r4, r4_argv, r4_code};
 
-#[test]
-fn gen_train_inspect_eval_relabel() {
+/// A temporary folder holding `data.npz`: 40 rollouts of the built-in
+/// reacher, seed 3, from `r4 gen`.
+fn reacher_40() -> tempfile::TempDir {
     let tmp = common::tempdir();
-    let d = tmp.path();
-    let s = |p: &str| d.join(p).to_string_lossy().into_owned();
     let (ok, out, err) = r4_argv(
         "gen --env reacher --n 40 --seed 3 --out {}",
-        &[&s("data.npz")],
+        &[&tmp.path().join("data.npz").to_string_lossy()],
     );
     assert!(ok, "{out}{err}");
+    tmp
+}
+
+#[test]
+fn gen_train_inspect_eval_relabel() {
+    let tmp = reacher_40();
+    let d = tmp.path();
+    let s = |p: &str| d.join(p).to_string_lossy().into_owned();
     let (ok, out, err) = r4_argv(
         "train --data {} --test {} --out {} --steps 20 --batch 4 --hidden 8,8 --ensemble 2 --threads 2 --quiet",
         &[&s("data.npz"), &s("data.npz"), &s("m.r4")],
@@ -564,14 +571,9 @@ fn relabel_fast_stays_within_its_bound_and_reports_its_times() {
 
 #[test]
 fn train_chooses_l2_on_a_validation_split() {
-    let tmp = common::tempdir();
+    let tmp = reacher_40();
     let d = tmp.path();
     let s = |p: &str| d.join(p).to_string_lossy().into_owned();
-    let (ok, out, err) = r4_argv(
-        "gen --env reacher --n 40 --seed 3 --out {}",
-        &[&s("data.npz")],
-    );
-    assert!(ok, "{out}{err}");
     let train_members = |members: &str, extra: &[&str], model: &str| {
         let mut args = vec![
             "train",
@@ -780,14 +782,9 @@ fn train_chooses_l2_on_a_validation_split() {
 
 #[test]
 fn train_defaults_to_r4_plus_bt_with_a_chosen_l2() {
-    let tmp = common::tempdir();
+    let tmp = reacher_40();
     let d = tmp.path();
     let s = |p: &str| d.join(p).to_string_lossy().into_owned();
-    let (ok, out, err) = r4_argv(
-        "gen --env reacher --n 40 --seed 3 --out {}",
-        &[&s("data.npz")],
-    );
-    assert!(ok, "{out}{err}");
     let base = "--steps 10 --batch 4 --hidden 8 --ensemble 2 --quiet";
     let (ok, out, err) = r4_argv(
         &format!("train --data {{}} --out {{}} {base}"),
