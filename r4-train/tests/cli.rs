@@ -597,6 +597,17 @@ fn train_chooses_l2_on_a_validation_split() {
         r4(&args.iter().map(String::as_str).collect::<Vec<_>>())
     };
     let train = |extra: &[&str], model: &str| train_members("1", extra, model);
+    // The grid below on one split, with this many members a validation training.
+    let one_split = |members: &'static str| {
+        [
+            "--l2-choose",
+            "0,0.5,2",
+            "--l2-splits",
+            "1",
+            "--l2-members",
+            members,
+        ]
+    };
     let (ok, out, err) = train(&["--l2-choose", "0,0.5,2", "--l2-splits", "1"], "m.r4");
     assert!(ok && out.contains("chose λ = "), "{out}{err}");
     let report: serde_json::Value =
@@ -656,18 +667,7 @@ fn train_chooses_l2_on_a_validation_split() {
     // A 2-member model whose λ is chosen on single models: the search is the
     // 1-member search above, score for score, and the model is the one
     // `--ensemble 2 --l2 <chosen>` trains.
-    let (ok, out, err) = train_members(
-        "2",
-        &[
-            "--l2-choose",
-            "0,0.5,2",
-            "--l2-splits",
-            "1",
-            "--l2-members",
-            "1",
-        ],
-        "m2.r4",
-    );
+    let (ok, out, err) = train_members("2", &one_split("1"), "m2.r4");
     assert!(ok, "{out}{err}");
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(s("m2.r4.report.json")).unwrap()).unwrap();
@@ -695,18 +695,7 @@ fn train_chooses_l2_on_a_validation_split() {
         (c5["members"].as_u64(), c5["splits"].as_u64()),
         (Some(1), Some(5))
     );
-    let (ok, out, err) = train_members(
-        "2",
-        &[
-            "--l2-choose",
-            "0,0.5,2",
-            "--l2-splits",
-            "1",
-            "--l2-members",
-            "2",
-        ],
-        "m2all.r4",
-    );
+    let (ok, out, err) = train_members("2", &one_split("2"), "m2all.r4");
     assert!(ok, "{out}{err}");
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(s("m2all.r4.report.json")).unwrap()).unwrap();
