@@ -305,6 +305,11 @@ def test_default_chooses_l2_for_r4_plus_bt(arm_npz):
     by_hand = r4.train(data, steps=20, hidden=[8], ensemble=2, loss="rmse-bt",
                        l2=c["chosen"], progress=False)
     assert t.to_bytes() == spelled.to_bytes() == by_hand.to_bytes()
+    # `l2_splits` and `l2_members` alone change the default search only.
+    one = r4.train(data, steps=20, hidden=[8], ensemble=2, l2_splits=1, l2_members=2,
+                   progress=False)
+    c1 = one.report["l2_choice"]
+    assert c1["grid"] == [0.01, 0.1] and (c1["splits"], c1["members"]) == (1, 2)
     # `l2=0, loss="rmse"` is the paper's rMSE, with no search.
     paper = r4.train(data, steps=20, hidden=[8], ensemble=2, loss="rmse", l2=0, progress=False)
     assert "l2_choice" not in paper.report

@@ -810,6 +810,20 @@ fn train_defaults_to_r4_plus_bt_with_a_chosen_l2() {
             "{extra}"
         );
     }
+    // --l2-splits and --l2-members alone change the default search only.
+    let (ok, out, err) = r4_argv(
+        &format!("train --data {{}} --out {{}} {base} --l2-splits 1 --l2-members 2"),
+        &[&s("data.npz"), &s("one.r4")],
+    );
+    assert!(ok, "{out}{err}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(s("one.r4.report.json")).unwrap()).unwrap();
+    let c1 = &report["l2_choice"];
+    assert_eq!(c1["grid"], serde_json::json!([0.01, 0.1]), "{c1}");
+    assert_eq!(
+        (c1["splits"].as_u64(), c1["members"].as_u64()),
+        (Some(1), Some(2))
+    );
     // `--l2 0 --loss rmse` is the paper's rMSE with no search.
     let (ok, out, err) = r4_argv(
         &format!("train --data {{}} --out {{}} {base} --loss rmse --l2 0"),
