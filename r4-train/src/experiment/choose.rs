@@ -8,7 +8,10 @@ use std::sync::atomic::AtomicBool;
 use crate::data::Dataset;
 use crate::train::{Progress, TrainConfig, check_training, stratified_split};
 
-use super::runs::{VALIDATION_FRAC, best_of, choice_json, search_cfg, validation_scores_with_stop};
+use super::runs::{
+    VALIDATION_FRAC, best_of, choice_json, holds_two_classes, search_cfg,
+    validation_scores_with_stop,
+};
 use super::{ExperimentError, Knob};
 
 /// The default λ candidates: the two penalties the per-run searches of
@@ -77,17 +80,10 @@ impl L2Search {
     /// ```
     pub fn trainings(&self, data: &Dataset) -> usize {
         let (_, val) = stratified_split(data, VALIDATION_FRAC, 0);
-        if data
-            .subset(&val)
-            .class_counts()
-            .iter()
-            .filter(|&&c| c > 0)
-            .count()
-            < 2
-        {
-            0
-        } else {
+        if holds_two_classes(&data.subset(&val)) {
             self.grid.len() * self.splits.get()
+        } else {
+            0
         }
     }
 }

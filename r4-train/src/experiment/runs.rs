@@ -408,13 +408,19 @@ pub fn validation_scores_with_stop(
     Ok(sums.into_iter().map(|(v, sum)| (v, sum / k)).collect())
 }
 
+/// Whether `ds` holds trajectories of two classes or more, so that pairwise
+/// accuracy on it is defined.
+pub(super) fn holds_two_classes(ds: &Dataset) -> bool {
+    ds.class_counts().iter().filter(|&&c| c > 0).count() >= 2
+}
+
 /// The fit and validation sets of the split `seed` makes of `train_ds`, or
 /// [`ExperimentError::NoValidation`] when the validation set holds fewer
 /// than two classes.
 fn split_sets(train_ds: &Dataset, seed: u64) -> Result<(Dataset, Dataset), ExperimentError> {
     let (fit, val) = stratified_split(train_ds, VALIDATION_FRAC, seed);
     let val_ds = train_ds.subset(&val);
-    if val_ds.class_counts().iter().filter(|&&c| c > 0).count() < 2 {
+    if !holds_two_classes(&val_ds) {
         return Err(ExperimentError::NoValidation {
             counts: train_ds.class_counts(),
         });
