@@ -10,7 +10,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict};
 
 use r4_infer::OwnedModel;
-use r4_train::experiment::{ExperimentError, Knob, choose_l2};
+use r4_train::experiment::{ExperimentError, Knob, choose_l2, score_line};
 use r4_train::train::{check_training, finish, report_json, train_with_stop};
 
 use crate::dataset::Dataset;
@@ -133,15 +133,8 @@ pub fn train(
                 Some(search) => {
                     let k = search.splits.get();
                     let mut each = |split: usize, l2: f64, acc: f64| {
-                        let which = if k == 1 {
-                            String::new()
-                        } else {
-                            format!("split {}/{k}, ", split + 1)
-                        };
                         if let Ok(mut n) = notes.lock() {
-                            n.push(format!(
-                                "{which}λ = {l2}: validation pairwise accuracy {acc:.4}"
-                            ));
+                            n.push(score_line(split, k, l2, acc));
                         }
                     };
                     let choice = choose_l2(&cfg, &data, search, &cb, &mut each, &stop)?;

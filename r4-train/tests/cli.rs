@@ -488,6 +488,19 @@ fn progress_off_a_terminal_is_plain_lines() {
         "{err}"
     );
     assert!(lines.iter().all(|l| l.contains("elapsed, ETA")), "{err}");
+    // The default λ search before it: one count of its 10 single-member
+    // trainings' steps, beside its scores.
+    let search: Vec<&str> = err
+        .lines()
+        .filter(|l| l.starts_with("r4: choosing λ ") && l.contains("% ("))
+        .collect();
+    assert_eq!(search.len(), 20, "{err}");
+    assert!(search[19].contains("100% (400/400 steps)"), "{err}");
+    assert_eq!(
+        err.matches("validation pairwise accuracy").count(),
+        10,
+        "{err}"
+    );
     assert!(!err.contains('\r') && !err.contains('\x1b'), "{err:?}");
     let (ok, _, err) = r4_argv(
         "train --data {} --out {} --steps 5 --hidden 4 --quiet",

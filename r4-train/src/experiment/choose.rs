@@ -99,6 +99,24 @@ impl Default for L2Search {
     }
 }
 
+/// The line front ends show as a validation training of a search is scored
+/// (`each` of [`choose_l2`]): split `split` (0-based) of `splits`, the
+/// candidate λ and its accuracy; the split is left out when there is one.
+///
+/// ```
+/// use r4_train::experiment::score_line;
+/// assert_eq!(score_line(1, 5, 0.1, 0.99504), "split 2/5, λ = 0.1: validation pairwise accuracy 0.9950");
+/// assert_eq!(score_line(0, 1, 0.01, 1.0), "λ = 0.01: validation pairwise accuracy 1.0000");
+/// ```
+pub fn score_line(split: usize, splits: usize, l2: f64, accuracy: f64) -> String {
+    let which = if splits == 1 {
+        String::new()
+    } else {
+        format!("split {}/{splits}, ", split + 1)
+    };
+    format!("{which}λ = {l2}: validation pairwise accuracy {accuracy:.4}")
+}
+
 /// The outcome of an [`L2Search`]: the λ to train with and its record for the
 /// training report.
 #[derive(Debug, Clone, PartialEq)]

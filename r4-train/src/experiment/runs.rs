@@ -303,15 +303,7 @@ pub fn validation_scores(
     if grid.is_empty() {
         return Err(ExperimentError::EmptyGrid);
     }
-    split_scores(
-        cfg,
-        train_ds,
-        knob,
-        grid,
-        &|_, _, _| {},
-        &AtomicBool::new(false),
-        each,
-    )
+    split_scores(cfg, train_ds, knob, grid, each)
 }
 
 /// [`validation_scores`] for front ends, on one split or several: with
@@ -372,7 +364,20 @@ pub fn validation_scores_with_stop(
         return Err(ExperimentError::EmptyGrid);
     }
     let k = splits.get();
-    let workers = crate::par::threads_or_all(cfg.threads).max(1);
+    // Each training checks its own memory; side by side they need their sum,
+    // so no more run at once than the memory available holds (the scores do
+    // not depend on how many run at once).
+    let one = TrainConfig {
+        threads: 1,
+        val_frac: 0.0,
+        ..cfg.clone()
+    }
+    .memory_estimate(train_ds);
+    let workers = side_by_side(
+        crate::par::threads_or_all(cfg.threads).max(1),
+        one,
+        crate::mem::available(),
+    );
     // Whole splits at a time, as many as keep the workers busy.
     let per_wave = (workers / grid.len()).max(1);
     let mut sums: Vec<(f64, f64)> = grid.iter().map(|&v| (v, 0.0)).collect();
@@ -408,6 +413,19 @@ pub fn validation_scores_with_stop(
     Ok(sums.into_iter().map(|(v, sum)| (v, sum / k)).collect())
 }
 
+/// How many trainings of `each` bytes may run at once on `workers` threads
+/// when `available` bytes are free (`None`: the system does not say): at
+/// least one, which then checks its own memory.
+fn side_by_side(workers: usize, each: u64, available: Option<u64>) -> usize {
+    match available {
+        Some(free) => {
+            let fit = usize::try_from(free / each.max(1)).unwrap_or(usize::MAX);
+            workers.min(fit).max(1)
+        }
+        None => workers.max(1),
+    }
+}
+
 /// Whether `ds` holds trajectories of two classes or more, so that pairwise
 /// accuracy on it is defined.
 pub(super) fn holds_two_classes(ds: &Dataset) -> bool {
@@ -434,8 +452,6 @@ fn split_scores(
     train_ds: &Dataset,
     knob: Knob,
     grid: &[f64],
-    progress: Progress<'_>,
-    stop: &AtomicBool,
     each: &mut dyn FnMut(f64, f64),
 ) -> Result<Vec<(f64, f64)>, ExperimentError> {
     let (fit_ds, val_ds) = split_sets(train_ds, cfg.seed)?;
@@ -445,7 +461,7 @@ fn split_scores(
             val_frac: 0.0,
             ..knob.set(cfg, v)
         };
-        let t = train_with_stop(&c, &fit_ds, None, progress, stop)?;
+        let t = train(&c, &fit_ds, None, &|_, _, _| {})?;
         let pred = ensemble_returns(&t, &c, &val_ds);
         let acc = pairwise_accuracy(&pred, &val_ds.ratings).unwrap_or(0.0);
         each(v, acc);
@@ -831,4 +847,21 @@ pub fn baselines(
         &|j| Ok(tasks[j.task].train.clone()),
         report,
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::side_by_side;
+
+    #[test]
+    fn side_by_side_trainings_fit_in_memory() {
+        // As many as the threads when memory is plenty, or unknown.
+        assert_eq!(side_by_side(4, 100, Some(10_000)), 4);
+        assert_eq!(side_by_side(4, 100, None), 4);
+        // As many as fit, and never fewer than one (which refuses by itself).
+        assert_eq!(side_by_side(4, 100, Some(250)), 2);
+        assert_eq!(side_by_side(4, 100, Some(50)), 1);
+        assert_eq!(side_by_side(4, 0, Some(0)), 1);
+        assert_eq!(side_by_side(0, 100, Some(10_000)), 1);
+    }
 }

@@ -12,6 +12,7 @@ use r4_train::train::{TrainConfig, inputs, net, stratified_split};
 use r4_train::{eval, plot};
 
 use crate::common::{fmt_metrics, run_training, write_text};
+use crate::progress::StepCount;
 
 /// The main job on built-in data: generate, train, evaluate, export, reload.
 #[derive(Args)]
@@ -72,14 +73,21 @@ pub fn run(a: DemoArgs) -> Result<()> {
             search.trainings(&train_ds)
         );
     }
+    let count = StepCount::new(
+        "choosing λ",
+        search.trainings(&train_ds) * search.members_of(&cfg) * cfg.steps,
+        quiet,
+    );
     let choice = choose_l2(
         &cfg,
         &train_ds,
         &search,
-        &|_, _, _| {},
+        &|_, _, _| count.step(),
         &mut |_, _, _| {},
         &AtomicBool::new(false),
-    )?;
+    );
+    count.finish();
+    let choice = choice?;
     let search_seconds = t_search.elapsed().as_secs_f64();
     let cfg = Knob::L2.set(&cfg, choice.l2);
     let trained = run_training(&cfg, &train_ds, Some(&test_ds), quiet)?;

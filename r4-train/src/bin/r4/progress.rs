@@ -1,9 +1,11 @@
 //! Training progress on stderr: one bar per ensemble member on a terminal
 //! (indicatif's MultiProgress), plain lines about every 5% otherwise (a log
-//! file, CI, a pipe), nothing with `--quiet`.
+//! file, CI, a pipe), nothing with `--quiet`. A λ search, whose trainings
+//! run side by side, shows one count of all their steps ([`StepCount`]).
 
 use std::io::IsTerminal;
 use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -23,6 +25,7 @@ pub enum Progress {
 
 /// State of the plain-line reporter.
 pub struct Lines {
+    label: String,
     start: Instant,
     done: Vec<usize>,
     steps: usize,
@@ -44,15 +47,28 @@ impl Progress {
     /// A reporter for `members` members of `steps` steps each: bars when
     /// stderr is a terminal, lines when it is not.
     pub fn new(members: usize, steps: usize, quiet: bool) -> Self {
-        Self::with_terminal(members, steps, quiet, std::io::stderr().is_terminal())
+        Self::with_terminal(
+            "training",
+            members,
+            steps,
+            quiet,
+            std::io::stderr().is_terminal(),
+        )
     }
 
-    fn with_terminal(members: usize, steps: usize, quiet: bool, terminal: bool) -> Self {
+    fn with_terminal(
+        label: &str,
+        members: usize,
+        steps: usize,
+        quiet: bool,
+        terminal: bool,
+    ) -> Self {
         if quiet || members == 0 || steps == 0 {
             return Self::Quiet;
         }
         if !terminal {
             return Self::Lines(Mutex::new(Lines {
+                label: label.to_string(),
                 start: Instant::now(),
                 done: vec![0; members],
                 steps,
@@ -72,8 +88,10 @@ impl Progress {
                 b.set_style(style.clone());
                 b.set_prefix(if members > 1 {
                     format!("member {}/{members}", m + 1)
-                } else {
+                } else if label == "training" {
                     String::new()
+                } else {
+                    label.to_string()
                 });
                 b
             })
@@ -130,7 +148,8 @@ impl Progress {
                     format!(" [{}]", s.last_msg)
                 };
                 Some(format!(
-                    "r4: training {pct:>3}% ({done}/{total} steps{members_txt}), {} elapsed, ETA {}{msg_txt}",
+                    "r4: {} {pct:>3}% ({done}/{total} steps{members_txt}), {} elapsed, ETA {}{msg_txt}",
+                    s.label,
                     secs(elapsed),
                     secs(eta)
                 ))
@@ -155,13 +174,69 @@ impl Progress {
     }
 }
 
+/// One count of the steps of several trainings that run side by side, as a
+/// λ search's do: the training callback does not say which training a step
+/// belongs to, so every call is one step of the whole.
+pub struct StepCount {
+    progress: Progress,
+    done: AtomicUsize,
+    total: usize,
+}
+
+impl StepCount {
+    /// A count of `total` steps shown as `label` (`r4: choosing λ 35% (..)`).
+    pub fn new(label: &str, total: usize, quiet: bool) -> Self {
+        Self::with_terminal(label, total, quiet, std::io::stderr().is_terminal())
+    }
+
+    fn with_terminal(label: &str, total: usize, quiet: bool, terminal: bool) -> Self {
+        Self {
+            progress: Progress::with_terminal(label, 1, total, quiet, terminal),
+            done: AtomicUsize::new(0),
+            total,
+        }
+    }
+
+    /// One more step; the line to print, if any (for tests; [`Self::step`]
+    /// prints it).
+    fn line(&self) -> Option<String> {
+        let d = self.done.fetch_add(1, Ordering::Relaxed) + 1;
+        self.progress.line(0, d.min(self.total), "")
+    }
+
+    /// Reports one step of any of the trainings (their messages, such as a
+    /// loss, are not shown: they would mix trainings).
+    pub fn step(&self) {
+        if let Some(l) = self.line() {
+            eprintln!("{l}");
+        }
+    }
+
+    /// Prints `line` on stderr, above the bar when there is one.
+    pub fn note(&self, line: &str) {
+        match &self.progress {
+            Progress::Bars { _multi, .. } => {
+                if _multi.println(line).is_err() {
+                    eprintln!("{line}");
+                }
+            }
+            _ => eprintln!("{line}"),
+        }
+    }
+
+    /// Clears the bar.
+    pub fn finish(&self) {
+        self.progress.finish();
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
     fn plain_lines_every_five_percent_with_eta() {
-        let p = Progress::with_terminal(2, 100, false, false);
+        let p = Progress::with_terminal("training", 2, 100, false, false);
         let mut lines = Vec::new();
         for s in 1..=100 {
             for m in 0..2 {
@@ -179,8 +254,28 @@ mod tests {
                 .all(|l| !l.contains('\r') && !l.contains('\x1b'))
         );
         assert!(
-            Progress::with_terminal(2, 100, true, false)
+            Progress::with_terminal("training", 2, 100, true, false)
                 .line(0, 50, "")
+                .is_none()
+        );
+    }
+
+    #[test]
+    fn a_search_counts_the_steps_of_all_its_trainings() {
+        let c = StepCount::with_terminal("choosing λ", 40, false, false);
+        let lines: Vec<String> = (0..40).filter_map(|_| c.line()).collect();
+        assert_eq!(lines.len(), 20, "{lines:#?}");
+        assert!(
+            lines[0].starts_with("r4: choosing λ   5% (2/40 steps)"),
+            "{}",
+            lines[0]
+        );
+        assert!(lines[19].starts_with("r4: choosing λ 100% (40/40 steps)"));
+        // More steps than announced never read past 100%.
+        assert!(c.line().is_none());
+        assert!(
+            StepCount::with_terminal("x", 40, true, false)
+                .line()
                 .is_none()
         );
     }

@@ -9,13 +9,14 @@ use clap::{Args, ValueEnum};
 use r4_infer::{Activation, OutputActivation, SoftRankKind};
 use r4_train::experiment::{
     DEFAULT_L2_GRID, DEFAULT_L2_MEMBERS, DEFAULT_L2_SPLITS, Knob, L2Search, VALIDATION_FRAC,
-    choose_l2, valid_l2_grid, valid_search_members,
+    choose_l2, score_line, valid_l2_grid, valid_search_members,
 };
 use r4_train::train::{
     Loss, TrainConfig, WithinClass, check_training, default_eps, finish, report_json,
 };
 
 use crate::common::{InputArgs, check_io, fmt_metrics, run_training, with_ext, write_text};
+use crate::progress::StepCount;
 
 #[derive(Clone, Copy, ValueEnum, PartialEq, Eq, Debug)]
 enum LossArg {
@@ -397,23 +398,25 @@ fn search_l2(
         );
     }
     let never = AtomicBool::new(false);
+    let count = StepCount::new(
+        "choosing λ",
+        search.trainings(data) * search.members_of(cfg) * cfg.steps,
+        quiet,
+    );
     let choice = choose_l2(
         cfg,
         data,
         search,
-        &|_, _, _| {},
+        &|_, _, _| count.step(),
         &mut |split, l2, acc| {
             if !quiet {
-                let which = if k == 1 {
-                    String::new()
-                } else {
-                    format!("split {}/{k}, ", split + 1)
-                };
-                eprintln!("r4:   {which}λ = {l2}: validation pairwise accuracy {acc:.4}");
+                count.note(&format!("r4:   {}", score_line(split, k, l2, acc)));
             }
         },
         &never,
-    )?;
+    );
+    count.finish();
+    let choice = choice?;
     match &choice.skipped {
         // Said whether or not --quiet: the training is not what was asked.
         Some(why) => eprintln!("r4: λ not chosen: {why}; training with λ = {}", choice.l2),
