@@ -443,6 +443,39 @@ fn concurrent_raters_lose_nothing() {
     live.stop();
 }
 
+#[test]
+fn a_fixed_l2_trains_without_a_search() {
+    let dir = tempfile::tempdir().unwrap();
+    let (p, ds) = data(dir.path(), 36);
+    let mut cfg = config(&p, &dir.path().join("proj"));
+    cfg.l2_search = None;
+    cfg.train.l2 = 0.05;
+    let live = start(cfg);
+    let a = live.addr;
+    for t in 0..30 {
+        let rating = json!({ "traj": t, "rating": ds.ratings[t], "rater": "ann" });
+        assert_eq!(post(a, "/api/rate", rating).0, 200);
+    }
+    assert_eq!(post(a, "/api/train", json!({})).0, 202);
+    let done = wait_training(a);
+    assert_eq!(done["state"], "done", "{done}");
+    assert_eq!(done["total"], 2 * 40, "{done}");
+    let r = &done["result"];
+    assert_eq!(
+        (r["l2"].as_f64(), r["l2_choice"].is_null()),
+        (Some(0.05), true),
+        "{r}"
+    );
+    // A search with a bad grid is refused when the studio opens.
+    let mut bad = config(&p, &dir.path().join("proj2"));
+    bad.l2_search = Some(r4_train::experiment::L2Search {
+        grid: vec![f64::NAN],
+        ..Default::default()
+    });
+    assert!(Studio::open(bad).is_err());
+    live.stop();
+}
+
 fn wait_training(a: SocketAddr) -> Value {
     let t0 = Instant::now();
     loop {
@@ -523,6 +556,13 @@ fn training_agreement_and_export() {
     let r = &done["result"];
     assert_eq!(r["version"], 1);
     assert_eq!(r["model"], "models/model-0001.r4");
+    // λ chosen first, as `r4 train` does by default: its 10 single-member
+    // trainings count in the progress before the 2 members.
+    assert_eq!(done["total"], 10 * 40 + 2 * 40, "{done}");
+    assert_eq!(r["l2_choice"]["splits"], 5, "{r}");
+    assert!(r["l2_choice"]["skipped"].is_null(), "{r}");
+    assert_eq!(r["l2"], r["l2_choice"]["chosen"], "{r}");
+    assert!(r["l2"] == 0.01 || r["l2"] == 0.1, "{r}");
     assert!(r["held_out"].as_u64().unwrap() >= 3);
     assert!(r["held_out_pairwise_accuracy"].is_number());
     assert!(r["tac_all"].is_number());

@@ -202,8 +202,12 @@ def main():
         acc = text(driver, "heldout-acc")
         assert acc != "", "no held-out accuracy"
         assert "done" in text(driver, "train-message"), text(driver, "train-message")
+        # λ, chosen on validation splits as `r4 train` does by default (or its
+        # fallback on so few ratings), is shown with the result.
+        l2 = text(driver, "train-l2")
+        assert l2.startswith(("0.01", "0.1")) and ("chosen" in l2), l2
         driver.save_screenshot(os.path.join(SHOTS, "train.png"))
-        log("trained from the page; held-out pairwise accuracy", acc)
+        log("trained from the page; held-out pairwise accuracy", acc, "; λ", l2)
 
         # 4. A second rater: ten ratings, three of them one class off.
         driver.find_element(By.ID, "tab-rate").click()

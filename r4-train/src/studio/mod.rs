@@ -49,6 +49,7 @@ use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
 use crate::data::{DataError, Dataset, Frames, LoadOptions};
+use crate::experiment::{L2Search, valid_l2_grid, valid_search_members};
 use crate::train::TrainConfig;
 
 pub use http::{MAX_BODY_BYTES, Running, Server};
@@ -137,8 +138,13 @@ pub struct StudioConfig {
     /// Folder of per-trajectory videos (`<index>.mp4` or `.webm`).
     pub videos: Option<PathBuf>,
     /// Training settings of the Train button (its steps can be changed on
-    /// the page).
+    /// the page). Default: [`TrainConfig::recommended`], R4 plus
+    /// Bradley–Terry, as `r4 train` trains by default.
     pub train: TrainConfig,
+    /// How the Train button chooses λ before it trains, on validation splits
+    /// of the trajectories it trains on (default: [`L2Search::default`], the
+    /// search `r4 train` runs by default); `None` trains with `train.l2`.
+    pub l2_search: Option<L2Search>,
     /// Seed of the random order and of the held-out split.
     pub seed: u64,
     /// The access token (default: 32 random bytes, hex).
@@ -162,7 +168,8 @@ impl StudioConfig {
                 ..LoadOptions::default()
             },
             videos: None,
-            train: TrainConfig::default(),
+            train: TrainConfig::recommended(),
+            l2_search: Some(L2Search::default()),
             seed: 0,
             token: None,
             rater: "rater".into(),
@@ -246,6 +253,20 @@ impl Studio {
         cfg.train
             .validate()
             .map_err(|e| StudioError::Config(format!("training settings: {e}")))?;
+        if let Some(search) = &cfg.l2_search {
+            if search.members.is_some_and(|m| !valid_search_members(m)) {
+                return Err(StudioError::Config(format!(
+                    "the λ search's members must be 1 to {}",
+                    r4_infer::MAX_MEMBERS
+                )));
+            }
+            if !valid_l2_grid(&search.grid) {
+                return Err(StudioError::Config(format!(
+                    "the λ search's candidates must be finite and >= 0, and at least one: {:?}",
+                    search.grid
+                )));
+            }
+        }
         let (data, warnings) = Dataset::load_with_warnings(&cfg.data, &cfg.load)?;
         if data.is_empty() {
             return Err(StudioError::Data(DataError::new(

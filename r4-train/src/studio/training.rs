@@ -1,15 +1,17 @@
 //! The Train button: one training run at a time on a background thread, on
 //! a snapshot of the ratings, so rating goes on meanwhile.
 //!
-//! A run holds out a class-stratified fifth of the rated trajectories,
-//! trains on the rest, and reports: pairwise accuracy on the held-out part,
+//! A run holds out a class-stratified fifth of the rated trajectories and
+//! trains on the rest, as `r4 train` does by default: λ chosen on validation
+//! splits of that rest (the studio's [`L2Search`]; a fixed λ without one),
+//! then the ensemble on all of it. It reports λ and its choice, pairwise accuracy on the held-out part,
 //! TAC (tau-b against `true_return`, when the data has it) on the held-out
 //! part and on every trajectory of the data, and the certificate's verdict
 //! for a linear reward on the rated trajectories. It saves
 //! `models/model-NNNN.r4`, its report `.json` and the evaluation picture
 //! `.svg` (predicted return by class).
 
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 
 use serde::Serialize;
@@ -19,6 +21,7 @@ use tokio::sync::watch;
 use super::project::Project;
 use super::{RequestError, Studio, StudioError};
 use crate::data::Dataset;
+use crate::experiment::{ExperimentError, Knob, L2Search, choose_l2, score_line};
 use crate::metrics::{Metrics, kendall_tau_b};
 use crate::train::{TrainConfig, finish, stratified_split, train_with_stop};
 
@@ -119,6 +122,17 @@ pub(crate) fn start(studio: &Arc<Studio>, steps: Option<usize>) -> Result<(), Re
             "training needs at least two rated trajectories in every class used (rated per class: {counts:?})"
         )));
     }
+    // The held-out fifth: the search and the training never see it.
+    let (train_idx, held_idx) = stratified_split(&ds, 0.2, studio.cfg.seed);
+    let train_ds = ds.subset(&train_idx);
+    let held = ds.subset(&held_idx);
+    let held = (held.len() >= 2 && held.class_counts().iter().filter(|&&c| c > 0).count() >= 2)
+        .then_some(held);
+    let search = studio.cfg.l2_search.clone();
+    let search_steps = search.as_ref().map_or(0, |s| {
+        s.trainings(&train_ds) * s.members_of(&cfg) * cfg.steps
+    });
+    let total = search_steps + cfg.steps * cfg.ensemble;
     let jobs = &studio.jobs;
     if jobs
         .running
@@ -128,14 +142,25 @@ pub(crate) fn start(studio: &Arc<Studio>, steps: Option<usize>) -> Result<(), Re
         return Err(RequestError::Busy("a training run is already going".into()));
     }
     jobs.stop.store(false, Ordering::SeqCst);
-    let total = cfg.steps * cfg.ensemble;
     // (The borrow must end before the send.)
     let previous = jobs.status.borrow().result.clone();
     jobs.set(Status {
         state: "running",
         step: 0,
         total,
-        message: format!("training on {} rated trajectories", ds.len()),
+        message: if search_steps > 0 {
+            format!(
+                "choosing λ, then training on {} of {} rated trajectories",
+                train_ds.len(),
+                ds.len()
+            )
+        } else {
+            format!(
+                "training on {} of {} rated trajectories",
+                train_ds.len(),
+                ds.len()
+            )
+        },
         result: previous,
     });
     let studio = Arc::clone(studio);
@@ -143,7 +168,13 @@ pub(crate) fn start(studio: &Arc<Studio>, steps: Option<usize>) -> Result<(), Re
         .name("r4-studio-train".into())
         .spawn(move || {
             let jobs = &studio.jobs;
-            let outcome = run(&studio, &cfg, &ds, &idx);
+            let sets = Sets {
+                rated: &ds,
+                idx: &idx,
+                train: &train_ds,
+                held: held.as_ref(),
+            };
+            let outcome = run(&studio, &cfg, search.as_ref(), &sets, total);
             let previous = jobs.status.borrow().result.clone();
             let status = match outcome {
                 Ok(result) => Status {
@@ -157,6 +188,9 @@ pub(crate) fn start(studio: &Arc<Studio>, steps: Option<usize>) -> Result<(), Re
                     let cancelled = matches!(
                         &e,
                         RunError::Train(crate::train::TrainError::Cancelled { .. })
+                            | RunError::Search(ExperimentError::Train(
+                                crate::train::TrainError::Cancelled { .. }
+                            ))
                     );
                     Status {
                         state: if cancelled { "cancelled" } else { "failed" },
@@ -183,36 +217,90 @@ pub(crate) fn start(studio: &Arc<Studio>, steps: Option<usize>) -> Result<(), Re
 enum RunError {
     #[error(transparent)]
     Train(#[from] crate::train::TrainError),
+    #[error("choosing λ: {0}")]
+    Search(#[from] ExperimentError),
     #[error(transparent)]
     Studio(#[from] StudioError),
     #[error("{0}")]
     Other(String),
 }
 
-fn run(studio: &Studio, cfg: &TrainConfig, ds: &Dataset, idx: &[usize]) -> Result<Value, RunError> {
+/// The rated trajectories of a run: all of them (`idx`: their rows in the
+/// data), the part trained on, and the held-out part (when it holds two
+/// classes).
+struct Sets<'a> {
+    rated: &'a Dataset,
+    idx: &'a [usize],
+    train: &'a Dataset,
+    held: Option<&'a Dataset>,
+}
+
+fn run(
+    studio: &Studio,
+    cfg: &TrainConfig,
+    search: Option<&L2Search>,
+    sets: &Sets<'_>,
+    total: usize,
+) -> Result<Value, RunError> {
     let jobs = &studio.jobs;
-    let (train_idx, held_idx) = stratified_split(ds, 0.2, studio.cfg.seed);
-    let train_ds = ds.subset(&train_idx);
-    let held = ds.subset(&held_idx);
-    let held = (held.len() >= 2 && held.class_counts().iter().filter(|&&c| c > 0).count() >= 2)
-        .then_some(held);
-    let total = cfg.steps * cfg.ensemble;
-    let done = Mutex::new(vec![0usize; cfg.ensemble]);
-    let progress = |member: usize, step: usize, _msg: &str| {
-        let mut d = done.lock().unwrap_or_else(|p| p.into_inner());
-        if let Some(x) = d.get_mut(member) {
-            *x = step;
-        }
-        let sum: usize = d.iter().sum();
-        drop(d);
+    let (ds, idx, train_ds, held) = (sets.rated, sets.idx, sets.train, sets.held);
+    // One count over the search's trainings and the final one: each call is
+    // one step of one member.
+    let done = AtomicUsize::new(0);
+    let progress = |_member: usize, _step: usize, _msg: &str| {
+        let sum = (done.fetch_add(1, Ordering::Relaxed) + 1).min(total);
         let old = jobs.status.borrow().step;
         // About a hundred updates per run.
         if sum * 100 / total.max(1) != old * 100 / total.max(1) {
             jobs.status.send_modify(|s| s.step = sum);
         }
     };
-    let trained = train_with_stop(cfg, &train_ds, held.as_ref(), &progress, &jobs.stop)?;
-    let fin = finish(&trained, &train_ds, held.as_ref())?;
+    let (cfg, choice) = match search {
+        None => (cfg.clone(), None),
+        Some(search) => {
+            let k = search.splits.get();
+            let choice = choose_l2(
+                cfg,
+                train_ds,
+                search,
+                &progress,
+                &mut |split, l2, acc| {
+                    let line = score_line(split, k, l2, acc);
+                    jobs.status
+                        .send_modify(|s| s.message = format!("choosing λ: {line}"));
+                },
+                &jobs.stop,
+            )
+            .map_err(|e| match e {
+                ExperimentError::Train(t) => RunError::Train(t),
+                e => RunError::Search(e),
+            })?;
+            let how = match &choice.skipped {
+                Some(why) => format!("not chosen: {why}"),
+                None => format!(
+                    "chosen, mean validation pairwise accuracy {:.4}",
+                    choice.accuracy.unwrap_or(f64::NAN)
+                ),
+            };
+            jobs.status.send_modify(|s| {
+                s.message = format!("training with λ = {} ({how})", choice.l2);
+            });
+            (
+                Knob::L2.set(cfg, choice.l2),
+                Some((choice.l2, choice.report)),
+            )
+        }
+    };
+    // λ as given or chosen (an f32 setting in its shortest decimal form).
+    let (l2, choice) = match choice {
+        Some((l2, report)) => (l2, Some(report)),
+        None => (
+            cfg.l2.to_string().parse().unwrap_or(f64::from(cfg.l2)),
+            None,
+        ),
+    };
+    let trained = train_with_stop(&cfg, train_ds, held, &progress, &jobs.stop)?;
+    let fin = finish(&trained, train_ds, held)?;
     let project = &studio.project;
     let version = project.versions().last().map_or(1, |v| v + 1);
     let model_path = project.model_path(version, "r4");
@@ -246,7 +334,7 @@ fn run(studio: &Studio, cfg: &TrainConfig, ds: &Dataset, idx: &[usize]) -> Resul
         "model": format!("models/model-{version:04}.r4"),
         "picture": format!("models/model-{version:04}.svg"),
         "trained_on": train_ds.len(),
-        "held_out": held.as_ref().map_or(0, |h| h.len()),
+        "held_out": held.map_or(0, |h| h.len()),
         "held_out_pairwise_accuracy": fin.test.and_then(|m| m.pairwise_accuracy),
         "held_out_tac": fin.test.and_then(|m| m.tau_b),
         "train_pairwise_accuracy": fin.train.pairwise_accuracy,
@@ -255,6 +343,9 @@ fn run(studio: &Studio, cfg: &TrainConfig, ds: &Dataset, idx: &[usize]) -> Resul
         "certificate": certificate,
         "steps": cfg.steps,
         "members": cfg.ensemble,
+        "loss": cfg.loss,
+        "l2": l2,
+        "l2_choice": choice,
         "seconds": trained.seconds,
     });
     let json_path = project.model_path(version, "json");

@@ -48,6 +48,12 @@ pub struct StudioArgs {
     /// Hidden widths.
     #[arg(long, value_delimiter = ',', default_value = "100,100")]
     hidden: Vec<usize>,
+    /// A fixed L2 penalty λ for the Train button. Without it, each training
+    /// chooses λ from 0.01 and 0.1 on five validation splits of the
+    /// trajectories it trains on, as `r4 train` does by default (about 3.5
+    /// times the training's time); `--l2 0.01` trains at once.
+    #[arg(long)]
+    l2: Option<f64>,
     /// Training threads (0: all cores).
     #[arg(long, default_value_t = 0)]
     threads: usize,
@@ -70,14 +76,23 @@ pub fn run(a: StudioArgs) -> Result<()> {
     cfg.rater = a.rater;
     cfg.seed = a.seed;
     cfg.load.max_input_bytes = a.max_input_bytes;
+    if let Some(l2) = a.l2 {
+        if !l2.is_finite() || l2 < 0.0 {
+            anyhow::bail!("--l2 must be finite and >= 0, not {l2}");
+        }
+    }
     cfg.train = TrainConfig {
         steps: a.steps,
         ensemble: a.ensemble,
         hidden: a.hidden,
         threads: a.threads,
         seed: a.seed,
-        ..TrainConfig::default()
+        l2: a.l2.unwrap_or(0.0) as f32,
+        ..TrainConfig::recommended()
     };
+    if a.l2.is_some() {
+        cfg.l2_search = None;
+    }
     let studio = Studio::open(cfg).context("cannot open the studio")?;
     for w in studio.warnings() {
         eprintln!("warning: {w}");
