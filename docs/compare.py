@@ -3,7 +3,9 @@
 methods ran on, their mean test TAC, the difference, and the two-sided p-value
 of an exact permutation test of the difference in means (every way of dealing
 the pooled runs into two groups of the original sizes; with 5 runs a side the
-smallest possible p is 2/252 = 0.008).
+smallest possible p is 2/252 = 0.008). Where there are more than 2,000,000
+ways (more than 12 runs a side), it deals 200,000 of them at random, seeded,
+and reports (hits + 1) / (draws + 1), so the same runs give the same p.
 
     python docs/compare.py A B docs/img/NAME_runs.csv [more_runs.csv ...]
 
@@ -15,20 +17,33 @@ import csv
 import fnmatch
 import itertools
 import math
+import random
 import sys
 from collections import OrderedDict
 
 
-def permutation_p(a: list, b: list) -> float:
-    """Two-sided exact permutation p-value of mean(a) - mean(b)."""
+EXACT_MAX = 2_000_000
+DRAWS = 200_000
+
+
+def permutation_p(a: list, b: list, draws: int = DRAWS, seed: int = 0) -> float:
+    """Two-sided permutation p-value of mean(a) - mean(b): exact over every
+    dealing up to EXACT_MAX of them, else from `draws` random dealings."""
     pooled = a + b
     n, total = len(a), sum(a) + sum(b)
     observed = abs(sum(a) / n - sum(b) / len(b))
-    hits = 0
-    for idx in itertools.combinations(range(len(pooled)), n):
-        sa = sum(pooled[i] for i in idx)
-        hits += abs(sa / n - (total - sa) / len(b)) >= observed - 1e-12
-    return hits / math.comb(len(pooled), n)
+
+    def hit(sa: float) -> bool:
+        return abs(sa / n - (total - sa) / len(b)) >= observed - 1e-12
+
+    ways = math.comb(len(pooled), n)
+    if ways <= EXACT_MAX:
+        hits = sum(hit(sum(pooled[i] for i in idx))
+                   for idx in itertools.combinations(range(len(pooled)), n))
+        return hits / ways
+    rng = random.Random(seed)
+    hits = sum(hit(sum(rng.sample(pooled, n))) for _ in range(draws))
+    return (hits + 1) / (draws + 1)
 
 
 def main(a_pat: str, b_pat: str, paths: list) -> None:

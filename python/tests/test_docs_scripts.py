@@ -31,6 +31,24 @@ def test_permutation_p_counts_every_split():
     assert math.isclose(compare.permutation_p([1, 1], [0, 0, 0]), 1 / 10)
 
 
+def test_permutation_p_samples_when_there_are_too_many_splits():
+    compare = _load("compare")
+    # 20 a side: C(40, 20) is about 1.4e11 splits, so dealings are drawn.
+    a = [1.0] * 20
+    b = [0.0] * 20
+    # Separated groups: no random dealing is as extreme (the chance of one is
+    # 2 / 1.4e11), so p is the smallest a draw can give.
+    assert compare.permutation_p(a, b, draws=2000) == 1 / 2001
+    # Identical groups: every dealing is as extreme.
+    assert compare.permutation_p([1.0] * 20, [1.0] * 20, draws=2000) == 1.0
+    # Seeded: the same runs give the same p; it is near the exact value for
+    # a difference in the middle of the distribution.
+    mixed = [float(i % 3) for i in range(20)], [float(i % 4) for i in range(20)]
+    p1 = compare.permutation_p(*mixed, draws=5000)
+    assert p1 == compare.permutation_p(*mixed, draws=5000)
+    assert 0.05 < p1 <= 1.0
+
+
 def _csv(path: Path, header: str, lines: list) -> None:
     path.write_text("\n".join([header] + lines) + "\n")
 
