@@ -466,6 +466,7 @@ fn a_fixed_l2_trains_without_a_search() {
         (Some(0.05), true),
         "{r}"
     );
+    assert!(r["search_seconds"].is_null(), "{r}");
     // A search with a bad grid is refused when the studio opens.
     let mut bad = config(&p, &dir.path().join("proj2"));
     bad.l2_search = Some(r4_train::experiment::L2Search {
@@ -563,6 +564,7 @@ fn training_agreement_and_export() {
     assert!(r["l2_choice"]["skipped"].is_null(), "{r}");
     assert_eq!(r["l2"], r["l2_choice"]["chosen"], "{r}");
     assert!(r["l2"] == 0.01 || r["l2"] == 0.1, "{r}");
+    assert!(r["search_seconds"].as_f64().unwrap() > 0.0, "{r}");
     assert!(r["held_out"].as_u64().unwrap() >= 3);
     assert!(r["held_out_pairwise_accuracy"].is_number());
     assert!(r["tac_all"].is_number());

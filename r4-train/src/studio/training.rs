@@ -255,6 +255,7 @@ fn run(
             jobs.status.send_modify(|s| s.step = sum);
         }
     };
+    let t_search = std::time::Instant::now();
     let (cfg, choice) = match search {
         None => (cfg.clone(), None),
         Some(search) => {
@@ -291,6 +292,7 @@ fn run(
             )
         }
     };
+    let search_seconds = choice.as_ref().map(|_| t_search.elapsed().as_secs_f64());
     // λ as given or chosen (an f32 setting in its shortest decimal form).
     let (l2, choice) = match choice {
         Some((l2, report)) => (l2, Some(report)),
@@ -347,6 +349,7 @@ fn run(
         "l2": l2,
         "l2_choice": choice,
         "seconds": trained.seconds,
+        "search_seconds": search_seconds,
     });
     let json_path = project.model_path(version, "json");
     let text = serde_json::to_vec_pretty(&result).expect("json serializes");

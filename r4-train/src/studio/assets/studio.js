@@ -254,7 +254,7 @@
     const c = r.certificate || {};
     $("train-result").innerHTML =
       '<table id="train-table">' +
-      "<tr><th>model</th><td>" + r.model + " (" + r.members + " members, " + r.steps + " steps, " + fmt(r.seconds, 1) + " s)</td></tr>" +
+      "<tr><th>model</th><td>" + r.model + " (" + r.members + " members, " + r.steps + " steps, " + fmt(r.seconds, 1) + " s" + (r.search_seconds == null ? "" : "; λ search " + fmt(r.search_seconds, 1) + " s") + ")</td></tr>" +
       "<tr><th>trained on / held out</th><td>" + r.trained_on + " / " + r.held_out + "</td></tr>" +
       (r.l2 === undefined ? "" : '<tr><th>L2 penalty λ</th><td id="train-l2">' + r.l2 + (r.l2_choice ? (r.l2_choice.skipped ? " (not chosen: " + r.l2_choice.skipped + ")" : " (chosen from " + r.l2_choice.grid.join(", ") + " on " + r.l2_choice.splits + " validation splits)") : "") + "</td></tr>") +
       '<tr><th>held-out pairwise accuracy</th><td id="heldout-acc">' + fmt(r.held_out_pairwise_accuracy) + "</td></tr>" +
