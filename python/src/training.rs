@@ -103,13 +103,7 @@ pub fn train(
     let (cfg, l2_choose) = train_config(options)?;
     let data = Arc::clone(&dataset.get().inner);
     let test = test.map(|t| Arc::clone(&t.get().inner));
-    // A λ search trains every candidate with the same steps, and with its
-    // own number of members.
-    let total = cfg.steps
-        * (cfg.ensemble
-            + l2_choose
-                .as_ref()
-                .map_or(0, |s| s.trainings(&data) * s.members_of(&cfg)));
+    let total = cfg.steps * cfg.ensemble + l2_choose.as_ref().map_or(0, |s| s.steps(&cfg, &data));
     let stop = AtomicBool::new(false);
     let done = AtomicUsize::new(0);
     let message = Mutex::new(String::new());

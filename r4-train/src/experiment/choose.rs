@@ -86,6 +86,22 @@ impl L2Search {
             0
         }
     }
+
+    /// The optimiser steps the search's trainings take in all on `data`
+    /// before the training `cfg` (each validation training reports one
+    /// progress call per step of each member): what front ends count
+    /// progress against.
+    ///
+    /// ```
+    /// use r4_train::experiment::L2Search;
+    /// use r4_train::train::TrainConfig;
+    /// let cfg = TrainConfig { steps: 100, ..TrainConfig::recommended() };
+    /// let data = r4_train::sim::arm::generate(60, 3, 0).0;
+    /// assert_eq!(L2Search::default().steps(&cfg, &data), 10 * 100);
+    /// ```
+    pub fn steps(&self, cfg: &TrainConfig, data: &Dataset) -> usize {
+        self.trainings(data) * self.members_of(cfg) * cfg.steps
+    }
 }
 
 impl Default for L2Search {

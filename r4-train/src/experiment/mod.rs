@@ -45,6 +45,7 @@ pub use output::{
     CSV_HEADER, SEARCH_CSV_HEADER, csv_line, search_csv_line, write_csv, write_summary_csv,
 };
 pub use perturb::{NoiseModel, add_noise, rerate, swap_noise};
+pub(crate) use runs::holds_two_classes;
 pub use runs::{
     Event, Report, Row, Summary, VALIDATION_FRAC, baselines, best_of, choice_json, choose,
     choose_eps, classes, noise, run_one, search_cfg, summarize, thread_cpu_seconds, valid_l2_grid,

@@ -428,7 +428,7 @@ fn side_by_side(workers: usize, each: u64, available: Option<u64>) -> usize {
 
 /// Whether `ds` holds trajectories of two classes or more, so that pairwise
 /// accuracy on it is defined.
-pub(super) fn holds_two_classes(ds: &Dataset) -> bool {
+pub(crate) fn holds_two_classes(ds: &Dataset) -> bool {
     ds.class_counts().iter().filter(|&&c| c > 0).count() >= 2
 }
 

@@ -21,7 +21,9 @@ use tokio::sync::watch;
 use super::project::Project;
 use super::{RequestError, Studio, StudioError};
 use crate::data::Dataset;
-use crate::experiment::{ExperimentError, Knob, L2Search, choose_l2, score_line};
+use crate::experiment::{
+    ExperimentError, Knob, L2Search, choose_l2, holds_two_classes, score_line,
+};
 use crate::metrics::{Metrics, kendall_tau_b};
 use crate::train::{TrainConfig, finish, stratified_split, train_with_stop};
 
@@ -126,12 +128,9 @@ pub(crate) fn start(studio: &Arc<Studio>, steps: Option<usize>) -> Result<(), Re
     let (train_idx, held_idx) = stratified_split(&ds, 0.2, studio.cfg.seed);
     let train_ds = ds.subset(&train_idx);
     let held = ds.subset(&held_idx);
-    let held = (held.len() >= 2 && held.class_counts().iter().filter(|&&c| c > 0).count() >= 2)
-        .then_some(held);
+    let held = (held.len() >= 2 && holds_two_classes(&held)).then_some(held);
     let search = studio.cfg.l2_search.clone();
-    let search_steps = search.as_ref().map_or(0, |s| {
-        s.trainings(&train_ds) * s.members_of(&cfg) * cfg.steps
-    });
+    let search_steps = search.as_ref().map_or(0, |s| s.steps(&cfg, &train_ds));
     let total = search_steps + cfg.steps * cfg.ensemble;
     let jobs = &studio.jobs;
     if jobs

@@ -73,11 +73,7 @@ pub fn run(a: DemoArgs) -> Result<()> {
             search.trainings(&train_ds)
         );
     }
-    let count = StepCount::new(
-        "choosing λ",
-        search.trainings(&train_ds) * search.members_of(&cfg) * cfg.steps,
-        quiet,
-    );
+    let count = StepCount::new("choosing λ", search.steps(&cfg, &train_ds), quiet);
     let choice = choose_l2(
         &cfg,
         &train_ds,

@@ -398,11 +398,7 @@ fn search_l2(
         );
     }
     let never = AtomicBool::new(false);
-    let count = StepCount::new(
-        "choosing λ",
-        search.trainings(data) * search.members_of(cfg) * cfg.steps,
-        quiet,
-    );
+    let count = StepCount::new("choosing λ", search.steps(cfg, data), quiet);
     let choice = choose_l2(
         cfg,
         data,
