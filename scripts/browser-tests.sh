@@ -16,7 +16,7 @@ case "$target_dir" in /*) ;; *) target_dir="$PWD/$target_dir" ;; esac
 
 if ! command -v chromium >/dev/null || ! command -v chromedriver >/dev/null; then
   echo "browser-tests: installing chromium and chromium-driver"
-  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium chromium-driver) >/dev/null
+  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium chromium-driver && apt-get clean) >/dev/null
 fi
 
 cargo build -q --release -p r4-train
@@ -27,7 +27,7 @@ venv="${R4_BROWSER_VENV:-$tmp/venv}"
 if [ ! -x "$venv/bin/python" ]; then
   "${PYTHON:-python3}" -m venv "$venv"
 fi
-"$venv/bin/pip" install -q --disable-pip-version-check -r tests/browser/requirements.txt
+"$venv/bin/pip" install -q --disable-pip-version-check --no-cache-dir -r tests/browser/requirements.txt
 
 R4_BIN="$target_dir/release/r4" \
   R4_STUDIO_SCREENSHOTS="${R4_STUDIO_SCREENSHOTS:-$tmp/screenshots}" \

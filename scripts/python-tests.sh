@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
 # The Python package's tests: builds the r4 command and C library (release),
-# creates a fresh virtual environment, installs python/requirements-test.txt
-# there from the package registry, builds the wheel with maturin, installs it
-# and runs pytest on python/tests plus the package's doctests.
+# creates a fresh virtual environment, installs python/requirements-test-lock.txt
+# there from the package registry (every package pinned and installed with
+# --no-deps and no pip cache, to keep disk use down), builds the wheel with
+# maturin, installs it and runs pytest on python/tests plus the package's
+# doctests.
 #
 #   R4_PY_VENV=dir  use (and keep) this virtual environment instead of a
 #                   fresh temporary one
@@ -22,7 +24,8 @@ if [ ! -x "$venv/bin/python" ]; then
   "$python" -m venv "$venv"
 fi
 echo "python-tests: installing test requirements into $venv"
-"$venv/bin/pip" install -q --disable-pip-version-check -r python/requirements-test.txt
+"$venv/bin/pip" install -q --disable-pip-version-check --no-cache-dir --no-deps \
+  -r python/requirements-test-lock.txt
 
 echo "python-tests: building the wheel"
 "$venv/bin/maturin" build -q --release -m python/Cargo.toml -i "$venv/bin/python" -o "$tmp/wheels"
