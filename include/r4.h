@@ -54,6 +54,9 @@ typedef enum r4_output_activation {
   R4_OUTPUT_LINEAR = 0,
   // `tanh` of it: rewards in `±output_scale`.
   R4_OUTPUT_TANH = 1,
+  // `softplus`, `ln(1 + e^x)`, of it: rewards of the sign of
+  // `output_scale` (a format version 3 file).
+  R4_OUTPUT_SOFTPLUS = 2,
 } r4_output_activation;
 
 // An opaque loaded reward model.

@@ -77,6 +77,21 @@ fn c_and_cpp_rewards_equal_the_rust_ones_with_leaky_relu_and_tanh() {
     check_c_and_cpp(&cfg);
 }
 
+#[test]
+fn c_and_cpp_rewards_equal_the_rust_ones_with_a_softplus_output() {
+    // A format version 3 file.
+    let cfg = TrainConfig {
+        steps: 40,
+        batch: 8,
+        hidden: vec![16],
+        output_activation: r4_infer::OutputActivation::Softplus,
+        ensemble: 2,
+        threads: 2,
+        ..TrainConfig::default()
+    };
+    check_c_and_cpp(&cfg);
+}
+
 fn check_c_and_cpp(cfg: &TrainConfig) {
     let tmp = tempfile::Builder::new()
         .prefix("r4-e2e-")
@@ -114,7 +129,8 @@ fn check_c_and_cpp(cfg: &TrainConfig) {
     };
     let out_code = match cfg.output_activation {
         r4_infer::OutputActivation::Linear => 0,
-        _ => 1,
+        r4_infer::OutputActivation::Tanh => 1,
+        _ => 2,
     };
     let widths = if hidden.is_empty() {
         String::new()

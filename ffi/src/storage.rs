@@ -262,6 +262,9 @@ pub enum r4_output_activation {
     R4_OUTPUT_LINEAR = 0,
     /// `tanh` of it: rewards in `±output_scale`.
     R4_OUTPUT_TANH = 1,
+    /// `softplus`, `ln(1 + e^x)`, of it: rewards of the sign of
+    /// `output_scale` (a format version 3 file).
+    R4_OUTPUT_SOFTPLUS = 2,
 }
 
 /// Writes the model's hidden-layer widths, first layer first, into
@@ -307,6 +310,7 @@ pub unsafe extern "C" fn r4_model_get_layers(
         let out = match spec.output_activation {
             OutputActivation::Linear => r4_output_activation::R4_OUTPUT_LINEAR,
             OutputActivation::Tanh => r4_output_activation::R4_OUTPUT_TANH,
+            OutputActivation::Softplus => r4_output_activation::R4_OUTPUT_SOFTPLUS,
             _ => return Err(R4_UNSUPPORTED_VERSION),
         };
         // SAFETY: both checked non-null above; the caller guarantees they are

@@ -77,7 +77,9 @@ def train(
     ``steps`` (1500), ``batch`` (64), ``lr`` (3e-4), ``lr_decay`` (False: a
     constant rate; True: a half cosine to 0), ``hidden`` ([100, 100]),
     ``linear`` (False: ``hidden=[]``), ``activation`` ("relu" or
-    "leaky-relu"), ``output_activation`` ("linear" or "tanh"; White et al.'s
+    "leaky-relu"), ``output_activation`` ("linear", "tanh" or "softplus", a
+    positive per-step reward, so that returns grow with length where steps
+    score alike; White et al.'s
     RbRL network is ``loss="rbrl", hidden=[256, 256, 256],
     activation="leaky-relu", output_activation="tanh", ensemble=3``),
     ``l2`` (a fixed L2 penalty; ``l2=0, loss="rmse", ensemble=1`` is the

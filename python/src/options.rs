@@ -161,6 +161,7 @@ fn apply_train(
                 &[
                     ("linear", OutputActivation::Linear),
                     ("tanh", OutputActivation::Tanh),
+                    ("softplus", OutputActivation::Softplus),
                 ],
                 &[],
             )?

@@ -33,10 +33,13 @@ def models(tmp_path_factory, arm_model, arm_npz):
         output_activation="tanh",
         progress=False,
     ).save(leaky)
+    soft = tmp / "softplus.r4"
+    r4.train(ds, steps=20, hidden=[9], ensemble=2, output_activation="softplus", progress=False).save(soft)
     return {
         "ensemble": (arm_model, steps(r4.Dataset.load(arm_npz))),
         "state_only": (so, steps(ds)),
         "leaky_tanh": (leaky, steps(ds)),
+        "softplus": (soft, steps(ds)),
     }
 
 
@@ -47,7 +50,7 @@ def steps(ds):
     return a["obs"][mask], a["act"][mask]
 
 
-@pytest.mark.parametrize("which", ["ensemble", "state_only", "leaky_tanh"])
+@pytest.mark.parametrize("which", ["ensemble", "state_only", "leaky_tanh", "softplus"])
 def test_onnx_matches_onnx_runtime(models, which, r4_bin, tmp_path):
     ort = pytest.importorskip("onnxruntime")  # installed by python/requirements-test.txt
     path, (obs, act) = models[which]
@@ -71,7 +74,7 @@ def test_onnx_matches_onnx_runtime(models, which, r4_bin, tmp_path):
     assert abs(one[0] - want[0]) <= 1e-6 * max(1.0, abs(want[0]))
 
 
-@pytest.mark.parametrize("which", ["ensemble", "leaky_tanh"])
+@pytest.mark.parametrize("which", ["ensemble", "leaky_tanh", "softplus"])
 def test_npz_weights_rebuild_the_model(models, which, r4_bin, tmp_path):
     path, (obs, act) = models[which]
     obs, act = obs[:300], act[:300]
@@ -91,6 +94,8 @@ def test_npz_weights_rebuild_the_model(models, which, r4_bin, tmp_path):
                 h = np.maximum(h, 0) + w["negative_slope"] * np.minimum(h, 0)
         if w["tanh_output"] == 1:
             h = np.tanh(h)
+        if w["softplus_output"] == 1:
+            h = np.logaddexp(0.0, h)
         total = total + w["output_scale"] * h[:, 0]
     rebuilt = total / members + w["output_shift"]
     np.testing.assert_allclose(rebuilt, model.reward(obs, act), rtol=1e-5, atol=1e-5)

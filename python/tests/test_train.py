@@ -38,6 +38,8 @@ SETTINGS = [
       "output_activation": "tanh", "ensemble": 3},
      ["--steps", "20", "--hidden", "8,8", "--loss", "rbrl", "--activation", "leaky-relu",
       "--output-activation", "tanh", "--ensemble", "3"]),
+    ({"steps": 20, "hidden": [8], "output_activation": "softplus", "ensemble": 2},
+     ["--steps", "20", "--hidden", "8", "--output-activation", "softplus", "--ensemble", "2"]),
     ({"steps": 20, "hidden": [8], "per_class": 3, "within_class": "predicted", "lr_decay": True,
       "ensemble": 1},
      ["--steps", "20", "--hidden", "8", "--per-class", "3", "--within-class", "predicted",

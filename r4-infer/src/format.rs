@@ -11,7 +11,7 @@ use crate::spec::{Activation, ModelSpec, OutputActivation, SoftRankSpec, TrainIn
 /// The first four bytes of every model file.
 pub const MAGIC: [u8; 4] = *b"R4RM";
 /// The newest format version this library writes and reads.
-pub const FORMAT_VERSION: u16 = 2;
+pub const FORMAT_VERSION: u16 = 3;
 /// The oldest format version this library reads (and writes, for models
 /// that version holds: see [`ModelSpec::format_version`]).
 pub const MIN_FORMAT_VERSION: u16 = 1;
@@ -340,9 +340,9 @@ pub fn decode(bytes: &[u8]) -> Result<ModelRef<'_>, InferError> {
     if !rest.is_empty() {
         return Err(InferError::Malformed("bytes left after the payload"));
     }
-    if version == 1 && spec.format_version() != 1 {
+    if version < spec.format_version() {
         return Err(InferError::Malformed(
-            "a version 1 file with a version 2 activation",
+            "an activation newer than the file's format version",
         ));
     }
     spec.validate()?;
@@ -386,7 +386,7 @@ impl<'a> ModelRef<'a> {
         &self.shape
     }
 
-    /// The file's format version (1 or 2).
+    /// The file's format version (1, 2 or 3).
     pub const fn format_version(&self) -> u16 {
         self.version
     }

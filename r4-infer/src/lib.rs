@@ -18,12 +18,12 @@
 //! `reward_batch_fast` is the opt-in fused multiply-add path for host-side
 //! relabelling. Without `std` the portable build runs.
 //!
-//! ## Byte layout, format versions 1 and 2
+//! ## Byte layout, format versions 1, 2 and 3
 //!
 //! | offset | size | content |
 //! |---|---|---|
 //! | 0 | 4 | magic `R4RM` |
-//! | 4 | 2 | format version, `u16` little-endian (1 or 2) |
+//! | 4 | 2 | format version, `u16` little-endian (1, 2 or 3) |
 //! | 6 | 4 | payload length `N`, `u32` little-endian |
 //! | 10 | N | postcard payload (below) |
 //! | 10 + N | 4 | CRC-32/ISO-HDLC of bytes `0 .. 10 + N`, `u32` little-endian |
@@ -32,13 +32,13 @@
 //!
 //! 1. [`ModelSpec`]: `obs_dim`, `act_dim` (varint `u32`), `uses_action` (bool),
 //!    `depth` (`u8`), `hidden` (4 varint `u32`, zero past `depth`), `activation`
-//!    (varint tag, 0 = ReLU, 1 = leaky ReLU), in version 2 only
-//!    `output_activation` (varint tag, 0 = linear, 1 = tanh; version 1 files
-//!    are linear), `output_scale`, `output_shift` (`f32` LE),
-//!    `gamma` (`f64` LE), `num_classes`, `members` (varint), the soft-rank
-//!    settings (tag 0 = PAV L2, 1 = PAV KL, 2 = Sinkhorn, 3 = Sinkhorn on
-//!    plain z-scores; `eps` `f32`;
-//!    `zscore` bool) and training info (`steps`, `batch` varint, `lr`, `l2`
+//!    (varint tag, 0 = ReLU, 1 = leaky ReLU), in versions 2 and 3 only
+//!    `output_activation` (varint tag, 0 = linear, 1 = tanh, 2 = softplus,
+//!    which only version 3 may hold; version 1 files are linear),
+//!    `output_scale`, `output_shift` (`f32` LE), `gamma` (`f64` LE),
+//!    `num_classes`, `members` (varint), the soft-rank settings (tag 0 = PAV
+//!    L2, 1 = PAV KL, 2 = Sinkhorn, 3 = Sinkhorn on plain z-scores; `eps`
+//!    `f32`; `zscore` bool) and training info (`steps`, `batch` varint, `lr`, `l2`
 //!    `f32`, `seed` varint `u64`, `trajectories` varint);
 //! 2. padding: a byte string of 0–3 zero bytes, so that the float data below
 //!    starts at a file offset divisible by 4 (which is what lets
@@ -53,9 +53,11 @@
 //! written as version 1, byte for byte as before version 2 existed, so
 //! readers of version 1 keep reading it; a leaky-ReLU or tanh model is
 //! version 2, which such readers refuse as an unsupported version rather
-//! than misread. Bytes after the CRC are ignored. Committed golden files
-//! (`tests/data/golden.r4`, version 1, and `tests/data/golden_v2.r4`) and
-//! their tests keep this layout from drifting: any change to it must bump
+//! than misread; a softplus model is version 3 (the layout of version 2),
+//! which readers of version 2 refuse the same way. Bytes after the CRC are
+//! ignored. Committed golden files (`tests/data/golden.r4`, version 1,
+//! `tests/data/golden_v2.r4` and `tests/data/golden_v3.r4`) and their tests
+//! keep this layout from drifting: any change to it must bump
 //! [`FORMAT_VERSION`].
 //!
 //! ## Example

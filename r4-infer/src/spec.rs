@@ -35,6 +35,11 @@ pub enum OutputActivation {
     /// `tanh` (White et al.'s RbRL network): per-step rewards in
     /// `±output_scale`. Files with it are format version 2.
     Tanh,
+    /// `softplus`, `ln(1 + e^v)`: per-step rewards of the sign of
+    /// `output_scale` (positive for every model r4 trains), so returns grow
+    /// with length where steps score alike. Files with it are format
+    /// version 3.
+    Softplus,
 }
 
 impl Activation {
@@ -61,14 +66,17 @@ impl OutputActivation {
         match self {
             Self::Linear => OutputAct::Linear,
             Self::Tanh => OutputAct::Tanh,
+            Self::Softplus => OutputAct::Softplus,
         }
     }
 
-    /// The name used by the CLI, JSON and Python (`linear`, `tanh`).
+    /// The name used by the CLI, JSON and Python (`linear`, `tanh`,
+    /// `softplus`).
     pub const fn name(self) -> &'static str {
         match self {
             Self::Linear => "linear",
             Self::Tanh => "tanh",
+            Self::Softplus => "softplus",
         }
     }
 }
@@ -147,7 +155,8 @@ pub struct ModelSpec {
     pub hidden: [u32; MAX_HIDDEN_LAYERS],
     /// Hidden activation.
     pub activation: Activation,
-    /// Output activation (format version 2; version 1 files are linear).
+    /// Output activation (format versions 2 and 3; version 1 files are
+    /// linear).
     pub output_activation: OutputActivation,
     /// Output multiplier applied to every member (chosen by the trainer so
     /// per-step rewards on the training data have unit std).
@@ -229,14 +238,14 @@ impl ModelSpec {
     }
 
     /// The oldest format version that holds this spec: 1 for ReLU with a
-    /// linear output (so readers of version 1 keep reading such files), 2
-    /// otherwise.
+    /// linear output (so readers of version 1 keep reading such files), 3
+    /// for a softplus output (so readers of version 2 refuse it by its
+    /// version rather than as a malformed payload), 2 otherwise.
     pub fn format_version(&self) -> u16 {
-        if self.activation == Activation::Relu && self.output_activation == OutputActivation::Linear
-        {
-            1
-        } else {
-            2
+        match (self.activation, self.output_activation) {
+            (_, OutputActivation::Softplus) => 3,
+            (Activation::Relu, OutputActivation::Linear) => 1,
+            _ => 2,
         }
     }
 

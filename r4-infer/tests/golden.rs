@@ -3,7 +3,8 @@
 //! deliberate format change regenerates them with `R4_BLESS=1 cargo test -p
 //! r4-infer --test golden` and bumps `FORMAT_VERSION`. `golden.r4` is a
 //! version 1 file (ReLU, linear output), which the encoder must keep writing
-//! byte for byte; `golden_v2.r4` is a version 2 file (leaky ReLU, tanh).
+//! byte for byte; `golden_v2.r4` is a version 2 file (leaky ReLU, tanh);
+//! `golden_v3.r4` a version 3 file (ReLU, softplus output).
 
 mod common;
 
@@ -11,6 +12,7 @@ use r4_infer::{Activation, FORMAT_VERSION, InferError, OutputActivation, decode,
 
 const GOLDEN: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/golden.r4");
 const GOLDEN_V2: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/golden_v2.r4");
+const GOLDEN_V3: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/golden_v3.r4");
 
 /// Rewards of the golden model at the inputs below, recorded when the file was
 /// made (bit patterns of f32).
@@ -72,6 +74,15 @@ const EXPECTED_V2: [u32; 3] = [0xbe451c46, 0xbc804f10, 0xbcf74890];
 
 /// The reward in f64, straight from the definition.
 fn reference(m: &common::Owned, x: &[f32]) -> f64 {
+    let slope = match m.spec.activation {
+        Activation::LeakyRelu => 0.01,
+        _ => 0.0,
+    };
+    let out = |y: f64| match m.spec.output_activation {
+        OutputActivation::Tanh => y.tanh(),
+        OutputActivation::Softplus => y.exp().ln_1p(),
+        _ => y,
+    };
     let h = m.spec.hidden[0] as usize;
     let d = x.len();
     let p = m.params.len() / m.spec.members as usize;
@@ -87,10 +98,10 @@ fn reference(m: &common::Owned, x: &[f32]) -> f64 {
             for (j, zj) in z.iter().enumerate() {
                 a += zj * w[j * h + u] as f64;
             }
-            let a = if a < 0.0 { 0.01 * a } else { a };
+            let a = if a < 0.0 { slope * a } else { a };
             y += a * w[d * h + h + u] as f64;
         }
-        sum += m.spec.output_scale as f64 * y.tanh();
+        sum += m.spec.output_scale as f64 * out(y);
     }
     sum / m.spec.members as f64 + m.spec.output_shift as f64
 }
@@ -99,7 +110,7 @@ fn reference(m: &common::Owned, x: &[f32]) -> f64 {
 fn golden_v2_file_is_stable_and_computes_leaky_relu_and_tanh() {
     let model = golden_v2_model();
     let bytes = encode(&model.parts()).unwrap();
-    assert_eq!(&bytes[4..6], &FORMAT_VERSION.to_le_bytes());
+    assert_eq!(&bytes[4..6], &2u16.to_le_bytes());
     if std::env::var_os("R4_BLESS").is_some() {
         std::fs::write(GOLDEN_V2, &bytes).unwrap();
         let mut storage = vec![0.0; 64];
@@ -133,6 +144,59 @@ fn golden_v2_file_is_stable_and_computes_leaky_relu_and_tanh() {
     ));
 }
 
+/// The version 3 golden model: the version 1 one with a softplus output.
+fn golden_v3_model() -> common::Owned {
+    let mut m = common::golden_model();
+    m.spec.output_activation = OutputActivation::Softplus;
+    m
+}
+
+/// Rewards of the version 3 golden model at `INPUTS` (f32 bit patterns).
+const EXPECTED_V3: [u32; 3] = [0x3edb7b5c, 0x3f072352, 0x3f0924ca];
+
+#[test]
+fn golden_v3_file_is_stable_and_computes_a_softplus_output() {
+    let model = golden_v3_model();
+    let bytes = encode(&model.parts()).unwrap();
+    assert_eq!(&bytes[4..6], &FORMAT_VERSION.to_le_bytes());
+    assert_eq!(FORMAT_VERSION, 3);
+    if std::env::var_os("R4_BLESS").is_some() {
+        std::fs::write(GOLDEN_V3, &bytes).unwrap();
+        let mut storage = vec![0.0; 64];
+        let m = decode(&bytes).unwrap().load_into(&mut storage).unwrap();
+        for (o, a) in INPUTS {
+            println!("{:#010x}", m.reward(&o, &a).unwrap().to_bits());
+        }
+        return;
+    }
+    let golden = std::fs::read(GOLDEN_V3).expect("golden v3 file");
+    assert_eq!(
+        bytes, golden,
+        "the encoding changed: bump FORMAT_VERSION and re-bless"
+    );
+    let r = decode(&golden).unwrap();
+    assert_eq!(r.format_version(), 3);
+    assert_eq!(r.spec().output_activation, OutputActivation::Softplus);
+    let mut storage = vec![0.0; 64];
+    let m = r.load_into(&mut storage).unwrap();
+    for ((o, a), want) in INPUTS.iter().zip(EXPECTED_V3) {
+        let got = m.reward(o, a).unwrap();
+        assert_eq!(got.to_bits(), want, "reward at {o:?} {a:?}: {got}");
+        let exact = reference(&model, &[o[0], o[1], a[0]]);
+        assert!((got as f64 - exact).abs() < 1e-5, "{got} vs {exact}");
+        // A positive output scale makes every reward positive.
+        assert!(got > 0.0);
+    }
+    // Patched to say version 2, the file is refused: version 2 readers
+    // have no softplus, and this reader does not take one from them.
+    let mut bytes = golden.clone();
+    bytes[4..6].copy_from_slice(&2u16.to_le_bytes());
+    let body = bytes.len() - 4;
+    let crc = r4_infer::format::CRC32.checksum(&bytes[..body]);
+    bytes[body..].copy_from_slice(&crc.to_le_bytes());
+    assert!(matches!(decode(&bytes), Err(InferError::Malformed(_))));
+}
+
 #[test]
 fn a_version_1_file_with_a_version_2_activation_is_refused() {
     // Patch the version field of a v2 file to 1: the v1 layout does not
@@ -144,12 +208,12 @@ fn a_version_1_file_with_a_version_2_activation_is_refused() {
     let crc = r4_infer::format::CRC32.checksum(&bytes[..body]);
     bytes[body..].copy_from_slice(&crc.to_le_bytes());
     assert!(matches!(decode(&bytes), Err(InferError::Malformed(_))));
-    // Version 3 is not read.
-    bytes[4..6].copy_from_slice(&3u16.to_le_bytes());
+    // Version 4 is not read.
+    bytes[4..6].copy_from_slice(&4u16.to_le_bytes());
     let crc = r4_infer::format::CRC32.checksum(&bytes[..body]);
     bytes[body..].copy_from_slice(&crc.to_le_bytes());
     assert!(matches!(
         decode(&bytes),
-        Err(InferError::UnsupportedVersion { found: 3, .. })
+        Err(InferError::UnsupportedVersion { found: 4, .. })
     ));
 }

@@ -4,7 +4,7 @@ mod common;
 
 use proptest::prelude::*;
 use r4_infer::format::{CRC32, HEADER_LEN};
-use r4_infer::{InferError, decode, encode};
+use r4_infer::{FORMAT_VERSION, InferError, MIN_FORMAT_VERSION, decode, encode};
 
 fn valid() -> Vec<u8> {
     encode(&common::random_model(77, 5, 2, true, &[8, 4], 2).parts()).unwrap()
@@ -55,7 +55,15 @@ fn every_single_bit_flip_is_caught_with_the_right_error() {
         let byte = bit / 8;
         let ok = match byte {
             0..=3 => e == InferError::BadMagic,
-            4..=5 => matches!(e, InferError::UnsupportedVersion { .. }),
+            // A version this library reads fails on the checksum instead.
+            4..=5 => {
+                let version = u16::from_le_bytes([f[4], f[5]]);
+                if (MIN_FORMAT_VERSION..=FORMAT_VERSION).contains(&version) {
+                    matches!(e, InferError::ChecksumMismatch { .. })
+                } else {
+                    matches!(e, InferError::UnsupportedVersion { .. })
+                }
+            }
             6..=9 => matches!(
                 e,
                 InferError::Truncated { .. } | InferError::ChecksumMismatch { .. }
@@ -106,13 +114,11 @@ fn checksum_valid_files_with_wrong_contents_are_rejected() {
     ));
     // Wrong version with a valid checksum.
     let mut ver = body.clone();
-    ver[4] = 3;
+    ver[4..6].copy_from_slice(&(FORMAT_VERSION + 1).to_le_bytes());
     assert!(matches!(
         decode(&reseal(ver)),
-        Err(InferError::UnsupportedVersion {
-            found: 3,
-            supported: 2
-        })
+        Err(InferError::UnsupportedVersion { found, supported })
+            if found == FORMAT_VERSION + 1 && supported == FORMAT_VERSION
     ));
     // Trailing bytes after the CRC are ignored (flash partitions).
     let mut padded = v.clone();

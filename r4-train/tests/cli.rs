@@ -93,6 +93,19 @@ fn gen_train_inspect_eval_relabel() {
     );
     let (ok, out, err) = r4(&["eval", "--model", &s("leaky.r4"), "--data", &s("data.npz")]);
     assert!(ok && out.contains("tau"), "{out}{err}");
+    // A softplus output: a version 3 file, read the same way.
+    let (ok, out, err) = r4_argv(
+        "train --data {} --out {} --steps 10 --hidden 8 --output-activation softplus --ensemble 1 --l2 0 --quiet",
+        &[&s("data.npz"), &s("soft.r4")],
+    );
+    assert!(ok, "{out}{err}");
+    let (ok, out, _) = r4(&["inspect", &s("soft.r4")]);
+    assert!(
+        ok && out.contains("format version 3") && out.contains("(relu, softplus output)"),
+        "{out}"
+    );
+    let (ok, out, err) = r4(&["eval", "--model", &s("soft.r4"), "--data", &s("data.npz")]);
+    assert!(ok && out.contains("tau"), "{out}{err}");
     // A setting that means nothing is refused by its flag's name.
     let (ok, _, err) = r4_argv(
         "train --data {} --out {} --within-class predicted --quiet",

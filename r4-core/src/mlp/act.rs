@@ -90,6 +90,8 @@ impl HiddenAct {
 /// assert_eq!(OutputAct::Linear.apply(3.0), 3.0);
 /// assert_eq!(OutputAct::Tanh.apply(0.0), 0.0);
 /// assert!(OutputAct::Tanh.apply(30.0) <= 1.0);
+/// assert!(OutputAct::Softplus.apply(-30.0) > 0.0);
+/// assert_eq!(OutputAct::Softplus.apply(40.0), 40.0);
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum OutputAct {
@@ -98,7 +100,16 @@ pub enum OutputAct {
     Linear,
     /// `tanh` of it (libm's `tanhf`, so every target computes the same bits).
     Tanh,
+    /// `softplus(v) = ln(1 + e^v)`: a positive per-step reward, so that a
+    /// trajectory's return grows with its length where the steps score
+    /// alike (libm's `expf` and `log1pf`; `v` itself above
+    /// [`SOFTPLUS_LINEAR_ABOVE`], where the two agree in `f32`).
+    Softplus,
 }
+
+/// Where [`OutputAct::Softplus`] becomes the identity: above 20,
+/// `ln(1 + e^v) − v < 2.1e-9`, below half an `f32` ulp of `v`.
+pub const SOFTPLUS_LINEAR_ABOVE: f32 = 20.0;
 
 impl OutputAct {
     /// The activation of `v`.
@@ -107,6 +118,13 @@ impl OutputAct {
         match self {
             Self::Linear => v,
             Self::Tanh => libm::tanhf(v),
+            Self::Softplus => {
+                if v > SOFTPLUS_LINEAR_ABOVE {
+                    v
+                } else {
+                    libm::log1pf(libm::expf(v))
+                }
+            }
         }
     }
 
@@ -116,12 +134,17 @@ impl OutputAct {
     /// use r4_core::mlp::OutputAct;
     /// assert_eq!(OutputAct::Tanh.derivative_from_output(0.0), 1.0);
     /// assert_eq!(OutputAct::Linear.derivative_from_output(5.0), 1.0);
+    /// // softplus' = sigmoid(v) = 1 − e^(−y)
+    /// let y = OutputAct::Softplus.apply(0.0);
+    /// assert!((OutputAct::Softplus.derivative_from_output(y) - 0.5).abs() < 1e-6);
     /// ```
     #[inline(always)]
     pub fn derivative_from_output(self, y: f32) -> f32 {
         match self {
             Self::Linear => 1.0,
             Self::Tanh => 1.0 - y * y,
+            // σ(v) = 1 − e^(−softplus(v)); expm1 keeps it exact near 0.
+            Self::Softplus => -libm::expm1f(-y),
         }
     }
 }

@@ -74,7 +74,7 @@ mod kernels;
 mod shape;
 mod view;
 
-pub use act::{HiddenAct, LEAKY_SLOPE, OutputAct};
+pub use act::{HiddenAct, LEAKY_SLOPE, OutputAct, SOFTPLUS_LINEAR_ABOVE};
 pub use fixed::{Activations, Mlp};
 pub use kernels::{Exact, MulAdd, with_scratch};
 pub use shape::{LayerSpan, MlpShape};
@@ -301,6 +301,50 @@ mod tests {
         .unwrap();
         let y = plain.forward(&[1.0, 1.0]).unwrap();
         assert!((y - 2.0 * (1.55 - 0.075 + 0.25)).abs() < 1e-5, "{y}");
+    }
+
+    #[test]
+    fn softplus_output_follows_the_definition_in_every_walk() {
+        let shape = MlpShape::new(2, &[3])
+            .unwrap()
+            .with_activations(HiddenAct::Relu, OutputAct::Softplus);
+        #[rustfmt::skip]
+        let params = [
+            1.0, -1.0, 0.5,
+            2.0, -1.0, -0.5,
+            0.1, 0.2, 0.3, // b1
+            0.5, 1.0, -0.25, // w_out
+            -3.0,          // b_out
+        ];
+        let v = MlpView::new(shape, &params, &[0.0, 0.0], &[1.0, 1.0], 2.0).unwrap();
+        // pre = [3.1, -1.8, 0.3] -> h = [3.1, 0, 0.3];
+        // out = 2 softplus(1.55 - 0.075 - 3)
+        let want = 2.0 * libm::log1p(libm::exp(1.55f64 - 0.075 - 3.0));
+        let y = v.forward(&[1.0, 1.0]).unwrap();
+        assert!((y as f64 - want).abs() < 1e-6, "{y} vs {want}");
+        let (mut a, mut b) = ([0.0f32; 12], [0.0f32; 12]);
+        let mut out = [0.0f32; 4];
+        let x = [1.0f32, 1.0, -2.0, 0.5, 30.0, -0.7, -40.0, 4.0];
+        v.forward_rows_with::<Exact, 4, 8>(&x, &[], &mut a, &mut b, &mut out)
+            .unwrap();
+        for r in 0..4 {
+            let one = v.forward(&x[2 * r..2 * r + 2]).unwrap();
+            assert_eq!(out[r].to_bits(), one.to_bits(), "row {r}");
+            assert!(one > 0.0, "row {r}: {one}");
+        }
+        // Either side of the switch to the identity agrees to rounding,
+        // and the derivative is the sigmoid of the pre-activation.
+        let sp = OutputAct::Softplus;
+        let t = crate::mlp::SOFTPLUS_LINEAR_ABOVE;
+        assert!(
+            (sp.apply(t) - sp.apply(f32::from_bits(t.to_bits() + 1))).abs()
+                <= 4.0 * f32::EPSILON * t
+        );
+        for v in [-15.0f32, -2.0, 0.0, 0.7, 5.0, 25.0] {
+            let sig = 1.0 / (1.0 + libm::exp(-(v as f64)));
+            let d = sp.derivative_from_output(sp.apply(v)) as f64;
+            assert!((d - sig).abs() < 1e-6 * (1.0 + sig), "{v}: {d} vs {sig}");
+        }
     }
 
     #[test]

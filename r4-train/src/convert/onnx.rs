@@ -5,8 +5,8 @@
 //! `[N, act_dim]` (float32); output `reward` `[N]`. The graph computes what
 //! r4 computes, in the same order of operations: `x = concat(obs, act)`,
 //! `z = (x − mean) · inv_std`, per member `Gemm`/`Relu` (or `LeakyRelu`,
-//! alpha 0.01) layers and the output `Gemm` (then `Tanh` for a tanh output)
-//! times `output_scale`, the members' sum divided by their count, plus
+//! alpha 0.01) layers and the output `Gemm` (then `Tanh` or `Softplus` for
+//! such an output) times `output_scale`, the members' sum divided by their count, plus
 //! `output_shift`. Runtimes sum the products in their own order (and may fuse
 //! multiply-adds), so results agree with r4 to rounding, not bit for bit.
 //!
@@ -216,9 +216,14 @@ pub fn encode(model: &Model<'_>) -> Result<Vec<u8>, InferError> {
                 h = r;
             }
         }
-        if spec.output_activation == OutputActivation::Tanh {
-            let t = format!("m{m}_tanh");
-            nodes.push(node("Tanh", &t, &[&h], &[&t], &[]));
+        let out_op = match spec.output_activation {
+            OutputActivation::Tanh => Some("Tanh"),
+            OutputActivation::Softplus => Some("Softplus"),
+            _ => None,
+        };
+        if let Some(op) = out_op {
+            let t = format!("m{m}_{}", op.to_lowercase());
+            nodes.push(node(op, &t, &[&h], &[&t], &[]));
             h = t;
         }
         let out = format!("m{m}_out");

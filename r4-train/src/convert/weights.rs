@@ -15,7 +15,8 @@ use crate::data::{encode_npy_f32, encode_npy_f64};
 /// `output_shift`, `gamma` `[]`, the activations as numbers:
 /// `negative_slope` `[]` (the hidden activation is `max(h, 0) +
 /// negative_slope · min(h, 0)`: 0 for ReLU, 0.01 for leaky ReLU) and
-/// `tanh_output` `[]` (1 when `f_k` ends in `tanh`, else 0), and per member
+/// `tanh_output` `[]` (1 when `f_k` ends in `tanh`, else 0), `softplus_output`
+/// `[]` (1 when it ends in `softplus`, `ln(1 + e^x)`, else 0), and per member
 /// `k` and layer `l` `m{k}_w{l}` `[fan_in, fan_out]` and `m{k}_b{l}`
 /// `[fan_out]` (the hidden activation between layers):
 /// `r = output_scale · mean_k(f_k(z)) + output_shift`.
@@ -50,6 +51,11 @@ pub fn weight_arrays(model: &Model<'_>) -> Result<Vec<(String, Vec<u64>, Vec<f64
             "tanh_output".to_string(),
             vec![],
             vec![(spec.output_activation == OutputActivation::Tanh) as u8 as f64],
+        ),
+        (
+            "softplus_output".to_string(),
+            vec![],
+            vec![(spec.output_activation == OutputActivation::Softplus) as u8 as f64],
         ),
     ];
     for k in 0..model.members() {

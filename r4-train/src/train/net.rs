@@ -259,6 +259,8 @@ mod tests {
             (HiddenAct::LeakyRelu, OutputAct::Linear),
             (HiddenAct::Relu, OutputAct::Tanh),
             (HiddenAct::LeakyRelu, OutputAct::Tanh),
+            (HiddenAct::Relu, OutputAct::Softplus),
+            (HiddenAct::LeakyRelu, OutputAct::Softplus),
         ] {
             let shape = MlpShape::new(3, &[5, 4]).unwrap().with_activations(h, o);
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);

@@ -6,11 +6,13 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 
 use clap::{Args, ValueEnum};
-use r4_infer::SoftRankKind;
+use r4_infer::{OutputActivation, SoftRankKind};
 use r4_train::experiment::{
     self, Event, Knob, Method, Task, summarize, write_csv, write_summary_csv,
 };
 use r4_train::plot;
+
+use crate::train::OutputArg;
 use r4_train::train::{Loss, SINKHORN_ZSCORE_EPS, TrainConfig};
 
 #[derive(Clone, Copy, ValueEnum, PartialEq, Eq, Debug)]
@@ -104,6 +106,11 @@ pub struct ExperimentArgs {
     /// The L2 penalties a `-l2-tuned` method chooses from.
     #[arg(long, value_delimiter = ',', default_values_t = L2_GRID)]
     l2_grid: Vec<f64>,
+    /// The output activation of every method's network but RbRL's own
+    /// (`rbrl-net`, tanh); other than linear, the methods' names gain it
+    /// (`r4-bt-softplus-l2-pooled`).
+    #[arg(long, value_enum, default_value_t = OutputArg::Linear)]
+    output_activation: OutputArg,
     /// No per-run progress lines.
     #[arg(long)]
     quiet: bool,
@@ -179,6 +186,11 @@ fn pick(
                 );
             };
             let mut m = build(base);
+            if base.output_activation != OutputActivation::Linear
+                && m.cfg.output_activation == base.output_activation
+            {
+                m.name = format!("{}-{}", m.name, base.output_activation.name());
+            }
             if base.l2 != 0.0 {
                 if tuned == Some(Knob::L2) {
                     bail!("{name:?} chooses its own L2 penalty: drop --l2, or name {n}");
@@ -291,6 +303,7 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
         batch: a.batch,
         ensemble: a.ensemble,
         l2: a.l2,
+        output_activation: a.output_activation.spec(),
         ..TrainConfig::paper()
     };
     let count = a

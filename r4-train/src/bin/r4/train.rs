@@ -72,11 +72,25 @@ enum ActivationArg {
 }
 
 #[derive(Clone, Copy, ValueEnum, PartialEq, Eq, Debug)]
-enum OutputArg {
+pub(crate) enum OutputArg {
     /// The affine output.
     Linear,
     /// tanh of it (White et al.'s RbRL network).
     Tanh,
+    /// softplus of it: a positive per-step reward, so that returns grow with
+    /// episode length where steps score alike (a version 3 model file).
+    Softplus,
+}
+
+impl OutputArg {
+    /// The model file's output activation.
+    pub(crate) fn spec(self) -> OutputActivation {
+        match self {
+            Self::Linear => OutputActivation::Linear,
+            Self::Tanh => OutputActivation::Tanh,
+            Self::Softplus => OutputActivation::Softplus,
+        }
+    }
 }
 
 #[derive(Clone, Copy, ValueEnum, PartialEq, Eq, Debug)]
@@ -235,10 +249,7 @@ fn config(a: &TrainArgs) -> TrainConfig {
             ActivationArg::Relu => Activation::Relu,
             ActivationArg::LeakyRelu => Activation::LeakyRelu,
         },
-        output_activation: match a.output_activation {
-            OutputArg::Linear => OutputActivation::Linear,
-            OutputArg::Tanh => OutputActivation::Tanh,
-        },
+        output_activation: a.output_activation.spec(),
         l2: a.l2.unwrap_or(0.0),
         soft_rank,
         eps: a.eps.unwrap_or(default_eps(soft_rank)),
