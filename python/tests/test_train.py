@@ -71,7 +71,9 @@ def test_same_model_as_r4_train(opts, flags, arm_npz, r4_bin, tmp_path):
     inspect = json.loads(run([r4_bin, "inspect", out, "--json"]).stdout)
     assert inspect["activation"] == opts.get("activation", "relu")
     assert inspect["output_activation"] == opts.get("output_activation", "linear")
-    assert inspect["format_version"] == (2 if "activation" in opts else 1)
+    out_act = opts.get("output_activation", "linear")
+    want_version = 3 if out_act == "softplus" else 2 if out_act != "linear" or "activation" in opts else 1
+    assert inspect["format_version"] == want_version
     assert trained.model.info["activation"] == inspect["activation"]
     assert inspect["soft_rank"]["kind"] == cfg["soft_rank"]
 
