@@ -397,6 +397,20 @@ fn baseline_losses_and_experiment_command() {
         runs.lines().nth(1).unwrap().contains(",bt-l2=0.01,"),
         "{runs}"
     );
+    // --output-activation renames the methods it changes, not RbRL's own
+    // network (tanh).
+    let (ok, out, err) = r4_argv(
+        "experiment baselines --arm-trajectories 40 --steps 5 --batch 4 --seeds 1 --methods bt,rbrl-net --output-activation softplus --out {} --quiet",
+        &[&s("exp9")],
+    );
+    assert!(ok, "{out}{err}");
+    let soft = std::fs::read_to_string(d.join("exp9").join("baselines.csv")).unwrap();
+    let methods: Vec<&str> = soft
+        .lines()
+        .skip(1)
+        .filter_map(|l| l.split(',').nth(2))
+        .collect();
+    assert_eq!(methods, ["bt-softplus", "rbrl-net"], "{soft}");
     // --first-seed 1 --seeds 1 makes the seed-1 row of a two-seed run.
     let (ok, out, err) = r4_argv(
         "experiment baselines --arm-trajectories 40 --steps 5 --batch 4 --seeds 2 --methods bt,r4-bt --out {} --quiet",
