@@ -9,7 +9,12 @@ run (`FAMILY-l2=λ`). Such runs are the same training (a fixed λ, the seed's ow
 initialisation and batches), so where one seed has several they must agree to
 the last digit; a disagreement is an error.
 
-    python docs/pooled.py METHOD --search S.csv [S2.csv ..] --runs R.csv [R2.csv ..] [--name NAME]
+    python docs/pooled.py METHOD [METHOD2 ..] --search S.csv [S2.csv ..] --runs R.csv [R2.csv ..] [--name NAME]
+
+With several methods (say `r4-bt-l2-pooled r4-bt-softplus-l2-pooled`), the
+choice is joint: per task, the best mean validation accuracy over every
+(method, λ) pair, on the same splits (the first method listed, then the first
+λ, on a tie), and the runs are that method's at that λ; NAME is then required.
 
 Writes the runs, in runs-CSV form under the method NAME (default: METHOD with
 the number of seeds pooled, e.g. r4-bt-l2-pooled10), to stdout, ready for
@@ -27,34 +32,46 @@ FIELDS = ["experiment", "task", "method", "x", "seed", "tac", "eps", "l2", "seco
 
 
 def choices(method: str, paths: list) -> OrderedDict:
-    """(task, x) -> (chosen λ, seeds, margin), from the search CSVs."""
+    """(task, x) -> (chosen λ, seeds, margin, means by λ), from the search CSVs."""
     out = OrderedDict()
     for (task, _, x), splits in search.load(paths, method).items():
-        grid, _, best, margin, seeds = search.choose(splits)
+        grid, means, best, margin, seeds = search.choose(splits)
         if seeds:
-            out[(task, x)] = (grid[best], seeds, margin)
+            out[(task, x)] = (grid[best], seeds, margin, dict(zip(grid, means)))
     return out
 
 
-def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("method")
-    ap.add_argument("--search", nargs="+", required=True)
-    ap.add_argument("--runs", nargs="+", required=True)
-    ap.add_argument("--name")
-    a = ap.parse_args()
-    if not a.method.endswith("-l2-pooled"):
-        sys.exit(f"{a.method}: not an -l2-pooled method")
-    family = a.method[: -len("-l2-pooled")]
-    chosen = choices(a.method, a.search)
-    if not chosen:
-        sys.exit(f"no search lines of {a.method} in {a.search}")
+def joint(methods: list, paths: list) -> OrderedDict:
+    """(task, x) -> (method, λ, seeds, margin): per task, the best mean
+    validation accuracy over every (method, λ) candidate, on the seeds whose
+    splits scored all of them (the first method listed, then the first λ, on a
+    tie)."""
+    per = [choices(m, paths) for m in methods]
+    out = OrderedDict()
+    for key in per[0]:
+        if not all(key in c for c in per):
+            continue
+        seeds = sorted(set.intersection(*(set(c[key][1]) for c in per)), key=int)
+        if any(set(c[key][1]) != set(seeds) for c in per):
+            sys.exit(f"{key}: the methods' searches scored different seeds; give each the same splits")
+        cands = [(m, lam, mean) for m, c in zip(methods, per) for lam, mean in c[key][3].items()]
+        best = max(range(len(cands)), key=lambda i: (cands[i][2], -i))
+        rest = [c[2] for i, c in enumerate(cands) if i != best]
+        margin = cands[best][2] - max(rest) if rest else float("nan")
+        out[key] = (cands[best][0], cands[best][1], seeds, margin)
+    return out
+
+
+def load_runs(method: str, paths: list) -> dict:
+    """(task, x, seed, λ) -> run of METHOD's family, from the runs CSVs: the
+    pooled method's own runs (`l2` column) and fixed-λ runs (`FAMILY-l2=λ`)."""
+    family = method[: -len("-l2-pooled")]
     runs = {}
-    for path in a.runs:
+    for path in paths:
         with open(path) as f:
             for r in csv.DictReader(f):
                 m = r["method"]
-                if m == a.method and r["l2"]:
+                if m == method and r["l2"]:
                     lam = float(r["l2"])
                 elif m.startswith(family + "-l2=") and m.count("=") == 1:
                     lam = float(m.split("=", 1)[1])
@@ -65,21 +82,46 @@ def main() -> int:
                     sys.exit(f"{key}: two runs of one training disagree: {runs[key]['tac']} ({runs[key]['_from']}) "
                              f"and {r['tac']} ({path})")
                 runs.setdefault(key, dict(r, _from=path))
-    name = a.name or f"{a.method}{max(len(s) for _, s, _ in chosen.values())}"
+    return runs
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("method", nargs="+")
+    ap.add_argument("--search", nargs="+", required=True)
+    ap.add_argument("--runs", nargs="+", required=True)
+    ap.add_argument("--name")
+    a = ap.parse_args()
+    for m in a.method:
+        if not m.endswith("-l2-pooled"):
+            sys.exit(f"{m}: not an -l2-pooled method")
+    if len(a.method) > 1 and not a.name:
+        sys.exit("a joint choice over several methods needs --name")
+    if len(a.method) == 1:
+        chosen = OrderedDict((k, (a.method[0], lam, seeds, margin))
+                             for k, (lam, seeds, margin, _) in choices(a.method[0], a.search).items())
+    else:
+        chosen = joint(a.method, a.search)
+    if not chosen:
+        sys.exit(f"no search lines of {', '.join(a.method)} in {a.search}")
+    runs = {m: load_runs(m, a.runs) for m in a.method}
+    name = a.name or f"{a.method[0]}{max(len(c[2]) for c in chosen.values())}"
     w = csv.DictWriter(sys.stdout, FIELDS, extrasaction="ignore", lineterminator="\n")
     w.writeheader()
     missing = []
-    for (task, x), (lam, seeds, margin) in chosen.items():
-        print(f"{task} x={x}: λ = {lam:g} over {len(seeds)} seeds' splits (margin {margin:.4f})",
+    for (task, x), (method, lam, seeds, margin) in chosen.items():
+        which = f"{method}, " if len(a.method) > 1 else ""
+        print(f"{task} x={x}: {which}λ = {lam:g} over {len(seeds)} seeds' splits (margin {margin:.4f})",
               file=sys.stderr)
         for s in seeds:
-            r = runs.get((task, x, s, lam))
+            r = runs[method].get((task, x, s, lam))
             if r is None:
-                missing.append((task, s, lam))
+                missing.append((task, s, method, lam))
                 continue
             w.writerow(dict(r, method=name, l2=f"{lam:g}"))
-    for task, s, lam in missing:
-        print(f"missing: {task} seed {s} at λ = {lam:g}", file=sys.stderr)
+    for task, s, method, lam in missing:
+        which = f"{method} " if len(a.method) > 1 else ""
+        print(f"missing: {task} seed {s} {which}at λ = {lam:g}", file=sys.stderr)
     return 1 if missing else 0
 
 

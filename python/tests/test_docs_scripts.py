@@ -110,3 +110,33 @@ def test_pooled_choice_collects_the_runs_at_that_lambda(tmp_path):
     p = subprocess.run(script + ["--runs", str(first), str(second), str(bad)], capture_output=True,
                        text=True)
     assert p.returncode != 0 and "disagree" in p.stderr
+
+
+def test_joint_choice_picks_the_method_and_lambda_with_the_best_mean(tmp_path):
+    search = tmp_path / "search.csv"
+    _search_csv(search, [
+        # linear: best 0.985 at 0.01; softplus: best 0.99 at 0.1 on the arm.
+        ("arm", "bt-l2-pooled", 0, 0.01, 0.99), ("arm", "bt-l2-pooled", 0, 0.1, 0.97),
+        ("arm", "bt-l2-pooled", 1, 0.01, 0.98), ("arm", "bt-l2-pooled", 1, 0.1, 0.97),
+        ("arm", "bt-softplus-l2-pooled", 0, 0.01, 0.98), ("arm", "bt-softplus-l2-pooled", 0, 0.1, 0.99),
+        ("arm", "bt-softplus-l2-pooled", 1, 0.01, 0.98), ("arm", "bt-softplus-l2-pooled", 1, 0.1, 0.99),
+        # A tie on IDP: the first method listed wins.
+        ("idp", "bt-l2-pooled", 0, 0.01, 1.0), ("idp", "bt-l2-pooled", 0, 0.1, 0.9),
+        ("idp", "bt-softplus-l2-pooled", 0, 0.01, 1.0), ("idp", "bt-softplus-l2-pooled", 0, 0.1, 1.0),
+    ])
+    runs = tmp_path / "runs.csv"
+    _runs_csv(runs, [("arm", "bt-l2-pooled", 0, 0.5, 0.01), ("arm", "bt-l2-pooled", 1, 0.6, 0.01),
+                     ("arm", "bt-softplus-l2-pooled", 0, 0.7, 0.1), ("arm", "bt-softplus-l2-pooled", 1, 0.8, 0.1),
+                     ("idp", "bt-l2-pooled", 0, 0.9, 0.01), ("idp", "bt-softplus-l2-pooled", 0, 0.95, 0.01)])
+    script = [sys.executable, str(DOCS / "pooled.py"), "bt-l2-pooled", "bt-softplus-l2-pooled",
+              "--search", str(search), "--runs", str(runs)]
+    p = subprocess.run(script, capture_output=True, text=True)
+    assert p.returncode != 0 and "needs --name" in p.stderr
+    p = subprocess.run(script + ["--name", "bt-joint"], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    assert "arm x=0: bt-softplus-l2-pooled, λ = 0.1 over 2 seeds' splits (margin 0.0050)" in p.stderr
+    assert "idp x=0: bt-l2-pooled, λ = 0.01 over 1 seeds' splits (margin 0.0000)" in p.stderr
+    rows = [line.split(",") for line in p.stdout.splitlines()[1:]]
+    assert [(r[1], r[2], r[4], r[5], r[7]) for r in rows] == [
+        ("arm", "bt-joint", "0", "0.7", "0.1"), ("arm", "bt-joint", "1", "0.8", "0.1"),
+        ("idp", "bt-joint", "0", "0.9", "0.01")]
