@@ -13,8 +13,9 @@ the last digit; a disagreement is an error.
 
 With several methods (say `r4-bt-l2-pooled r4-bt-softplus-l2-pooled`), the
 choice is joint: per task, the best mean validation accuracy over every
-(method, λ) pair, on the same splits (the first method listed, then the first
-λ, on a tie), and the runs are that method's at that λ; NAME is then required.
+(method, λ) pair, on the splits every method scored (the first method listed,
+then the first λ, on a tie), and the runs are that method's at that λ, for
+those seeds; NAME is then required.
 
 Writes the runs, in runs-CSV form under the method NAME (default: METHOD with
 the number of seeds pooled, e.g. r4-bt-l2-pooled10), to stdout, ready for
@@ -45,16 +46,21 @@ def joint(methods: list, paths: list) -> OrderedDict:
     """(task, x) -> (method, λ, seeds, margin): per task, the best mean
     validation accuracy over every (method, λ) candidate, on the seeds whose
     splits scored all of them (the first method listed, then the first λ, on a
-    tie)."""
-    per = [choices(m, paths) for m in methods]
+    tie). A task some method has no complete split of is left out."""
+    loaded = [OrderedDict(((t, x), sp) for (t, _, x), sp in search.load(paths, m).items()) for m in methods]
     out = OrderedDict()
-    for key in per[0]:
-        if not all(key in c for c in per):
+    for key in loaded[0]:
+        if not all(key in l for l in loaded):
             continue
-        seeds = sorted(set.intersection(*(set(c[key][1]) for c in per)), key=int)
-        if any(set(c[key][1]) != set(seeds) for c in per):
-            sys.exit(f"{key}: the methods' searches scored different seeds; give each the same splits")
-        cands = [(m, lam, mean) for m, c in zip(methods, per) for lam, mean in c[key][3].items()]
+        complete = [{s for s, sc in l[key].items() if all(v in sc for v in next(iter(l[key].values())))}
+                    for l in loaded]
+        seeds = sorted(set.intersection(*complete), key=int)
+        if not seeds:
+            continue
+        cands = []
+        for m, l in zip(methods, loaded):
+            for lam in next(iter(l[key].values())):
+                cands.append((m, lam, sum(l[key][s][lam] for s in seeds) / len(seeds)))
         best = max(range(len(cands)), key=lambda i: (cands[i][2], -i))
         rest = [c[2] for i, c in enumerate(cands) if i != best]
         margin = cands[best][2] - max(rest) if rest else float("nan")

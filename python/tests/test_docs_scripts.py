@@ -123,11 +123,17 @@ def test_joint_choice_picks_the_method_and_lambda_with_the_best_mean(tmp_path):
         # A tie on IDP: the first method listed wins.
         ("idp", "bt-l2-pooled", 0, 0.01, 1.0), ("idp", "bt-l2-pooled", 0, 0.1, 0.9),
         ("idp", "bt-softplus-l2-pooled", 0, 0.01, 1.0), ("idp", "bt-softplus-l2-pooled", 0, 0.1, 1.0),
+        # Softplus scored seed 0 only on Reacher: the choice is on seed 0, where it wins,
+        # although linear's seed 1 would have pulled linear's mean above it.
+        ("reacher", "bt-l2-pooled", 0, 0.01, 0.90), ("reacher", "bt-l2-pooled", 0, 0.1, 0.80),
+        ("reacher", "bt-l2-pooled", 1, 0.01, 1.0), ("reacher", "bt-l2-pooled", 1, 0.1, 1.0),
+        ("reacher", "bt-softplus-l2-pooled", 0, 0.01, 0.93), ("reacher", "bt-softplus-l2-pooled", 0, 0.1, 0.7),
     ])
     runs = tmp_path / "runs.csv"
     _runs_csv(runs, [("arm", "bt-l2-pooled", 0, 0.5, 0.01), ("arm", "bt-l2-pooled", 1, 0.6, 0.01),
                      ("arm", "bt-softplus-l2-pooled", 0, 0.7, 0.1), ("arm", "bt-softplus-l2-pooled", 1, 0.8, 0.1),
-                     ("idp", "bt-l2-pooled", 0, 0.9, 0.01), ("idp", "bt-softplus-l2-pooled", 0, 0.95, 0.01)])
+                     ("idp", "bt-l2-pooled", 0, 0.9, 0.01), ("idp", "bt-softplus-l2-pooled", 0, 0.95, 0.01),
+                     ("reacher", "bt-softplus-l2-pooled", 0, 0.6, 0.01)])
     script = [sys.executable, str(DOCS / "pooled.py"), "bt-l2-pooled", "bt-softplus-l2-pooled",
               "--search", str(search), "--runs", str(runs)]
     p = subprocess.run(script, capture_output=True, text=True)
@@ -139,4 +145,5 @@ def test_joint_choice_picks_the_method_and_lambda_with_the_best_mean(tmp_path):
     rows = [line.split(",") for line in p.stdout.splitlines()[1:]]
     assert [(r[1], r[2], r[4], r[5], r[7]) for r in rows] == [
         ("arm", "bt-joint", "0", "0.7", "0.1"), ("arm", "bt-joint", "1", "0.8", "0.1"),
-        ("idp", "bt-joint", "0", "0.9", "0.01")]
+        ("idp", "bt-joint", "0", "0.9", "0.01"), ("reacher", "bt-joint", "0", "0.6", "0.01")]
+    assert "reacher x=0: bt-softplus-l2-pooled, λ = 0.01 over 1 seeds' splits (margin 0.0300)" in p.stderr
