@@ -106,40 +106,69 @@ fn reference(m: &common::Owned, x: &[f32]) -> f64 {
     sum / m.spec.members as f64 + m.spec.output_shift as f64
 }
 
-#[test]
-fn golden_v2_file_is_stable_and_computes_leaky_relu_and_tanh() {
-    let model = golden_v2_model();
+/// The bytes of `model` as format `version`, checked against the golden
+/// file at `path`: the same bytes, the same version, and rewards at `INPUTS`
+/// equal to `expected` bit for bit and to [`reference`] within 1e-5. `None`
+/// under `R4_BLESS=1`, which rewrites the file and prints the rewards.
+fn check_golden(
+    model: &common::Owned,
+    path: &str,
+    version: u16,
+    expected: [u32; 3],
+) -> Option<Vec<u8>> {
     let bytes = encode(&model.parts()).unwrap();
-    assert_eq!(&bytes[4..6], &2u16.to_le_bytes());
+    assert_eq!(&bytes[4..6], &version.to_le_bytes());
     if std::env::var_os("R4_BLESS").is_some() {
-        std::fs::write(GOLDEN_V2, &bytes).unwrap();
+        std::fs::write(path, &bytes).unwrap();
         let mut storage = vec![0.0; 64];
         let m = decode(&bytes).unwrap().load_into(&mut storage).unwrap();
         for (o, a) in INPUTS {
             println!("{:#010x}", m.reward(&o, &a).unwrap().to_bits());
         }
-        return;
+        return None;
     }
-    let golden = std::fs::read(GOLDEN_V2).expect("golden v2 file");
+    let golden = std::fs::read(path).expect("golden file");
     assert_eq!(
         bytes, golden,
         "the encoding changed: bump FORMAT_VERSION and re-bless"
     );
     let r = decode(&golden).unwrap();
-    assert_eq!(r.format_version(), 2);
-    assert_eq!(r.spec().activation, Activation::LeakyRelu);
-    assert_eq!(r.spec().output_activation, OutputActivation::Tanh);
+    assert_eq!(r.format_version(), version);
+    assert_eq!(r.spec().activation, model.spec.activation);
+    assert_eq!(r.spec().output_activation, model.spec.output_activation);
     let mut storage = vec![0.0; 64];
     let m = r.load_into(&mut storage).unwrap();
-    for ((o, a), want) in INPUTS.iter().zip(EXPECTED_V2) {
+    for ((o, a), want) in INPUTS.iter().zip(expected) {
         let got = m.reward(o, a).unwrap();
         assert_eq!(got.to_bits(), want, "reward at {o:?} {a:?}: {got}");
-        let exact = reference(&model, &[o[0], o[1], a[0]]);
+        let exact = reference(model, &[o[0], o[1], a[0]]);
         assert!((got as f64 - exact).abs() < 1e-5, "{got} vs {exact}");
     }
+    Some(golden)
+}
+
+/// `bytes` with its version field set to `version` and the CRC made valid.
+fn with_version(mut bytes: Vec<u8>, version: u16) -> Vec<u8> {
+    bytes[4..6].copy_from_slice(&version.to_le_bytes());
+    let body = bytes.len() - 4;
+    let crc = r4_infer::format::CRC32.checksum(&bytes[..body]);
+    bytes[body..].copy_from_slice(&crc.to_le_bytes());
+    bytes
+}
+
+#[test]
+fn golden_v2_file_is_stable_and_computes_leaky_relu_and_tanh() {
+    let model = golden_v2_model();
+    assert_eq!(model.spec.activation, Activation::LeakyRelu);
+    assert_eq!(model.spec.output_activation, OutputActivation::Tanh);
+    let Some(golden) = check_golden(&model, GOLDEN_V2, 2, EXPECTED_V2) else {
+        return;
+    };
     // The fixed-size model is ReLU and linear: it refuses this file.
     assert!(matches!(
-        r.to_fixed::<3, 4, 1, { r4_core::param_count(3, 4, 1) }>(0),
+        decode(&golden)
+            .unwrap()
+            .to_fixed::<3, 4, 1, { r4_core::param_count(3, 4, 1) }>(0),
         Err(InferError::ShapeMismatch { .. })
     ));
 }
@@ -156,45 +185,19 @@ const EXPECTED_V3: [u32; 3] = [0x3edb7b5c, 0x3f072352, 0x3f0924ca];
 
 #[test]
 fn golden_v3_file_is_stable_and_computes_a_softplus_output() {
-    let model = golden_v3_model();
-    let bytes = encode(&model.parts()).unwrap();
-    assert_eq!(&bytes[4..6], &FORMAT_VERSION.to_le_bytes());
     assert_eq!(FORMAT_VERSION, 3);
-    if std::env::var_os("R4_BLESS").is_some() {
-        std::fs::write(GOLDEN_V3, &bytes).unwrap();
-        let mut storage = vec![0.0; 64];
-        let m = decode(&bytes).unwrap().load_into(&mut storage).unwrap();
-        for (o, a) in INPUTS {
-            println!("{:#010x}", m.reward(&o, &a).unwrap().to_bits());
-        }
+    let Some(golden) = check_golden(&golden_v3_model(), GOLDEN_V3, FORMAT_VERSION, EXPECTED_V3)
+    else {
         return;
-    }
-    let golden = std::fs::read(GOLDEN_V3).expect("golden v3 file");
-    assert_eq!(
-        bytes, golden,
-        "the encoding changed: bump FORMAT_VERSION and re-bless"
-    );
-    let r = decode(&golden).unwrap();
-    assert_eq!(r.format_version(), 3);
-    assert_eq!(r.spec().output_activation, OutputActivation::Softplus);
-    let mut storage = vec![0.0; 64];
-    let m = r.load_into(&mut storage).unwrap();
-    for ((o, a), want) in INPUTS.iter().zip(EXPECTED_V3) {
-        let got = m.reward(o, a).unwrap();
-        assert_eq!(got.to_bits(), want, "reward at {o:?} {a:?}: {got}");
-        let exact = reference(&model, &[o[0], o[1], a[0]]);
-        assert!((got as f64 - exact).abs() < 1e-5, "{got} vs {exact}");
-        // A positive output scale makes every reward positive.
-        assert!(got > 0.0);
-    }
+    };
+    // A positive output scale makes every reward positive.
+    assert!(EXPECTED_V3.iter().all(|&b| f32::from_bits(b) > 0.0));
     // Patched to say version 2, the file is refused: version 2 readers
     // have no softplus, and this reader does not take one from them.
-    let mut bytes = golden.clone();
-    bytes[4..6].copy_from_slice(&2u16.to_le_bytes());
-    let body = bytes.len() - 4;
-    let crc = r4_infer::format::CRC32.checksum(&bytes[..body]);
-    bytes[body..].copy_from_slice(&crc.to_le_bytes());
-    assert!(matches!(decode(&bytes), Err(InferError::Malformed(_))));
+    assert!(matches!(
+        decode(&with_version(golden, 2)),
+        Err(InferError::Malformed(_))
+    ));
 }
 
 #[test]
@@ -202,18 +205,14 @@ fn a_version_1_file_with_a_version_2_activation_is_refused() {
     // Patch the version field of a v2 file to 1: the v1 layout does not
     // parse (the output activation byte is extra) or says leaky ReLU, which
     // version 1 cannot hold; either way a typed error, never a misread.
-    let mut bytes = encode(&golden_v2_model().parts()).unwrap();
-    bytes[4..6].copy_from_slice(&1u16.to_le_bytes());
-    let body = bytes.len() - 4;
-    let crc = r4_infer::format::CRC32.checksum(&bytes[..body]);
-    bytes[body..].copy_from_slice(&crc.to_le_bytes());
-    assert!(matches!(decode(&bytes), Err(InferError::Malformed(_))));
-    // Version 4 is not read.
-    bytes[4..6].copy_from_slice(&4u16.to_le_bytes());
-    let crc = r4_infer::format::CRC32.checksum(&bytes[..body]);
-    bytes[body..].copy_from_slice(&crc.to_le_bytes());
+    let bytes = encode(&golden_v2_model().parts()).unwrap();
     assert!(matches!(
-        decode(&bytes),
+        decode(&with_version(bytes.clone(), 1)),
+        Err(InferError::Malformed(_))
+    ));
+    // Version 4 is not read.
+    assert!(matches!(
+        decode(&with_version(bytes, 4)),
         Err(InferError::UnsupportedVersion { found: 4, .. })
     ));
 }
