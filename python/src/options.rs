@@ -96,6 +96,20 @@ fn named<T: Copy>(
         .ok_or_else(|| bad(key, &want, v))
 }
 
+/// `v` as an output activation's name.
+fn output_named(key: &str, v: &Bound<'_, PyAny>) -> PyResult<OutputActivation> {
+    named(
+        key,
+        v,
+        &[
+            ("linear", OutputActivation::Linear),
+            ("tanh", OutputActivation::Tanh),
+            ("softplus", OutputActivation::Softplus),
+        ],
+        &[],
+    )
+}
+
 fn unknown(key: &str, allowed: &[&[&str]]) -> PyErr {
     let all: Vec<&str> = allowed.iter().flat_map(|k| k.iter().copied()).collect();
     PyTypeError::new_err(format!(
@@ -154,18 +168,7 @@ fn apply_train(
                 &[],
             )?
         }
-        "output_activation" => {
-            cfg.output_activation = named(
-                key,
-                v,
-                &[
-                    ("linear", OutputActivation::Linear),
-                    ("tanh", OutputActivation::Tanh),
-                    ("softplus", OutputActivation::Softplus),
-                ],
-                &[],
-            )?
-        }
+        "output_activation" => cfg.output_activation = output_named(key, v)?,
         "l2" => cfg.l2 = get::<f64>(key, "a number", v)? as f32,
         "soft_rank" => {
             cfg.soft_rank = named(
@@ -237,6 +240,8 @@ pub fn train_config(
     let mut l2_choose = None;
     let mut splits = None;
     let mut members = None;
+    let mut outputs: Option<Vec<OutputActivation>> = None;
+    let mut output_given = false;
     if let Some(o) = options {
         for (k, v) in o.iter() {
             let key: String = k.extract()?;
@@ -265,13 +270,37 @@ pub fn train_config(
                     members = Some(n);
                     continue;
                 }
+                "output_choose" => {
+                    let want = "a list of distinct output activations (\"linear\", \"tanh\", \"softplus\")";
+                    if v.is_instance_of::<pyo3::types::PyString>() {
+                        return Err(bad(&key, want, &v));
+                    }
+                    let items: Vec<Bound<'_, PyAny>> = get(&key, want, &v)?;
+                    let mut list = Vec::with_capacity(items.len());
+                    for item in &items {
+                        let o = output_named(&key, item).map_err(|_| bad(&key, want, &v))?;
+                        if list.contains(&o) {
+                            return Err(bad(&key, want, &v));
+                        }
+                        list.push(o);
+                    }
+                    if list.is_empty() {
+                        return Err(bad(&key, want, &v));
+                    }
+                    outputs = Some(list);
+                    continue;
+                }
                 _ => {}
             }
             l2_given |= key == "l2";
+            output_given |= key == "output_activation";
             if !apply_train(&mut cfg, &mut eps_given, &key, &v)? {
                 return Err(unknown(
                     &key,
-                    &[TRAIN_KEYS, &["l2_choose", "l2_splits", "l2_members"]],
+                    &[
+                        TRAIN_KEYS,
+                        &["l2_choose", "l2_splits", "l2_members", "output_choose"],
+                    ],
                 ));
             }
         }
@@ -281,6 +310,7 @@ pub fn train_config(
             (l2_choose.is_some(), "l2_choose"),
             (splits.is_some(), "l2_splits"),
             (members.is_some(), "l2_members"),
+            (outputs.is_some(), "output_choose"),
         ] {
             if given {
                 return Err(err(
@@ -289,6 +319,12 @@ pub fn train_config(
                 ));
             }
         }
+    }
+    if output_given && outputs.is_some() {
+        return Err(err(
+            Kind::Config,
+            "give `output_activation` (a fixed output) or `output_choose` (a search for it), not both",
+        ));
     }
     finish_eps(&mut cfg, eps_given);
     cfg.validate().map_err(|e| err(Kind::Config, e))?;
@@ -305,6 +341,7 @@ pub fn train_config(
             grid: l2_choose.unwrap_or(d.grid),
             splits: splits.unwrap_or(d.splits),
             members: Some(members.unwrap_or(DEFAULT_L2_MEMBERS)),
+            outputs: outputs.unwrap_or(d.outputs),
         }
     });
     Ok((cfg, search))

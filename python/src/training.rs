@@ -10,7 +10,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict};
 
 use r4_infer::OwnedModel;
-use r4_train::experiment::{ExperimentError, Knob, choose_l2, score_line};
+use r4_train::experiment::{ExperimentError, Scored, choose_l2, score_line};
 use r4_train::train::{check_training, finish, report_json, train_with_stop};
 
 use crate::dataset::Dataset;
@@ -126,19 +126,22 @@ pub fn train(
                 None => (cfg.clone(), None),
                 Some(search) => {
                     let k = search.splits.get();
-                    let mut each = |split: usize, l2: f64, acc: f64| {
+                    let mut each = |scored: &Scored| {
                         if let Ok(mut n) = notes.lock() {
-                            n.push(score_line(split, k, l2, acc));
+                            n.push(score_line(scored, k));
                         }
                     };
                     let choice = choose_l2(&cfg, &data, search, &cb, &mut each, &stop)?;
                     if let (Some(why), Ok(mut n)) = (&choice.skipped, notes.lock()) {
+                        let output = choice
+                            .output
+                            .map_or(String::new(), |o| format!(", a {} output", o.name()));
                         n.push(format!(
-                            "λ not chosen: {why}; training with λ = {}",
+                            "λ not chosen: {why}; training with λ = {}{output}",
                             choice.l2
                         ));
                     }
-                    (Knob::L2.set(&cfg, choice.l2), Some(choice.report))
+                    (choice.apply(&cfg), Some(choice.report))
                 }
             };
             let trained = train_with_stop(&cfg, &data, test.as_deref(), &cb, &stop)?;

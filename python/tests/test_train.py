@@ -242,6 +242,12 @@ def test_l2_members_is_r4_train_l2_members(arm_npz, r4_bin, tmp_path):
     ({"l2_choose": [0, 0.1], "l2_splits": -1}, r4.ConfigError),
     ({"l2_choose": [0, 0.1], "l2_splits": "2"}, r4.ConfigError),
     ({"l2_splits": 2, "l2": 0}, r4.ConfigError),
+    ({"output_choose": []}, r4.ConfigError),
+    ({"output_choose": "softplus"}, r4.ConfigError),
+    ({"output_choose": ["linear", "linear"]}, r4.ConfigError),
+    ({"output_choose": ["cubic"]}, r4.ConfigError),
+    ({"output_choose": ["softplus"], "l2": 0.1}, r4.ConfigError),
+    ({"output_choose": ["softplus"], "output_activation": "linear"}, r4.ConfigError),
     ({"steps": 0}, r4.ConfigError),
     ({"lr": -1.0}, r4.ConfigError),
     ({"val_frac": 1.5}, r4.ConfigError),
@@ -318,6 +324,36 @@ def test_default_chooses_l2_for_r4_plus_bt(arm_npz):
     paper = r4.train(data, steps=20, hidden=[8], ensemble=2, loss="rmse", l2=0, progress=False)
     assert "l2_choice" not in paper.report
     assert paper.report["train"]["config"]["loss"] == "rmse"
+
+
+def test_output_choose_is_r4_train_output_choose(arm_npz, r4_bin, tmp_path):
+    """`output_choose` searches the output with λ as `--output-choose` does:
+    the same model bytes and report, every (output, λ) pair scored and
+    reported, and the model the chosen pair trains by hand."""
+    out = tmp_path / "cli.r4"
+    run([r4_bin, "train", "--data", arm_npz, "--out", out, "--quiet", "--steps", "20",
+         "--hidden", "8", "--ensemble", "1", "--l2-splits", "2",
+         "--output-choose", "linear,softplus"])
+    data = r4.Dataset.load(arm_npz)
+    seen = []
+    t = r4.train(data, steps=20, hidden=[8], ensemble=1, l2_splits=2,
+                 output_choose=["linear", "softplus"],
+                 progress=lambda done, total, msg: seen.append((done, total, msg)))
+    assert t.to_bytes() == out.read_bytes()
+    c = t.report["l2_choice"]
+    assert c == json.loads((tmp_path / "cli.r4.report.json").read_text())["l2_choice"]
+    assert c["outputs"] == ["linear", "softplus"]
+    assert set(c["validation_accuracy_by_output"]) == {"linear", "softplus"}
+    assert t.report["train"]["config"]["output_activation"] == c["chosen_output"]
+    assert t.model.info["output_activation"] == c["chosen_output"]
+    # 2 outputs × 2 λ × 2 splits, then the model.
+    assert seen[-1][0] == seen[-1][1] == 20 * (8 + 1)
+    results = [m.split(":")[0] for _, _, m in seen if "validation pairwise accuracy" in m]
+    assert results == [f"split {k}/2, {o} output, λ = {l2}"
+                       for o in ("linear", "softplus") for k in (1, 2) for l2 in ("0.01", "0.1")]
+    by_hand = r4.train(data, steps=20, hidden=[8], ensemble=1, l2=c["chosen"],
+                       output_activation=c["chosen_output"], progress=False)
+    assert by_hand.to_bytes() == t.to_bytes()
 
 
 def test_default_search_falls_back_on_tiny_data():

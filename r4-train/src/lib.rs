@@ -56,14 +56,14 @@
 //! ```no_run
 //! use std::sync::atomic::AtomicBool;
 //! use r4_train::data::Dataset;
-//! use r4_train::experiment::{Knob, L2Search, choose_l2};
+//! use r4_train::experiment::{L2Search, choose_l2};
 //! use r4_train::train::{TrainConfig, train};
 //!
 //! let data = Dataset::load("ratings.npz")?;
 //! let cfg = TrainConfig::recommended();
 //! let never = AtomicBool::new(false);
-//! let choice = choose_l2(&cfg, &data, &L2Search::default(), &|_, _, _| {}, &mut |_, _, _| {}, &never)?;
-//! let model = train(&Knob::L2.set(&cfg, choice.l2), &data, None, &|_, _, _| {})?;
+//! let choice = choose_l2(&cfg, &data, &L2Search::default(), &|_, _, _| {}, &mut |_| {}, &never)?;
+//! let model = train(&choice.apply(&cfg), &data, None, &|_, _, _| {})?;
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 #![deny(missing_docs)]

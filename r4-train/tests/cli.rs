@@ -875,3 +875,91 @@ fn train_defaults_to_r4_plus_bt_with_a_chosen_l2() {
     assert!(report.get("l2_choice").is_none());
     assert_eq!(report["train"]["config"]["loss"], "rmse");
 }
+
+#[test]
+fn train_chooses_the_output_with_l2_when_asked() {
+    let tmp = reacher_40();
+    let d = tmp.path();
+    let s = |p: &str| d.join(p).to_string_lossy().into_owned();
+    let base = "--steps 10 --batch 4 --hidden 8 --ensemble 1 --l2-splits 2";
+    let (ok, out, err) = r4_argv(
+        &format!("train --data {{}} --out {{}} {base} --output-choose linear,softplus"),
+        &[&s("data.npz"), &s("j.r4")],
+    );
+    assert!(
+        ok && out.contains("chose λ = ") && out.contains(" output ("),
+        "{out}{err}"
+    );
+    // Every (output, λ) pair on every split, each line naming its output.
+    assert!(
+        err.contains("linear output, λ = 0.01") && err.contains("softplus output, λ = 0.1"),
+        "{err}"
+    );
+    assert!(err.contains("8 trainings"), "{err}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(s("j.r4.report.json")).unwrap()).unwrap();
+    let c = &report["l2_choice"];
+    assert_eq!(
+        c["outputs"],
+        serde_json::json!(["linear", "softplus"]),
+        "{c}"
+    );
+    let by = c["validation_accuracy_by_output"].as_object().unwrap();
+    let rows: Vec<Vec<f64>> = ["linear", "softplus"]
+        .iter()
+        .map(|o| {
+            by[*o]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v.as_f64().unwrap())
+                .collect()
+        })
+        .collect();
+    assert!(rows.iter().all(|r| r.len() == 2), "{c}");
+    // The best pair, linear first and then the smaller λ of equals.
+    let mut best = (0, 0, f64::MIN);
+    for (o, row) in rows.iter().enumerate() {
+        for (l, &a) in row.iter().enumerate() {
+            if a > best.2 {
+                best = (o, l, a);
+            }
+        }
+    }
+    let (output, l2) = (["linear", "softplus"][best.0], [0.01, 0.1][best.1]);
+    assert_eq!(
+        (c["chosen_output"].as_str(), c["chosen"].as_f64()),
+        (Some(output), Some(l2)),
+        "{c}"
+    );
+    assert_eq!(c["validation_accuracy"], serde_json::json!(rows[best.0]));
+    assert_eq!(report["train"]["config"]["output_activation"], output);
+    // The model is the one the chosen pair trains by hand.
+    let (ok, out, err) = r4_argv(
+        &format!(
+            "train --data {{}} --out {{}} --steps 10 --batch 4 --hidden 8 --ensemble 1 --l2 {l2} --output-activation {output} --quiet"
+        ),
+        &[&s("data.npz"), &s("by_hand.r4")],
+    );
+    assert!(ok, "{out}{err}");
+    assert_eq!(
+        std::fs::read(s("j.r4")).unwrap(),
+        std::fs::read(s("by_hand.r4")).unwrap()
+    );
+    for (extra, says) in [
+        ("--output-choose linear,linear", "twice"),
+        (
+            "--output-choose softplus --output-activation linear",
+            "cannot be used with",
+        ),
+        ("--output-choose softplus --l2 0", "cannot be used with"),
+        ("--output-choose cubic", "invalid value"),
+    ] {
+        let (ok, _, err) = r4_argv(
+            &format!("train --data {{}} --out {{}} {base} {extra} --quiet"),
+            &[&s("data.npz"), &s("bad.r4")],
+        );
+        assert!(!ok && err.contains(says), "{extra}: {err}");
+    }
+    assert!(!d.join("bad.r4").exists());
+}

@@ -446,7 +446,7 @@ fn l2_search_refuses_the_final_training_first() {
         &|_, _, _| {
             steps.fetch_add(1, Ordering::Relaxed);
         },
-        &mut |_, _, _| {},
+        &mut |_| {},
         &never,
     );
     assert!(
@@ -471,13 +471,84 @@ fn l2_search_refuses_the_final_training_first() {
         &|_, _, _| {
             steps.fetch_add(1, Ordering::Relaxed);
         },
-        &mut |split, l2, _| scored.push((split, l2)),
+        &mut |s| scored.push((s.split, s.l2, s.output)),
         &never,
     )
     .unwrap();
     assert_eq!(scored.len(), 10);
+    assert!(scored.iter().all(|s| s.2.is_none()));
     assert_eq!(steps.load(Ordering::Relaxed), 10 * tiny().steps);
     assert_eq!(c.report["members"], 1);
     assert!(c.skipped.is_none() && c.accuracy.is_some());
+    assert!(c.output.is_none() && c.report.get("chosen_output").is_none());
     assert_eq!(search.trainings(&ds), 10);
+}
+
+/// A search over outputs scores each output's λ grid exactly as a λ search
+/// with that output fixed would (the same splits and seeds), and takes the
+/// best pair, the earlier output then the earlier λ of equals.
+#[test]
+fn output_search_is_each_outputs_own_search_then_the_best_pair() {
+    use r4_infer::OutputActivation;
+    use std::sync::atomic::AtomicBool;
+    let (ds, _) = r4_train::sim::arm::generate(60, 3, 0);
+    let never = AtomicBool::new(false);
+    let cfg = tiny();
+    let joint = experiment::L2Search {
+        outputs: vec![OutputActivation::Softplus, OutputActivation::Linear],
+        ..experiment::L2Search::default()
+    };
+    let mut seen = Vec::new();
+    let c = experiment::choose_l2(
+        &cfg,
+        &ds,
+        &joint,
+        &|_, _, _| {},
+        &mut |s| seen.push(*s),
+        &never,
+    )
+    .unwrap();
+    assert_eq!((seen.len(), joint.trainings(&ds)), (20, 20));
+    let mut best: Option<(OutputActivation, f64, f64)> = None;
+    for o in &joint.outputs {
+        let alone = experiment::choose_l2(
+            &TrainConfig {
+                output_activation: *o,
+                ..cfg.clone()
+            },
+            &ds,
+            &experiment::L2Search::default(),
+            &|_, _, _| {},
+            &mut |_| {},
+            &never,
+        )
+        .unwrap();
+        let row = &c.report["validation_accuracy_by_output"][o.name()];
+        assert_eq!(row, &alone.report["validation_accuracy"], "{o:?}");
+        // Every score reported was of one of the outputs searched.
+        assert_eq!(seen.iter().filter(|s| s.output == Some(*o)).count(), 10);
+        let grid = alone.report["grid"].as_array().unwrap();
+        for (l2, acc) in grid.iter().zip(row.as_array().unwrap()) {
+            let (l2, acc) = (l2.as_f64().unwrap(), acc.as_f64().unwrap());
+            if best.is_none_or(|b| acc > b.2) {
+                best = Some((*o, l2, acc));
+            }
+        }
+    }
+    let (o, l2, acc) = best.unwrap();
+    assert_eq!((c.output, c.l2, c.accuracy), (Some(o), l2, Some(acc)));
+    assert_eq!(c.report["chosen_output"], o.name());
+    assert_eq!(
+        c.report["outputs"],
+        serde_json::json!(["softplus", "linear"])
+    );
+    let trained = c.apply(&cfg);
+    assert_eq!((trained.output_activation, trained.l2), (o, l2 as f32));
+    // Data too small for a split: the fallback λ with the first output.
+    let (small, _) = r4_train::sim::arm::generate(6, 3, 0);
+    let f =
+        experiment::choose_l2(&cfg, &small, &joint, &|_, _, _| {}, &mut |_| {}, &never).unwrap();
+    assert_eq!((f.output, f.l2), (Some(OutputActivation::Softplus), 0.01));
+    assert_eq!(f.report["chosen_output"], "softplus");
+    assert!(f.skipped.is_some());
 }

@@ -1,9 +1,12 @@
 //! The λ search that `r4 train` and Python's `r4.train` run before a
-//! training: candidates scored on validation splits of the training data,
-//! the best then trained on all of it.
+//! training: candidates (λ, and optionally the output activation) scored on
+//! validation splits of the training data, the best then trained on all of
+//! it.
 
 use std::num::NonZeroUsize;
 use std::sync::atomic::AtomicBool;
+
+use r4_infer::OutputActivation;
 
 use crate::data::Dataset;
 use crate::train::{Progress, TrainConfig, check_training, stratified_split};
@@ -24,11 +27,22 @@ pub const DEFAULT_L2_SPLITS: usize = 5;
 /// The default ensemble members of each validation training.
 pub const DEFAULT_L2_MEMBERS: usize = 1;
 
+/// The output activations a search may choose from jointly with λ, in the
+/// order ties are broken (`--output-choose linear,softplus`): the linear
+/// output, and softplus, whose per-step rewards are all positive.
+pub const OUTPUT_CHOICES: [OutputActivation; 2] =
+    [OutputActivation::Linear, OutputActivation::Softplus];
+
 /// How λ is chosen before a training: each candidate of `grid` trains on a
 /// class-stratified 80% of the data with the seeds `seed .. seed + splits`
 /// (split `i` made and trained by seed `seed + i`), with `members` ensemble
 /// members, and is scored by pairwise accuracy on the other 20%; the best
 /// mean accuracy wins (the first of equals).
+///
+/// With `outputs` given, every (output activation, λ) pair is a candidate:
+/// the grid is scored once per output, and the first of equals is the
+/// earlier output, then the earlier λ. Empty `outputs` keeps the training's
+/// own output activation and chooses λ alone.
 ///
 /// `Default` is the search of `r4-bt-l2-pooled` in `docs/experiments.md`,
 /// which `r4 train` and `r4.train` run unless λ is given: {0.01, 0.1}, five
@@ -40,6 +54,7 @@ pub const DEFAULT_L2_MEMBERS: usize = 1;
 /// let s = L2Search::default();
 /// assert_eq!((s.grid.as_slice(), s.splits.get(), s.members), (&[0.01, 0.1][..], 5, Some(1)));
 /// assert_eq!(s.fallback, Some(0.01));
+/// assert!(s.outputs.is_empty());
 /// ```
 #[derive(Debug, Clone, PartialEq)]
 pub struct L2Search {
@@ -53,6 +68,10 @@ pub struct L2Search {
     /// The λ to train with when the data cannot give a validation split
     /// (`None`: refuse with [`ExperimentError::NoValidation`]).
     pub fallback: Option<f64>,
+    /// Output activations to choose from jointly with λ, earlier ones
+    /// preferred on ties (the first is also the one a fallback trains
+    /// with); empty: the training's own, not searched.
+    pub outputs: Vec<OutputActivation>,
 }
 
 impl L2Search {
@@ -78,10 +97,18 @@ impl L2Search {
     /// assert_eq!(s.trainings(&r4_train::sim::arm::generate(60, 3, 0).0), 10);
     /// assert_eq!(s.trainings(&r4_train::sim::arm::generate(6, 3, 0).0), 0);
     /// ```
+    ///
+    /// Choosing from two outputs doubles it:
+    ///
+    /// ```
+    /// use r4_train::experiment::{L2Search, OUTPUT_CHOICES};
+    /// let s = L2Search { outputs: OUTPUT_CHOICES.to_vec(), ..L2Search::default() };
+    /// assert_eq!(s.trainings(&r4_train::sim::arm::generate(60, 3, 0).0), 20);
+    /// ```
     pub fn trainings(&self, data: &Dataset) -> usize {
         let (_, val) = stratified_split(data, VALIDATION_FRAC, 0);
         if holds_two_classes(&data.subset(&val)) {
-            self.grid.len() * self.splits.get()
+            self.grid.len() * self.splits.get() * self.outputs.len().max(1)
         } else {
             0
         }
@@ -111,113 +138,248 @@ impl Default for L2Search {
             splits: NonZeroUsize::new(DEFAULT_L2_SPLITS).unwrap_or(NonZeroUsize::MIN),
             members: Some(DEFAULT_L2_MEMBERS),
             fallback: Some(DEFAULT_L2_GRID[0]),
+            outputs: Vec::new(),
         }
     }
 }
 
+/// One validation score of a search, as [`choose_l2`] reports it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Scored {
+    /// The validation split (0-based).
+    pub split: usize,
+    /// The candidate output activation (`None` when the search does not
+    /// choose one).
+    pub output: Option<OutputActivation>,
+    /// The candidate λ.
+    pub l2: f64,
+    /// Its pairwise accuracy on the split's validation part.
+    pub accuracy: f64,
+}
+
 /// The line front ends show as a validation training of a search is scored
-/// (`each` of [`choose_l2`]): split `split` (0-based) of `splits`, the
-/// candidate λ and its accuracy; the split is left out when there is one.
+/// (`each` of [`choose_l2`]) when the search has `splits` splits: the split
+/// (left out when there is one), the candidate output when the search
+/// chooses one, λ and the accuracy.
 ///
 /// ```
-/// use r4_train::experiment::score_line;
-/// assert_eq!(score_line(1, 5, 0.1, 0.99504), "split 2/5, λ = 0.1: validation pairwise accuracy 0.9950");
-/// assert_eq!(score_line(0, 1, 0.01, 1.0), "λ = 0.01: validation pairwise accuracy 1.0000");
+/// use r4_infer::OutputActivation;
+/// use r4_train::experiment::{Scored, score_line};
+/// let s = Scored { split: 1, output: None, l2: 0.1, accuracy: 0.99504 };
+/// assert_eq!(score_line(&s, 5), "split 2/5, λ = 0.1: validation pairwise accuracy 0.9950");
+/// let s = Scored { split: 0, output: Some(OutputActivation::Softplus), l2: 0.01, accuracy: 1.0 };
+/// assert_eq!(score_line(&s, 1), "softplus output, λ = 0.01: validation pairwise accuracy 1.0000");
 /// ```
-pub fn score_line(split: usize, splits: usize, l2: f64, accuracy: f64) -> String {
+pub fn score_line(s: &Scored, splits: usize) -> String {
     let which = if splits == 1 {
         String::new()
     } else {
-        format!("split {}/{splits}, ", split + 1)
+        format!("split {}/{splits}, ", s.split + 1)
     };
-    format!("{which}λ = {l2}: validation pairwise accuracy {accuracy:.4}")
+    let output = match s.output {
+        Some(o) => format!("{} output, ", o.name()),
+        None => String::new(),
+    };
+    format!(
+        "{which}{output}λ = {}: validation pairwise accuracy {:.4}",
+        s.l2, s.accuracy
+    )
 }
 
-/// The outcome of an [`L2Search`]: the λ to train with and its record for the
-/// training report.
+/// The outcome of an [`L2Search`]: the λ (and output activation) to train
+/// with and its record for the training report.
 #[derive(Debug, Clone, PartialEq)]
 pub struct L2Choice {
     /// The λ chosen, or the fallback.
     pub l2: f64,
+    /// The output activation chosen (the first of the search's `outputs`
+    /// when it fell back); `None` when the search does not choose one.
+    pub output: Option<OutputActivation>,
     /// Its mean validation accuracy (`None` when the search fell back).
     pub accuracy: Option<f64>,
     /// [`choice_json`]'s record; when the search fell back, `chosen` is the
-    /// fallback, the accuracies are empty and `skipped` says why.
+    /// fallback, the accuracies are empty and `skipped` says why. A search
+    /// over outputs adds `outputs` (their names), `chosen_output` and
+    /// `validation_accuracy_by_output` (each output's accuracies over
+    /// `grid`), and `validation_accuracy` is the chosen output's.
     pub report: serde_json::Value,
     /// Why no search ran (the data were too small), when it fell back.
     pub skipped: Option<String>,
 }
 
+impl L2Choice {
+    /// `cfg` with the chosen λ and, when the search chose one, output
+    /// activation: what trains on all of the data.
+    ///
+    /// ```
+    /// use r4_infer::OutputActivation;
+    /// use r4_train::experiment::L2Choice;
+    /// use r4_train::train::TrainConfig;
+    /// let c = L2Choice { l2: 0.1, output: Some(OutputActivation::Softplus), accuracy: None, report: serde_json::Value::Null, skipped: None };
+    /// let cfg = c.apply(&TrainConfig::recommended());
+    /// assert_eq!((cfg.l2, cfg.output_activation), (0.1, OutputActivation::Softplus));
+    /// ```
+    pub fn apply(&self, cfg: &TrainConfig) -> TrainConfig {
+        let mut c = Knob::L2.set(cfg, self.l2);
+        if let Some(o) = self.output {
+            c.output_activation = o;
+        }
+        c
+    }
+}
+
 /// Runs `search` for the training `cfg` on `data`: every validation
-/// training reports its steps to `progress`, `each(split, λ, accuracy)` is
-/// called as each is scored, and a set `stop` cancels the search. What
+/// training reports its steps to `progress`, `each` is called with each
+/// [`Scored`] as it is scored, and a set `stop` cancels the search. What
 /// training `cfg` on `data` would refuse ([`check_training`]) is refused
-/// first, before any validation training.
+/// first, before any validation training; so is an output activation the
+/// training refuses.
 ///
 /// ```
 /// use std::sync::atomic::AtomicBool;
-/// use r4_train::experiment::{L2Search, choose_l2};
+/// use r4_train::experiment::{L2Search, OUTPUT_CHOICES, choose_l2};
 /// use r4_train::train::TrainConfig;
 /// let cfg = TrainConfig { steps: 20, hidden: vec![8], ..TrainConfig::default() };
 /// let never = AtomicBool::new(false);
 /// let (ds, _) = r4_train::sim::arm::generate(60, 3, 0);
-/// let c = choose_l2(&cfg, &ds, &L2Search::default(), &|_, _, _| {}, &mut |_, _, _| {}, &never).unwrap();
+/// let c = choose_l2(&cfg, &ds, &L2Search::default(), &|_, _, _| {}, &mut |_| {}, &never).unwrap();
 /// assert!(c.l2 == 0.01 || c.l2 == 0.1);
-/// assert_eq!(c.report["splits"], 5);
+/// assert_eq!((c.report["splits"].as_u64(), c.output), (Some(5), None));
+/// // The output chosen with λ: 2 × 2 candidates, each on 5 splits.
+/// let joint = L2Search { outputs: OUTPUT_CHOICES.to_vec(), ..L2Search::default() };
+/// let mut n = 0;
+/// let c = choose_l2(&cfg, &ds, &joint, &|_, _, _| {}, &mut |_| n += 1, &never).unwrap();
+/// assert_eq!((n, c.output.is_some()), (20, true));
+/// assert_eq!(c.apply(&cfg).output_activation, c.output.unwrap());
 /// // Two trajectories a class leave none for a validation split: the fallback.
 /// let (tiny, _) = r4_train::sim::arm::generate(6, 3, 0);
-/// let c = choose_l2(&cfg, &tiny, &L2Search::default(), &|_, _, _| {}, &mut |_, _, _| {}, &never).unwrap();
+/// let c = choose_l2(&cfg, &tiny, &L2Search::default(), &|_, _, _| {}, &mut |_| {}, &never).unwrap();
 /// assert_eq!((c.l2, c.skipped.is_some()), (0.01, true));
 /// let strict = L2Search { fallback: None, ..L2Search::default() };
-/// assert!(choose_l2(&cfg, &tiny, &strict, &|_, _, _| {}, &mut |_, _, _| {}, &never).is_err());
+/// assert!(choose_l2(&cfg, &tiny, &strict, &|_, _, _| {}, &mut |_| {}, &never).is_err());
 /// ```
 pub fn choose_l2(
     cfg: &TrainConfig,
     data: &Dataset,
     search: &L2Search,
     progress: Progress<'_>,
-    each: &mut dyn FnMut(usize, f64, f64),
+    each: &mut dyn FnMut(&Scored),
     stop: &AtomicBool,
 ) -> Result<L2Choice, ExperimentError> {
     // The final training's own refusals come before any search training.
     check_training(cfg, data, None)?;
-    let scfg = search_cfg(cfg, search.members);
-    let members = search.members_of(cfg);
-    match validation_scores_with_stop(
-        &scfg,
-        data,
-        Knob::L2,
-        &search.grid,
-        search.splits,
-        progress,
-        each,
-        stop,
-    ) {
-        Ok(scores) => {
-            let (l2, acc) = best_of(&scores).ok_or(ExperimentError::EmptyGrid)?;
-            Ok(L2Choice {
-                l2,
-                accuracy: Some(acc),
-                report: choice_json(&scores, search.splits, members),
-                skipped: None,
-            })
-        }
-        Err(e @ ExperimentError::NoValidation { .. }) => match search.fallback {
-            Some(l2) => {
-                let why = e.to_string();
-                let mut report = choice_json(&[], search.splits, members);
-                report["grid"] = serde_json::json!(search.grid);
-                report["chosen"] = serde_json::json!(l2);
-                report["skipped"] = serde_json::json!(why);
-                Ok(L2Choice {
-                    l2,
-                    accuracy: None,
-                    report,
-                    skipped: Some(why),
-                })
-            }
-            None => Err(e),
+    let candidates: Vec<Option<OutputActivation>> = if search.outputs.is_empty() {
+        vec![None]
+    } else {
+        search.outputs.iter().copied().map(Some).collect()
+    };
+    let with = |o: Option<OutputActivation>| match o {
+        Some(o) => TrainConfig {
+            output_activation: o,
+            ..cfg.clone()
         },
-        Err(e) => Err(e),
+        None => cfg.clone(),
+    };
+    for &o in &candidates {
+        check_training(&with(o), data, None)?;
     }
+    let members = search.members_of(cfg);
+    // Each output's (λ, mean accuracy) over the grid.
+    let mut rows: Vec<OutputScores> = Vec::new();
+    for &o in &candidates {
+        let scfg = search_cfg(&with(o), search.members);
+        let scores = validation_scores_with_stop(
+            &scfg,
+            data,
+            Knob::L2,
+            &search.grid,
+            search.splits,
+            progress,
+            &mut |split, l2, accuracy| {
+                each(&Scored {
+                    split,
+                    output: o,
+                    l2,
+                    accuracy,
+                })
+            },
+            stop,
+        );
+        match scores {
+            Ok(scores) => rows.push((o, scores)),
+            Err(e @ ExperimentError::NoValidation { .. }) => {
+                return fall_back(search, members, candidates[0], e);
+            }
+            Err(e) => return Err(e),
+        }
+    }
+    // The best (output, λ): the earlier output, then the earlier λ, of equals.
+    let mut best: Option<(usize, f64, f64)> = None;
+    for (row, (_, scores)) in rows.iter().enumerate() {
+        if let Some((l2, acc)) = best_of(scores)
+            && best.is_none_or(|(_, _, b)| acc > b)
+        {
+            best = Some((row, l2, acc));
+        }
+    }
+    let (row, l2, acc) = best.ok_or(ExperimentError::EmptyGrid)?;
+    let (output, scores) = &rows[row];
+    let mut report = choice_json(scores, search.splits, members);
+    if output.is_some() {
+        report["outputs"] =
+            serde_json::json!(search.outputs.iter().map(|o| o.name()).collect::<Vec<_>>());
+        report["chosen_output"] = serde_json::json!(output.map(|o| o.name()));
+        let by: serde_json::Map<String, serde_json::Value> = rows
+            .iter()
+            .filter_map(|(o, s)| {
+                o.map(|o| {
+                    (
+                        o.name().to_string(),
+                        serde_json::json!(s.iter().map(|s| s.1).collect::<Vec<_>>()),
+                    )
+                })
+            })
+            .collect();
+        report["validation_accuracy_by_output"] = serde_json::Value::Object(by);
+    }
+    Ok(L2Choice {
+        l2,
+        output: *output,
+        accuracy: Some(acc),
+        report,
+        skipped: None,
+    })
+}
+
+/// One candidate output and its (λ, mean validation accuracy) over the grid.
+type OutputScores = (Option<OutputActivation>, Vec<(f64, f64)>);
+
+/// The choice when the data are too small for a validation split: the
+/// search's fallback λ (and first output), or the refusal `e` without one.
+fn fall_back(
+    search: &L2Search,
+    members: usize,
+    output: Option<OutputActivation>,
+    e: ExperimentError,
+) -> Result<L2Choice, ExperimentError> {
+    let Some(l2) = search.fallback else {
+        return Err(e);
+    };
+    let why = e.to_string();
+    let mut report = choice_json(&[], search.splits, members);
+    report["grid"] = serde_json::json!(search.grid);
+    report["chosen"] = serde_json::json!(l2);
+    report["skipped"] = serde_json::json!(why);
+    if output.is_some() {
+        report["outputs"] =
+            serde_json::json!(search.outputs.iter().map(|o| o.name()).collect::<Vec<_>>());
+        report["chosen_output"] = serde_json::json!(output.map(|o| o.name()));
+    }
+    Ok(L2Choice {
+        l2,
+        output,
+        accuracy: None,
+        report,
+        skipped: Some(why),
+    })
 }

@@ -38,13 +38,14 @@ mod runs;
 mod tasks;
 
 pub use choose::{
-    DEFAULT_L2_GRID, DEFAULT_L2_MEMBERS, DEFAULT_L2_SPLITS, L2Choice, L2Search, choose_l2,
-    score_line,
+    DEFAULT_L2_GRID, DEFAULT_L2_MEMBERS, DEFAULT_L2_SPLITS, L2Choice, L2Search, OUTPUT_CHOICES,
+    Scored, choose_l2, score_line,
 };
 pub use output::{
     CSV_HEADER, SEARCH_CSV_HEADER, csv_line, search_csv_line, write_csv, write_summary_csv,
 };
 pub use perturb::{NoiseModel, add_noise, rerate, swap_noise};
+#[cfg(feature = "studio")]
 pub(crate) use runs::holds_two_classes;
 pub use runs::{
     Event, Report, Row, Summary, VALIDATION_FRAC, baselines, best_of, choice_json, choose,

@@ -21,9 +21,7 @@ use tokio::sync::watch;
 use super::project::Project;
 use super::{RequestError, Studio, StudioError};
 use crate::data::Dataset;
-use crate::experiment::{
-    ExperimentError, Knob, L2Search, choose_l2, holds_two_classes, score_line,
-};
+use crate::experiment::{ExperimentError, L2Search, choose_l2, holds_two_classes, score_line};
 use crate::metrics::{Metrics, kendall_tau_b};
 use crate::train::{TrainConfig, finish, stratified_split, train_with_stop};
 
@@ -264,8 +262,8 @@ fn run(
                 train_ds,
                 search,
                 &progress,
-                &mut |split, l2, acc| {
-                    let line = score_line(split, k, l2, acc);
+                &mut |scored| {
+                    let line = score_line(scored, k);
                     jobs.status
                         .send_modify(|s| s.message = format!("choosing λ: {line}"));
                 },
@@ -282,13 +280,13 @@ fn run(
                     choice.accuracy.unwrap_or(f64::NAN)
                 ),
             };
+            let output = choice
+                .output
+                .map_or(String::new(), |o| format!(" and a {} output", o.name()));
             jobs.status.send_modify(|s| {
-                s.message = format!("training with λ = {} ({how})", choice.l2);
+                s.message = format!("training with λ = {}{output} ({how})", choice.l2);
             });
-            (
-                Knob::L2.set(cfg, choice.l2),
-                Some((choice.l2, choice.report)),
-            )
+            (choice.apply(cfg), Some((choice.l2, choice.report)))
         }
     };
     let search_seconds = choice.as_ref().map(|_| t_search.elapsed().as_secs_f64());
@@ -346,6 +344,7 @@ fn run(
         "members": cfg.ensemble,
         "loss": cfg.loss,
         "l2": l2,
+        "output_activation": cfg.output_activation.name(),
         "l2_choice": choice,
         "seconds": trained.seconds,
         "search_seconds": search_seconds,

@@ -6,7 +6,7 @@ use std::sync::atomic::AtomicBool;
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use r4_train::data::write_dataset_npz;
-use r4_train::experiment::{Knob, L2Search, choose_l2};
+use r4_train::experiment::{L2Search, choose_l2};
 use r4_train::sim::arm;
 use r4_train::train::{TrainConfig, inputs, net, stratified_split};
 use r4_train::{eval, plot};
@@ -79,13 +79,13 @@ pub fn run(a: DemoArgs) -> Result<()> {
         &train_ds,
         &search,
         &|_, _, _| count.step(),
-        &mut |_, _, _| {},
+        &mut |_| {},
         &AtomicBool::new(false),
     );
     count.finish();
     let choice = choice?;
     let search_seconds = t_search.elapsed().as_secs_f64();
-    let cfg = Knob::L2.set(&cfg, choice.l2);
+    let cfg = choice.apply(&cfg);
     let trained = run_training(&cfg, &train_ds, Some(&test_ds), quiet)?;
     let chosen = match (&choice.skipped, choice.accuracy) {
         (None, Some(acc)) => format!(

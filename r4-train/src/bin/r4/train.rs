@@ -8,7 +8,7 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use r4_infer::{Activation, OutputActivation, SoftRankKind};
 use r4_train::experiment::{
-    DEFAULT_L2_GRID, DEFAULT_L2_MEMBERS, DEFAULT_L2_SPLITS, Knob, L2Search, VALIDATION_FRAC,
+    DEFAULT_L2_GRID, DEFAULT_L2_MEMBERS, DEFAULT_L2_SPLITS, L2Choice, L2Search, VALIDATION_FRAC,
     choose_l2, score_line, valid_l2_grid, valid_search_members,
 };
 use r4_train::train::{
@@ -143,9 +143,16 @@ pub struct TrainArgs {
     /// `--hidden 256,256,256 --activation leaky-relu --output-activation tanh --ensemble 3`.
     #[arg(long, value_enum, default_value_t = ActivationArg::Relu)]
     activation: ActivationArg,
-    /// Activation of the output, before the output scale.
-    #[arg(long, value_enum, default_value_t = OutputArg::Linear)]
-    output_activation: OutputArg,
+    /// Activation of the output, before the output scale [default: linear,
+    /// unless --output-choose].
+    #[arg(long, value_enum)]
+    output_activation: Option<OutputArg>,
+    /// Choose the output activation jointly with λ from these (e.g.
+    /// `linear,softplus`): every output is scored with every λ of the search,
+    /// on the same splits; of equals, the earlier output and then the earlier
+    /// λ win. It multiplies the search's trainings by the number of outputs.
+    #[arg(long, value_enum, value_delimiter = ',', conflicts_with_all = ["output_activation", "l2"])]
+    output_choose: Option<Vec<OutputArg>>,
     /// L2 penalty λ on all parameters, fixed (`--l2 0`: none, the paper's
     /// recipe). Without it λ is chosen as --l2-choose says.
     #[arg(long)]
@@ -249,7 +256,7 @@ fn config(a: &TrainArgs) -> TrainConfig {
             ActivationArg::Relu => Activation::Relu,
             ActivationArg::LeakyRelu => Activation::LeakyRelu,
         },
-        output_activation: a.output_activation.spec(),
+        output_activation: a.output_activation.unwrap_or(OutputArg::Linear).spec(),
         l2: a.l2.unwrap_or(0.0),
         soft_rank,
         eps: a.eps.unwrap_or(default_eps(soft_rank)),
@@ -303,7 +310,20 @@ pub fn run(a: TrainArgs) -> Result<()> {
         members: Some(a.l2_members.unwrap_or(DEFAULT_L2_MEMBERS)),
         // A list the user gave is refused on data too small to score it.
         fallback: a.l2_choose.is_none().then_some(DEFAULT_L2_GRID[0]),
+        outputs: a
+            .output_choose
+            .as_ref()
+            .map(|o| o.iter().map(|o| o.spec()).collect())
+            .unwrap_or_default(),
     });
+    if let Some(o) = &a.output_choose {
+        let mut seen = o.clone();
+        seen.sort_by_key(|o| o.spec().name());
+        seen.dedup();
+        if seen.len() != o.len() {
+            bail!("--output-choose lists an output twice: {o:?}");
+        }
+    }
     if let Some(grid) = &a.l2_choose
         && !valid_l2_grid(grid)
     {
@@ -339,9 +359,8 @@ pub fn run(a: TrainArgs) -> Result<()> {
     let (cfg, choice) = match &search {
         None => (cfg, None),
         Some(search) => {
-            let (l2, choice) = search_l2(&cfg, &data, search, a.quiet)?;
-            let c = Knob::L2.set(&cfg, l2);
-            (c, Some(choice))
+            let choice = search_l2(&cfg, &data, search, a.quiet)?;
+            (choice.apply(&cfg), Some(choice.report))
         }
     };
     let trained = run_training(&cfg, &data, test.as_ref(), a.quiet)?;
@@ -385,14 +404,14 @@ pub fn run(a: TrainArgs) -> Result<()> {
     Ok(())
 }
 
-/// λ chosen by `search` on validation splits of `data` (or its fallback on
-/// data too small for one), and the choice as it goes in the report.
+/// λ (and the output, when asked) chosen by `search` on validation splits of
+/// `data`, or its fallback on data too small for one.
 fn search_l2(
     cfg: &TrainConfig,
     data: &r4_train::data::Dataset,
     search: &L2Search,
     quiet: bool,
-) -> Result<(f64, serde_json::Value)> {
+) -> Result<L2Choice> {
     let k = search.splits.get();
     let grid = &search.grid;
     if !quiet {
@@ -401,9 +420,15 @@ fn search_l2(
         } else {
             format!("each of {k} splits")
         };
+        let what = if search.outputs.is_empty() {
+            format!("λ from {grid:?}")
+        } else {
+            let names: Vec<&str> = search.outputs.iter().map(|o| o.name()).collect();
+            format!("the output from {names:?} and λ from {grid:?}")
+        };
         eprintln!(
-            "r4: choosing λ from {grid:?}: {} trainings of {} member(s) on {:.0}% of --data in {on}, scored on the rest (--l2 fixes λ instead)",
-            grid.len() * k,
+            "r4: choosing {what}: {} trainings of {} member(s) on {:.0}% of --data in {on}, scored on the rest (--l2 fixes λ instead)",
+            grid.len() * k * search.outputs.len().max(1),
             search.members.unwrap_or(cfg.ensemble),
             100.0 * (1.0 - VALIDATION_FRAC)
         );
@@ -415,26 +440,32 @@ fn search_l2(
         data,
         search,
         &|_, _, _| count.step(),
-        &mut |split, l2, acc| {
+        &mut |scored| {
             if !quiet {
-                count.note(&format!("r4:   {}", score_line(split, k, l2, acc)));
+                count.note(&format!("r4:   {}", score_line(scored, k)));
             }
         },
         &never,
     );
     count.finish();
     let choice = choice?;
+    let output = choice
+        .output
+        .map_or(String::new(), |o| format!(", a {} output", o.name()));
     match &choice.skipped {
         // Said whether or not --quiet: the training is not what was asked.
-        Some(why) => eprintln!("r4: λ not chosen: {why}; training with λ = {}", choice.l2),
+        Some(why) => eprintln!(
+            "r4: λ not chosen: {why}; training with λ = {}{output}",
+            choice.l2
+        ),
         None => {
             let mean = if k == 1 { "" } else { "mean " };
             let acc = choice.accuracy.unwrap_or(f64::NAN);
             println!(
-                "chose λ = {} ({mean}validation pairwise accuracy {acc:.4})",
+                "chose λ = {}{output} ({mean}validation pairwise accuracy {acc:.4})",
                 choice.l2
             );
         }
     }
-    Ok((choice.l2, choice.report))
+    Ok(choice)
 }
