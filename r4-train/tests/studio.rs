@@ -474,6 +474,47 @@ fn a_fixed_l2_trains_without_a_search() {
         ..Default::default()
     });
     assert!(Studio::open(bad).is_err());
+    let mut twice = config(&p, &dir.path().join("proj3"));
+    twice.l2_search = Some(r4_train::experiment::L2Search {
+        outputs: vec![r4_infer::OutputActivation::Linear; 2],
+        ..Default::default()
+    });
+    assert!(Studio::open(twice).is_err());
+    live.stop();
+}
+
+#[test]
+fn the_train_button_can_choose_the_output_with_l2() {
+    let dir = tempfile::tempdir().unwrap();
+    let (p, ds) = data(dir.path(), 36);
+    let mut cfg = config(&p, &dir.path().join("proj"));
+    cfg.l2_search = Some(r4_train::experiment::L2Search {
+        splits: std::num::NonZeroUsize::MIN,
+        outputs: r4_train::experiment::OUTPUT_CHOICES.to_vec(),
+        ..Default::default()
+    });
+    let live = start(cfg);
+    let a = live.addr;
+    for t in 0..30 {
+        let rating = json!({ "traj": t, "rating": ds.ratings[t], "rater": "ann" });
+        assert_eq!(post(a, "/api/rate", rating).0, 200);
+    }
+    assert_eq!(post(a, "/api/train", json!({})).0, 202);
+    let done = wait_training(a);
+    assert_eq!(done["state"], "done", "{done}");
+    // 2 outputs × 2 λ on one split, then the 2 members.
+    assert_eq!(done["total"], 4 * 40 + 2 * 40, "{done}");
+    let r = &done["result"];
+    let c = &r["l2_choice"];
+    assert_eq!(c["outputs"], json!(["linear", "softplus"]), "{r}");
+    assert_eq!(r["output_activation"], c["chosen_output"], "{r}");
+    assert_eq!(r["l2"], c["chosen"], "{r}");
+    let bytes = std::fs::read(dir.path().join("proj/models/model-0001.r4")).unwrap();
+    let m = r4_infer::OwnedModel::from_bytes(&bytes).unwrap();
+    assert_eq!(
+        Some(m.spec().output_activation.name()),
+        c["chosen_output"].as_str()
+    );
     live.stop();
 }
 

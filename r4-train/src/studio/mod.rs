@@ -260,6 +260,12 @@ impl Studio {
                     r4_infer::MAX_MEMBERS
                 )));
             }
+            if (1..search.outputs.len()).any(|i| search.outputs[..i].contains(&search.outputs[i])) {
+                return Err(StudioError::Config(format!(
+                    "the λ search lists an output activation twice: {:?}",
+                    search.outputs
+                )));
+            }
             if !valid_l2_grid(&search.grid) {
                 return Err(StudioError::Config(format!(
                     "the λ search's candidates must be finite and >= 0, and at least one: {:?}",

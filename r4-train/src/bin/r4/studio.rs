@@ -54,6 +54,11 @@ pub struct StudioArgs {
     /// times the training's time); `--l2 0.01` trains at once.
     #[arg(long)]
     l2: Option<f64>,
+    /// Choose the output activation jointly with λ from these (e.g.
+    /// `linear,softplus`), as `r4 train --output-choose` does: each output
+    /// multiplies the search's trainings.
+    #[arg(long, value_enum, value_delimiter = ',', conflicts_with = "l2")]
+    output_choose: Option<Vec<crate::train::OutputArg>>,
     /// Training threads (0: all cores).
     #[arg(long, default_value_t = 0)]
     threads: usize,
@@ -92,6 +97,9 @@ pub fn run(a: StudioArgs) -> Result<()> {
     };
     if a.l2.is_some() {
         cfg.l2_search = None;
+    }
+    if let (Some(search), Some(o)) = (&mut cfg.l2_search, &a.output_choose) {
+        search.outputs = o.iter().map(|o| o.spec()).collect();
     }
     let studio = Studio::open(cfg).context("cannot open the studio")?;
     for w in studio.warnings() {
