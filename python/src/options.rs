@@ -341,7 +341,9 @@ pub fn train_config(
             grid: l2_choose.unwrap_or(d.grid),
             splits: splits.unwrap_or(d.splits),
             members: Some(members.unwrap_or(DEFAULT_L2_MEMBERS)),
-            outputs: outputs.unwrap_or(d.outputs),
+            // The default also chooses the output, unless it was given or
+            // the reward is linear.
+            outputs: outputs.unwrap_or_else(|| L2Search::default_for(&cfg, output_given).outputs),
         }
     });
     Ok((cfg, search))

@@ -70,8 +70,12 @@ def test_same_model_as_r4_train(opts, flags, arm_npz, r4_bin, tmp_path):
     assert cfg["hidden"] == ([] if opts.get("linear") else opts.get("hidden", [100, 100]))
     inspect = json.loads(run([r4_bin, "inspect", out, "--json"]).stdout)
     assert inspect["activation"] == opts.get("activation", "relu")
-    assert inspect["output_activation"] == opts.get("output_activation", "linear")
-    out_act = opts.get("output_activation", "linear")
+    # The default search chooses the output too, unless it is given (or
+    # `l2` is, or the reward is linear).
+    out_act = rep.get("l2_choice", {}).get("chosen_output", opts.get("output_activation", "linear"))
+    if "l2" in opts or "output_activation" in opts or opts.get("linear"):
+        assert "chosen_output" not in rep.get("l2_choice", {})
+    assert inspect["output_activation"] == out_act
     want_version = 3 if out_act == "softplus" else 2 if out_act != "linear" or "activation" in opts else 1
     assert inspect["format_version"] == want_version
     assert trained.model.info["activation"] == inspect["activation"]
@@ -171,10 +175,11 @@ def _search_as_cli(r4_bin, arm_npz, tmp_path, cli_flags, ensemble=1, **search):
     `l2_choice`, returned with the progress calls of the Python run."""
     out = tmp_path / "cli.r4"
     run([r4_bin, "train", "--data", arm_npz, "--out", out, "--quiet", "--steps", "20",
-         "--hidden", "8", "--ensemble", str(ensemble), "--l2-choose", "0,0.01,1", *cli_flags])
+         "--hidden", "8", "--ensemble", str(ensemble), "--l2-choose", "0,0.01,1",
+         "--output-activation", "linear", *cli_flags])
     seen = []
     trained = r4.train(r4.Dataset.load(arm_npz), steps=20, hidden=[8], ensemble=ensemble,
-                       l2_choose=[0, 0.01, 1],
+                       l2_choose=[0, 0.01, 1], output_activation="linear",
                        progress=lambda done, total, msg: seen.append((done, total, msg)),
                        **search)
     assert trained.to_bytes() == out.read_bytes()
@@ -208,9 +213,9 @@ def test_l2_splits_is_r4_train_l2_splits(arm_npz, r4_bin, tmp_path):
         f"split {k}/2, λ = {l2}" for k in (1, 2) for l2 in ("0", "0.01", "1")]
     # Five splits are the plain l2_choose search.
     five = r4.train(data, steps=20, hidden=[8], ensemble=1, l2_choose=[0, 0.01, 1],
-                    l2_splits=5, progress=False)
+                    l2_splits=5, output_activation="linear", progress=False)
     plain = r4.train(data, steps=20, hidden=[8], ensemble=1, l2_choose=[0, 0.01, 1],
-                     progress=False)
+                     output_activation="linear", progress=False)
     assert five.report["l2_choice"] == plain.report["l2_choice"]
     assert plain.report["l2_choice"]["splits"] == 5
 
@@ -225,7 +230,7 @@ def test_l2_members_is_r4_train_l2_members(arm_npz, r4_bin, tmp_path):
     assert seen[-1][0] == seen[-1][1] == 20 * (3 * 5 + 2)
     # The single-model search is the one a 1-member model makes.
     single = r4.train(data, steps=20, hidden=[8], ensemble=1, l2_choose=[0, 0.01, 1],
-                      progress=False)
+                      output_activation="linear", progress=False)
     assert single.report["l2_choice"] == choice
 
 
@@ -298,8 +303,9 @@ def test_tqdm_bar(capsys):
 
 def test_default_chooses_l2_for_r4_plus_bt(arm_npz):
     """Without `l2`, `r4.train` trains R4 plus Bradley–Terry with λ chosen
-    from {0.01, 0.1} on five single-member validation splits: the search the
-    same keywords spell out, and the model that λ trains by hand."""
+    from {0.01, 0.1} and the output from linear and softplus on five
+    single-member validation splits: the search the same keywords spell out,
+    and the model that pair trains by hand."""
     data = r4.Dataset.load(arm_npz)
     seen = []
     t = r4.train(data, steps=20, hidden=[8], ensemble=2,
@@ -307,13 +313,16 @@ def test_default_chooses_l2_for_r4_plus_bt(arm_npz):
     c = t.report["l2_choice"]
     assert c["grid"] == [0.01, 0.1] and (c["splits"], c["members"]) == (5, 1)
     assert len(c["validation_accuracy"]) == 2 and "skipped" not in c
+    assert c["outputs"] == ["linear", "softplus"]
     assert t.report["train"]["config"]["loss"] == "rmse-bt"
-    # Ten single-member trainings, then the two members.
-    assert seen[-1][0] == seen[-1][1] == 20 * (10 + 2)
+    assert t.report["train"]["config"]["output_activation"] == c["chosen_output"]
+    # Twenty single-member trainings, then the two members.
+    assert seen[-1][0] == seen[-1][1] == 20 * (20 + 2)
     spelled = r4.train(data, steps=20, hidden=[8], ensemble=2, loss="rmse-bt",
-                       l2_choose=[0.01, 0.1], l2_splits=5, l2_members=1, progress=False)
+                       l2_choose=[0.01, 0.1], l2_splits=5, l2_members=1,
+                       output_choose=["linear", "softplus"], progress=False)
     by_hand = r4.train(data, steps=20, hidden=[8], ensemble=2, loss="rmse-bt",
-                       l2=c["chosen"], progress=False)
+                       l2=c["chosen"], output_activation=c["chosen_output"], progress=False)
     assert t.to_bytes() == spelled.to_bytes() == by_hand.to_bytes()
     # `l2_splits` and `l2_members` alone change the default search only.
     one = r4.train(data, steps=20, hidden=[8], ensemble=2, l2_splits=1, l2_members=2,
@@ -324,6 +333,12 @@ def test_default_chooses_l2_for_r4_plus_bt(arm_npz):
     paper = r4.train(data, steps=20, hidden=[8], ensemble=2, loss="rmse", l2=0, progress=False)
     assert "l2_choice" not in paper.report
     assert paper.report["train"]["config"]["loss"] == "rmse"
+    # A given output, or a linear reward, leaves the output out of the search.
+    for opts, output in [({"output_activation": "softplus"}, "softplus"), ({"linear": True}, "linear")]:
+        fixed = r4.train(data, steps=20, ensemble=1, l2_splits=1, progress=False,
+                         **({"hidden": [8]} if "linear" not in opts else {}), **opts)
+        assert "outputs" not in fixed.report["l2_choice"]
+        assert fixed.report["train"]["config"]["output_activation"] == output
 
 
 def test_output_choose_is_r4_train_output_choose(arm_npz, r4_bin, tmp_path):

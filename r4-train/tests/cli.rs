@@ -515,17 +515,17 @@ fn progress_off_a_terminal_is_plain_lines() {
         "{err}"
     );
     assert!(lines.iter().all(|l| l.contains("elapsed, ETA")), "{err}");
-    // The default λ search before it: one count of its 10 single-member
-    // trainings' steps, beside its scores.
+    // The default search before it (λ and the output): one count of its 20
+    // single-member trainings' steps, beside its scores.
     let search: Vec<&str> = err
         .lines()
         .filter(|l| l.starts_with("r4: choosing λ ") && l.contains("% ("))
         .collect();
     assert_eq!(search.len(), 20, "{err}");
-    assert!(search[19].contains("100% (400/400 steps)"), "{err}");
+    assert!(search[19].contains("100% (800/800 steps)"), "{err}");
     assert_eq!(
         err.matches("validation pairwise accuracy").count(),
-        10,
+        20,
         "{err}"
     );
     assert!(!err.contains('\r') && !err.contains('\x1b'), "{err:?}");
@@ -829,15 +829,25 @@ fn train_defaults_to_r4_plus_bt_with_a_chosen_l2() {
         (Some(5), Some(1))
     );
     assert_eq!(c["validation_accuracy"].as_array().unwrap().len(), 2);
+    assert_eq!(
+        c["outputs"],
+        serde_json::json!(["linear", "softplus"]),
+        "{c}"
+    );
     assert_eq!(report["train"]["config"]["loss"], "rmse-bt");
-    // The same search spelled out, and the chosen λ by hand, give this model.
+    let output = c["chosen_output"].as_str().unwrap();
+    assert_eq!(report["train"]["config"]["output_activation"], output);
+    // The same search spelled out, and the chosen pair by hand, give this model.
     let chosen = c["chosen"].as_f64().unwrap();
     for (extra, name) in [
         (
-            "--loss rmse-bt --l2-choose 0.01,0.1 --l2-splits 5 --l2-members 1".to_string(),
+            "--loss rmse-bt --l2-choose 0.01,0.1 --l2-splits 5 --l2-members 1 --output-choose linear,softplus".to_string(),
             "spelled.r4",
         ),
-        (format!("--loss rmse-bt --l2 {chosen}"), "by_hand.r4"),
+        (
+            format!("--loss rmse-bt --l2 {chosen} --output-activation {output}"),
+            "by_hand.r4",
+        ),
     ] {
         let (ok, out, err) = r4_argv(
             &format!("train --data {{}} --out {{}} {base} {extra}"),
@@ -874,6 +884,30 @@ fn train_defaults_to_r4_plus_bt_with_a_chosen_l2() {
         serde_json::from_str(&std::fs::read_to_string(s("paper.r4.report.json")).unwrap()).unwrap();
     assert!(report.get("l2_choice").is_none());
     assert_eq!(report["train"]["config"]["loss"], "rmse");
+    assert_eq!(report["train"]["config"]["output_activation"], "linear");
+    // A given output, or a linear reward, leaves the output out of the
+    // default search: λ alone, linear for --linear (the certificate's class).
+    for (extra, output) in [
+        ("--hidden 8 --output-activation softplus", "softplus"),
+        ("--linear", "linear"),
+    ] {
+        let (ok, out, err) = r4_argv(
+            &format!(
+                "train --data {{}} --out {{}} --steps 10 --batch 4 --ensemble 2 --quiet --l2-splits 1 {extra}"
+            ),
+            &[&s("data.npz"), &s("fixed.r4")],
+        );
+        assert!(ok, "{extra}: {out}{err}");
+        let report: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(s("fixed.r4.report.json")).unwrap())
+                .unwrap();
+        let c = &report["l2_choice"];
+        assert!(c.get("outputs").is_none(), "{extra}: {c}");
+        assert_eq!(
+            report["train"]["config"]["output_activation"], output,
+            "{extra}"
+        );
+    }
 }
 
 #[test]

@@ -459,7 +459,8 @@ fn l2_search_refuses_the_final_training_first() {
         "{r:?}"
     );
     assert_eq!(steps.load(Ordering::Relaxed), 0);
-    // A usable one: ten single-member trainings, each scored once.
+    // A usable one: 2 outputs × 2 λ × 5 splits, single-member trainings,
+    // each scored once.
     let mut scored = Vec::new();
     let c = experiment::choose_l2(
         &TrainConfig {
@@ -475,13 +476,13 @@ fn l2_search_refuses_the_final_training_first() {
         &never,
     )
     .unwrap();
-    assert_eq!(scored.len(), 10);
-    assert!(scored.iter().all(|s| s.2.is_none()));
-    assert_eq!(steps.load(Ordering::Relaxed), 10 * tiny().steps);
+    assert_eq!(scored.len(), 20);
+    assert!(scored.iter().all(|s| s.2.is_some()));
+    assert_eq!(steps.load(Ordering::Relaxed), 20 * tiny().steps);
     assert_eq!(c.report["members"], 1);
     assert!(c.skipped.is_none() && c.accuracy.is_some());
-    assert!(c.output.is_none() && c.report.get("chosen_output").is_none());
-    assert_eq!(search.trainings(&ds), 10);
+    assert_eq!(c.report["chosen_output"], c.output.unwrap().name());
+    assert_eq!(search.trainings(&ds), 20);
 }
 
 /// A search over outputs scores each output's λ grid exactly as a λ search

@@ -206,8 +206,11 @@ def main():
         # fallback on so few ratings), is shown with the result.
         l2 = text(driver, "train-l2")
         assert l2.startswith(("0.01", "0.1")) and ("chosen" in l2), l2
+        # So is the output activation chosen with it.
+        output = text(driver, "train-output")
+        assert output.startswith(("linear", "softplus")), output
         driver.save_screenshot(os.path.join(SHOTS, "train.png"))
-        log("trained from the page; held-out pairwise accuracy", acc, "; λ", l2)
+        log("trained from the page; held-out pairwise accuracy", acc, "; λ", l2, "; output", output)
 
         # 4. A second rater: ten ratings, three of them one class off.
         driver.find_element(By.ID, "tab-rate").click()

@@ -44,17 +44,20 @@ pub const OUTPUT_CHOICES: [OutputActivation; 2] =
 /// earlier output, then the earlier λ. Empty `outputs` keeps the training's
 /// own output activation and chooses λ alone.
 ///
-/// `Default` is the search of `r4-bt-l2-pooled` in `docs/experiments.md`,
-/// which `r4 train` and `r4.train` run unless λ is given: {0.01, 0.1}, five
-/// splits, single-member validation trainings, and λ = 0.01 (the grid's first)
-/// when the data are too small for a validation split.
+/// `Default` is the search `r4 train` and `r4.train` run unless λ is given:
+/// {0.01, 0.1}, five splits, single-member validation trainings, λ = 0.01
+/// (the grid's first) when the data are too small for a validation split,
+/// and the output activation chosen from [`OUTPUT_CHOICES`] with it (the
+/// joint choice of `r4-bt-joint` in `docs/experiments.md`, "A positive
+/// per-step reward"). [`L2Search::default_for`] leaves the output alone
+/// where it was given, or where the reward is linear.
 ///
 /// ```
-/// use r4_train::experiment::L2Search;
+/// use r4_train::experiment::{L2Search, OUTPUT_CHOICES};
 /// let s = L2Search::default();
 /// assert_eq!((s.grid.as_slice(), s.splits.get(), s.members), (&[0.01, 0.1][..], 5, Some(1)));
 /// assert_eq!(s.fallback, Some(0.01));
-/// assert!(s.outputs.is_empty());
+/// assert_eq!(s.outputs, OUTPUT_CHOICES);
 /// ```
 #[derive(Debug, Clone, PartialEq)]
 pub struct L2Search {
@@ -75,6 +78,28 @@ pub struct L2Search {
 }
 
 impl L2Search {
+    /// The default search for the training `cfg`: [`Default`], without the
+    /// output choice when `output_given` (the caller fixed the output
+    /// activation) or when `cfg` is a linear reward (no hidden layer: the
+    /// certificate's model class, which only a linear output keeps).
+    ///
+    /// ```
+    /// use r4_train::experiment::L2Search;
+    /// use r4_train::train::TrainConfig;
+    /// let net = TrainConfig::recommended();
+    /// let linear = TrainConfig { hidden: vec![], ..net.clone() };
+    /// assert_eq!(L2Search::default_for(&net, false), L2Search::default());
+    /// assert!(L2Search::default_for(&net, true).outputs.is_empty());
+    /// assert!(L2Search::default_for(&linear, false).outputs.is_empty());
+    /// ```
+    pub fn default_for(cfg: &TrainConfig, output_given: bool) -> Self {
+        let mut s = Self::default();
+        if output_given || cfg.hidden.is_empty() {
+            s.outputs.clear();
+        }
+        s
+    }
+
     /// The ensemble members of each validation training of `cfg`.
     ///
     /// ```
@@ -93,17 +118,13 @@ impl L2Search {
     ///
     /// ```
     /// use r4_train::experiment::L2Search;
+    /// // 2 outputs × 2 λ × 5 splits.
     /// let s = L2Search::default();
-    /// assert_eq!(s.trainings(&r4_train::sim::arm::generate(60, 3, 0).0), 10);
-    /// assert_eq!(s.trainings(&r4_train::sim::arm::generate(6, 3, 0).0), 0);
-    /// ```
-    ///
-    /// Choosing from two outputs doubles it:
-    ///
-    /// ```
-    /// use r4_train::experiment::{L2Search, OUTPUT_CHOICES};
-    /// let s = L2Search { outputs: OUTPUT_CHOICES.to_vec(), ..L2Search::default() };
     /// assert_eq!(s.trainings(&r4_train::sim::arm::generate(60, 3, 0).0), 20);
+    /// assert_eq!(s.trainings(&r4_train::sim::arm::generate(6, 3, 0).0), 0);
+    /// // λ alone: half as many.
+    /// let l2_only = L2Search { outputs: vec![], ..L2Search::default() };
+    /// assert_eq!(l2_only.trainings(&r4_train::sim::arm::generate(60, 3, 0).0), 10);
     /// ```
     pub fn trainings(&self, data: &Dataset) -> usize {
         let (_, val) = stratified_split(data, VALIDATION_FRAC, 0);
@@ -124,7 +145,7 @@ impl L2Search {
     /// use r4_train::train::TrainConfig;
     /// let cfg = TrainConfig { steps: 100, ..TrainConfig::recommended() };
     /// let data = r4_train::sim::arm::generate(60, 3, 0).0;
-    /// assert_eq!(L2Search::default().steps(&cfg, &data), 10 * 100);
+    /// assert_eq!(L2Search::default().steps(&cfg, &data), 20 * 100);
     /// ```
     pub fn steps(&self, cfg: &TrainConfig, data: &Dataset) -> usize {
         self.trainings(data) * self.members_of(cfg) * cfg.steps
@@ -138,7 +159,7 @@ impl Default for L2Search {
             splits: NonZeroUsize::new(DEFAULT_L2_SPLITS).unwrap_or(NonZeroUsize::MIN),
             members: Some(DEFAULT_L2_MEMBERS),
             fallback: Some(DEFAULT_L2_GRID[0]),
-            outputs: Vec::new(),
+            outputs: OUTPUT_CHOICES.to_vec(),
         }
     }
 }
@@ -242,19 +263,20 @@ impl L2Choice {
 /// let cfg = TrainConfig { steps: 20, hidden: vec![8], ..TrainConfig::default() };
 /// let never = AtomicBool::new(false);
 /// let (ds, _) = r4_train::sim::arm::generate(60, 3, 0);
-/// let c = choose_l2(&cfg, &ds, &L2Search::default(), &|_, _, _| {}, &mut |_| {}, &never).unwrap();
+/// // λ alone, on 5 splits.
+/// let l2_only = L2Search { outputs: vec![], ..L2Search::default() };
+/// let c = choose_l2(&cfg, &ds, &l2_only, &|_, _, _| {}, &mut |_| {}, &never).unwrap();
 /// assert!(c.l2 == 0.01 || c.l2 == 0.1);
 /// assert_eq!((c.report["splits"].as_u64(), c.output), (Some(5), None));
-/// // The output chosen with λ: 2 × 2 candidates, each on 5 splits.
-/// let joint = L2Search { outputs: OUTPUT_CHOICES.to_vec(), ..L2Search::default() };
+/// // The default: the output chosen with λ, 2 × 2 candidates on 5 splits.
 /// let mut n = 0;
-/// let c = choose_l2(&cfg, &ds, &joint, &|_, _, _| {}, &mut |_| n += 1, &never).unwrap();
-/// assert_eq!((n, c.output.is_some()), (20, true));
+/// let c = choose_l2(&cfg, &ds, &L2Search::default(), &|_, _, _| {}, &mut |_| n += 1, &never).unwrap();
+/// assert_eq!((n, OUTPUT_CHOICES.contains(&c.output.unwrap())), (20, true));
 /// assert_eq!(c.apply(&cfg).output_activation, c.output.unwrap());
 /// // Two trajectories a class leave none for a validation split: the fallback.
 /// let (tiny, _) = r4_train::sim::arm::generate(6, 3, 0);
 /// let c = choose_l2(&cfg, &tiny, &L2Search::default(), &|_, _, _| {}, &mut |_| {}, &never).unwrap();
-/// assert_eq!((c.l2, c.skipped.is_some()), (0.01, true));
+/// assert_eq!((c.l2, c.output, c.skipped.is_some()), (0.01, Some(OUTPUT_CHOICES[0]), true));
 /// let strict = L2Search { fallback: None, ..L2Search::default() };
 /// assert!(choose_l2(&cfg, &tiny, &strict, &|_, _, _| {}, &mut |_| {}, &never).is_err());
 /// ```

@@ -5,6 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::Args;
+use r4_train::experiment::L2Search;
 use r4_train::studio::{Studio, StudioConfig};
 use r4_train::train::TrainConfig;
 
@@ -49,13 +50,14 @@ pub struct StudioArgs {
     #[arg(long, value_delimiter = ',', default_value = "100,100")]
     hidden: Vec<usize>,
     /// A fixed L2 penalty λ for the Train button. Without it, each training
-    /// chooses λ from 0.01 and 0.1 on five validation splits of the
-    /// trajectories it trains on, as `r4 train` does by default (about 3.5
-    /// times the training's time); `--l2 0.01` trains at once.
+    /// chooses λ from 0.01 and 0.1, and the output from linear and softplus,
+    /// on five validation splits of the trajectories it trains on, as `r4
+    /// train` does by default (about 6 times the training's time); `--l2
+    /// 0.01` trains at once, with a linear output.
     #[arg(long)]
     l2: Option<f64>,
-    /// Choose the output activation jointly with λ from these (e.g.
-    /// `linear,softplus`), as `r4 train --output-choose` does: each output
+    /// Choose the output activation jointly with λ from these [default:
+    /// linear,softplus], as `r4 train --output-choose` does: each output
     /// multiplies the search's trainings.
     #[arg(long, value_enum, value_delimiter = ',', conflicts_with = "l2")]
     output_choose: Option<Vec<crate::train::OutputArg>>,
@@ -98,8 +100,11 @@ pub fn run(a: StudioArgs) -> Result<()> {
     if a.l2.is_some() {
         cfg.l2_search = None;
     }
-    if let (Some(search), Some(o)) = (&mut cfg.l2_search, &a.output_choose) {
-        search.outputs = o.iter().map(|o| o.spec()).collect();
+    if let Some(search) = &mut cfg.l2_search {
+        search.outputs = match &a.output_choose {
+            Some(o) => o.iter().map(|o| o.spec()).collect(),
+            None => L2Search::default_for(&cfg.train, false).outputs,
+        };
     }
     let studio = Studio::open(cfg).context("cannot open the studio")?;
     for w in studio.warnings() {

@@ -143,14 +143,18 @@ pub struct TrainArgs {
     /// `--hidden 256,256,256 --activation leaky-relu --output-activation tanh --ensemble 3`.
     #[arg(long, value_enum, default_value_t = ActivationArg::Relu)]
     activation: ActivationArg,
-    /// Activation of the output, before the output scale [default: linear,
-    /// unless --output-choose].
+    /// Activation of the output, before the output scale. Without it (and
+    /// without --l2), the output is chosen with λ as --output-choose says;
+    /// with --l2, or for a --linear reward, it is linear.
     #[arg(long, value_enum)]
     output_activation: Option<OutputArg>,
-    /// Choose the output activation jointly with λ from these (e.g.
-    /// `linear,softplus`): every output is scored with every λ of the search,
+    /// Choose the output activation jointly with λ from these [default:
+    /// linear,softplus]: every output is scored with every λ of the search,
     /// on the same splits; of equals, the earlier output and then the earlier
     /// λ win. It multiplies the search's trainings by the number of outputs.
+    /// Softplus makes every per-step reward positive (see docs/experiments.md,
+    /// "A positive per-step reward"); `--output-activation linear` keeps the
+    /// output linear and halves the search.
     #[arg(long, value_enum, value_delimiter = ',', conflicts_with_all = ["output_activation", "l2"])]
     output_choose: Option<Vec<OutputArg>>,
     /// L2 penalty λ on all parameters, fixed (`--l2 0`: none, the paper's
@@ -310,11 +314,12 @@ pub fn run(a: TrainArgs) -> Result<()> {
         members: Some(a.l2_members.unwrap_or(DEFAULT_L2_MEMBERS)),
         // A list the user gave is refused on data too small to score it.
         fallback: a.l2_choose.is_none().then_some(DEFAULT_L2_GRID[0]),
-        outputs: a
-            .output_choose
-            .as_ref()
-            .map(|o| o.iter().map(|o| o.spec()).collect())
-            .unwrap_or_default(),
+        // The default also chooses the output, unless it was given or the
+        // reward is linear.
+        outputs: match &a.output_choose {
+            Some(o) => o.iter().map(|o| o.spec()).collect(),
+            None => L2Search::default_for(&cfg, a.output_activation.is_some()).outputs,
+        },
     });
     if let Some(o) = &a.output_choose {
         let mut seen = o.clone();
