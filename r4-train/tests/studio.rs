@@ -601,7 +601,10 @@ fn training_agreement_and_export() {
     // λ and the output chosen first, as `r4 train` does by default: its 20
     // single-member trainings count in the progress before the 2 members.
     assert_eq!(done["total"], 20 * 40 + 2 * 40, "{done}");
-    assert_eq!(r["output_activation"], r["l2_choice"]["chosen_output"], "{r}");
+    assert_eq!(
+        r["output_activation"], r["l2_choice"]["chosen_output"],
+        "{r}"
+    );
     assert_eq!(r["l2_choice"]["splits"], 5, "{r}");
     assert!(r["l2_choice"]["skipped"].is_null(), "{r}");
     assert_eq!(r["l2"], r["l2_choice"]["chosen"], "{r}");
