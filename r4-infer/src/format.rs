@@ -402,7 +402,8 @@ impl<'a> ModelRef<'a> {
     }
 
     /// Copies member `member` into a fixed-size [`Mlp`], checking that the
-    /// file's shape is exactly `I-H×L-1`.
+    /// file's shape is exactly `I-H×L-1` with ReLU hidden layers; the
+    /// model's output activation (linear, tanh or softplus) comes with it.
     ///
     /// ```
     /// let bytes = include_bytes!("../tests/data/golden.r4"); // 2 obs + 1 act, 4 hidden
@@ -417,7 +418,8 @@ impl<'a> ModelRef<'a> {
         &self,
         member: usize,
     ) -> Result<Mlp<I, H, L, P>, InferError> {
-        let want = Mlp::<I, H, L, P>::shape();
+        let want = Mlp::<I, H, L, P>::shape()
+            .with_activations(r4_core::mlp::HiddenAct::Relu, self.shape.output_act());
         if want != self.shape {
             return Err(InferError::ShapeMismatch {
                 expected: ShapeDesc::of(&want),
@@ -434,7 +436,7 @@ impl<'a> ModelRef<'a> {
         let start = 4 * (2 * I + member * P);
         read_f32s(&self.floats[start..start + 4 * P], &mut m.params);
         m.output_scale = self.spec.output_scale;
-        Ok(m)
+        Ok(m.with_output_act(self.shape.output_act()))
     }
 
     /// Copies the floats into caller storage (at least [`Self::float_count`]

@@ -164,7 +164,7 @@ fn golden_v2_file_is_stable_and_computes_leaky_relu_and_tanh() {
     let Some(golden) = check_golden(&model, GOLDEN_V2, 2, EXPECTED_V2) else {
         return;
     };
-    // The fixed-size model is ReLU and linear: it refuses this file.
+    // The fixed-size model's hidden layers are ReLU: it refuses this file.
     assert!(matches!(
         decode(&golden)
             .unwrap()
@@ -192,6 +192,22 @@ fn golden_v3_file_is_stable_and_computes_a_softplus_output() {
     };
     // A positive output scale makes every reward positive.
     assert!(EXPECTED_V3.iter().all(|&b| f32::from_bits(b) > 0.0));
+    // The fixed-size model (ReLU hidden layers) takes the softplus output
+    // with it and computes each member's bits.
+    let file = decode(&golden).unwrap();
+    let mut storage = vec![0.0; 64];
+    let m = file.load_into(&mut storage).unwrap();
+    for k in 0..file.spec().members as usize {
+        let net = file
+            .to_fixed::<3, 4, 1, { r4_core::param_count(3, 4, 1) }>(k)
+            .unwrap();
+        assert_eq!(net.output_act, r4_core::mlp::OutputAct::Softplus);
+        for (o, a) in INPUTS {
+            let want = m.member_reward(k, &o, &a).unwrap();
+            assert_eq!(net.forward(&[o[0], o[1], a[0]]).to_bits(), want.to_bits());
+            assert!(want > 0.0);
+        }
+    }
     // Patched to say version 2, the file is refused: version 2 readers
     // have no softplus, and this reader does not take one from them.
     assert!(matches!(

@@ -2,7 +2,7 @@
 //! one sample.
 
 use super::kernels::{Uniform, normalize, walk};
-use super::{MAX_HIDDEN_LAYERS, MAX_WIDTH, MlpShape, MlpView, param_count};
+use super::{HiddenAct, MAX_HIDDEN_LAYERS, MAX_WIDTH, MlpShape, MlpView, OutputAct, param_count};
 
 /// Activations of one forward pass, kept for [`Mlp::backward`].
 #[derive(Debug, Clone)]
@@ -11,6 +11,9 @@ pub struct Activations<const I: usize, const H: usize, const L: usize> {
     pub input: [f32; I],
     /// Post-ReLU output of each hidden layer.
     pub hidden: [[f32; H]; L],
+    /// The output activation's value before the output scale (the output
+    /// divided by the scale; only a non-linear output's gradient uses it).
+    pub output: f32,
 }
 
 impl<const I: usize, const H: usize, const L: usize> Activations<I, H, L> {
@@ -19,6 +22,7 @@ impl<const I: usize, const H: usize, const L: usize> Activations<I, H, L> {
         Self {
             input: [0.0; I],
             hidden: [[0.0; H]; L],
+            output: 0.0,
         }
     }
 }
@@ -50,6 +54,9 @@ pub struct Mlp<const I: usize, const H: usize, const L: usize, const P: usize> {
     pub input_inv_std: [f32; I],
     /// Multiplier of the network's output.
     pub output_scale: f32,
+    /// What the output passes through before the output scale (the hidden
+    /// layers are ReLU).
+    pub output_act: OutputAct,
 }
 
 impl<const I: usize, const H: usize, const L: usize, const P: usize> Mlp<I, H, L, P> {
@@ -73,10 +80,11 @@ impl<const I: usize, const H: usize, const L: usize, const P: usize> Mlp<I, H, L
             input_mean: [0.0; I],
             input_inv_std: [1.0; I],
             output_scale: 1.0,
+            output_act: OutputAct::Linear,
         }
     }
 
-    /// Given parameters, identity normalisation, output scale 1.
+    /// Given parameters, identity normalisation, output scale 1, linear output.
     pub const fn from_params(params: [f32; P]) -> Self {
         let () = Self::SHAPE_OK;
         Self {
@@ -84,12 +92,35 @@ impl<const I: usize, const H: usize, const L: usize, const P: usize> Mlp<I, H, L
             input_mean: [0.0; I],
             input_inv_std: [1.0; I],
             output_scale: 1.0,
+            output_act: OutputAct::Linear,
         }
     }
 
-    /// The runtime shape of this type.
+    /// The same model with output activation `act`.
+    ///
+    /// ```
+    /// use r4_core::{Mlp, param_count, mlp::OutputAct};
+    /// type Reward = Mlp<1, 4, 1, { param_count(1, 4, 1) }>;
+    /// let mut m = Reward::zeroed().with_output_act(OutputAct::Softplus);
+    /// m.params[Reward::PARAMS - 1] = 1.0; // output bias
+    /// assert_eq!(m.forward(&[0.0]), libm::log1pf(libm::expf(1.0)));
+    /// assert_eq!(m.runtime_shape().output_act(), OutputAct::Softplus);
+    /// ```
+    pub const fn with_output_act(mut self, act: OutputAct) -> Self {
+        self.output_act = act;
+        self
+    }
+
+    /// The runtime shape of this type, with a linear output (a model's own,
+    /// with its output activation, is [`Self::runtime_shape`]).
     pub const fn shape() -> MlpShape {
         MlpShape::uniform(I, H, L)
+    }
+
+    /// The runtime shape of this model: [`Self::shape`] with its output
+    /// activation.
+    pub const fn runtime_shape(&self) -> MlpShape {
+        Self::shape().with_activations(HiddenAct::Relu, self.output_act)
     }
 
     fn span(l: usize) -> (usize, usize, usize) {
@@ -114,7 +145,7 @@ impl<const I: usize, const H: usize, const L: usize, const P: usize> Mlp<I, H, L
         let mut a = [0.0f32; H];
         let mut b = [0.0f32; H];
         walk(
-            Uniform::<I, H, L>,
+            Uniform::<I, H, L>(self.output_act),
             &self.params,
             Some(&xn),
             &mut a,
@@ -132,15 +163,21 @@ impl<const I: usize, const H: usize, const L: usize, const P: usize> Mlp<I, H, L
         let mut a = [0.0f32; H];
         let mut b = [0.0f32; H];
         let hidden = &mut acts.hidden;
-        walk(
-            Uniform::<I, H, L>,
+        let y = walk(
+            Uniform::<I, H, L>(self.output_act),
             &self.params,
             Some(&acts.input),
             &mut a,
             &mut b,
             self.output_scale,
             |l, h| hidden[l].copy_from_slice(h),
-        )
+        );
+        acts.output = if self.output_scale != 0.0 {
+            y / self.output_scale
+        } else {
+            0.0
+        };
+        y
     }
 
     /// Accumulates `d_out * ∂y/∂θ` into `grad` (same layout as `params`), where
@@ -150,7 +187,7 @@ impl<const I: usize, const H: usize, const L: usize, const P: usize> Mlp<I, H, L
     /// first for a single sample.
     pub fn backward(&self, acts: &Activations<I, H, L>, d_out: f32, grad: &mut [f32; P]) {
         let () = Self::SHAPE_OK;
-        let d_raw = d_out * self.output_scale;
+        let d_raw = d_out * self.output_scale * self.output_act.derivative_from_output(acts.output);
         let (o, fi, _) = Self::span(L);
         let h_last: &[f32] = if L == 0 {
             &acts.input
@@ -208,7 +245,7 @@ impl<const I: usize, const H: usize, const L: usize, const P: usize> Mlp<I, H, L
     /// A runtime-shaped view of this model; its forward pass gives the same bits.
     pub fn view(&self) -> MlpView<'_> {
         MlpView {
-            shape: Self::shape(),
+            shape: self.runtime_shape(),
             params: &self.params,
             mean: &self.input_mean,
             inv_std: &self.input_inv_std,

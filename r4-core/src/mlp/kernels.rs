@@ -335,9 +335,10 @@ impl Layout for &MlpShape {
     }
 }
 
-/// `L` hidden layers of width `H` after `I` inputs.
+/// `L` ReLU hidden layers of width `H` after `I` inputs, then the output
+/// activation it holds.
 #[derive(Clone, Copy)]
-pub(crate) struct Uniform<const I: usize, const H: usize, const L: usize>;
+pub(crate) struct Uniform<const I: usize, const H: usize, const L: usize>(pub(crate) OutputAct);
 
 impl<const I: usize, const H: usize, const L: usize> Layout for Uniform<I, H, L> {
     #[inline(always)]
@@ -358,7 +359,7 @@ impl<const I: usize, const H: usize, const L: usize> Layout for Uniform<I, H, L>
     }
     #[inline(always)]
     fn output_act(self) -> OutputAct {
-        OutputAct::Linear
+        self.0
     }
 }
 

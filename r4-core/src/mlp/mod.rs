@@ -135,7 +135,16 @@ mod tests {
     }
 
     fn check_grad<const I: usize, const H: usize, const L: usize, const P: usize>(seed: u64) {
-        let mut m = random::<I, H, L, P>(seed);
+        for act in [OutputAct::Linear, OutputAct::Tanh, OutputAct::Softplus] {
+            check_grad_with::<I, H, L, P>(seed, act);
+        }
+    }
+
+    fn check_grad_with<const I: usize, const H: usize, const L: usize, const P: usize>(
+        seed: u64,
+        act: OutputAct,
+    ) {
+        let mut m = random::<I, H, L, P>(seed).with_output_act(act);
         let mut r = Rng(seed + 99);
         let mut x = [0.0f32; I];
         for v in x.iter_mut() {
@@ -162,7 +171,10 @@ mod tests {
         // Central differences of a piecewise-linear function: exact except
         // where a ReLU switches inside the step, which the seeds here avoid
         // for almost all parameters.
-        assert!(worst < 2e-2, "worst relative gradient error {worst}");
+        assert!(
+            worst < 2e-2,
+            "{act:?}: worst relative gradient error {worst}"
+        );
     }
 
     #[test]

@@ -63,12 +63,13 @@ pub fn run(a: DemoArgs) -> Result<()> {
     );
     // 2. training: λ chosen on validation splits of the training data, as
     // `r4 train` does by default, then the ensemble on all of it.
-    let search = L2Search::default();
+    let search = L2Search::default_for(&cfg, false);
     let t_search = std::time::Instant::now();
     if !quiet {
         eprintln!(
-            "r4 demo: choosing λ from {:?} on {} validation splits ({} single-member trainings)",
+            "r4 demo: choosing λ from {:?} and the output from {:?} on {} validation splits ({} single-member trainings)",
             search.grid,
+            search.outputs.iter().map(|o| o.name()).collect::<Vec<_>>(),
             search.splits,
             search.trainings(&train_ds)
         );
@@ -89,9 +90,11 @@ pub fn run(a: DemoArgs) -> Result<()> {
     let trained = run_training(&cfg, &train_ds, Some(&test_ds), quiet)?;
     let chosen = match (&choice.skipped, choice.accuracy) {
         (None, Some(acc)) => format!(
-            "λ = {} chosen from {:?} on {} validation splits of the training data (mean pairwise accuracy {acc:.4}; {} single-member trainings, {search_seconds:.1} s)",
+            "λ = {} and a {} output chosen from {:?} × {:?} on {} validation splits of the training data (mean pairwise accuracy {acc:.4}; {} single-member trainings, {search_seconds:.1} s)",
             choice.l2,
+            cfg.output_activation.name(),
             search.grid,
+            search.outputs.iter().map(|o| o.name()).collect::<Vec<_>>(),
             search.splits,
             search.trainings(&train_ds)
         ),
