@@ -94,11 +94,13 @@ def train(
     many splits, split i by seed ``seed + i``, and chosen on the mean),
     ``l2_members`` (1, as ``--l2-members``: the members of each validation
     training, so λ is chosen on single models and the ensemble trains with
-    the choice), ``output_choose`` (none; e.g. ``["linear", "softplus"]``, as
+    the choice), ``output_choose`` (["linear", "softplus"], as
     ``--output-choose``: the output activation is chosen jointly with λ,
     every output scored with every λ on the same splits, the earlier output
     and then the earlier λ winning ties; the report adds ``outputs``,
-    ``chosen_output`` and ``validation_accuracy_by_output``),
+    ``chosen_output`` and ``validation_accuracy_by_output``; not searched
+    when ``output_activation`` is given, or for ``linear=True``, which stays
+    linear),
     ``soft_rank`` ("pav-l2", "pav-kl", "sinkhorn",
     "sinkhorn-zscore"), ``eps`` (1, 0.01 for "sinkhorn", 0.1 for
     "sinkhorn-zscore"), ``zscore``, ``per_class`` (1), ``within_class`` ("mid-rank" or

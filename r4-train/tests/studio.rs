@@ -443,13 +443,9 @@ fn concurrent_raters_lose_nothing() {
     live.stop();
 }
 
-#[test]
-fn a_fixed_l2_trains_without_a_search() {
-    let dir = tempfile::tempdir().unwrap();
-    let (p, ds) = data(dir.path(), 36);
-    let mut cfg = config(&p, &dir.path().join("proj"));
-    cfg.l2_search = None;
-    cfg.train.l2 = 0.05;
+/// A studio on `cfg` with the first 30 trajectories rated by their data's
+/// ratings, after one run of the Train button to the end.
+fn rate_and_train(cfg: StudioConfig, ds: &Dataset) -> (Live, Value) {
     let live = start(cfg);
     let a = live.addr;
     for t in 0..30 {
@@ -459,6 +455,17 @@ fn a_fixed_l2_trains_without_a_search() {
     assert_eq!(post(a, "/api/train", json!({})).0, 202);
     let done = wait_training(a);
     assert_eq!(done["state"], "done", "{done}");
+    (live, done)
+}
+
+#[test]
+fn a_fixed_l2_trains_without_a_search() {
+    let dir = tempfile::tempdir().unwrap();
+    let (p, ds) = data(dir.path(), 36);
+    let mut cfg = config(&p, &dir.path().join("proj"));
+    cfg.l2_search = None;
+    cfg.train.l2 = 0.05;
+    let (live, done) = rate_and_train(cfg, &ds);
     assert_eq!(done["total"], 2 * 40, "{done}");
     let r = &done["result"];
     assert_eq!(
@@ -493,15 +500,7 @@ fn the_train_button_can_choose_the_output_with_l2() {
         outputs: r4_train::experiment::OUTPUT_CHOICES.to_vec(),
         ..Default::default()
     });
-    let live = start(cfg);
-    let a = live.addr;
-    for t in 0..30 {
-        let rating = json!({ "traj": t, "rating": ds.ratings[t], "rater": "ann" });
-        assert_eq!(post(a, "/api/rate", rating).0, 200);
-    }
-    assert_eq!(post(a, "/api/train", json!({})).0, 202);
-    let done = wait_training(a);
-    assert_eq!(done["state"], "done", "{done}");
+    let (live, done) = rate_and_train(cfg, &ds);
     // 2 outputs × 2 λ on one split, then the 2 members.
     assert_eq!(done["total"], 4 * 40 + 2 * 40, "{done}");
     let r = &done["result"];
