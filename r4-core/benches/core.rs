@@ -38,6 +38,14 @@ fn forward(c: &mut Criterion) {
     g.bench_function("12-100-100-1 runtime-shaped", |b| {
         b.iter(|| sv.forward(black_box(&x12)).unwrap())
     });
+    let soft = Box::new(
+        (*small)
+            .clone()
+            .with_output_act(r4_core::mlp::OutputAct::Softplus),
+    );
+    g.bench_function("12-100-100-1 softplus", |b| {
+        b.iter(|| soft.forward(black_box(&x12)))
+    });
     g.finish();
 }
 
