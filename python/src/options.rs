@@ -276,15 +276,11 @@ pub fn train_config(
                         return Err(bad(&key, want, &v));
                     }
                     let items: Vec<Bound<'_, PyAny>> = get(&key, want, &v)?;
-                    let mut list = Vec::with_capacity(items.len());
-                    for item in &items {
-                        let o = output_named(&key, item).map_err(|_| bad(&key, want, &v))?;
-                        if list.contains(&o) {
-                            return Err(bad(&key, want, &v));
-                        }
-                        list.push(o);
-                    }
-                    if list.is_empty() {
+                    let list = items
+                        .iter()
+                        .map(|item| output_named(&key, item).map_err(|_| bad(&key, want, &v)))
+                        .collect::<PyResult<Vec<_>>>()?;
+                    if list.is_empty() || !r4_train::experiment::valid_outputs(&list) {
                         return Err(bad(&key, want, &v));
                     }
                     outputs = Some(list);

@@ -164,6 +164,20 @@ impl Default for L2Search {
     }
 }
 
+/// Whether `outputs` is a usable list of output activations for a search:
+/// none listed twice (what `--output-choose`, `r4 studio --output-choose` and
+/// Python's `output_choose` accept; empty means the output is not searched).
+///
+/// ```
+/// use r4_infer::OutputActivation::{Linear, Softplus};
+/// use r4_train::experiment::valid_outputs;
+/// assert!(valid_outputs(&[Linear, Softplus]) && valid_outputs(&[]));
+/// assert!(!valid_outputs(&[Linear, Softplus, Linear]));
+/// ```
+pub fn valid_outputs(outputs: &[OutputActivation]) -> bool {
+    (1..outputs.len()).all(|i| !outputs[..i].contains(&outputs[i]))
+}
+
 /// One validation score of a search, as [`choose_l2`] reports it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Scored {
@@ -347,10 +361,8 @@ pub fn choose_l2(
     let (row, l2, acc) = best.ok_or(ExperimentError::EmptyGrid)?;
     let (output, scores) = &rows[row];
     let mut report = choice_json(scores, search.splits, members);
-    if output.is_some() {
-        report["outputs"] =
-            serde_json::json!(search.outputs.iter().map(|o| o.name()).collect::<Vec<_>>());
-        report["chosen_output"] = serde_json::json!(output.map(|o| o.name()));
+    if let Some(o) = output {
+        output_json(&mut report, search, *o);
         let by: serde_json::Map<String, serde_json::Value> = rows
             .iter()
             .filter_map(|(o, s)| {
@@ -373,6 +385,13 @@ pub fn choose_l2(
     })
 }
 
+/// The report's `outputs` (the search's candidates) and `chosen_output`.
+fn output_json(report: &mut serde_json::Value, search: &L2Search, chosen: OutputActivation) {
+    report["outputs"] =
+        serde_json::json!(search.outputs.iter().map(|o| o.name()).collect::<Vec<_>>());
+    report["chosen_output"] = serde_json::json!(chosen.name());
+}
+
 /// One candidate output and its (λ, mean validation accuracy) over the grid.
 type OutputScores = (Option<OutputActivation>, Vec<(f64, f64)>);
 
@@ -392,10 +411,8 @@ fn fall_back(
     report["grid"] = serde_json::json!(search.grid);
     report["chosen"] = serde_json::json!(l2);
     report["skipped"] = serde_json::json!(why);
-    if output.is_some() {
-        report["outputs"] =
-            serde_json::json!(search.outputs.iter().map(|o| o.name()).collect::<Vec<_>>());
-        report["chosen_output"] = serde_json::json!(output.map(|o| o.name()));
+    if let Some(o) = output {
+        output_json(&mut report, search, o);
     }
     Ok(L2Choice {
         l2,

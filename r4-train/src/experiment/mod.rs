@@ -39,7 +39,7 @@ mod tasks;
 
 pub use choose::{
     DEFAULT_L2_GRID, DEFAULT_L2_MEMBERS, DEFAULT_L2_SPLITS, L2Choice, L2Search, OUTPUT_CHOICES,
-    Scored, choose_l2, score_line,
+    Scored, choose_l2, score_line, valid_outputs,
 };
 pub use output::{
     CSV_HEADER, SEARCH_CSV_HEADER, csv_line, search_csv_line, write_csv, write_summary_csv,

@@ -49,7 +49,7 @@ use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
 use crate::data::{DataError, Dataset, Frames, LoadOptions};
-use crate::experiment::{L2Search, valid_l2_grid, valid_search_members};
+use crate::experiment::{L2Search, valid_l2_grid, valid_outputs, valid_search_members};
 use crate::train::TrainConfig;
 
 pub use http::{MAX_BODY_BYTES, Running, Server};
@@ -260,7 +260,7 @@ impl Studio {
                     r4_infer::MAX_MEMBERS
                 )));
             }
-            if (1..search.outputs.len()).any(|i| search.outputs[..i].contains(&search.outputs[i])) {
+            if !valid_outputs(&search.outputs) {
                 return Err(StudioError::Config(format!(
                     "the λ search lists an output activation twice: {:?}",
                     search.outputs

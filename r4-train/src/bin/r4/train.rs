@@ -9,7 +9,7 @@ use clap::{Args, ValueEnum};
 use r4_infer::{Activation, OutputActivation, SoftRankKind};
 use r4_train::experiment::{
     DEFAULT_L2_GRID, DEFAULT_L2_MEMBERS, DEFAULT_L2_SPLITS, L2Choice, L2Search, VALIDATION_FRAC,
-    choose_l2, score_line, valid_l2_grid, valid_search_members,
+    choose_l2, score_line, valid_l2_grid, valid_outputs, valid_search_members,
 };
 use r4_train::train::{
     Loss, TrainConfig, WithinClass, check_training, default_eps, finish, report_json,
@@ -321,13 +321,10 @@ pub fn run(a: TrainArgs) -> Result<()> {
             None => L2Search::default_for(&cfg, a.output_activation.is_some()).outputs,
         },
     });
-    if let Some(o) = &a.output_choose {
-        let mut seen = o.clone();
-        seen.sort_by_key(|o| o.spec().name());
-        seen.dedup();
-        if seen.len() != o.len() {
-            bail!("--output-choose lists an output twice: {o:?}");
-        }
+    if let Some(o) = &a.output_choose
+        && search.as_ref().is_some_and(|s| !valid_outputs(&s.outputs))
+    {
+        bail!("--output-choose lists an output twice: {o:?}");
     }
     if let Some(grid) = &a.l2_choose
         && !valid_l2_grid(grid)
