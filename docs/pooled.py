@@ -29,7 +29,7 @@ from collections import OrderedDict
 
 import search  # docs/search.py, beside this script
 
-FIELDS = ["experiment", "task", "method", "x", "seed", "tac", "eps", "l2", "seconds", "cpu_seconds"]
+FIELDS = ["experiment", "task", "method", "x", "seed", "tac", "eps", "l2", "seconds", "cpu_seconds", "output"]
 
 
 def choices(method: str, paths: list) -> OrderedDict:
@@ -100,7 +100,7 @@ def main() -> int:
     a = ap.parse_args()
     for m in a.method:
         if not m.endswith("-l2-pooled"):
-            sys.exit(f"{m}: not an -l2-pooled method")
+            sys.exit(f"{m}: not an -l2-pooled method (a -joint method makes its own pooled choice)")
     if len(a.method) > 1 and not a.name:
         sys.exit("a joint choice over several methods needs --name")
     if len(a.method) == 1:

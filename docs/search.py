@@ -8,7 +8,8 @@ or every candidate scored a perfect 1.
 
     python docs/search.py docs/img/NAME_search.csv [more_search.csv ...]
 
-Prints a Markdown table. A margin of a few misordered pairs on one split, with
+A `-joint` method's candidates are (output, λ) pairs (the `output` column),
+written `softplus 0.1`. Prints a Markdown table. A margin of a few misordered pairs on one split, with
 most splits tied, means the validation data could not tell the candidates
 apart."""
 
@@ -18,8 +19,10 @@ from collections import OrderedDict
 
 
 def load(paths: list, method: str = None) -> OrderedDict:
-    """(task, method, x) -> seed -> {value: accuracy}, in order of appearance;
-    a later file's score of the same candidate replaces an earlier one's."""
+    """(task, method, x) -> seed -> {candidate: accuracy}, in order of
+    appearance; a later file's score of the same candidate replaces an earlier
+    one's. A candidate is the value, or (output, value) where the line names
+    an output (a `-joint` method's search)."""
     searches = OrderedDict()
     for path in paths:
         with open(path) as f:
@@ -28,8 +31,15 @@ def load(paths: list, method: str = None) -> OrderedDict:
                     continue
                 key = (r["task"], r["method"], r["x"])
                 split = searches.setdefault(key, OrderedDict()).setdefault(r["seed"], OrderedDict())
-                split[float(r["value"])] = float(r["accuracy"])
+                value = float(r["value"])
+                cand = (r["output"], value) if r.get("output") else value
+                split[cand] = float(r["accuracy"])
     return searches
+
+
+def label(cand) -> str:
+    """A candidate as the table writes it: `0.1`, or `softplus 0.1`."""
+    return f"{cand[0]} {cand[1]:g}" if isinstance(cand, tuple) else f"{cand:g}"
 
 
 def choose(splits: OrderedDict):
@@ -55,9 +65,9 @@ def main(paths: list) -> None:
         complete = [splits[s] for s in seeds]
         tied = sum(len({s[v] for v in grid}) == 1 for s in complete)
         perfect = sum(all(s[v] == 1.0 for v in grid) for s in complete)
-        cands = ", ".join(f"{v:g}: {m:.4f}" for v, m in zip(grid, means))
+        cands = ", ".join(f"{label(v)}: {m:.4f}" for v, m in zip(grid, means))
         name = method if x in ("0", "0.0") else f"{method} x={x}"
-        print(f"| {task} | {name} | {cands} | {grid[best]:g} | {margin:.4f} "
+        print(f"| {task} | {name} | {cands} | {label(grid[best])} | {margin:.4f} "
               f"| {len(complete)} | {tied} | {perfect} |")
 
 if __name__ == "__main__":

@@ -76,6 +76,23 @@ def test_search_summary_reports_the_choice_margin_and_ties(tmp_path):
     assert idp == "| idp | r4-bt-l2-pooled | 0.01: 0.9950, 0.1: 0.9950 | 0.01 | 0.0000 | 1 | 1 | 0 |"
 
 
+def test_search_summary_names_the_output_of_joint_candidates(tmp_path):
+    p = tmp_path / "baselines_search.csv"
+    head = "experiment,task,method,x,seed,setting,value,accuracy,output"
+    _csv(p, head, [f"baselines,arm,bt-joint,0,{s},l2,{v},{a},{o}" for s, o, v, a in [
+        # Both outputs at λ = 0.1 score alike: softplus wins at 0.01.
+        (0, "linear", 0.01, 0.97), (0, "linear", 0.1, 0.98),
+        (0, "softplus", 0.01, 0.99), (0, "softplus", 0.1, 0.98),
+    ]] + ["baselines,arm,bt-l2-pooled,0,0,l2,0.01,0.9,"])
+    out = subprocess.run([sys.executable, str(DOCS / "search.py"), str(p)], capture_output=True,
+                         text=True, check=True).stdout.splitlines()
+    joint = next(line for line in out if "bt-joint" in line)
+    assert joint == ("| arm | bt-joint | linear 0.01: 0.9700, linear 0.1: 0.9800, softplus 0.01: 0.9900, "
+                     "softplus 0.1: 0.9800 | softplus 0.01 | 0.0100 | 1 | 0 | 0 |")
+    pooled = next(line for line in out if "bt-l2-pooled" in line)
+    assert pooled.startswith("| arm | bt-l2-pooled | 0.01: 0.9000 | 0.01 |")
+
+
 def _runs_csv(path: Path, rows: list) -> None:
     _csv(path, "experiment,task,method,x,seed,tac,eps,l2,seconds",
          [f"baselines,{t},{m},0,{s},{tac},,{l2},1.0" for t, m, s, tac, l2 in rows])

@@ -359,13 +359,13 @@ fn baseline_losses_and_experiment_command() {
     let mut lines = search.lines();
     assert_eq!(
         lines.next(),
-        Some("experiment,task,method,x,seed,setting,value,accuracy")
+        Some("experiment,task,method,x,seed,setting,value,accuracy,output")
     );
     let scores: Vec<(u64, f64, f64)> = lines
         .map(|l| {
             let f: Vec<&str> = l.split(',').collect();
             assert_eq!(&f[..4], ["baselines", "arm", "bt-l2-pooled", "0"], "{l}");
-            assert_eq!(f[5], "l2", "{l}");
+            assert_eq!((f[5], f[8]), ("l2", ""), "{l}");
             (
                 f[4].parse().unwrap(),
                 f[6].parse().unwrap(),
@@ -386,6 +386,68 @@ fn baseline_losses_and_experiment_command() {
     for row in runs.lines().skip(1) {
         assert_eq!(row.split(',').nth(7), Some(best), "{row}\n{search}");
     }
+    // A -joint method chooses the output with λ per task, from every seed's
+    // split: the search CSV names each candidate's output, and every run
+    // trains with the pair of the best mean.
+    let (ok, out, err) = r4_argv(
+        "experiment baselines --arm-trajectories 40 --steps 5 --batch 4 --seeds 2 --methods bt-joint --l2-grid 0.01,0.7 --out {}",
+        &[&s("exp12")],
+    );
+    assert!(ok, "{out}{err}");
+    assert!(
+        err.contains("8 trainings on validation splits") && err.contains("output, λ = "),
+        "{err}"
+    );
+    let search = std::fs::read_to_string(d.join("exp12").join("baselines_search.csv")).unwrap();
+    let mut total: Vec<((String, String), f64)> = Vec::new();
+    for l in search.lines().skip(1) {
+        let f: Vec<&str> = l.split(',').collect();
+        assert_eq!(&f[..3], ["baselines", "arm", "bt-joint"], "{l}");
+        let key = (f[8].to_string(), f[6].to_string());
+        let acc: f64 = f[7].parse().unwrap();
+        match total.iter_mut().find(|(k, _)| *k == key) {
+            Some((_, t)) => *t += acc,
+            None => total.push((key, acc)),
+        }
+    }
+    let keys: Vec<(&str, &str)> = total
+        .iter()
+        .map(|((o, l), _)| (o.as_str(), l.as_str()))
+        .collect();
+    assert_eq!(
+        keys,
+        [
+            ("linear", "0.01"),
+            ("linear", "0.7"),
+            ("softplus", "0.01"),
+            ("softplus", "0.7")
+        ],
+        "{search}"
+    );
+    let mut best = &total[0];
+    for t in &total[1..] {
+        if t.1 > best.1 {
+            best = t;
+        }
+    }
+    let runs = std::fs::read_to_string(d.join("exp12").join("baselines.csv")).unwrap();
+    let rows: Vec<&str> = runs.lines().skip(1).collect();
+    assert_eq!(rows.len(), 2, "{runs}");
+    for row in rows {
+        let f: Vec<&str> = row.split(',').collect();
+        assert_eq!(
+            (f[10], f[7]),
+            (best.0.0.as_str(), best.0.1.as_str()),
+            "{row}\n{search}"
+        );
+    }
+    assert!(
+        err.contains(&format!(
+            "r4: arm bt-joint x=0: chose {} output, λ = {}",
+            best.0.0, best.0.1
+        )),
+        "{err}"
+    );
     // A fixed --l2 trains every method with it, under a name of its own.
     let (ok, out, err) = r4_argv(
         "experiment baselines --arm-trajectories 40 --steps 5 --batch 4 --seeds 1 --methods bt --l2 0.01 --out {} --quiet",
@@ -422,13 +484,14 @@ fn baseline_losses_and_experiment_command() {
         &[&s("exp11")],
     );
     assert!(ok, "{out}{err}");
-    // Every column but the times (wall and CPU), the last two.
+    // Every column but the times (wall and CPU) and the output, the last
+    // three.
     let rows = |dir: &str| -> Vec<String> {
         std::fs::read_to_string(d.join(dir).join("baselines.csv"))
             .unwrap()
             .lines()
             .skip(1)
-            .map(|l| l.rsplitn(3, ',').nth(2).unwrap().to_string())
+            .map(|l| l.rsplitn(4, ',').nth(3).unwrap().to_string())
             .collect()
     };
     let (whole, part) = (rows("exp10"), rows("exp11"));
@@ -456,6 +519,28 @@ fn baseline_losses_and_experiment_command() {
         (
             &["--search-members", "0", "--methods", "bt-l2-pooled"][..],
             "--search-members must",
+        ),
+        (&["--l2", "0.1", "--methods", "bt-joint"][..], "drop --l2"),
+        (
+            &["--methods", "bt-joint", "--output-activation", "softplus"][..],
+            "chooses its own output activation",
+        ),
+        (
+            &["--methods", "rbrl-net-joint"][..],
+            "its own output activation (tanh)",
+        ),
+        (
+            &["--methods", "bt-l2-pooled", "--output-choose", "linear"][..],
+            "none is named",
+        ),
+        (
+            &[
+                "--methods",
+                "bt-joint",
+                "--output-choose",
+                "softplus,softplus",
+            ][..],
+            "lists an output twice",
         ),
     ] {
         let out_dir = s("exp9");

@@ -160,7 +160,9 @@ fn tiny_experiments_are_deterministic_and_write_files() {
     write_experiment_svg(&dir.join("n.svg"), "noise", Some("η"), &summarize(&noise)).unwrap();
     let csv = std::fs::read_to_string(dir.join("runs.csv")).unwrap();
     assert_eq!(csv.lines().count(), 9);
-    assert!(csv.starts_with("experiment,task,method,x,seed,tac,eps,l2,seconds,cpu_seconds\n"));
+    assert!(
+        csv.starts_with("experiment,task,method,x,seed,tac,eps,l2,seconds,cpu_seconds,output\n")
+    );
     // Each run's own CPU time, where the platform reports it (Linux does).
     if experiment::thread_cpu_seconds().is_some() {
         for r in &a {
@@ -168,7 +170,9 @@ fn tiny_experiments_are_deterministic_and_write_files() {
             assert!(cpu.is_finite() && cpu >= 0.0, "{r:?}");
         }
         for line in csv.lines().skip(1) {
-            let cpu: f64 = line.rsplit(',').next().unwrap().parse().unwrap();
+            let mut fields = line.rsplit(',');
+            assert_eq!(fields.next(), Some(""), "no output chosen: {line}");
+            let cpu: f64 = fields.next().unwrap().parse().unwrap();
             assert!(cpu >= 0.0, "{line}");
         }
     }
@@ -384,6 +388,121 @@ fn pooled_methods_choose_one_lambda_per_task_from_every_seeds_split() {
     let b = experiment::baselines(&tasks, &methods, &seeds, 1, &quiet).unwrap();
     for (x, y) in a.iter().zip(&b) {
         assert_eq!(x.l2, y.l2);
+    }
+}
+
+#[test]
+fn joint_methods_choose_the_output_and_lambda_that_r4_train_would() {
+    use r4_infer::OutputActivation;
+    let mut tasks = vec![Task::arm_sized(48, 30, 6)];
+    let grid = [0.01, 0.1];
+    let outputs = experiment::OUTPUT_CHOICES;
+    let methods = [Method::r4_bt(&tiny()).joint(&grid, &outputs)];
+    let seeds = [0, 1, 2];
+    let events = std::sync::Mutex::new(Vec::new());
+    let record = |e: experiment::Event<'_>| {
+        let tag = match e {
+            experiment::Event::Search {
+                seed,
+                value,
+                output,
+                total,
+                ..
+            } => format!(
+                "search {seed} {} {value} of {total}",
+                output.unwrap().name()
+            ),
+            experiment::Event::Chosen { value, output, .. } => {
+                format!("chosen {} {value}", output.unwrap().name())
+            }
+            experiment::Event::Run { .. } => "run".into(),
+        };
+        events.lock().unwrap().push(tag);
+    };
+    let a = experiment::baselines(&tasks, &methods, &seeds, 2, &record).unwrap();
+    let events = events.into_inner().unwrap();
+    let searches = grid.len() * outputs.len() * seeds.len();
+    assert_eq!(events.len(), searches + 1 + seeds.len(), "{events:?}");
+    // Each seed's candidates in the order ties are broken: the outputs, each
+    // over the grid.
+    for seed in seeds {
+        let mine: Vec<&String> = events[..searches]
+            .iter()
+            .filter(|e| e.starts_with(&format!("search {seed} ")))
+            .collect();
+        let want: Vec<String> = outputs
+            .iter()
+            .flat_map(|o| grid.map(|l| format!("search {seed} {} {l} of {searches}", o.name())))
+            .collect();
+        assert_eq!(mine, want.iter().collect::<Vec<_>>());
+    }
+    // `r4 train`'s search with as many splits as seeds, from seed 0, scores
+    // the same splits: the same choice.
+    let search = experiment::L2Search {
+        grid: grid.to_vec(),
+        splits: std::num::NonZeroUsize::new(seeds.len()).unwrap(),
+        members: None,
+        fallback: None,
+        outputs: outputs.to_vec(),
+    };
+    let never = std::sync::atomic::AtomicBool::new(false);
+    let c = experiment::choose_l2(
+        &run_cfg(&methods[0], 0),
+        &tasks[0].train,
+        &search,
+        &|_, _, _| {},
+        &mut |_| {},
+        &never,
+    )
+    .unwrap();
+    let output = c.output.unwrap();
+    assert_eq!(
+        events[searches],
+        format!("chosen {} {}", output.name(), c.l2)
+    );
+    for r in &a {
+        assert_eq!((r.l2, r.output), (Some(c.l2), Some(output)), "{r:?}");
+        // Trained with that pair: a plain run with it gives the same TAC.
+        let fixed = c.apply(&run_cfg(&methods[0], r.seed));
+        let (tac, _) = experiment::run_one(&fixed, &tasks[0].train, &tasks[0].test).unwrap();
+        assert_eq!(r.tac, tac);
+    }
+    let line = experiment::csv_line(&a[0]);
+    assert!(line.ends_with(&format!(",{}\n", output.name())), "{line}");
+    // A per-run search over outputs chooses what that seed's own split says.
+    let mut per_run = Method::r4_bt(&tiny()).tuned_l2(&grid);
+    per_run.outputs = outputs.to_vec();
+    let b = experiment::baselines(&tasks, &[per_run.clone()], &[1], 1, &|_| {}).unwrap();
+    let one = experiment::L2Search {
+        splits: std::num::NonZeroUsize::MIN,
+        ..search.clone()
+    };
+    let c1 = experiment::choose_l2(
+        &run_cfg(&per_run, 1),
+        &tasks[0].train,
+        &one,
+        &|_, _, _| {},
+        &mut |_| {},
+        &never,
+    )
+    .unwrap();
+    assert_eq!((b[0].l2, b[0].output), (Some(c1.l2), c1.output));
+    // The test set never moves the choice.
+    tasks[0].test.true_return.as_mut().unwrap().reverse();
+    let again = experiment::baselines(&tasks, &methods, &seeds, 1, &|_| {}).unwrap();
+    for (x, y) in a.iter().zip(&again) {
+        assert_eq!((x.l2, x.output), (y.l2, y.output));
+    }
+    // Outputs that cannot be searched are refused before any training.
+    let twice = Method::bt(&tiny()).joint(&grid, &[OutputActivation::Linear; 2]);
+    let mut untuned = Method::bt(&tiny());
+    untuned.outputs = outputs.to_vec();
+    for m in [twice, untuned] {
+        let e = experiment::baselines(&tasks, &[m], &[0], 1, &|_| {});
+        assert!(
+            matches!(e, Err(experiment::ExperimentError::Outputs { .. })),
+            "{e:?}"
+        );
     }
 }
 

@@ -349,16 +349,7 @@ pub fn choose_l2(
             Err(e) => return Err(e),
         }
     }
-    // The best (output, λ): the earlier output, then the earlier λ, of equals.
-    let mut best: Option<(usize, f64, f64)> = None;
-    for (row, (_, scores)) in rows.iter().enumerate() {
-        if let Some((l2, acc)) = best_of(scores)
-            && best.is_none_or(|(_, _, b)| acc > b)
-        {
-            best = Some((row, l2, acc));
-        }
-    }
-    let (row, l2, acc) = best.ok_or(ExperimentError::EmptyGrid)?;
+    let (row, l2, acc) = best_pair(&rows).ok_or(ExperimentError::EmptyGrid)?;
     let (output, scores) = &rows[row];
     let mut report = choice_json(scores, search.splits, members);
     if let Some(o) = output {
@@ -393,7 +384,23 @@ fn output_json(report: &mut serde_json::Value, search: &L2Search, chosen: Output
 }
 
 /// One candidate output and its (λ, mean validation accuracy) over the grid.
-type OutputScores = (Option<OutputActivation>, Vec<(f64, f64)>);
+pub(crate) type OutputScores = (Option<OutputActivation>, Vec<(f64, f64)>);
+
+/// The best (output, λ) of `rows`: (row, λ, accuracy), the earlier output,
+/// then the earlier λ, of equals; `None` when no row scored a candidate.
+/// `r4 train`'s search and the experiments' `-joint` methods both choose
+/// with it.
+pub(crate) fn best_pair(rows: &[OutputScores]) -> Option<(usize, f64, f64)> {
+    let mut best: Option<(usize, f64, f64)> = None;
+    for (row, (_, scores)) in rows.iter().enumerate() {
+        if let Some((l2, acc)) = best_of(scores)
+            && best.is_none_or(|(_, _, b)| acc > b)
+        {
+            best = Some((row, l2, acc));
+        }
+    }
+    best
+}
 
 /// The choice when the data are too small for a validation split: the
 /// search's fallback λ (and first output), or the refusal `e` without one.

@@ -113,6 +113,14 @@ pub enum ExperimentError {
         /// Trajectories per class of the data split.
         counts: Vec<usize>,
     },
+    /// A method's output activations cannot be searched.
+    #[error("{method}: {why}")]
+    Outputs {
+        /// The method.
+        method: String,
+        /// Why not.
+        why: &'static str,
+    },
     /// The model's predictions are constant: tau-b is undefined.
     #[error("TAC undefined (constant predictions)")]
     UndefinedTac,

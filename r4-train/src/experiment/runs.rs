@@ -6,8 +6,10 @@ use std::num::NonZeroUsize;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
 
+use r4_infer::OutputActivation;
 use serde::Serialize;
 
+use super::choose::{OutputScores, best_pair};
 use super::perturb::{NoiseModel, rerate};
 use super::{ExperimentError, Knob, Method, Task};
 use crate::data::Dataset;
@@ -37,6 +39,9 @@ pub struct Row {
     /// The L2 penalty λ the run trained with, when it was chosen on a
     /// validation split; `None` when fixed.
     pub l2: Option<f64>,
+    /// The output activation the run trained with, when it was chosen with
+    /// λ on a validation split ([`Method::outputs`]); `None` when fixed.
+    pub output: Option<OutputActivation>,
     /// Training seconds, wall time (a validation search included, for
     /// methods that choose a setting per run): other load on the machine
     /// lengthens it.
@@ -120,6 +125,9 @@ pub enum Event<'a> {
         knob: Knob,
         /// The candidate value.
         value: f64,
+        /// The candidate output activation, when the search chooses one
+        /// with λ ([`Method::outputs`]).
+        output: Option<OutputActivation>,
         /// Its validation pairwise accuracy.
         accuracy: f64,
     },
@@ -136,6 +144,9 @@ pub enum Event<'a> {
         knob: Knob,
         /// The value chosen.
         value: f64,
+        /// The output activation chosen with it, when the search chooses one
+        /// ([`Method::outputs`]).
+        output: Option<OutputActivation>,
         /// Its mean validation accuracy over the seeds' splits.
         accuracy: f64,
         /// How many seeds' splits the mean is over.
@@ -606,11 +617,17 @@ fn pool_key(j: &Job) -> (usize, u64, usize) {
     (j.task, j.x.to_bits(), j.method)
 }
 
+/// What a per-task choice gives every seed of a (task, x, method): the
+/// value of the method's setting and, for a `-joint` method, the output
+/// activation chosen with it.
+type Choice = (f64, Option<OutputActivation>);
+
 /// The setting each per-task tuned method ([`Method::per_task`]) trains
-/// with, by [`pool_key`]: every seed's run scores the grid on its own
-/// validation split (in parallel), and the best mean accuracy over the seeds
-/// wins (the first of equals). Each scored candidate and each choice is
-/// reported as it happens.
+/// with, by [`pool_key`]: every seed's run scores the grid (once per output
+/// activation of a `-joint` method, [`Method::outputs`]) on its own
+/// validation split (the seeds in parallel), and the best mean accuracy over
+/// the seeds wins (the first of equals: the earlier output, then the earlier
+/// value). Each scored candidate and each choice is reported as it happens.
 fn per_task_choices(
     tasks: &[Task],
     methods: &[Method],
@@ -618,7 +635,7 @@ fn per_task_choices(
     threads: usize,
     data: &(dyn Fn(&Job) -> Result<Dataset, ExperimentError> + Sync),
     report: Report<'_>,
-) -> Result<BTreeMap<(usize, u64, usize), f64>, ExperimentError> {
+) -> Result<BTreeMap<(usize, u64, usize), Choice>, ExperimentError> {
     let pooled: Vec<(&Job, Knob, &[f64])> = jobs
         .iter()
         .filter_map(|j| match &methods[j.method] {
@@ -630,61 +647,83 @@ fn per_task_choices(
             _ => None,
         })
         .collect();
-    let total: usize = pooled.iter().map(|(_, _, g)| g.len()).sum();
+    let total: usize = pooled
+        .iter()
+        .map(|(j, _, g)| g.len() * methods[j.method].output_candidates().len())
+        .sum();
     let done = AtomicUsize::new(0);
     let scores = crate::par::map(pooled.len(), threads, |k| {
         let (j, knob, grid) = pooled[k];
         let m = &methods[j.method];
-        let cfg = TrainConfig {
-            seed: j.seed,
-            threads: 1,
-            ..m.search_cfg(&m.cfg)
-        };
-        validation_scores(&cfg, &data(j)?, knob, grid, &mut |value, accuracy| {
-            report(Event::Search {
-                done: done.fetch_add(1, Ordering::Relaxed) + 1,
-                total,
-                task: &tasks[j.task].name,
-                method: &methods[j.method].name,
-                x: j.x,
-                seed: j.seed,
-                knob,
-                value,
-                accuracy,
+        let ds = data(j)?;
+        // One seed's outputs in order, so a search CSV lists each seed's
+        // candidates in the order ties are broken.
+        m.output_candidates()
+            .into_iter()
+            .map(|output| {
+                let cfg = TrainConfig {
+                    seed: j.seed,
+                    threads: 1,
+                    ..m.search_cfg(&Method::with_output(&m.cfg, output))
+                };
+                let scores = validation_scores(&cfg, &ds, knob, grid, &mut |value, accuracy| {
+                    report(Event::Search {
+                        done: done.fetch_add(1, Ordering::Relaxed) + 1,
+                        total,
+                        task: &tasks[j.task].name,
+                        method: &m.name,
+                        x: j.x,
+                        seed: j.seed,
+                        knob,
+                        value,
+                        output,
+                        accuracy,
+                    })
+                })?;
+                Ok((output, scores))
             })
-        })
+            .collect::<Result<Vec<OutputScores>, ExperimentError>>()
     });
     // Summed in seed order, then divided by the seeds: the arithmetic of
     // `validation_scores_with_stop` over as many splits, so `r4 train
     // --l2-splits` makes the same choice for the same seeds.
-    // Per key: each candidate's (value, summed accuracy), and the seeds summed.
-    type Sums = (Vec<(f64, f64)>, usize);
+    // Per key: each output's candidates (value, summed accuracy), and the
+    // seeds summed.
+    type Sums = (Vec<OutputScores>, usize);
     let mut sums: BTreeMap<(usize, u64, usize), Sums> = BTreeMap::new();
     for ((j, _, _), s) in pooled.iter().zip(scores) {
         let s = s?;
-        let (sum, n) = sums
-            .entry(pool_key(j))
-            .or_insert_with(|| (s.iter().map(|&(v, _)| (v, 0.0)).collect(), 0));
-        for (acc, (_, a)) in sum.iter_mut().zip(&s) {
-            acc.1 += a;
+        let (sum, n) = sums.entry(pool_key(j)).or_insert_with(|| {
+            let zero = |(o, sc): &OutputScores| (*o, sc.iter().map(|&(v, _)| (v, 0.0)).collect());
+            (s.iter().map(zero).collect(), 0)
+        });
+        for ((_, acc), (_, sc)) in sum.iter_mut().zip(&s) {
+            for (a, (_, b)) in acc.iter_mut().zip(sc) {
+                a.1 += b;
+            }
         }
         *n += 1;
     }
     sums.into_iter()
         .map(|((task, x, method), (sum, n))| {
             let knob = methods[method].tune.as_ref().map_or(Knob::L2, |t| t.0);
-            let mean: Vec<(f64, f64)> = sum.into_iter().map(|(v, a)| (v, a / n as f64)).collect();
-            let (value, accuracy) = best_of(&mean).ok_or(ExperimentError::EmptyGrid)?;
+            let mean: Vec<OutputScores> = sum
+                .into_iter()
+                .map(|(o, sc)| (o, sc.into_iter().map(|(v, a)| (v, a / n as f64)).collect()))
+                .collect();
+            let (row, value, accuracy) = best_pair(&mean).ok_or(ExperimentError::EmptyGrid)?;
+            let output = mean[row].0;
             report(Event::Chosen {
                 task: &tasks[task].name,
                 method: &methods[method].name,
                 x: f64::from_bits(x),
                 knob,
                 value,
+                output,
                 accuracy,
                 splits: n,
             });
-            Ok(((task, x, method), value))
+            Ok(((task, x, method), (value, output)))
         })
         .collect()
 }
@@ -701,6 +740,9 @@ fn run_jobs(
     report: Report<'_>,
 ) -> Result<Vec<Row>, ExperimentError> {
     let total = jobs.len();
+    for m in methods {
+        m.check_outputs()?;
+    }
     let per_task = per_task_choices(tasks, methods, &jobs, threads, data, report)?;
     let done = AtomicUsize::new(0);
     crate::par::map(total, threads, |i| {
@@ -714,41 +756,45 @@ fn run_jobs(
         let ds = data(j)?;
         let start = Instant::now();
         let cpu_start = thread_cpu_seconds();
-        let chosen = match &m.tune {
+        let (chosen, output) = match &m.tune {
             Some((knob, _)) if m.per_task => {
-                let v = per_task[&pool_key(j)];
-                cfg = knob.set(&cfg, v);
-                Some((*knob, v))
+                let (v, output) = per_task[&pool_key(j)];
+                cfg = Method::with_output(&knob.set(&cfg, v), output);
+                (Some((*knob, v)), output)
             }
             Some((knob, grid)) => {
                 // A per-run search: its scores are reported too, counted
-                // within this run's grid.
+                // within this run's candidates.
+                let outputs = m.output_candidates();
+                let total = grid.len() * outputs.len();
                 let mut k = 0;
-                let scores = validation_scores(
-                    &m.search_cfg(&cfg),
-                    &ds,
-                    *knob,
-                    grid,
-                    &mut |value, accuracy| {
-                        k += 1;
-                        report(Event::Search {
-                            done: k,
-                            total: grid.len(),
-                            task: &tasks[j.task].name,
-                            method: &m.name,
-                            x: j.x,
-                            seed: j.seed,
-                            knob: *knob,
-                            value,
-                            accuracy,
-                        });
-                    },
-                )?;
-                let v = best_of(&scores).ok_or(ExperimentError::EmptyGrid)?.0;
-                cfg = knob.set(&cfg, v);
-                Some((*knob, v))
+                let mut rows: Vec<OutputScores> = Vec::with_capacity(outputs.len());
+                for output in outputs {
+                    let scfg = m.search_cfg(&Method::with_output(&cfg, output));
+                    let scores =
+                        validation_scores(&scfg, &ds, *knob, grid, &mut |value, accuracy| {
+                            k += 1;
+                            report(Event::Search {
+                                done: k,
+                                total,
+                                task: &tasks[j.task].name,
+                                method: &m.name,
+                                x: j.x,
+                                seed: j.seed,
+                                knob: *knob,
+                                value,
+                                output,
+                                accuracy,
+                            });
+                        })?;
+                    rows.push((output, scores));
+                }
+                let (row, v, _) = best_pair(&rows).ok_or(ExperimentError::EmptyGrid)?;
+                let output = rows[row].0;
+                cfg = Method::with_output(&knob.set(&cfg, v), output);
+                (Some((*knob, v)), output)
             }
-            None => None,
+            None => (None, None),
         };
         let (tac, train_seconds) = run_one(&cfg, &ds, &tasks[j.task].test)?;
         let seconds = if chosen.is_some() {
@@ -768,6 +814,7 @@ fn run_jobs(
             tac,
             eps: chosen.and_then(|(k, v)| (k == Knob::Eps).then_some(v)),
             l2: chosen.and_then(|(k, v)| (k == Knob::L2).then_some(v)),
+            output,
             seconds,
             cpu_seconds,
         };

@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use r4_infer::SoftRankKind;
+use r4_infer::{OutputActivation, SoftRankKind};
 
 use super::ExperimentError;
 use super::runs::VALIDATION_FRAC;
@@ -93,6 +93,12 @@ pub struct Method {
     /// the search of a 4-member method a quarter of the cost; the chosen
     /// setting then trains the whole ensemble.
     pub search_members: Option<usize>,
+    /// With `tune` choosing λ: the output activations chosen jointly with
+    /// it, as [`super::L2Search::outputs`] does for `r4 train` (each
+    /// output's λ grid scored on the same splits, the best (output, λ) pair
+    /// trained; the earlier output, then the earlier λ, of equals). Empty:
+    /// `cfg`'s output, not searched.
+    pub outputs: Vec<OutputActivation>,
 }
 
 /// A training setting that a tuned method chooses per run on a validation
@@ -196,6 +202,67 @@ impl Method {
         self.per_task = true;
         self
     }
+
+    /// The same method with its output activation and L2 penalty chosen
+    /// together once per task, from `outputs` × `grid`, on the validation
+    /// accuracies averaged over the seeds' splits: the choice `r4 train`
+    /// makes by default ([`super::L2Search`] with `outputs`) when its splits
+    /// are the seeds' ones. The name gains `-joint`.
+    ///
+    /// ```
+    /// use r4_train::experiment::{Knob, Method, OUTPUT_CHOICES};
+    /// let m = Method::r4_bt(&r4_train::train::TrainConfig::paper()).joint(&[1e-2, 1e-1], &OUTPUT_CHOICES);
+    /// assert_eq!(m.name, "r4-bt-joint");
+    /// assert_eq!((m.tune, m.per_task), (Some((Knob::L2, vec![1e-2, 1e-1])), true));
+    /// assert_eq!(m.outputs, OUTPUT_CHOICES);
+    /// ```
+    pub fn joint(mut self, grid: &[f64], outputs: &[OutputActivation]) -> Self {
+        self.name += "-joint";
+        self.tune = Some((Knob::L2, grid.to_vec()));
+        self.per_task = true;
+        self.outputs = outputs.to_vec();
+        self
+    }
+
+    /// The output activations a search of this method scores, in order:
+    /// [`Method::outputs`], or `None` alone (`cfg`'s output) when it is
+    /// empty.
+    pub(crate) fn output_candidates(&self) -> Vec<Option<OutputActivation>> {
+        if self.outputs.is_empty() {
+            vec![None]
+        } else {
+            self.outputs.iter().copied().map(Some).collect()
+        }
+    }
+
+    /// `cfg` with the candidate output activation `output` (unchanged for
+    /// `None`).
+    pub(crate) fn with_output(cfg: &TrainConfig, output: Option<OutputActivation>) -> TrainConfig {
+        let mut c = cfg.clone();
+        if let Some(o) = output {
+            c.output_activation = o;
+        }
+        c
+    }
+
+    /// Refuses outputs that cannot be searched: listed twice, or without a
+    /// λ search to choose them with.
+    pub(crate) fn check_outputs(&self) -> Result<(), ExperimentError> {
+        if self.outputs.is_empty() {
+            return Ok(());
+        }
+        let why = if !super::valid_outputs(&self.outputs) {
+            "an output activation is listed twice"
+        } else if !matches!(self.tune, Some((Knob::L2, _))) {
+            "output activations are chosen only jointly with the L2 penalty"
+        } else {
+            return Ok(());
+        };
+        Err(ExperimentError::Outputs {
+            method: self.name.clone(),
+            why,
+        })
+    }
 }
 
 impl Method {
@@ -207,6 +274,7 @@ impl Method {
             tune: None,
             per_task: false,
             search_members: None,
+            outputs: Vec::new(),
         }
     }
 

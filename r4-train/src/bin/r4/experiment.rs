@@ -93,7 +93,9 @@ pub struct ExperimentArgs {
     /// training data, and any method named with `-l2-tuned`
     /// (`r4-pav-l2-tuned`) its L2 penalty from `--l2-grid`; with `-l2-pooled`
     /// (`r4-pav-l2-pooled`) one penalty per task, on the validation accuracy
-    /// averaged over every seed's split, for all its seeds
+    /// averaged over every seed's split, for all its seeds; with `-joint`
+    /// (`r4-bt-joint`) the same, with the output activation chosen together
+    /// with λ from --output-choose, the choice `r4 train` makes by default
     /// [default: r4-pav,rbrl for noise and classes, all untuned but rbrl-net
     /// for baselines (White et al.'s network costs about 30 times a run of
     /// the others: name it to run it)].
@@ -103,9 +105,15 @@ pub struct ExperimentArgs {
     /// methods' names gain `-l2=λ`, so their rows stay apart from λ = 0 runs.
     #[arg(long, default_value_t = 0.0)]
     l2: f32,
-    /// The L2 penalties a `-l2-tuned` method chooses from.
+    /// The L2 penalties a `-l2-tuned`, `-l2-pooled` or `-joint` method
+    /// chooses from (`r4 train`'s default search: 0.01,0.1).
     #[arg(long, value_delimiter = ',', default_values_t = L2_GRID)]
     l2_grid: Vec<f64>,
+    /// The output activations a `-joint` method chooses from together with
+    /// λ [default: linear,softplus, as `r4 train`]; of equals, the earlier
+    /// output and then the earlier λ win.
+    #[arg(long, value_enum, value_delimiter = ',')]
+    output_choose: Option<Vec<OutputArg>>,
     /// The output activation of every method's network but RbRL's own
     /// (`rbrl-net`, tanh); other than linear, the methods' names gain it
     /// (`r4-bt-softplus-l2-pooled`).
@@ -162,6 +170,7 @@ fn pick(
     names: Option<&[String]>,
     default: &[&str],
     l2_grid: &[f64],
+    outputs: &[OutputActivation],
 ) -> Result<Vec<Method>> {
     let names: Vec<&str> = match names {
         Some(n) => n.iter().map(String::as_str).collect(),
@@ -170,7 +179,10 @@ fn pick(
     names
         .into_iter()
         .map(|name| {
-            let (n, tuned, pooled) = if let Some(n) = name.strip_suffix("-l2-tuned") {
+            let joint = name.ends_with("-joint");
+            let (n, tuned, pooled) = if let Some(n) = name.strip_suffix("-joint") {
+                (n, Some(Knob::L2), true)
+            } else if let Some(n) = name.strip_suffix("-l2-tuned") {
                 (n, Some(Knob::L2), false)
             } else if let Some(n) = name.strip_suffix("-l2-pooled") {
                 (n, Some(Knob::L2), true)
@@ -181,11 +193,22 @@ fn pick(
             };
             let Some(&(_, build)) = METHODS.iter().find(|(m, _)| *m == n) else {
                 bail!(
-                    "unknown method {name:?}: one of {} (a soft-rank method with -tuned chooses its ε on a validation split, any method with -l2-tuned its L2 penalty, and with -l2-pooled one L2 penalty per task)",
+                    "unknown method {name:?}: one of {} (a soft-rank method with -tuned chooses its ε on a validation split, any method with -l2-tuned its L2 penalty, with -l2-pooled one L2 penalty per task, and with -joint one output activation and L2 penalty per task)",
                     METHODS.map(|(m, _)| m).join(", ")
                 );
             };
             let mut m = build(base);
+            if joint && m.cfg.output_activation != base.output_activation {
+                bail!(
+                    "{name:?}: {n} has its own output activation ({}), which -joint would replace: name {n} or {n}-l2-pooled",
+                    m.cfg.output_activation.name()
+                );
+            }
+            if joint && base.output_activation != OutputActivation::Linear {
+                bail!(
+                    "{name:?} chooses its own output activation: drop --output-activation, or name {n}-l2-pooled"
+                );
+            }
             if base.output_activation != OutputActivation::Linear
                 && m.cfg.output_activation == base.output_activation
             {
@@ -200,6 +223,7 @@ fn pick(
             }
             match tuned {
                 None => Ok(m),
+                Some(Knob::L2) if joint => Ok(m.joint(l2_grid, outputs)),
                 Some(Knob::L2) if pooled => Ok(m.pooled_l2(l2_grid)),
                 Some(Knob::L2) => Ok(m.tuned_l2(l2_grid)),
                 Some(Knob::Eps) => match eps_grid(&m.cfg) {
@@ -225,7 +249,7 @@ fn with_search_members(methods: Vec<Method>, members: Option<usize>) -> Result<V
     }
     if !methods.iter().any(|m| m.tune.is_some()) {
         bail!(
-            "--search-members sets the members of validation trainings, and none of the methods is tuned: name one with -tuned, -l2-tuned or -l2-pooled"
+            "--search-members sets the members of validation trainings, and none of the methods is tuned: name one with -tuned, -l2-tuned, -l2-pooled or -joint"
         );
     }
     Ok(methods
@@ -240,19 +264,44 @@ fn with_search_members(methods: Vec<Method>, members: Option<usize>) -> Result<V
         .collect())
 }
 
-/// Says what the `-l2-pooled` methods' search costs before it starts: their
-/// runs report only once every task's choice is made.
+/// Says what the `-l2-pooled` and `-joint` methods' search costs before it
+/// starts: their runs report only once every task's choice is made.
 fn announce_pooled(methods: &[Method], runs_per_method: usize, quiet: bool) {
     let trainings: usize = methods
         .iter()
         .filter(|m| m.per_task)
-        .map(|m| m.tune.as_ref().map_or(0, |(_, grid)| grid.len()) * runs_per_method)
+        .map(|m| {
+            let grid = m.tune.as_ref().map_or(0, |(_, grid)| grid.len());
+            grid * m.outputs.len().max(1) * runs_per_method
+        })
         .sum();
     if !quiet && trainings > 0 {
         eprintln!(
-            "r4: choosing one λ per task for the -l2-pooled methods first: {trainings} trainings on validation splits first, each reported as it finishes"
+            "r4: choosing one setting per task for the -l2-pooled and -joint methods first: {trainings} trainings on validation splits first, each reported as it finishes"
         );
     }
+}
+
+/// The outputs `-joint` methods choose from: `--output-choose`, or
+/// [`experiment::OUTPUT_CHOICES`]; refused when listed twice, or given
+/// without a `-joint` method (it would change nothing).
+fn joint_outputs(
+    choose: Option<&[OutputArg]>,
+    names: Option<&[String]>,
+) -> Result<Vec<OutputActivation>> {
+    let Some(given) = choose else {
+        return Ok(experiment::OUTPUT_CHOICES.to_vec());
+    };
+    let outputs: Vec<OutputActivation> = given.iter().map(|o| o.spec()).collect();
+    if !experiment::valid_outputs(&outputs) {
+        bail!("--output-choose lists an output twice: {given:?}");
+    }
+    if !names.is_some_and(|n| n.iter().any(|m| m.ends_with("-joint"))) {
+        bail!(
+            "--output-choose sets the outputs -joint methods choose from, and none is named: name one, e.g. r4-bt-joint"
+        );
+    }
+    Ok(outputs)
 }
 
 /// Appends `line` to the search CSV at `path`, creating it (with its
@@ -274,6 +323,11 @@ fn append_search(file: &std::sync::Mutex<Option<std::fs::File>>, path: &Path, li
     if let Err(e) = ok {
         eprintln!("warning: cannot append to {}: {e}", path.display());
     }
+}
+
+/// "softplus output, " for a candidate output of a `-joint` search.
+fn output_words(output: Option<OutputActivation>) -> String {
+    output.map_or(String::new(), |o| format!("{} output, ", o.name()))
 }
 
 /// `r4 experiment`.
@@ -298,6 +352,7 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
     if !(a.l2.is_finite() && a.l2 >= 0.0) {
         bail!("--l2 must be a finite penalty >= 0, got {}", a.l2);
     }
+    let outputs = joint_outputs(a.output_choose.as_deref(), a.methods.as_deref())?;
     let base = TrainConfig {
         steps: a.steps,
         batch: a.batch,
@@ -369,9 +424,11 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
             seed,
             knob,
             value,
+            output,
             accuracy,
         } if !quiet => eprintln!(
-            "r4: search [{done}/{total}] {task} {method} x={x} seed {seed}: {} = {value}: validation accuracy {accuracy:.4}",
+            "r4: search [{done}/{total}] {task} {method} x={x} seed {seed}: {}{} = {value}: validation accuracy {accuracy:.4}",
+            output_words(output),
             knob.symbol()
         ),
         Event::Chosen {
@@ -380,10 +437,12 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
             x,
             knob,
             value,
+            output,
             accuracy,
             splits,
         } if !quiet => eprintln!(
-            "r4: {task} {method} x={x}: chose {} = {value} (mean validation accuracy {accuracy:.4} over {splits} splits)",
+            "r4: {task} {method} x={x}: chose {}{} = {value} (mean validation accuracy {accuracy:.4} over {splits} splits)",
+            output_words(output),
             knob.symbol()
         ),
         _ => {}
@@ -405,8 +464,14 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
             if etas.iter().any(|e| !(0.0..=1.0).contains(e)) {
                 bail!("noise fractions must be in [0, 1]");
             }
-            let methods = pick(&base, a.methods.as_deref(), &["r4-pav", "rbrl"], &a.l2_grid)
-                .and_then(|m| with_search_members(m, a.search_members))?;
+            let methods = pick(
+                &base,
+                a.methods.as_deref(),
+                &["r4-pav", "rbrl"],
+                &a.l2_grid,
+                &outputs,
+            )
+            .and_then(|m| with_search_members(m, a.search_members))?;
             let model = match a.noise_model {
                 NoiseArg::Swap => experiment::NoiseModel::Swap,
                 NoiseArg::Move => experiment::NoiseModel::Move,
@@ -424,8 +489,14 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
                 .into_iter()
                 .map(|v| v as usize)
                 .collect();
-            let methods = pick(&base, a.methods.as_deref(), &["r4-pav", "rbrl"], &a.l2_grid)
-                .and_then(|m| with_search_members(m, a.search_members))?;
+            let methods = pick(
+                &base,
+                a.methods.as_deref(),
+                &["r4-pav", "rbrl"],
+                &a.l2_grid,
+                &outputs,
+            )
+            .and_then(|m| with_search_members(m, a.search_members))?;
             announce_pooled(&methods, tasks.len() * ns.len() * seeds.len(), a.quiet);
             let rows = experiment::classes(&tasks, &methods, &ns, &seeds, a.threads, &progress)?;
             (Some("number of rating classes"), rows)
@@ -433,7 +504,7 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
         Which::Baselines => {
             let all = METHODS.map(|(m, _)| m);
             let default: Vec<&str> = all.into_iter().filter(|&m| m != "rbrl-net").collect();
-            let methods = pick(&base, a.methods.as_deref(), &default, &a.l2_grid)
+            let methods = pick(&base, a.methods.as_deref(), &default, &a.l2_grid, &outputs)
                 .and_then(|m| with_search_members(m, a.search_members))?;
             announce_pooled(&methods, tasks.len() * seeds.len(), a.quiet);
             let rows = experiment::baselines(&tasks, &methods, &seeds, a.threads, &progress)?;
