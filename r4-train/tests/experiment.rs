@@ -445,16 +445,21 @@ fn joint_methods_choose_the_output_and_lambda_that_r4_train_would() {
         fallback: None,
         outputs: outputs.to_vec(),
     };
-    let never = std::sync::atomic::AtomicBool::new(false);
-    let c = experiment::choose_l2(
-        &run_cfg(&methods[0], 0),
-        &tasks[0].train,
-        &search,
-        &|_, _, _| {},
-        &mut |_| {},
-        &never,
-    )
-    .unwrap();
+    // `r4 train`'s choice for `m` with `seed` under `search`.
+    let train_choice = |m: &Method, seed: u64, search: &experiment::L2Search| {
+        let never = std::sync::atomic::AtomicBool::new(false);
+        let cfg = run_cfg(m, seed);
+        experiment::choose_l2(
+            &cfg,
+            &tasks[0].train,
+            search,
+            &|_, _, _| {},
+            &mut |_| {},
+            &never,
+        )
+        .unwrap()
+    };
+    let c = train_choice(&methods[0], 0, &search);
     let output = c.output.unwrap();
     assert_eq!(
         events[searches],
@@ -477,15 +482,7 @@ fn joint_methods_choose_the_output_and_lambda_that_r4_train_would() {
         splits: std::num::NonZeroUsize::MIN,
         ..search.clone()
     };
-    let c1 = experiment::choose_l2(
-        &run_cfg(&per_run, 1),
-        &tasks[0].train,
-        &one,
-        &|_, _, _| {},
-        &mut |_| {},
-        &never,
-    )
-    .unwrap();
+    let c1 = train_choice(&per_run, 1, &one);
     assert_eq!((b[0].l2, b[0].output), (Some(c1.l2), c1.output));
     // The test set never moves the choice.
     tasks[0].test.true_return.as_mut().unwrap().reverse();

@@ -458,20 +458,18 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
         }
         report(e);
     };
+    // The methods named, or `default`, with --search-members applied.
+    let methods_for = |default: &[&str]| {
+        pick(&base, a.methods.as_deref(), default, &a.l2_grid, &outputs)
+            .and_then(|m| with_search_members(m, a.search_members))
+    };
     let (x_desc, rows) = match a.which {
         Which::Noise => {
             let etas = a.values.clone().unwrap_or(vec![0.0, 0.1, 0.3, 0.5, 0.8]);
             if etas.iter().any(|e| !(0.0..=1.0).contains(e)) {
                 bail!("noise fractions must be in [0, 1]");
             }
-            let methods = pick(
-                &base,
-                a.methods.as_deref(),
-                &["r4-pav", "rbrl"],
-                &a.l2_grid,
-                &outputs,
-            )
-            .and_then(|m| with_search_members(m, a.search_members))?;
+            let methods = methods_for(&["r4-pav", "rbrl"])?;
             let model = match a.noise_model {
                 NoiseArg::Swap => experiment::NoiseModel::Swap,
                 NoiseArg::Move => experiment::NoiseModel::Move,
@@ -489,14 +487,7 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
                 .into_iter()
                 .map(|v| v as usize)
                 .collect();
-            let methods = pick(
-                &base,
-                a.methods.as_deref(),
-                &["r4-pav", "rbrl"],
-                &a.l2_grid,
-                &outputs,
-            )
-            .and_then(|m| with_search_members(m, a.search_members))?;
+            let methods = methods_for(&["r4-pav", "rbrl"])?;
             announce_pooled(&methods, tasks.len() * ns.len() * seeds.len(), a.quiet);
             let rows = experiment::classes(&tasks, &methods, &ns, &seeds, a.threads, &progress)?;
             (Some("number of rating classes"), rows)
@@ -504,8 +495,7 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
         Which::Baselines => {
             let all = METHODS.map(|(m, _)| m);
             let default: Vec<&str> = all.into_iter().filter(|&m| m != "rbrl-net").collect();
-            let methods = pick(&base, a.methods.as_deref(), &default, &a.l2_grid, &outputs)
-                .and_then(|m| with_search_members(m, a.search_members))?;
+            let methods = methods_for(&default)?;
             announce_pooled(&methods, tasks.len() * seeds.len(), a.quiet);
             let rows = experiment::baselines(&tasks, &methods, &seeds, a.threads, &progress)?;
             (None, rows)
