@@ -17,6 +17,12 @@ choice is joint: per task, the best mean validation accuracy over every
 then the first λ, on a tie), and the runs are that method's at that λ, for
 those seeds; NAME is then required.
 
+A `-joint` method (one, alone) is pooled the same way over its (output, λ)
+candidates (the search CSVs' `output` column), for a joint learner run in parts
+(`--first-seed`): its runs are its own at the same pair (`l2` and `output`
+columns) or fixed runs of its family (`FAMILY-l2=λ` for linear,
+`FAMILY-OUTPUT-l2=λ` otherwise).
+
 Writes the runs, in runs-CSV form under the method NAME (default: METHOD with
 the number of seeds pooled, e.g. r4-bt-l2-pooled10), to stdout, ready for
 docs/summarize.py and docs/compare.py; prints each task's choice to stderr and
@@ -38,7 +44,7 @@ def choices(method: str, paths: list) -> OrderedDict:
     for (task, _, x), splits in search.load(paths, method).items():
         grid, means, best, margin, seeds = search.choose(splits)
         if seeds:
-            out[(task, x)] = (grid[best], seeds, margin, dict(zip(grid, means)))
+            out[(task, x)] = (grid[best], sorted(seeds, key=int), margin, dict(zip(grid, means)))
     return out
 
 
@@ -68,20 +74,41 @@ def joint(methods: list, paths: list) -> OrderedDict:
     return out
 
 
-def load_runs(method: str, paths: list) -> dict:
-    """(task, x, seed, λ) -> run of METHOD's family, from the runs CSVs: the
-    pooled method's own runs (`l2` column) and fixed-λ runs (`FAMILY-l2=λ`)."""
+def candidate(method: str, r: dict):
+    """The candidate a run of METHOD's family trained with: λ for an
+    `-l2-pooled` method, (output, λ) for a `-joint` one; None for a run of
+    another method."""
+    m = r["method"]
+    if method.endswith("-joint"):
+        family = method[: -len("-joint")]
+        if m == method and r["l2"] and r.get("output"):
+            return (r["output"], float(r["l2"]))
+        if m.count("=") == 1 and m.startswith(family + "-"):
+            named, lam = m.split("=", 1)
+            rest = named[len(family) + 1:]
+            if rest == "l2":
+                return ("linear", float(lam))
+            if rest.endswith("-l2") and "-" not in rest[: -len("-l2")]:
+                return (rest[: -len("-l2")], float(lam))
+        return None
     family = method[: -len("-l2-pooled")]
+    if m == method and r["l2"]:
+        return float(r["l2"])
+    if m.startswith(family + "-l2=") and m.count("=") == 1:
+        return float(m.split("=", 1)[1])
+    return None
+
+
+def load_runs(method: str, paths: list) -> dict:
+    """(task, x, seed, candidate) -> run of METHOD's family, from the runs
+    CSVs: the pooled method's own runs (`l2` and `output` columns) and fixed
+    runs (`FAMILY-l2=λ`, and `FAMILY-OUTPUT-l2=λ` for a `-joint` method)."""
     runs = {}
     for path in paths:
         with open(path) as f:
             for r in csv.DictReader(f):
-                m = r["method"]
-                if m == method and r["l2"]:
-                    lam = float(r["l2"])
-                elif m.startswith(family + "-l2=") and m.count("=") == 1:
-                    lam = float(m.split("=", 1)[1])
-                else:
+                lam = candidate(method, r)
+                if lam is None:
                     continue
                 key = (r["task"], r["x"], r["seed"], lam)
                 if key in runs and runs[key]["tac"] != r["tac"]:
@@ -89,6 +116,11 @@ def load_runs(method: str, paths: list) -> dict:
                              f"and {r['tac']} ({path})")
                 runs.setdefault(key, dict(r, _from=path))
     return runs
+
+
+def said(cand) -> str:
+    """A candidate in words: `λ = 0.1`, or `softplus output, λ = 0.1`."""
+    return f"{cand[0]} output, λ = {cand[1]:g}" if isinstance(cand, tuple) else f"λ = {cand:g}"
 
 
 def main() -> int:
@@ -99,8 +131,8 @@ def main() -> int:
     ap.add_argument("--name")
     a = ap.parse_args()
     for m in a.method:
-        if not m.endswith("-l2-pooled"):
-            sys.exit(f"{m}: not an -l2-pooled method (a -joint method makes its own pooled choice)")
+        if not m.endswith("-l2-pooled") and not (m.endswith("-joint") and len(a.method) == 1):
+            sys.exit(f"{m}: not an -l2-pooled method (or one -joint method alone)")
     if len(a.method) > 1 and not a.name:
         sys.exit("a joint choice over several methods needs --name")
     if len(a.method) == 1:
@@ -117,17 +149,20 @@ def main() -> int:
     missing = []
     for (task, x), (method, lam, seeds, margin) in chosen.items():
         which = f"{method}, " if len(a.method) > 1 else ""
-        print(f"{task} x={x}: {which}λ = {lam:g} over {len(seeds)} seeds' splits (margin {margin:.4f})",
+        print(f"{task} x={x}: {which}{said(lam)} over {len(seeds)} seeds' splits (margin {margin:.4f})",
               file=sys.stderr)
         for s in seeds:
             r = runs[method].get((task, x, s, lam))
             if r is None:
                 missing.append((task, s, method, lam))
                 continue
-            w.writerow(dict(r, method=name, l2=f"{lam:g}"))
+            if isinstance(lam, tuple):
+                w.writerow(dict(r, method=name, l2=f"{lam[1]:g}", output=lam[0]))
+            else:
+                w.writerow(dict(r, method=name, l2=f"{lam:g}"))
     for task, s, method, lam in missing:
         which = f"{method} " if len(a.method) > 1 else ""
-        print(f"missing: {task} seed {s} {which}at λ = {lam:g}", file=sys.stderr)
+        print(f"missing: {task} seed {s} {which}at {said(lam)}", file=sys.stderr)
     return 1 if missing else 0
 
 

@@ -164,3 +164,34 @@ def test_joint_choice_picks_the_method_and_lambda_with_the_best_mean(tmp_path):
         ("arm", "bt-joint", "0", "0.7", "0.1"), ("arm", "bt-joint", "1", "0.8", "0.1"),
         ("idp", "bt-joint", "0", "0.9", "0.01"), ("reacher", "bt-joint", "0", "0.6", "0.01")]
     assert "reacher x=0: bt-softplus-l2-pooled, λ = 0.01 over 1 seeds' splits (margin 0.0300)" in p.stderr
+
+
+def test_pooled_joint_method_collects_its_runs_at_the_chosen_pair(tmp_path):
+    search = tmp_path / "search.csv"
+    head = "experiment,task,method,x,seed,setting,value,accuracy,output"
+    # Seed 0 (one part) alone picks linear 0.01; with seed 1 (another part)
+    # softplus 0.1 has the best mean.
+    _csv(search, head, [f"baselines,arm,bt-joint,0,{s},l2,{v},{a},{o}" for s, o, v, a in [
+        (0, "linear", 0.01, 0.99), (0, "linear", 0.1, 0.97), (0, "softplus", 0.01, 0.96), (0, "softplus", 0.1, 0.98),
+        (1, "linear", 0.01, 0.95), (1, "linear", 0.1, 0.97), (1, "softplus", 0.01, 0.96), (1, "softplus", 0.1, 0.99),
+    ]])
+    runs = tmp_path / "runs.csv"
+    _csv(runs, "experiment,task,method,x,seed,tac,eps,l2,seconds,cpu_seconds,output", [
+        # Seed 0's part trained linear 0.01; its softplus 0.1 run is a fixed one.
+        "baselines,arm,bt-joint,0,0,0.5,,0.01,1.0,1.0,linear",
+        "baselines,arm,bt-softplus-l2=0.1,0,0,0.7,,,1.0,1.0,",
+        # Seed 1's own part chose softplus 0.1; a linear fixed run is not it.
+        "baselines,arm,bt-joint,0,1,0.8,,0.1,1.0,1.0,softplus",
+        "baselines,arm,bt-l2=0.1,0,1,0.6,,,1.0,1.0,",
+    ])
+    script = [sys.executable, str(DOCS / "pooled.py"), "bt-joint", "--search", str(search), "--runs", str(runs)]
+    p = subprocess.run(script, capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    assert "arm x=0: softplus output, λ = 0.1 over 2 seeds' splits (margin 0.0150)" in p.stderr
+    rows = [line.split(",") for line in p.stdout.splitlines()[1:]]
+    assert [(r[2], r[4], r[5], r[7], r[10]) for r in rows] == [
+        ("bt-joint2", "0", "0.7", "0.1", "softplus"), ("bt-joint2", "1", "0.8", "0.1", "softplus")]
+    # A joint method with others is refused: it makes its own joint choice.
+    p = subprocess.run(script[:2] + ["bt-joint", "bt-l2-pooled"] + script[3:] + ["--name", "x"],
+                       capture_output=True, text=True)
+    assert p.returncode != 0 and "-joint method alone" in p.stderr
