@@ -448,6 +448,11 @@ fn baseline_losses_and_experiment_command() {
         )),
         "{err}"
     );
+    // Each finished run names the pair it trained with.
+    assert!(
+        err.contains(&format!("at {} output, λ = {} (", best.0.0, best.0.1)),
+        "{err}"
+    );
     // A fixed --l2 trains every method with it, under a name of its own.
     let (ok, out, err) = r4_argv(
         "experiment baselines --arm-trajectories 40 --steps 5 --batch 4 --seeds 1 --methods bt --l2 0.01 --out {} --quiet",

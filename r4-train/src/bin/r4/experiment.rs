@@ -409,8 +409,14 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
                     .cpu_seconds
                     .map(|c| format!(", {c:.1} s CPU"))
                     .unwrap_or_default();
+                // The setting a search chose, when one did.
+                let chosen = match (r.eps, r.l2) {
+                    (Some(e), _) => format!(" at ε = {e}"),
+                    (None, Some(l)) => format!(" at {}λ = {l}", output_words(r.output)),
+                    (None, None) => String::new(),
+                };
                 eprintln!(
-                    "[{done}/{total}] {} {} x={} seed {}: TAC {:.4} ({:.1} s{cpu})",
+                    "[{done}/{total}] {} {} x={} seed {}: TAC {:.4}{chosen} ({:.1} s{cpu})",
                     r.task, r.method, r.x, r.seed, r.tac, r.seconds
                 );
             }
