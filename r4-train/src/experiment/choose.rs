@@ -255,11 +255,7 @@ impl L2Choice {
     /// assert_eq!((cfg.l2, cfg.output_activation), (0.1, OutputActivation::Softplus));
     /// ```
     pub fn apply(&self, cfg: &TrainConfig) -> TrainConfig {
-        let mut c = Knob::L2.set(cfg, self.l2);
-        if let Some(o) = self.output {
-            c.output_activation = o;
-        }
-        c
+        with_output(&Knob::L2.set(cfg, self.l2), self.output)
     }
 }
 
@@ -304,18 +300,8 @@ pub fn choose_l2(
 ) -> Result<L2Choice, ExperimentError> {
     // The final training's own refusals come before any search training.
     check_training(cfg, data, None)?;
-    let candidates: Vec<Option<OutputActivation>> = if search.outputs.is_empty() {
-        vec![None]
-    } else {
-        search.outputs.iter().copied().map(Some).collect()
-    };
-    let with = |o: Option<OutputActivation>| match o {
-        Some(o) => TrainConfig {
-            output_activation: o,
-            ..cfg.clone()
-        },
-        None => cfg.clone(),
-    };
+    let candidates = output_candidates(&search.outputs);
+    let with = |o: Option<OutputActivation>| with_output(cfg, o);
     for &o in &candidates {
         check_training(&with(o), data, None)?;
     }
@@ -381,6 +367,26 @@ fn output_json(report: &mut serde_json::Value, search: &L2Search, chosen: Output
     report["outputs"] =
         serde_json::json!(search.outputs.iter().map(|o| o.name()).collect::<Vec<_>>());
     report["chosen_output"] = serde_json::json!(chosen.name());
+}
+
+/// The output activations a search over `outputs` scores, in order: each of
+/// them, or `None` alone (the training's own output) when `outputs` is empty.
+pub(crate) fn output_candidates(outputs: &[OutputActivation]) -> Vec<Option<OutputActivation>> {
+    if outputs.is_empty() {
+        vec![None]
+    } else {
+        outputs.iter().copied().map(Some).collect()
+    }
+}
+
+/// `cfg` with the candidate output activation `output` (unchanged for
+/// `None`).
+pub(crate) fn with_output(cfg: &TrainConfig, output: Option<OutputActivation>) -> TrainConfig {
+    let mut c = cfg.clone();
+    if let Some(o) = output {
+        c.output_activation = o;
+    }
+    c
 }
 
 /// One candidate output and its (λ, mean validation accuracy) over the grid.

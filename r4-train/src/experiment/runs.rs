@@ -9,7 +9,7 @@ use std::time::Instant;
 use r4_infer::OutputActivation;
 use serde::Serialize;
 
-use super::choose::{OutputScores, best_pair};
+use super::choose::{OutputScores, best_pair, with_output};
 use super::perturb::{NoiseModel, rerate};
 use super::{ExperimentError, Knob, Method, Task};
 use crate::data::Dataset;
@@ -655,34 +655,32 @@ fn per_task_choices(
     let scores = crate::par::map(pooled.len(), threads, |k| {
         let (j, knob, grid) = pooled[k];
         let m = &methods[j.method];
-        let ds = data(j)?;
-        // One seed's outputs in order, so a search CSV lists each seed's
-        // candidates in the order ties are broken.
-        m.output_candidates()
-            .into_iter()
-            .map(|output| {
-                let cfg = TrainConfig {
+        let cfg = TrainConfig {
+            seed: j.seed,
+            threads: 1,
+            ..m.cfg.clone()
+        };
+        score_outputs(
+            m,
+            &cfg,
+            &data(j)?,
+            knob,
+            grid,
+            &mut |output, value, accuracy| {
+                report(Event::Search {
+                    done: done.fetch_add(1, Ordering::Relaxed) + 1,
+                    total,
+                    task: &tasks[j.task].name,
+                    method: &m.name,
+                    x: j.x,
                     seed: j.seed,
-                    threads: 1,
-                    ..m.search_cfg(&Method::with_output(&m.cfg, output))
-                };
-                let scores = validation_scores(&cfg, &ds, knob, grid, &mut |value, accuracy| {
-                    report(Event::Search {
-                        done: done.fetch_add(1, Ordering::Relaxed) + 1,
-                        total,
-                        task: &tasks[j.task].name,
-                        method: &m.name,
-                        x: j.x,
-                        seed: j.seed,
-                        knob,
-                        value,
-                        output,
-                        accuracy,
-                    })
-                })?;
-                Ok((output, scores))
-            })
-            .collect::<Result<Vec<OutputScores>, ExperimentError>>()
+                    knob,
+                    value,
+                    output,
+                    accuracy,
+                })
+            },
+        )
     });
     // Summed in seed order, then divided by the seeds: the arithmetic of
     // `validation_scores_with_stop` over as many splits, so `r4 train
@@ -728,6 +726,28 @@ fn per_task_choices(
         .collect()
 }
 
+/// `m`'s validation scores of `grid` on `cfg`'s split of `ds`, once per
+/// output candidate ([`Method::outputs`]) in order, so that a search CSV lists
+/// each seed's candidates in the order ties are broken; `each` gets every
+/// (output, value, accuracy) as it is scored.
+fn score_outputs(
+    m: &Method,
+    cfg: &TrainConfig,
+    ds: &Dataset,
+    knob: Knob,
+    grid: &[f64],
+    each: &mut dyn FnMut(Option<OutputActivation>, f64, f64),
+) -> Result<Vec<OutputScores>, ExperimentError> {
+    m.output_candidates()
+        .into_iter()
+        .map(|output| {
+            let scfg = m.search_cfg(&with_output(cfg, output));
+            let scores = validation_scores(&scfg, ds, knob, grid, &mut |v, a| each(output, v, a))?;
+            Ok((output, scores))
+        })
+        .collect()
+}
+
 /// Runs `jobs` on `threads` workers (0: all cores), each run on one thread;
 /// `data(job)` gives its training set. Rows come back in job order.
 fn run_jobs(
@@ -759,39 +779,33 @@ fn run_jobs(
         let (chosen, output) = match &m.tune {
             Some((knob, _)) if m.per_task => {
                 let (v, output) = per_task[&pool_key(j)];
-                cfg = Method::with_output(&knob.set(&cfg, v), output);
+                cfg = with_output(&knob.set(&cfg, v), output);
                 (Some((*knob, v)), output)
             }
             Some((knob, grid)) => {
                 // A per-run search: its scores are reported too, counted
                 // within this run's candidates.
-                let outputs = m.output_candidates();
-                let total = grid.len() * outputs.len();
+                let total = grid.len() * m.output_candidates().len();
                 let mut k = 0;
-                let mut rows: Vec<OutputScores> = Vec::with_capacity(outputs.len());
-                for output in outputs {
-                    let scfg = m.search_cfg(&Method::with_output(&cfg, output));
-                    let scores =
-                        validation_scores(&scfg, &ds, *knob, grid, &mut |value, accuracy| {
-                            k += 1;
-                            report(Event::Search {
-                                done: k,
-                                total,
-                                task: &tasks[j.task].name,
-                                method: &m.name,
-                                x: j.x,
-                                seed: j.seed,
-                                knob: *knob,
-                                value,
-                                output,
-                                accuracy,
-                            });
-                        })?;
-                    rows.push((output, scores));
-                }
+                let rows =
+                    score_outputs(m, &cfg, &ds, *knob, grid, &mut |output, value, accuracy| {
+                        k += 1;
+                        report(Event::Search {
+                            done: k,
+                            total,
+                            task: &tasks[j.task].name,
+                            method: &m.name,
+                            x: j.x,
+                            seed: j.seed,
+                            knob: *knob,
+                            value,
+                            output,
+                            accuracy,
+                        });
+                    })?;
                 let (row, v, _) = best_pair(&rows).ok_or(ExperimentError::EmptyGrid)?;
                 let output = rows[row].0;
-                cfg = Method::with_output(&knob.set(&cfg, v), output);
+                cfg = with_output(&knob.set(&cfg, v), output);
                 (Some((*knob, v)), output)
             }
             None => (None, None),

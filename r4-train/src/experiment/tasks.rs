@@ -228,21 +228,7 @@ impl Method {
     /// [`Method::outputs`], or `None` alone (`cfg`'s output) when it is
     /// empty.
     pub(crate) fn output_candidates(&self) -> Vec<Option<OutputActivation>> {
-        if self.outputs.is_empty() {
-            vec![None]
-        } else {
-            self.outputs.iter().copied().map(Some).collect()
-        }
-    }
-
-    /// `cfg` with the candidate output activation `output` (unchanged for
-    /// `None`).
-    pub(crate) fn with_output(cfg: &TrainConfig, output: Option<OutputActivation>) -> TrainConfig {
-        let mut c = cfg.clone();
-        if let Some(o) = output {
-            c.output_activation = o;
-        }
-        c
+        super::choose::output_candidates(&self.outputs)
     }
 
     /// Refuses outputs that cannot be searched: listed twice, or without a
