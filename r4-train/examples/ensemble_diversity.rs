@@ -161,11 +161,11 @@ fn main() {
         std::process::exit(2)
     };
     let a = parse().unwrap_or_else(|e| fail(e));
-    let all = Dataset::load(&a.train).unwrap_or_else(|e| fail(format!("{}: {e}", a.train)));
+    let all = Dataset::load(&a.train).unwrap_or_else(|e| fail(e.to_string()));
     let test = a
         .test
         .as_ref()
-        .map(|p| Dataset::load(p).unwrap_or_else(|e| fail(format!("{p}: {e}"))));
+        .map(|p| Dataset::load(p).unwrap_or_else(|e| fail(e.to_string())));
     let held = if test.is_some() { "test" } else { "val" };
     let fmt = |v: &[f64]| {
         v.iter()
