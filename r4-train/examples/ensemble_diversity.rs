@@ -110,11 +110,13 @@ fn mean(v: &[f64]) -> f64 {
 type Scores = (Vec<f64>, Vec<f64>, f64, f64, Option<f64>);
 
 fn run_seed(a: &Args, all: &Dataset, test: Option<&Dataset>, seed: u64) -> Result<Scores, String> {
+    let split;
     let (fit, held) = match test {
-        Some(t) => (all.clone(), t.clone()),
+        Some(t) => (all, t),
         None => {
             let (f, v) = stratified_split(all, VALIDATION_FRAC, seed);
-            (all.subset(&f), all.subset(&v))
+            split = (all.subset(&f), all.subset(&v));
+            (&split.0, &split.1)
         }
     };
     let cfg = TrainConfig {
@@ -127,17 +129,15 @@ fn run_seed(a: &Args, all: &Dataset, test: Option<&Dataset>, seed: u64) -> Resul
         threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
         ..TrainConfig::default()
     };
-    let t = train(&cfg, &fit, None, &|_, _, _| {}).map_err(|e| e.to_string())?;
+    let t = train(&cfg, fit, None, &|_, _, _| {}).map_err(|e| e.to_string())?;
     let shape = t.shape();
-    let x_fit = inputs(&fit, cfg.state_only, &t.input_mean, &t.input_inv_std);
-    let x_held = inputs(&held, cfg.state_only, &t.input_mean, &t.input_inv_std);
+    let x_fit = inputs(fit, cfg.state_only, &t.input_mean, &t.input_inv_std);
+    let x_held = inputs(held, cfg.state_only, &t.input_mean, &t.input_inv_std);
     let (mut scales, mut member_returns) = (Vec::new(), Vec::new());
     for k in 0..a.members {
         let p = t.member_params(k);
-        scales.push(std_dev(&predict_returns(
-            &shape, p, &fit, &x_fit, cfg.gamma,
-        )));
-        member_returns.push(predict_returns(&shape, p, &held, &x_held, cfg.gamma));
+        scales.push(std_dev(&predict_returns(&shape, p, fit, &x_fit, cfg.gamma)));
+        member_returns.push(predict_returns(&shape, p, held, &x_held, cfg.gamma));
     }
     let n = held.len();
     let sum: Vec<f64> = (0..n)
