@@ -18,8 +18,27 @@ import numpy as np
 #: Evaluation episodes use seeds from here on, apart from every training seed.
 EVAL_SEED = 1_000_000
 
-#: Each method's reward loss (`r4.train`'s `loss`); `true` is SAC on the task's own reward.
-METHODS = {"true": None, "r4": "rmse", "rbrl": "rbrl-fixed", "bt": "bt"}
+#: Each reward learner's `r4.train` keywords (docs/policy-protocol.md); `true`
+#: is SAC on the task's own reward. `default` is `r4.train` with no options;
+#: `bt` and `rbrl` change only the loss, so they get the default's search.
+METHODS = {
+    "true": None,
+    "r4": {"loss": "rmse", "l2": 0.0, "ensemble": 1},
+    "default": {},
+    "bt": {"loss": "bt"},
+    "rbrl": {"loss": "rbrl"},
+}
+
+#: The online loop's learners (`r4.OnlineLearner` keywords besides the loop's
+#: own): the default has no data to search λ on, so it takes the default's
+#: loss with λ = 0.01, the value the default trains with on data too small
+#: for a validation split.
+ONLINE_METHODS = {
+    "true": None,
+    "r4": {"loss": "rmse"},
+    "default": {"loss": "rmse-bt", "l2": 0.01},
+    "rbrl": {"loss": "rbrl"},
+}
 
 
 def run_csv(out: Path, method: str, seed: int) -> Path:
@@ -28,14 +47,16 @@ def run_csv(out: Path, method: str, seed: int) -> Path:
     return out / "runs" / f"{method}_seed{seed}.csv"
 
 
-def pending_jobs(out: Path, methods: str, seeds: str, common: List[str]) -> List[List[str]]:
+def pending_jobs(out: Path, methods: str, seeds: str, common: List[str],
+                 known: Optional[Dict] = None) -> List[List[str]]:
     """The `--run METHOD SEED` argument lists (after `common`) of every run not
     yet finished, seed-major, so every method gets its first seeds before any
-    gets more. An unknown method name is refused."""
+    gets more. A method name not in `known` (default `METHODS`) is refused."""
+    known = METHODS if known is None else known
     names = parse_list(methods)
     for m in names:
-        if m not in METHODS:
-            raise SystemExit(f"unknown method {m}; methods: {', '.join(METHODS)}")
+        if m not in known:
+            raise SystemExit(f"unknown method {m}; methods: {', '.join(known)}")
     return [[*common, "--run", m, str(s)] for s in parse_list(seeds, int) for m in names
             if not run_csv(out, m, s).exists()]
 
@@ -63,7 +84,8 @@ def one_thread() -> None:
 
 def evaluate(agent, env_name: str, episodes: int, seed: int) -> float:
     """Mean *true* return of the deterministic policy over `episodes` fresh
-    episodes of the unwrapped task."""
+    episodes of the unwrapped task (episode k of training seed s starts from
+    seed EVAL_SEED + 1000 s + k, never a training seed)."""
     import gymnasium as gym
 
     env = gym.make(env_name)

@@ -9,8 +9,13 @@ once `--per-round` episodes exist and then at the steps a
 `r4.FeedbackSchedule` gives (`--gaps`), `--per-round` windows of
 `--window` steps are picked from the last 50 episodes (stratified by
 predicted return; best-predicted or uniform windows) and rated by a
-simulated teacher that thresholds the window's true return (`--bins`: by
-default bins 5 wide from -60 to -5, 13 classes);
+simulated teacher that thresholds the window's true return: `--bins` (by
+default bins 5 wide from -60 to -5, 13 classes) while fewer than
+`--switch-at` labels exist, then `--coarse-bins` (by default the paper's
+Reacher bins -40, -25, -10), and at the switch the labels given so far are
+re-binned into the coarse bins (`OnlineLearner.set_ratings`, weights kept),
+as the authors' `redistribute_preferences` does; `--switch-at 0` keeps the
+fine bins throughout;
 before each reward update the optimiser restarts and the update takes
 `--reward-steps × labels / budget` steps, as theirs does; then the whole
 replay buffer is relabelled. `true` is the same loop on the task's reward.
@@ -33,15 +38,18 @@ import json
 import time
 from pathlib import Path
 
+from typing import Optional
+
 import numpy as np
 
-from common import (METHODS, evaluate, one_thread, parse_list, pending_jobs, run_csv, run_jobs,
+from common import (ONLINE_METHODS, evaluate, one_thread, parse_list, pending_jobs, run_csv, run_jobs,
                     summarize, write_csv)
 
 
 def run_one(env_name: str, method: str, seed: int, steps: int, budget: int, per_round: int,
             gaps: list, window: int, bins: list, reward_steps: int, eval_every: int,
-            eval_episodes: int, out: Path, learning_starts: int = 100) -> Path:
+            eval_episodes: int, out: Path, learning_starts: int = 100, coarse_bins: Optional[list] = None,
+            switch_at: int = 0, final_episodes: Optional[int] = None) -> Path:
     path = run_csv(out, method, seed)
     if path.exists():
         return path
@@ -60,16 +68,21 @@ def run_one(env_name: str, method: str, seed: int, steps: int, budget: int, per_
     buf = agent.replay_buffer
     d, k = env.observation_space.shape[0], env.action_space.shape[0]
     learner = schedule = None
-    if METHODS[method] is not None:
-        learner = r4.OnlineLearner(d, k, loss=METHODS[method], ensemble=3, batch=10, segment_len=window,
-                                   recent=50, seed=seed)
+    if method not in ONLINE_METHODS:
+        raise SystemExit(f"unknown method {method}; methods: {', '.join(ONLINE_METHODS)}")
+    if ONLINE_METHODS[method] is not None:
+        learner = r4.OnlineLearner(d, k, ensemble=3, batch=10, segment_len=window, recent=50, seed=seed,
+                                   **ONLINE_METHODS[method])
         schedule = r4.FeedbackSchedule(gaps, per_round, budget)
     low, high = env.action_space.low, env.action_space.high
     episodes = collections.deque(maxlen=50)
-    rows = [(method, seed, 0, evaluate(agent, env_name, eval_episodes, seed), 0.0, 0)]
+    rows = [(method, seed, 0, evaluate(agent, env_name, eval_episodes, seed), eval_episodes, 0.0, 0)]
     updates = []
     trained = False
     labels = 0
+    window_returns = []  # the true return of every rated window, for the re-binning
+    coarse = switch_at > 0 and coarse_bins is not None
+    scale = bins
     obs, _ = env.reset(seed=seed)
     ep = ([], [], [])
     for t in range(1, steps + 1):
@@ -104,10 +117,14 @@ def run_one(env_name: str, method: str, seed: int, steps: int, budget: int, per_
         if schedule is not None and len(episodes) >= min(per_round, episodes.maxlen):
             n = schedule.due(t)
             if n > 0:
+                if coarse and scale is bins and learner.labels >= switch_at:
+                    scale = coarse_bins
+                    learner.set_ratings([int(np.searchsorted(scale, g, side="right")) for g in window_returns])
                 eps = list(episodes)
                 for e, s, ln in learner.select_queries([(o, a) for o, a, _ in eps], n):
                     g = float(eps[e][2][s:s + ln].sum())
-                    learner.add(eps[e][0][s:s + ln], eps[e][1][s:s + ln], int(np.searchsorted(bins, g, side="right")))
+                    window_returns.append(g)
+                    learner.add(eps[e][0][s:s + ln], eps[e][1][s:s + ln], int(np.searchsorted(scale, g, side="right")))
                 labels = learner.labels
                 learner.reset_optimizer()
                 loss = learner.train(max(1, reward_steps * labels // budget))
@@ -117,22 +134,25 @@ def run_one(env_name: str, method: str, seed: int, steps: int, budget: int, per_
                     acts = low + 0.5 * (buf.actions[:size, 0].astype(np.float64) + 1.0) * (high - low)
                     buf.rewards[:size, 0] = learner.relabel(buf.observations[:size, 0].astype(np.float32),
                                                             acts.astype(np.float32))
-                updates.append({"step": t, "labels": labels, "classes": learner.classes, "loss": loss})
-        if t % eval_every == 0:
-            g = evaluate(agent, env_name, eval_episodes, seed)
-            rows.append((method, seed, t, g, round(time.time() - t0, 1), labels))
+                updates.append({"step": t, "labels": labels, "classes": learner.classes, "loss": loss,
+                                "bins": "coarse" if scale is not bins else "fine"})
+        if t % eval_every == 0 or t == steps:
+            n_ep = (final_episodes or eval_episodes) if t == steps else eval_episodes
+            g = evaluate(agent, env_name, n_ep, seed)
+            rows.append((method, seed, t, g, n_ep, round(time.time() - t0, 1), labels))
             print(f"{method} seed {seed} step {t}: true return {g:.2f}, labels {labels}", flush=True)
-    write_csv(path, ["method", "seed", "step", "true_return", "seconds", "labels"], rows)
-    path.with_suffix(".json").write_text(
-        json.dumps({"method": method, "seed": seed, "seconds": round(time.time() - t0, 1), "updates": updates}))
+    write_csv(path, ["method", "seed", "step", "true_return", "episodes", "seconds", "labels"], rows)
+    path.with_suffix(".json").write_text(json.dumps(
+        {"method": method, "seed": seed, "env": env_name, "steps": steps, "r4_version": r4.__version__,
+         "options": ONLINE_METHODS[method], "seconds": round(time.time() - t0, 1), "updates": updates}))
     return path
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--env", default="Reacher-v5")
-    ap.add_argument("--methods", default="true,r4,rbrl")
-    ap.add_argument("--seeds", default="0-4")
+    ap.add_argument("--methods", default="true,r4,default,rbrl")
+    ap.add_argument("--seeds", default="0-9")
     ap.add_argument("--steps", type=int, default=20000)
     ap.add_argument("--budget", type=int, default=100)
     ap.add_argument("--per-round", type=int, default=10)
@@ -142,6 +162,11 @@ def main() -> None:
     ap.add_argument("--bins", default="-60,-55,-50,-45,-40,-35,-30,-25,-20,-15,-10,-5",
                     help="true-return thresholds of a window (default: fine bins of 5, 13 classes; "
                          "the paper's coarse Reacher bins are -40,-25,-10)")
+    ap.add_argument("--coarse-bins", default="-40,-25,-10",
+                    help="the thresholds from --switch-at labels on")
+    ap.add_argument("--switch-at", type=int, default=40,
+                    help="labels after which the coarse bins apply (0: fine bins throughout)")
+    ap.add_argument("--final-episodes", type=int, default=50)
     ap.add_argument("--reward-steps", type=int, default=1000)
     ap.add_argument("--eval-every", type=int, default=2000)
     ap.add_argument("--eval-episodes", type=int, default=10)
@@ -150,15 +175,18 @@ def main() -> None:
     ap.add_argument("--run", nargs=2, metavar=("METHOD", "SEED"))
     a = ap.parse_args()
     gaps, bins = parse_list(a.gaps, int), parse_list(a.bins, float)
+    coarse = parse_list(a.coarse_bins, float)
     if a.run:
         run_one(a.env, a.run[0], int(a.run[1]), a.steps, a.budget, a.per_round, gaps, a.window, bins,
-                a.reward_steps, a.eval_every, a.eval_episodes, a.out)
+                a.reward_steps, a.eval_every, a.eval_episodes, a.out, coarse_bins=coarse,
+                switch_at=a.switch_at, final_episodes=a.final_episodes)
         return
     common = ["--env", a.env, "--steps", str(a.steps), "--budget", str(a.budget), "--per-round",
               str(a.per_round), "--gaps", a.gaps, "--window", str(a.window), "--bins=" + a.bins,
               "--reward-steps", str(a.reward_steps), "--eval-every", str(a.eval_every),
-              "--eval-episodes", str(a.eval_episodes), "--out", str(a.out)]
-    jobs = pending_jobs(a.out, a.methods, a.seeds, common)
+              "--eval-episodes", str(a.eval_episodes), "--coarse-bins=" + a.coarse_bins,
+              "--switch-at", str(a.switch_at), "--final-episodes", str(a.final_episodes), "--out", str(a.out)]
+    jobs = pending_jobs(a.out, a.methods, a.seeds, common, ONLINE_METHODS)
     run_jobs(Path(__file__), jobs, a.jobs)
     print(summarize(a.out, f"{a.env}: SAC with online ratings (budget {a.budget})"))
 

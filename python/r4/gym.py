@@ -26,7 +26,47 @@ except ImportError as e:  # pragma: no cover - exercised without gymnasium
 
 from . import _r4
 
-__all__ = ["LearnedReward", "LearnedRewardVec"]
+__all__ = ["LearnedReward", "LearnedRewardVec", "step_reward_stats"]
+
+
+def step_reward_stats(model: "_r4.Model", dataset: "_r4.Dataset") -> tuple:
+    """The mean and population standard deviation of ``model``'s reward over
+    every step of ``dataset`` (each trajectory's steps up to its length): the
+    scale a learned reward has on the data it was rated on. These are what
+    ``standardize=dataset`` in the wrappers subtracts and divides by.
+
+    >>> import numpy as np, r4
+    >>> rng = np.random.default_rng(0)
+    >>> obs = [rng.normal(size=(5, 2)).astype(np.float32) for _ in range(6)]
+    >>> ds = r4.from_trajectories(obs, None, [0, 0, 1, 1, 2, 2])
+    >>> m = r4.train(ds, steps=5, hidden=[4], ensemble=1, l2=0, progress=False).model
+    >>> mean, std = step_reward_stats(m, ds)
+    >>> bool(std > 0)
+    True
+    """
+    arrays = dataset.to_arrays()
+    lengths = np.asarray(arrays["lengths"])
+    keep = np.arange(arrays["obs"].shape[1])[None, :] < lengths[:, None]
+    obs = np.asarray(arrays["obs"])[keep]
+    act = None if model.info["state_only"] or dataset.act_dim == 0 else np.asarray(arrays["act"])[keep]
+    r = np.asarray(model.reward(obs, act), dtype=np.float64)
+    return float(r.mean()), float(r.std())
+
+
+def _standardizer(model: "_r4.Model", standardize: Any) -> Optional[tuple]:
+    """``(mean, std)`` from a Dataset or a pair; None for None."""
+    if standardize is None:
+        return None
+    if isinstance(standardize, _r4.Dataset):
+        mean, std = step_reward_stats(model, standardize)
+    else:
+        try:
+            mean, std = (float(v) for v in standardize)
+        except (TypeError, ValueError):
+            raise TypeError("standardize: a Dataset or a (mean, std) pair") from None
+    if not (np.isfinite(mean) and np.isfinite(std) and std > 0):
+        raise ValueError(f"standardize: the reward's std on the data is {std}, not a positive number")
+    return mean, std
 
 
 def _act_values(space: Any, action: Any, act_dim: int, batch: Optional[int]) -> Optional[np.ndarray]:
@@ -57,11 +97,19 @@ class LearnedReward(gymnasium.Wrapper):
 
     ``use_ensemble_std``: add ``info["reward_std"]``, the members'
     disagreement (an uncertainty for exploration bonuses or safety checks).
+
+    ``standardize``: None (the default) gives the model's reward as it is; a
+    Dataset (the rated data) or a ``(mean, std)`` pair gives
+    ``(reward - mean) / std``, with the mean and std of the model's reward
+    over the dataset's steps (``step_reward_stats``); ``info["reward_std"]``
+    is scaled alike.
     """
 
-    def __init__(self, env: gymnasium.Env, model: "_r4.Model", *, use_ensemble_std: bool = False):
+    def __init__(self, env: gymnasium.Env, model: "_r4.Model", *, use_ensemble_std: bool = False,
+                 standardize: Any = None):
         super().__init__(env)
         self.model = model
+        self.standardization = _standardizer(model, standardize)
         info = model.info
         self._act_dim = 0 if info["state_only"] else int(info["act_dim"])
         self._std = use_ensemble_std
@@ -84,6 +132,11 @@ class LearnedReward(gymnasium.Wrapper):
             reward, info["reward_std"] = float(mean), float(std)
         else:
             reward = float(self.model.reward(self._obs, act))
+        if self.standardization is not None:
+            mean, std = self.standardization
+            reward = (reward - mean) / std
+            if self._std:
+                info["reward_std"] /= std
         self._obs = np.asarray(obs).reshape(-1)
         return obs, reward, terminated, truncated, info
 
@@ -95,11 +148,14 @@ class LearnedRewardVec(gymnasium.vector.VectorWrapper):
     With Gymnasium's default ``NEXT_STEP`` autoreset, the step that resets a
     finished sub-environment has no transition; its reward is 0, as the
     environment's own is.
+
+    ``standardize``: as for ``LearnedReward``.
     """
 
-    def __init__(self, env: gymnasium.vector.VectorEnv, model: "_r4.Model"):
+    def __init__(self, env: gymnasium.vector.VectorEnv, model: "_r4.Model", *, standardize: Any = None):
         super().__init__(env)
         self.model = model
+        self.standardization = _standardizer(model, standardize)
         info = model.info
         self._act_dim = 0 if info["state_only"] else int(info["act_dim"])
         self._obs: Optional[np.ndarray] = None
@@ -119,6 +175,9 @@ class LearnedRewardVec(gymnasium.vector.VectorWrapper):
         obs, env_reward, terminated, truncated, info = self.env.step(actions)
         act = _act_values(self.env.single_action_space, actions, self._act_dim, self.num_envs)
         reward = self.model.reward(self._obs, act).astype(np.float64)
+        if self.standardization is not None:
+            mean, std = self.standardization
+            reward = (reward - mean) / std
         if self._next_step:
             reward[self._resetting] = 0.0
             self._resetting = np.logical_or(terminated, truncated)

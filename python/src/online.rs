@@ -149,6 +149,20 @@ impl OnlineLearner {
         self.inner.labels()
     }
 
+    /// The rating of every segment so far, in the order they were added.
+    #[getter]
+    fn ratings(&self) -> Vec<u32> {
+        self.inner.ratings().to_vec()
+    }
+
+    /// Replaces the rating of every segment so far (a list with one class
+    /// index per segment, in the order they were added), keeping the
+    /// weights: how a run switches rating scales, as the R4 authors' online
+    /// loop re-bins its first labels into coarse bins at 40 labels.
+    fn set_ratings(&mut self, ratings: Vec<u32>) -> PyResult<()> {
+        self.inner.set_ratings(&ratings).py()
+    }
+
     /// Distinct classes rated so far.
     #[getter]
     fn classes(&self) -> Vec<u32> {

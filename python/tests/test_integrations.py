@@ -12,7 +12,7 @@ import gymnasium as gym
 
 
 @pytest.fixture(scope="module")
-def reacher_model():
+def reacher_rated():
     """A small model trained on random Reacher-v5 rollouts rated by their
     return (enough for the wrappers: any model does)."""
     env = gym.make("Reacher-v5")
@@ -33,7 +33,12 @@ def reacher_model():
     env.close()
     ratings = (np.argsort(np.argsort(ret)) * 3 // len(ret)).astype(np.int64)
     ds = r4.from_trajectories(obs_l, act_l, ratings, true_return=np.array(ret))
-    return r4.train(ds, steps=30, hidden=[16], ensemble=2, progress=False).model
+    return r4.train(ds, steps=30, hidden=[16], ensemble=2, progress=False).model, ds
+
+
+@pytest.fixture(scope="module")
+def reacher_model(reacher_rated):
+    return reacher_rated[0]
 
 
 def test_learned_reward_wrapper(reacher_model):
@@ -53,6 +58,38 @@ def test_learned_reward_wrapper(reacher_model):
         if term or trunc:
             obs, _ = env.reset()
     env.close()
+
+
+def test_standardized_reward_has_unit_scale_on_the_rated_steps(reacher_rated):
+    from r4.gym import LearnedReward, LearnedRewardVec, step_reward_stats
+    reacher_model, ds = reacher_rated
+    arrays = ds.to_arrays()
+    steps = [(arrays["obs"][i, t], arrays["act"][i, t]) for i in range(len(ds))
+             for t in range(int(arrays["lengths"][i]))]
+    r = np.array([float(reacher_model.reward(o, a)) for o, a in steps])
+    mean, std = step_reward_stats(reacher_model, ds)
+    assert mean == pytest.approx(r.mean(), rel=1e-6) and std == pytest.approx(r.std(), rel=1e-6)
+    env = LearnedReward(gym.make("Reacher-v5"), reacher_model, use_ensemble_std=True, standardize=ds)
+    assert env.standardization == (mean, std)
+    obs, _ = env.reset(seed=3)
+    a = np.full(2, 0.3, np.float32)
+    raw = float(reacher_model.reward(np.asarray(obs, np.float32), a))
+    _, ens_std = reacher_model.reward_ensemble(np.asarray(obs, np.float32), a)
+    _, got, _, _, info = env.step(a)
+    assert got == pytest.approx((raw - mean) / std, rel=1e-12)
+    assert info["reward_std"] == pytest.approx(float(ens_std) / std, rel=1e-12)
+    env.close()
+    venv = LearnedRewardVec(gym.vector.SyncVectorEnv([lambda: gym.make("Reacher-v5")] * 2), reacher_model,
+                            standardize=(1.0, 2.0))
+    obs, _ = venv.reset(seed=4)
+    acts = np.full((2, 2), -0.2, np.float32)
+    want = (reacher_model.reward(np.asarray(obs, np.float32), acts).astype(np.float64) - 1.0) / 2.0
+    _, got, *_ = venv.step(acts)
+    np.testing.assert_allclose(got, want, rtol=1e-12)
+    venv.close()
+    for bad in [(0.0, 0.0), (0.0, float("nan")), "x", 3]:
+        with pytest.raises((TypeError, ValueError)):
+            LearnedReward(gym.make("Reacher-v5"), reacher_model, standardize=bad)
 
 
 def test_learned_reward_needs_reset(reacher_model):

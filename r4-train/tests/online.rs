@@ -3,6 +3,7 @@
 
 use r4_train::online::{
     Episode, FeedbackSchedule, OnlineConfig, OnlineError, OnlineLearner, QueryStrategy,
+    SegmentError,
 };
 use r4_train::train::{Loss, TrainConfig};
 
@@ -278,4 +279,40 @@ fn reset_optimizer_keeps_weights_and_restarts_adam() {
     assert_ne!(rk, rr);
     assert!(rr.iter().all(|v| v.is_finite()));
     assert_eq!(reset.steps_done(), kept.steps_done());
+}
+
+#[test]
+fn ratings_are_rebinned_in_place_keeping_the_weights() {
+    // Fine classes 0..6 merged pairwise into coarse ones, as the R4 authors'
+    // loop does at 40 labels; the learner keeps its weights across the switch.
+    let mut l = OnlineLearner::new(2, 1, cfg(4)).unwrap();
+    for e in 0..6 {
+        let (o, a) = episode(e, 5);
+        l.add(&o, &a, e as u32).unwrap();
+    }
+    l.train(20).unwrap().unwrap();
+    let rows: Vec<f32> = (0..8).map(|i| i as f32 * 0.1).collect();
+    let acts = vec![0.5f32; 4];
+    let mut before = vec![0.0f32; 4];
+    l.relabel(&rows, &acts, &mut before).unwrap();
+    assert_eq!(l.ratings(), &[0, 1, 2, 3, 4, 5]);
+    let coarse: Vec<u32> = l.ratings().iter().map(|r| r / 2).collect();
+    l.set_ratings(&coarse).unwrap();
+    assert_eq!(l.ratings(), &[0, 0, 1, 1, 2, 2]);
+    assert_eq!(l.classes(), vec![0, 1, 2]);
+    assert_eq!(l.dataset().unwrap().num_classes, 3);
+    let mut after = vec![0.0f32; 4];
+    l.relabel(&rows, &acts, &mut after).unwrap();
+    assert_eq!(after, before);
+    assert_eq!(l.steps_done(), 20);
+    // The wrong number of ratings is refused and changes nothing.
+    assert!(matches!(
+        l.set_ratings(&[0, 1]),
+        Err(OnlineError::Segment(SegmentError::Ratings {
+            given: 2,
+            labels: 6
+        }))
+    ));
+    assert_eq!(l.ratings(), &[0, 0, 1, 1, 2, 2]);
+    assert!(l.train(5).unwrap().unwrap().is_finite());
 }

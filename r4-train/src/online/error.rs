@@ -57,6 +57,14 @@ pub enum SegmentError {
         /// Action values per step.
         act_dim: usize,
     },
+    /// New ratings for the stored segments that are not one per segment.
+    #[error("{given} ratings for {labels} rated segments")]
+    Ratings {
+        /// Ratings given.
+        given: usize,
+        /// Segments rated so far.
+        labels: usize,
+    },
     /// A NaN or infinite value.
     #[error("value {index} is not finite")]
     NonFinite {

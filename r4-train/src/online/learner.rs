@@ -122,6 +122,38 @@ impl OnlineLearner {
         self.ratings.len()
     }
 
+    /// The rating of each segment so far, in the order they were added.
+    pub fn ratings(&self) -> &[u32] {
+        &self.ratings
+    }
+
+    /// Replaces the rating of every segment so far (one per segment, in the
+    /// order they were added); the weights and the optimiser are kept. This
+    /// is how a rating scale changes mid-run: the R4 authors' online loop
+    /// switches from fine to coarse bins at 40 labels and re-bins the labels
+    /// it already has.
+    ///
+    /// ```
+    /// use r4_train::online::{OnlineConfig, OnlineLearner};
+    /// let mut l = OnlineLearner::new(1, 1, OnlineConfig::default()).unwrap();
+    /// l.add(&[0.0], &[0.0], 0).unwrap();
+    /// l.add(&[1.0], &[0.0], 5).unwrap();
+    /// l.set_ratings(&[0, 1]).unwrap();
+    /// assert_eq!(l.classes(), vec![0, 1]);
+    /// assert!(l.set_ratings(&[0]).is_err());
+    /// ```
+    pub fn set_ratings(&mut self, ratings: &[u32]) -> Result<(), OnlineError> {
+        if ratings.len() != self.ratings.len() {
+            return Err(SegmentError::Ratings {
+                given: ratings.len(),
+                labels: self.ratings.len(),
+            }
+            .into());
+        }
+        self.ratings.copy_from_slice(ratings);
+        Ok(())
+    }
+
     /// The ratings that occur so far, in order (class `k` of training is
     /// `classes()[k]`).
     pub fn classes(&self) -> Vec<u32> {

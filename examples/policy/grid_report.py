@@ -1,0 +1,255 @@
+#!/usr/bin/env python3
+"""Every table and plot of docs/policy.md from the grid's committed CSVs
+(docs/policy-protocol.md): per cell, the final return and the area under the
+learning curve per learner (IQM with a stratified-bootstrap 95% interval,
+mean ± 95% t-interval), the protocol's comparisons (paired t-tests by seed
+where the reward data are shared, Welch otherwise, Holm within a table), the
+learned rewards' per-step statistics, and learning curves.
+
+    python examples/policy/grid_report.py [GRID_DIR] [--out DIR]
+
+GRID_DIR defaults to examples/policy/results/grid; the tables go to
+DIR/report.md (default GRID_DIR) and the plots beside it. A cell with runs
+missing is reported with the runs it has, and says how many it lacks.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+from pathlib import Path
+from typing import Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+
+#: (cell, folder, title, budget, seeds, learners, test kind).
+CELLS = [
+    ("A", "reacher_offline", "Reacher-v5, offline ratings, SB3 loop", 50000, 10,
+     ["true", "r4", "default", "bt", "rbrl"], "paired"),
+    ("B", "reacher_offline_authors_loop", "Reacher-v5, offline ratings, authors' loop (truncation = termination)",
+     50000, 10, ["true", "r4", "default"], "paired"),
+    ("C", "idp_offline", "InvertedDoublePendulum-v5, offline ratings", 30000, 5,
+     ["true", "r4", "default", "bt", "rbrl"], "paired"),
+    ("D", "reacher_online", "Reacher-v5, online ratings (100 labels)", 20000, 10,
+     ["true", "r4", "default", "rbrl"], "welch"),
+    ("E", "reacher_offline_standardized", "Reacher-v5, offline ratings, standardised reward", 50000, 5,
+     ["r4", "default"], "paired"),
+]
+
+#: The protocol's comparisons per cell: (name, (folder, learner), (folder, learner)).
+def comparisons(cell: str) -> List[Tuple[str, Tuple[str, str], Tuple[str, str]]]:
+    own = {c[0]: c[1] for c in CELLS}
+    f = own[cell]
+    if cell in ("A", "C"):
+        return ([(f"{m} − true", (f, m), (f, "true")) for m in ("r4", "default", "bt", "rbrl")]
+                + [(f"default − {m}", (f, "default"), (f, m)) for m in ("r4", "bt", "rbrl")])
+    if cell == "B":
+        a = own["A"]
+        return ([(f"{m} − true (authors' loop)", (f, m), (f, "true")) for m in ("r4", "default")]
+                + [(f"{m}: authors' loop − SB3", (f, m), (a, m)) for m in ("true", "r4", "default")])
+    if cell == "D":
+        return ([(f"{m} − true", (f, m), (f, "true")) for m in ("r4", "default", "rbrl")]
+                + [(f"{m} − rbrl", (f, m), (f, "rbrl")) for m in ("r4", "default")])
+    if cell == "E":
+        a = own["A"]
+        return [(f"{m}: standardised − raw", (f, m), (a, m)) for m in ("r4", "default")]
+    raise ValueError(cell)
+
+
+def read_cell(folder: Path, budget: int) -> Dict[str, Dict[int, Dict[int, float]]]:
+    """{learner: {seed: {step: true_return}}} of the runs that reached the budget."""
+    out: Dict[str, Dict[int, Dict[int, float]]] = {}
+    for p in sorted((folder / "runs").glob("*.csv")):
+        with open(p) as f:
+            rows = list(csv.DictReader(f))
+        curve = {int(r["step"]): float(r["true_return"]) for r in rows}
+        if rows and max(curve) == budget:
+            out.setdefault(rows[0]["method"], {})[int(rows[0]["seed"])] = curve
+    return out
+
+
+def auc(curve: Dict[int, float]) -> float:
+    s = np.array(sorted(curve))
+    y = np.array([curve[k] for k in s])
+    return float(np.trapezoid(y, s) / (s[-1] - s[0]))
+
+
+def endpoints(runs: Dict[int, Dict[int, float]], budget: int) -> Dict[str, Dict[int, float]]:
+    return {"final": {s: c[budget] for s, c in runs.items()}, "auc": {s: auc(c) for s, c in runs.items()}}
+
+
+def iqm(x: np.ndarray) -> float:
+    from scipy import stats
+
+    return float(stats.trim_mean(x, 0.25))
+
+
+def iqm_ci(x: np.ndarray, reps: int = 10000, seed: int = 0) -> Tuple[float, float]:
+    """95% percentile interval of the IQM over `reps` bootstrap resamples of
+    the runs (one task: the stratified bootstrap has one stratum)."""
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, len(x), size=(reps, len(x)))
+    from scipy import stats
+
+    vals = stats.trim_mean(x[idx], 0.25, axis=1)
+    lo, hi = np.percentile(vals, [2.5, 97.5])
+    return float(lo), float(hi)
+
+
+def t_half(x: np.ndarray) -> float:
+    from scipy import stats
+
+    if len(x) < 2:
+        return float("nan")
+    return float(stats.t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / np.sqrt(len(x)))
+
+
+def test(kind: str, a: Dict[int, float], b: Dict[int, float]) -> Optional[dict]:
+    """Paired t-test over the seeds both have, or Welch's over all runs."""
+    from scipy import stats
+
+    if kind == "paired":
+        seeds = sorted(set(a) & set(b))
+        if len(seeds) < 2:
+            return None
+        d = np.array([a[s] - b[s] for s in seeds])
+        if np.all(d == d[0]):
+            t, p = (0.0, 1.0) if d[0] == 0 else (np.inf * np.sign(d[0]), 0.0)
+        else:
+            t, p = stats.ttest_rel([a[s] for s in seeds], [b[s] for s in seeds])
+        return {"n": len(seeds), "diff": float(d.mean()), "half": t_half(d), "t": float(t), "p": float(p)}
+    x, y = np.array(list(a.values())), np.array(list(b.values()))
+    if len(x) < 2 or len(y) < 2:
+        return None
+    t, p = stats.ttest_ind(x, y, equal_var=False)
+    va, vb = x.var(ddof=1) / len(x), y.var(ddof=1) / len(y)
+    dof = (va + vb) ** 2 / (va ** 2 / (len(x) - 1) + vb ** 2 / (len(y) - 1)) if va + vb > 0 else 1
+    half = float(stats.t.ppf(0.975, dof) * np.sqrt(va + vb))
+    return {"n": f"{len(x)}/{len(y)}", "diff": float(x.mean() - y.mean()), "half": half, "t": float(t),
+            "p": float(p)}
+
+
+def holm(ps: Sequence[Optional[float]]) -> List[Optional[float]]:
+    """Holm-adjusted p-values (None stays None)."""
+    idx = [i for i, p in enumerate(ps) if p is not None]
+    order = sorted(idx, key=lambda i: ps[i])
+    out: List[Optional[float]] = [None] * len(ps)
+    running = 0.0
+    for rank, i in enumerate(order):
+        running = max(running, min(1.0, (len(order) - rank) * ps[i]))
+        out[i] = running
+    return out
+
+
+def plot(folder: Path, title: str, runs: Dict[str, Dict[int, Dict[int, float]]], out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.5, 4))
+    for m, seeds in sorted(runs.items()):
+        steps = sorted(set.intersection(*(set(c) for c in seeds.values())))
+        y = np.array([[c[s] for s in steps] for c in seeds.values()])
+        mean = y.mean(axis=0)
+        h = np.array([t_half(y[:, j]) for j in range(y.shape[1])]) if len(y) > 1 else np.zeros(len(steps))
+        ax.plot(steps, mean, label=f"{m} (n={len(y)})")
+        ax.fill_between(steps, mean - h, mean + h, alpha=0.15)
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("true return (evaluation episodes)")
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+
+
+def reward_stats_table(folder: Path) -> List[str]:
+    rows = []
+    for p in sorted((folder / "runs").glob("*.json")):
+        meta = json.loads(p.read_text())
+        sc = meta.get("reward_scale")
+        if not sc:
+            continue
+        corr = sc["return_length_corr"]
+        search = meta.get("search", {})
+        rows.append(f"| {meta['method']} | {meta['seed']} | {sc['step_mean']:.3f} | {sc['step_std']:.3f} | "
+                    f"{sc['fraction_positive']:.2f} | {'—' if corr is None else f'{corr:+.2f}'} | "
+                    f"{search.get('chosen', '—')} | {search.get('chosen_output', '—')} | "
+                    f"{meta.get('reward_train_tau_b', float('nan')):.3f} | {meta.get('reward_seconds', '—')} |")
+    if not rows:
+        return []
+    return ["| learner | seed | step mean | step std | fraction > 0 | corr(return, length) | λ chosen | output | "
+            "tau-b (train) | training s |", "|---|---|---|---|---|---|---|---|---|---|", *rows]
+
+
+def report(grid: Path, out: Path) -> str:
+    out.mkdir(parents=True, exist_ok=True)
+    data = {c[1]: read_cell(grid / c[1], c[3]) for c in CELLS}
+    ends = {f: {m: endpoints(r, c[3]) for m, r in data[f].items()} for c in CELLS for f in [c[1]]}
+    md = ["# Policy grid: tables", "", "Generated by `examples/policy/grid_report.py` from the run CSVs; "
+          "the protocol is docs/policy-protocol.md.", ""]
+    summary = {}
+    for cell, folder, title, budget, seeds, learners, kind in CELLS:
+        runs = data[folder]
+        have = {m: len(runs.get(m, {})) for m in learners}
+        done, want = sum(have.values()), seeds * len(learners)
+        md += [f"## Cell {cell}: {title}", "", f"Budget {budget:,} steps; runs done {done} of {want} "
+               f"({', '.join(f'{m} {n}/{seeds}' for m, n in have.items())}).", ""]
+        if done == 0:
+            continue
+        md += ["| learner | runs | final: IQM [95% CI] | final: mean ± 95% | AUC: IQM [95% CI] | AUC: mean ± 95% |",
+               "|---|---|---|---|---|---|"]
+        for m in learners:
+            e = ends[folder].get(m)
+            if not e:
+                continue
+            cells_md = []
+            for key in ("final", "auc"):
+                x = np.array(list(e[key].values()))
+                lo, hi = iqm_ci(x) if len(x) > 1 else (float("nan"),) * 2
+                cells_md += [f"{iqm(x):.2f} [{lo:.2f}, {hi:.2f}]", f"{x.mean():.2f} ± {t_half(x):.2f}"]
+            md.append(f"| {m} | {len(e['final'])} | " + " | ".join(cells_md) + " |")
+        md.append("")
+        for key, label in (("final", "final return"), ("auc", "AUC")):
+            comps = comparisons(cell)
+            results = []
+            for name, (fa, ma), (fb, mb) in comps:
+                a, b = ends[fa].get(ma), ends[fb].get(mb)
+                results.append(None if a is None or b is None else test(kind if fa == fb else "paired",
+                                                                       a[key], b[key]))
+            adj = holm([r["p"] if r else None for r in results])
+            md += [f"Comparisons, {label} ({'paired by seed' if kind == 'paired' else 'Welch'}; "
+                   f"Holm over {len(comps)}):", "",
+                   "| comparison | n | difference ± 95% | t | p | p (Holm) |", "|---|---|---|---|---|---|"]
+            for (name, *_), r, pa in zip(comps, results, adj):
+                if r is None:
+                    md.append(f"| {name} | — | — | — | — | — |")
+                    continue
+                md.append(f"| {name} | {r['n']} | {r['diff']:+.2f} ± {r['half']:.2f} | {r['t']:+.2f} | "
+                          f"{r['p']:.4f} | {pa:.4f} |")
+                summary.setdefault(cell, {}).setdefault(key, {})[name] = {**r, "p_holm": pa}
+            md.append("")
+        plot(grid / folder, f"Cell {cell}: {title}", runs, out / f"cell_{cell}.png")
+        md += [f"![cell {cell}](cell_{cell}.png)", ""]
+        stats_md = reward_stats_table(grid / folder)
+        if stats_md and cell in ("A", "C"):
+            md += ["Learned rewards on the rated data (per step):", "", *stats_md, ""]
+    (out / "report.md").write_text("\n".join(md))
+    (out / "report.json").write_text(json.dumps(summary, indent=1))
+    return "\n".join(md)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("grid", nargs="?", type=Path, default=HERE / "results" / "grid")
+    ap.add_argument("--out", type=Path, default=None)
+    a = ap.parse_args()
+    print(report(a.grid, a.out or a.grid))
+
+
+if __name__ == "__main__":
+    main()

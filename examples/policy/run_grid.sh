@@ -1,0 +1,42 @@
+#!/usr/bin/env bash
+# The policy grid of docs/policy-protocol.md, cell by cell (A, B, C, D, E),
+# seed-major within a cell, JOBS runs at a time. Every finished run is a CSV
+# under results/grid/ that a re-run keeps, so this resumes where it stopped.
+#
+#   PYTHON=venv/bin/python JOBS=2 bash examples/policy/run_grid.sh [CELL...]
+#
+# PYTHON must have the r4 wheel and examples/policy/requirements.txt
+# installed. The commit the wheel was built from is written once to
+# results/grid/BUILD (R4_BUILD_COMMIT, default: this checkout's HEAD).
+set -euo pipefail
+here="$(cd "$(dirname "$0")" && pwd)"
+py=${PYTHON:-python3}
+jobs=${JOBS:-2}
+grid="$here/results/grid"
+mkdir -p "$grid"
+if [ ! -f "$grid/BUILD" ]; then
+  echo "${R4_BUILD_COMMIT:-$(git -C "$here" rev-parse HEAD)}" > "$grid/BUILD"
+fi
+models="$grid/models"
+reacher="$here/results/data/reacher.npz"
+idp="$here/results/data/idp.npz"
+cells=("$@")
+[ ${#cells[@]} -gt 0 ] || cells=(A B C D E)
+for cell in "${cells[@]}"; do
+  echo "== cell $cell ($(date -u +%FT%TZ))"
+  case "$cell" in
+    A) "$py" "$here/offline.py" --env Reacher-v5 --data "$reacher" --steps 50000 --seeds 0-9 \
+         --methods true,r4,default,bt,rbrl --models "$models/reacher" --out "$grid/reacher_offline" --jobs "$jobs" ;;
+    B) "$py" "$here/offline.py" --env Reacher-v5 --data "$reacher" --steps 50000 --seeds 0-9 \
+         --methods true,r4,default --arm authors --models "$models/reacher" \
+         --out "$grid/reacher_offline_authors_loop" --jobs "$jobs" ;;
+    C) "$py" "$here/offline.py" --env InvertedDoublePendulum-v5 --data "$idp" --steps 30000 --seeds 0-4 \
+         --methods true,r4,default,bt,rbrl --models "$models/idp" --out "$grid/idp_offline" --jobs "$jobs" ;;
+    D) "$py" "$here/online.py" --env Reacher-v5 --steps 20000 --seeds 0-9 --methods true,r4,default,rbrl \
+         --out "$grid/reacher_online" --jobs "$jobs" ;;
+    E) "$py" "$here/offline.py" --env Reacher-v5 --data "$reacher" --steps 50000 --seeds 0-4 \
+         --methods r4,default --standardize --models "$models/reacher" \
+         --out "$grid/reacher_offline_standardized" --jobs "$jobs" ;;
+    *) echo "unknown cell $cell (cells: A B C D E)" >&2; exit 2 ;;
+  esac
+done

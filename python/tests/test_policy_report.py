@@ -1,0 +1,71 @@
+"""examples/policy/grid_report.py on a synthetic grid: the endpoints, the
+protocol's tests, Holm's adjustment and the IQM interval."""
+
+from __future__ import annotations
+
+import csv
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+POLICY = Path(__file__).resolve().parents[2] / "examples" / "policy"
+
+
+@pytest.fixture()
+def grid_report(monkeypatch):
+    monkeypatch.syspath_prepend(str(POLICY))
+    import grid_report as g
+
+    yield g
+    sys.modules.pop("grid_report", None)
+
+
+def _run(folder: Path, method: str, seed: int, curve):
+    p = folder / "runs" / f"{method}_seed{seed}.csv"
+    p.parent.mkdir(parents=True, exist_ok=True)
+    with open(p, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["method", "seed", "step", "true_return", "episodes", "seconds"])
+        for step, g in curve:
+            w.writerow([method, seed, step, g, 10, 1.0])
+
+
+def test_holm_and_tests(grid_report):
+    g = grid_report
+    adj = g.holm([0.01, 0.04, 0.03, None])
+    assert adj[3] is None
+    assert adj[:3] == pytest.approx([0.03, 0.06, 0.06])
+    a = {0: 1.0, 1: 2.0, 2: 4.0}
+    b = {0: 0.5, 1: 1.0, 2: 3.0, 3: 100.0}
+    r = g.test("paired", a, b)
+    assert r["n"] == 3 and r["diff"] == pytest.approx((0.5 + 1.0 + 1.0) / 3)
+    from scipy import stats
+
+    assert r["p"] == pytest.approx(stats.ttest_rel([1, 2, 4], [0.5, 1, 3]).pvalue)
+    w = g.test("welch", a, b)
+    assert w["p"] == pytest.approx(stats.ttest_ind([1, 2, 4], [0.5, 1, 3, 100], equal_var=False).pvalue)
+    assert g.auc({0: 0.0, 10: 10.0, 20: 10.0}) == pytest.approx(7.5)
+    x = np.array([1.0, 2.0, 3.0, 4.0, 100.0, -50.0, 5.0, 6.0])
+    assert g.iqm(x) == pytest.approx(np.mean(np.sort(x)[2:6]))
+    lo, hi = g.iqm_ci(x)
+    assert lo <= g.iqm(x) <= hi and g.iqm_ci(x) == (lo, hi)
+
+
+def test_report_from_csvs(grid_report, tmp_path):
+    grid = tmp_path / "grid"
+    rng = np.random.default_rng(0)
+    for seed in range(4):
+        for m, shift in (("true", 0.0), ("r4", -2.0), ("default", -1.0), ("bt", -1.5), ("rbrl", -3.0)):
+            base = -10 + shift + rng.normal(0, 0.1)
+            _run(grid / "reacher_offline", m, seed, [(0, -40.0), (25000, base - 3), (50000, base)])
+    _run(grid / "reacher_offline", "true", 9, [(0, -40.0), (25000, -20.0)])  # unfinished: ignored
+    text = grid_report.report(grid, tmp_path / "out")
+    assert "Cell A" in text and "runs done 20 of 50" in text
+    summary = json.loads((tmp_path / "out" / "report.json").read_text())
+    r = summary["A"]["final"]["r4 − true"]
+    assert r["n"] == 4 and r["diff"] == pytest.approx(-2.0, abs=0.3) and r["p_holm"] < 0.05
+    assert (tmp_path / "out" / "cell_A.png").exists()
+    assert summary["A"]["final"]["default − r4"]["diff"] > 0
