@@ -11,9 +11,8 @@ use r4_infer::{InferError, LoadError, SaveError};
 use r4_train::certify::CertifyError;
 use r4_train::data::DataError;
 use r4_train::eval::EvalError;
-use r4_train::experiment::ExperimentError;
 use r4_train::online::OnlineError;
-use r4_train::train::TrainError;
+use r4_train::train::{SearchError, TrainError};
 
 /// The exception classes, made once per interpreter.
 struct Classes {
@@ -203,13 +202,12 @@ impl<T> IntoPy<T> for Result<T, TrainError> {
     }
 }
 
-impl<T> IntoPy<T> for Result<T, ExperimentError> {
+impl<T> IntoPy<T> for Result<T, SearchError> {
     fn py(self) -> PyResult<T> {
         self.map_err(|e| match e {
-            ExperimentError::Train(t) => err(train_kind(&t), t),
-            ExperimentError::Data(d) => data(d),
-            ExperimentError::NoValidation { .. } => data(e),
-            ExperimentError::EmptyGrid => err(Kind::Config, e),
+            SearchError::Train(t) => err(train_kind(&t), t),
+            SearchError::NoValidation { .. } => data(e),
+            SearchError::EmptyGrid => err(Kind::Config, e),
             _ => err(Kind::Train, e),
         })
     }

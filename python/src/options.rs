@@ -3,14 +3,12 @@
 //! field names (`val_frac`, `per_class`, ...), plus `linear=True` for
 //! `hidden=[]`.
 
-use std::num::NonZeroUsize;
-
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use r4_infer::{Activation, OutputActivation, SoftRankKind};
-use r4_train::experiment::{DEFAULT_L2_MEMBERS, L2Search};
+use r4_train::fit::{Recipe, SearchOptions};
 use r4_train::online::{OnlineConfig, QueryStrategy};
 use r4_train::train::{Loss, TrainConfig, WithinClass, default_eps};
 
@@ -229,49 +227,34 @@ fn finish_eps(cfg: &mut TrainConfig, eps_given: bool) {
     }
 }
 
-/// `r4.train`'s keywords, validated as `r4 train` validates its flags, and
-/// the λ search of `l2_choose` / `l2_splits` / `l2_members` when asked for.
-pub fn train_config(
-    options: Option<&Bound<'_, PyDict>>,
-) -> PyResult<(TrainConfig, Option<L2Search>)> {
-    let mut cfg = TrainConfig::recommended();
+/// `r4.train`'s keywords as a [`Recipe`]: the training keywords, and the λ
+/// and output options every front end shares ([`SearchOptions`]), checked
+/// by the library's one [`Recipe::validate`].
+pub fn train_config(options: Option<&Bound<'_, PyDict>>) -> PyResult<Recipe> {
+    let mut cfg = Recipe::default().train;
     let mut eps_given = false;
-    let mut l2_given = false;
-    let mut l2_choose = None;
-    let mut splits = None;
-    let mut members = None;
-    let mut outputs: Option<Vec<OutputActivation>> = None;
-    let mut output_given = false;
-    if let Some(o) = options {
-        for (k, v) in o.iter() {
+    let mut o = SearchOptions::default();
+    if let Some(opts) = options {
+        for (k, v) in opts.iter() {
             let key: String = k.extract()?;
             match key.as_str() {
                 "l2_choose" => {
-                    let want = "a non-empty list of finite penalties >= 0";
-                    let grid: Vec<f64> = get(&key, want, &v)?;
-                    if !r4_train::experiment::valid_l2_grid(&grid) {
+                    let want = "a list of finite penalties >= 0";
+                    if v.is_instance_of::<pyo3::types::PyString>() {
                         return Err(bad(&key, want, &v));
                     }
-                    l2_choose = Some(grid);
-                    continue;
+                    o.l2_choose = Some(get(&key, want, &v)?);
                 }
-                "l2_splits" => {
-                    let want = "a positive integer";
-                    let n: usize = get(&key, want, &v)?;
-                    splits = Some(NonZeroUsize::new(n).ok_or_else(|| bad(&key, want, &v))?);
-                    continue;
-                }
+                "l2_splits" => o.l2_splits = Some(get(&key, "a positive integer", &v)?),
                 "l2_members" => {
-                    let want = format!("an integer from 1 to {}", r4_infer::MAX_MEMBERS);
-                    let n: usize = get(&key, &want, &v)?;
-                    if !r4_train::experiment::valid_search_members(n) {
-                        return Err(bad(&key, &want, &v));
-                    }
-                    members = Some(n);
-                    continue;
+                    o.l2_members = Some(get(
+                        &key,
+                        "an integer from 1 to the most ensemble members",
+                        &v,
+                    )?)
                 }
                 "output_choose" => {
-                    let want = "a list of distinct output activations (\"linear\", \"tanh\", \"softplus\")";
+                    let want = "a list of output activations (\"linear\", \"tanh\", \"softplus\")";
                     if v.is_instance_of::<pyo3::types::PyString>() {
                         return Err(bad(&key, want, &v));
                     }
@@ -280,69 +263,31 @@ pub fn train_config(
                         .iter()
                         .map(|item| output_named(&key, item).map_err(|_| bad(&key, want, &v)))
                         .collect::<PyResult<Vec<_>>>()?;
-                    if list.is_empty() || !r4_train::experiment::valid_outputs(&list) {
-                        return Err(bad(&key, want, &v));
-                    }
-                    outputs = Some(list);
-                    continue;
+                    o.output_choose = Some(list);
                 }
-                _ => {}
-            }
-            l2_given |= key == "l2";
-            output_given |= key == "output_activation";
-            if !apply_train(&mut cfg, &mut eps_given, &key, &v)? {
-                return Err(unknown(
-                    &key,
-                    &[
-                        TRAIN_KEYS,
-                        &["l2_choose", "l2_splits", "l2_members", "output_choose"],
-                    ],
-                ));
-            }
-        }
-    }
-    if l2_given {
-        for (given, key) in [
-            (l2_choose.is_some(), "l2_choose"),
-            (splits.is_some(), "l2_splits"),
-            (members.is_some(), "l2_members"),
-            (outputs.is_some(), "output_choose"),
-        ] {
-            if given {
-                return Err(err(
-                    Kind::Config,
-                    format!("give `l2` (a fixed λ) or `{key}` (a search for λ), not both"),
-                ));
+                _ => {
+                    if !apply_train(&mut cfg, &mut eps_given, &key, &v)? {
+                        return Err(unknown(
+                            &key,
+                            &[
+                                TRAIN_KEYS,
+                                &["l2_choose", "l2_splits", "l2_members", "output_choose"],
+                            ],
+                        ));
+                    }
+                    match key.as_str() {
+                        "l2" => o.l2 = Some(get::<f64>(&key, "a number", &v)?),
+                        "output_activation" => o.output_activation = Some(cfg.output_activation),
+                        _ => {}
+                    }
+                }
             }
         }
-    }
-    if output_given && outputs.is_some() {
-        return Err(err(
-            Kind::Config,
-            "give `output_activation` (a fixed output) or `output_choose` (a search for it), not both",
-        ));
     }
     finish_eps(&mut cfg, eps_given);
-    cfg.validate().map_err(|e| err(Kind::Config, e))?;
-    // Without `l2`, λ is chosen: on `l2_choose` (refused on data too small
-    // for a validation split) or on the default grid (which falls back).
-    let search = (!l2_given).then(|| {
-        let d = L2Search::default();
-        L2Search {
-            fallback: if l2_choose.is_some() {
-                None
-            } else {
-                d.fallback
-            },
-            grid: l2_choose.unwrap_or(d.grid),
-            splits: splits.unwrap_or(d.splits),
-            members: Some(members.unwrap_or(DEFAULT_L2_MEMBERS)),
-            // The default also chooses the output, unless it was given or
-            // the reward is linear.
-            outputs: outputs.unwrap_or_else(|| L2Search::default_for(&cfg, output_given).outputs),
-        }
-    });
-    Ok((cfg, search))
+    let recipe = Recipe::from_options(cfg, &o).map_err(|e| err(Kind::Config, e))?;
+    recipe.validate().map_err(|e| err(Kind::Config, e))?;
+    Ok(recipe)
 }
 
 /// `r4.OnlineLearner`'s keywords (the training ones and the online ones;

@@ -10,8 +10,8 @@ use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict};
 
 use r4_infer::OwnedModel;
-use r4_train::experiment::{ExperimentError, Scored, choose_l2, score_line};
-use r4_train::train::{check_training, finish, report_json, train_with_stop};
+use r4_train::fit::{Observer, fit};
+use r4_train::train::{Choice, Scored, score_line};
 
 use crate::dataset::Dataset;
 use crate::errors::{IntoPy, os_error};
@@ -100,54 +100,15 @@ pub fn train(
     options: Option<&Bound<'_, PyDict>>,
     progress: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<TrainedModel> {
-    let (cfg, l2_choose) = train_config(options)?;
+    let recipe = train_config(options)?;
     let data = Arc::clone(&dataset.get().inner);
     let test = test.map(|t| Arc::clone(&t.get().inner));
-    let total = cfg.steps * cfg.ensemble + l2_choose.as_ref().map_or(0, |s| s.steps(&cfg, &data));
+    let total = recipe.total_steps(&data);
     let stop = AtomicBool::new(false);
-    let done = AtomicUsize::new(0);
-    let message = Mutex::new(String::new());
-    // Results of the λ search: each is shown once, never overwritten by the
-    // step messages that follow it between two polls.
-    let notes = Mutex::new(Vec::<String>::new());
-    let cb = |_m: usize, _s: usize, msg: &str| {
-        done.fetch_add(1, Ordering::Relaxed);
-        if !msg.is_empty() {
-            if let Ok(mut m) = message.lock() {
-                msg.clone_into(&mut m);
-            }
-        }
-    };
+    let observer = PyObserver::default();
+    let (done, message, notes) = (&observer.done, &observer.message, &observer.notes);
     let outcome: PyResult<_> = std::thread::scope(|s| {
-        let worker = s.spawn(|| {
-            // Refused before a search trains anything, as `r4 train` does.
-            check_training(&cfg, &data, test.as_deref())?;
-            let (cfg, choice) = match &l2_choose {
-                None => (cfg.clone(), None),
-                Some(search) => {
-                    let k = search.splits.get();
-                    let mut each = |scored: &Scored| {
-                        if let Ok(mut n) = notes.lock() {
-                            n.push(score_line(scored, k));
-                        }
-                    };
-                    let choice = choose_l2(&cfg, &data, search, &cb, &mut each, &stop)?;
-                    if let (Some(why), Ok(mut n)) = (&choice.skipped, notes.lock()) {
-                        let output = choice
-                            .output
-                            .map_or(String::new(), |o| format!(", a {} output", o.name()));
-                        n.push(format!(
-                            "λ not chosen: {why}; training with λ = {}{output}",
-                            choice.l2
-                        ));
-                    }
-                    (choice.apply(&cfg), Some(choice.report))
-                }
-            };
-            let trained = train_with_stop(&cfg, &data, test.as_deref(), &cb, &stop)?;
-            let fin = finish(&trained, &data, test.as_deref())?;
-            Ok::<_, ExperimentError>((trained, fin, choice))
-        });
+        let worker = s.spawn(|| fit(&recipe, &data, test.as_deref(), &observer, &stop));
         let mut shown = usize::MAX;
         let interrupted = loop {
             let finished = py.detach(|| {
@@ -198,18 +159,60 @@ pub fn train(
             )),
         }
     });
-    let (trained, fin, choice) = outcome?.py()?;
-    let mut report = report_json(&trained, &fin);
-    if let Some(c) = choice {
-        report["l2_choice"] = c;
-    }
+    let fitted = outcome?.py()?;
+    let report = fitted.report();
     let text = serde_json::to_string(&report)
         .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
     let report = py.import("json")?.call_method1("loads", (text,))?.unbind();
-    let model = OwnedModel::from_bytes(&fin.bytes).py()?;
+    let model = OwnedModel::from_bytes(fitted.bytes()).py()?;
     Ok(TrainedModel {
         model: Py::new(py, Model::new(model))?,
-        bytes: fin.bytes,
+        bytes: fitted.finished.bytes,
         report,
     })
+}
+
+/// What Python's progress callback is shown: the steps done, the latest
+/// message, and each search result once (never overwritten by the step
+/// messages that follow it between two polls).
+#[derive(Default)]
+struct PyObserver {
+    done: AtomicUsize,
+    message: Mutex<String>,
+    notes: Mutex<Vec<String>>,
+}
+
+impl PyObserver {
+    fn note(&self, line: String) {
+        if let Ok(mut n) = self.notes.lock() {
+            n.push(line);
+        }
+    }
+}
+
+impl Observer for PyObserver {
+    fn step(&self, _member: usize, _step: usize, msg: &str) {
+        self.done.fetch_add(1, Ordering::Relaxed);
+        if !msg.is_empty()
+            && let Ok(mut m) = self.message.lock()
+        {
+            msg.clone_into(&mut m);
+        }
+    }
+
+    fn scored(&self, scored: &Scored, splits: usize) {
+        self.note(score_line(scored, splits));
+    }
+
+    fn chosen(&self, choice: &Choice) {
+        if let Some(why) = &choice.skipped {
+            let output = choice
+                .output
+                .map_or(String::new(), |o| format!(", a {} output", o.name()));
+            self.note(format!(
+                "λ not chosen: {why}; training with λ = {}{output}",
+                choice.l2
+            ));
+        }
+    }
 }

@@ -26,8 +26,8 @@
 
 use r4_infer::OutputActivation;
 use r4_train::data::Dataset;
-use r4_train::experiment::VALIDATION_FRAC;
 use r4_train::metrics::{kendall_tau_b, pairwise_accuracy};
+use r4_train::train::VALIDATION_FRAC;
 use r4_train::train::{Loss, TrainConfig, inputs, predict_returns, stratified_split, train};
 
 struct Args {

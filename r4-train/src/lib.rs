@@ -75,6 +75,7 @@ pub mod convert;
 pub mod data;
 pub mod eval;
 pub mod experiment;
+pub mod fit;
 pub mod losses;
 pub mod mem;
 pub mod metrics;

@@ -2,14 +2,49 @@
 //! that write their CSV and SVG.
 #![cfg(feature = "plot")]
 
+use r4_train::data::Dataset;
 use r4_train::experiment::{
-    self, Knob, Method, NoiseModel, Task, add_noise, rerate, summarize, swap_noise, write_csv,
+    self, Method, NoiseModel, Task, add_noise, rerate, summarize, swap_noise, write_csv,
     write_summary_csv,
 };
 use r4_train::plot::write_experiment_svg;
-use r4_train::train::TrainConfig;
+use r4_train::train::{
+    Choice, Knob, OUTPUT_CHOICES, Progress, Scored, Search, SearchError, TrainConfig, best_of,
+};
 
 mod common;
+
+/// The one scorer on the single split `cfg.seed` makes.
+fn one_split(
+    cfg: &TrainConfig,
+    ds: &Dataset,
+    knob: Knob,
+    grid: &[f64],
+    each: &mut dyn FnMut(f64, f64),
+) -> Result<Vec<(f64, f64)>, SearchError> {
+    r4_train::train::validation_scores(
+        cfg,
+        ds,
+        knob,
+        grid,
+        std::num::NonZeroUsize::MIN,
+        &|_, _, _| {},
+        &mut |_, v, a| each(v, a),
+        &std::sync::atomic::AtomicBool::new(false),
+    )
+}
+
+/// `search` run for the training `cfg` on `ds`.
+fn choose_l2(
+    cfg: &TrainConfig,
+    ds: &Dataset,
+    search: &Search,
+    progress: Progress<'_>,
+    each: &mut dyn FnMut(&Scored),
+    stop: &std::sync::atomic::AtomicBool,
+) -> Result<Choice, SearchError> {
+    search.run(cfg, ds, progress, each, stop)
+}
 
 fn tiny() -> TrainConfig {
     TrainConfig {
@@ -275,7 +310,7 @@ fn validation_scores_report_every_candidate_and_refuse_splits_without_pairs() {
     };
     let grid = [0.1, 0.0, 1e-2];
     let mut seen = Vec::new();
-    let scores = experiment::validation_scores(&cfg, &task.train, Knob::L2, &grid, &mut |v, a| {
+    let scores = one_split(&cfg, &task.train, Knob::L2, &grid, &mut |v, a| {
         seen.push((v, a))
     })
     .unwrap();
@@ -284,10 +319,10 @@ fn validation_scores_report_every_candidate_and_refuse_splits_without_pairs() {
     assert_eq!(scores.iter().map(|s| s.0).collect::<Vec<_>>(), grid);
     assert!(scores.iter().all(|s| (0.0..=1.0).contains(&s.1)));
     let chosen = experiment::choose(&cfg, &task.train, Knob::L2, &grid).unwrap();
-    assert_eq!(Some(chosen), experiment::best_of(&scores));
+    assert_eq!(Some(chosen), best_of(&scores));
     assert!(matches!(
-        experiment::validation_scores(&cfg, &task.train, Knob::L2, &[], &mut |_, _| {}),
-        Err(experiment::ExperimentError::EmptyGrid)
+        one_split(&cfg, &task.train, Knob::L2, &[], &mut |_, _| {}),
+        Err(SearchError::EmptyGrid)
     ));
     // Two trajectories a class leave none for the validation split.
     let few: Vec<usize> = (0..task.train.num_classes)
@@ -303,11 +338,8 @@ fn validation_scores_report_every_candidate_and_refuse_splits_without_pairs() {
         .collect();
     let small = task.train.subset(&few);
     let mut called = false;
-    let e = experiment::validation_scores(&cfg, &small, Knob::L2, &grid, &mut |_, _| called = true);
-    assert!(
-        matches!(e, Err(experiment::ExperimentError::NoValidation { .. })),
-        "{e:?}"
-    );
+    let e = one_split(&cfg, &small, Knob::L2, &grid, &mut |_, _| called = true);
+    assert!(matches!(e, Err(SearchError::NoValidation { .. })), "{e:?}");
     assert!(!called, "refused before any training");
 }
 
@@ -342,18 +374,16 @@ fn pooled_methods_choose_one_lambda_per_task_from_every_seeds_split() {
     let mut sum = vec![0.0; grid.len()];
     for &seed in &seeds {
         let cfg = run_cfg(&methods[0], seed);
-        let s =
-            experiment::validation_scores(&cfg, &tasks[0].train, Knob::L2, &grid, &mut |_, _| {})
-                .unwrap();
+        let s = one_split(&cfg, &tasks[0].train, Knob::L2, &grid, &mut |_, _| {}).unwrap();
         for (t, (_, acc)) in sum.iter_mut().zip(s) {
             *t += acc;
         }
     }
     let pooled: Vec<(f64, f64)> = grid.iter().cloned().zip(sum).collect();
-    let (want, _) = experiment::best_of(&pooled).unwrap();
+    let (want, _) = best_of(&pooled).unwrap();
     // `r4 train --l2-splits 3` for seed 0 scores the same splits: the same
     // means, so the same choice.
-    let over_splits = experiment::validation_scores_with_stop(
+    let over_splits = r4_train::train::validation_scores(
         &run_cfg(&methods[0], 0),
         &tasks[0].train,
         Knob::L2,
@@ -367,7 +397,7 @@ fn pooled_methods_choose_one_lambda_per_task_from_every_seeds_split() {
     for ((v, mean), (w, sum)) in over_splits.iter().zip(&pooled) {
         assert_eq!((*v, *mean), (*w, sum / seeds.len() as f64));
     }
-    assert_eq!(experiment::best_of(&over_splits).unwrap().0, want);
+    assert_eq!(best_of(&over_splits).unwrap().0, want);
     assert_eq!(events[searches], format!("chosen {want} {}", seeds.len()));
     assert_eq!(a.len(), seeds.len());
     for r in &a {
@@ -396,7 +426,7 @@ fn joint_methods_choose_the_output_and_lambda_that_r4_train_would() {
     use r4_infer::OutputActivation;
     let mut tasks = vec![Task::arm_sized(48, 30, 6)];
     let grid = [0.01, 0.1];
-    let outputs = experiment::OUTPUT_CHOICES;
+    let outputs = OUTPUT_CHOICES;
     let methods = [Method::r4_bt(&tiny()).joint(&grid, &outputs)];
     let seeds = [0, 1, 2];
     let events = std::sync::Mutex::new(Vec::new());
@@ -438,7 +468,7 @@ fn joint_methods_choose_the_output_and_lambda_that_r4_train_would() {
     }
     // `r4 train`'s search with as many splits as seeds, from seed 0, scores
     // the same splits: the same choice.
-    let search = experiment::L2Search {
+    let search = Search {
         grid: grid.to_vec(),
         splits: std::num::NonZeroUsize::new(seeds.len()).unwrap(),
         members: None,
@@ -446,10 +476,10 @@ fn joint_methods_choose_the_output_and_lambda_that_r4_train_would() {
         outputs: outputs.to_vec(),
     };
     // `r4 train`'s choice for `m` with `seed` under `search`.
-    let train_choice = |m: &Method, seed: u64, search: &experiment::L2Search| {
+    let train_choice = |m: &Method, seed: u64, search: &Search| {
         let never = std::sync::atomic::AtomicBool::new(false);
         let cfg = run_cfg(m, seed);
-        experiment::choose_l2(
+        choose_l2(
             &cfg,
             &tasks[0].train,
             search,
@@ -478,7 +508,7 @@ fn joint_methods_choose_the_output_and_lambda_that_r4_train_would() {
     let mut per_run = Method::r4_bt(&tiny()).tuned_l2(&grid);
     per_run.outputs = outputs.to_vec();
     let b = experiment::baselines(&tasks, &[per_run.clone()], &[1], 1, &|_| {}).unwrap();
-    let one = experiment::L2Search {
+    let one = Search {
         splits: std::num::NonZeroUsize::MIN,
         ..search.clone()
     };
@@ -549,13 +579,13 @@ fn l2_search_refuses_the_final_training_first() {
     let (ds, _) = r4_train::sim::arm::generate(60, 3, 0);
     let never = AtomicBool::new(false);
     let steps = AtomicUsize::new(0);
-    let search = experiment::L2Search::default();
+    let search = Search::default();
     // Groups too large for the final training: refused, no step taken.
     let bad = TrainConfig {
         per_class: 100,
         ..tiny()
     };
-    let r = experiment::choose_l2(
+    let r = choose_l2(
         &bad,
         &ds,
         &search,
@@ -568,7 +598,7 @@ fn l2_search_refuses_the_final_training_first() {
     assert!(
         matches!(
             r,
-            Err(experiment::ExperimentError::Train(
+            Err(SearchError::Train(
                 r4_train::train::TrainError::GroupTooLarge { .. }
             ))
         ),
@@ -578,7 +608,7 @@ fn l2_search_refuses_the_final_training_first() {
     // A usable one: 2 outputs × 2 λ × 5 splits, single-member trainings,
     // each scored once.
     let mut scored = Vec::new();
-    let c = experiment::choose_l2(
+    let c = choose_l2(
         &TrainConfig {
             ensemble: 3,
             ..tiny()
@@ -611,12 +641,12 @@ fn output_search_is_each_outputs_own_search_then_the_best_pair() {
     let (ds, _) = r4_train::sim::arm::generate(60, 3, 0);
     let never = AtomicBool::new(false);
     let cfg = tiny();
-    let joint = experiment::L2Search {
+    let joint = Search {
         outputs: vec![OutputActivation::Softplus, OutputActivation::Linear],
-        ..experiment::L2Search::default()
+        ..Search::default()
     };
     let mut seen = Vec::new();
-    let c = experiment::choose_l2(
+    let c = choose_l2(
         &cfg,
         &ds,
         &joint,
@@ -628,13 +658,13 @@ fn output_search_is_each_outputs_own_search_then_the_best_pair() {
     assert_eq!((seen.len(), joint.trainings(&ds)), (20, 20));
     let mut best: Option<(OutputActivation, f64, f64)> = None;
     for o in &joint.outputs {
-        let alone = experiment::choose_l2(
+        let alone = choose_l2(
             &TrainConfig {
                 output_activation: *o,
                 ..cfg.clone()
             },
             &ds,
-            &experiment::L2Search::default(),
+            &Search::default(),
             &|_, _, _| {},
             &mut |_| {},
             &never,
@@ -663,8 +693,7 @@ fn output_search_is_each_outputs_own_search_then_the_best_pair() {
     assert_eq!((trained.output_activation, trained.l2), (o, l2 as f32));
     // Data too small for a split: the fallback λ with the first output.
     let (small, _) = r4_train::sim::arm::generate(6, 3, 0);
-    let f =
-        experiment::choose_l2(&cfg, &small, &joint, &|_, _, _| {}, &mut |_| {}, &never).unwrap();
+    let f = choose_l2(&cfg, &small, &joint, &|_, _, _| {}, &mut |_| {}, &never).unwrap();
     assert_eq!((f.output, f.l2), (Some(OutputActivation::Softplus), 0.01));
     assert_eq!(f.report["chosen_output"], "softplus");
     assert!(f.skipped.is_some());

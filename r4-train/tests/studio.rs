@@ -37,7 +37,7 @@ fn config(data: &Path, project: &Path) -> StudioConfig {
     let mut cfg = StudioConfig::new(data, project);
     cfg.port = 0;
     cfg.token = Some(TOKEN.into());
-    cfg.train = TrainConfig {
+    cfg.recipe.train = TrainConfig {
         steps: 40,
         hidden: vec![8],
         ensemble: 2,
@@ -463,8 +463,8 @@ fn a_fixed_l2_trains_without_a_search() {
     let dir = tempfile::tempdir().unwrap();
     let (p, ds) = data(dir.path(), 36);
     let mut cfg = config(&p, &dir.path().join("proj"));
-    cfg.l2_search = None;
-    cfg.train.l2 = 0.05;
+    cfg.recipe.search = None;
+    cfg.recipe.train.l2 = 0.05;
     let (live, done) = rate_and_train(cfg, &ds);
     assert_eq!(done["total"], 2 * 40, "{done}");
     let r = &done["result"];
@@ -476,13 +476,13 @@ fn a_fixed_l2_trains_without_a_search() {
     assert!(r["search_seconds"].is_null(), "{r}");
     // A search with a bad grid is refused when the studio opens.
     let mut bad = config(&p, &dir.path().join("proj2"));
-    bad.l2_search = Some(r4_train::experiment::L2Search {
+    bad.recipe.search = Some(r4_train::train::Search {
         grid: vec![f64::NAN],
         ..Default::default()
     });
     assert!(Studio::open(bad).is_err());
     let mut twice = config(&p, &dir.path().join("proj3"));
-    twice.l2_search = Some(r4_train::experiment::L2Search {
+    twice.recipe.search = Some(r4_train::train::Search {
         outputs: vec![r4_infer::OutputActivation::Linear; 2],
         ..Default::default()
     });
@@ -495,9 +495,9 @@ fn the_train_button_can_choose_the_output_with_l2() {
     let dir = tempfile::tempdir().unwrap();
     let (p, ds) = data(dir.path(), 36);
     let mut cfg = config(&p, &dir.path().join("proj"));
-    cfg.l2_search = Some(r4_train::experiment::L2Search {
+    cfg.recipe.search = Some(r4_train::train::Search {
         splits: std::num::NonZeroUsize::MIN,
-        outputs: r4_train::experiment::OUTPUT_CHOICES.to_vec(),
+        outputs: r4_train::train::OUTPUT_CHOICES.to_vec(),
         ..Default::default()
     });
     let (live, done) = rate_and_train(cfg, &ds);

@@ -29,30 +29,22 @@
 use std::path::{Path, PathBuf};
 
 use crate::data::DataError;
-use crate::train::TrainError;
+use crate::train::{SearchError, TrainError};
 
-mod choose;
 mod output;
 mod perturb;
 mod runs;
 mod tasks;
 
-pub use choose::{
-    DEFAULT_L2_GRID, DEFAULT_L2_MEMBERS, DEFAULT_L2_SPLITS, L2Choice, L2Search, OUTPUT_CHOICES,
-    Scored, choose_l2, score_line, valid_outputs,
-};
 pub use output::{
     CSV_HEADER, SEARCH_CSV_HEADER, csv_line, search_csv_line, write_csv, write_summary_csv,
 };
 pub use perturb::{NoiseModel, add_noise, rerate, swap_noise};
-#[cfg(feature = "studio")]
-pub(crate) use runs::holds_two_classes;
 pub use runs::{
-    Event, Report, Row, Summary, VALIDATION_FRAC, baselines, best_of, choice_json, choose,
-    choose_eps, classes, noise, run_one, search_cfg, summarize, thread_cpu_seconds, valid_l2_grid,
-    valid_search_members, validation_scores, validation_scores_with_stop,
+    Event, Report, Row, Summary, baselines, choose, choose_eps, classes, noise, run_one, summarize,
+    thread_cpu_seconds,
 };
-pub use tasks::{Knob, Method, Task};
+pub use tasks::{Method, Task};
 
 /// Why an experiment could not run.
 #[derive(Debug, thiserror::Error)]
@@ -124,6 +116,16 @@ pub enum ExperimentError {
     /// The model's predictions are constant: tau-b is undefined.
     #[error("TAC undefined (constant predictions)")]
     UndefinedTac,
+}
+
+impl From<SearchError> for ExperimentError {
+    fn from(e: SearchError) -> Self {
+        match e {
+            SearchError::EmptyGrid => Self::EmptyGrid,
+            SearchError::NoValidation { counts } => Self::NoValidation { counts },
+            SearchError::Train(t) => Self::Train(t),
+        }
+    }
 }
 
 impl ExperimentError {

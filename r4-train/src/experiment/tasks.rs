@@ -5,9 +5,11 @@ use std::path::{Path, PathBuf};
 use r4_infer::{OutputActivation, SoftRankKind};
 
 use super::ExperimentError;
-use super::runs::VALIDATION_FRAC;
 use crate::data::Dataset;
-use crate::train::{Loss, SINKHORN_EPS, TrainConfig, WithinClass};
+use crate::train::{
+    Knob, Loss, SINKHORN_EPS, TrainConfig, VALIDATION_FRAC, WithinClass, output_candidates,
+    search_cfg, valid_outputs,
+};
 
 /// A train/test pair.
 #[derive(Debug, Clone)]
@@ -101,61 +103,6 @@ pub struct Method {
     pub outputs: Vec<OutputActivation>,
 }
 
-/// A training setting that a tuned method chooses per run on a validation
-/// split of its training data.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Knob {
-    /// The soft-rank strength ε ([`TrainConfig::eps`]).
-    Eps,
-    /// The L2 penalty on the parameters ([`TrainConfig::l2`]: `2λp` added to
-    /// each gradient, PyTorch's `weight_decay` up to the factor 2).
-    L2,
-}
-
-impl Knob {
-    /// `cfg` with this setting at `value`.
-    ///
-    /// ```
-    /// use r4_train::experiment::Knob;
-    /// use r4_train::train::TrainConfig;
-    /// let c = Knob::L2.set(&TrainConfig::paper(), 1e-3);
-    /// assert_eq!(c.l2, 1e-3);
-    /// ```
-    pub fn set(self, cfg: &TrainConfig, value: f64) -> TrainConfig {
-        let mut c = cfg.clone();
-        match self {
-            Self::Eps => c.eps = value,
-            Self::L2 => c.l2 = value as f32,
-        }
-        c
-    }
-
-    /// The setting's symbol, as progress lines and reports write it.
-    ///
-    /// ```
-    /// assert_eq!(r4_train::experiment::Knob::L2.symbol(), "λ");
-    /// ```
-    pub fn symbol(self) -> &'static str {
-        match self {
-            Self::Eps => "ε",
-            Self::L2 => "λ",
-        }
-    }
-
-    /// The setting's name as a CSV column: `eps` or `l2`, the runs CSV's
-    /// columns for a chosen ε or λ.
-    ///
-    /// ```
-    /// assert_eq!(r4_train::experiment::Knob::Eps.name(), "eps");
-    /// ```
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Eps => "eps",
-            Self::L2 => "l2",
-        }
-    }
-}
-
 impl Method {
     /// The same method with ε chosen per run from `grid` on a validation
     /// split of the training data; the name gains `-tuned`.
@@ -175,7 +122,8 @@ impl Method {
     /// validation split of the training data; the name gains `-l2-tuned`.
     ///
     /// ```
-    /// use r4_train::experiment::{Knob, Method};
+    /// use r4_train::experiment::Method;
+    /// use r4_train::train::Knob;
     /// let m = Method::bt(&r4_train::train::TrainConfig::paper()).tuned_l2(&[0.0, 1e-3]);
     /// assert_eq!(m.name, "bt-l2-tuned");
     /// assert_eq!(m.tune, Some((Knob::L2, vec![0.0, 1e-3])));
@@ -191,7 +139,8 @@ impl Method {
     /// ([`Method::per_task`]); the name gains `-l2-pooled`.
     ///
     /// ```
-    /// use r4_train::experiment::{Knob, Method};
+    /// use r4_train::experiment::Method;
+    /// use r4_train::train::Knob;
     /// let m = Method::r4_pav(&r4_train::train::TrainConfig::paper()).pooled_l2(&[1e-2, 1e-1]);
     /// assert_eq!(m.name, "r4-pav-l2-pooled");
     /// assert!(m.per_task);
@@ -210,7 +159,8 @@ impl Method {
     /// are the seeds' ones. The name gains `-joint`.
     ///
     /// ```
-    /// use r4_train::experiment::{Knob, Method, OUTPUT_CHOICES};
+    /// use r4_train::experiment::Method;
+    /// use r4_train::train::{Knob, OUTPUT_CHOICES};
     /// let m = Method::r4_bt(&r4_train::train::TrainConfig::paper()).joint(&[1e-2, 1e-1], &OUTPUT_CHOICES);
     /// assert_eq!(m.name, "r4-bt-joint");
     /// assert_eq!((m.tune, m.per_task), (Some((Knob::L2, vec![1e-2, 1e-1])), true));
@@ -228,7 +178,7 @@ impl Method {
     /// [`Method::outputs`], or `None` alone (`cfg`'s output) when it is
     /// empty.
     pub(crate) fn output_candidates(&self) -> Vec<Option<OutputActivation>> {
-        super::choose::output_candidates(&self.outputs)
+        output_candidates(&self.outputs)
     }
 
     /// Refuses outputs that cannot be searched: listed twice, or without a
@@ -237,7 +187,7 @@ impl Method {
         if self.outputs.is_empty() {
             return Ok(());
         }
-        let why = if !super::valid_outputs(&self.outputs) {
+        let why = if !valid_outputs(&self.outputs) {
             "an output activation is listed twice"
         } else if !matches!(self.tune, Some((Knob::L2, _))) {
             "output activations are chosen only jointly with the L2 penalty"
@@ -276,7 +226,7 @@ impl Method {
     /// assert_eq!((m.search_cfg(&m.cfg).ensemble, m.cfg.ensemble), (1, 4));
     /// ```
     pub fn search_cfg(&self, cfg: &TrainConfig) -> TrainConfig {
-        super::search_cfg(cfg, self.search_members)
+        search_cfg(cfg, self.search_members)
     }
 
     /// The same method with `members` ensemble members in each validation

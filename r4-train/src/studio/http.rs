@@ -391,7 +391,7 @@ async fn state(State(app): State<App>) -> Response {
         "view": s.view,
         "training": *s.jobs.status.borrow(),
         "versions": s.project.versions(),
-        "default_steps": s.cfg.train.steps,
+        "default_steps": s.cfg.recipe.train.steps,
         "has_true_return": s.data.true_return.is_some(),
     }))
     .into_response()

@@ -49,8 +49,7 @@ use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
 use crate::data::{DataError, Dataset, Frames, LoadOptions};
-use crate::experiment::{L2Search, valid_l2_grid, valid_outputs, valid_search_members};
-use crate::train::TrainConfig;
+use crate::fit::Recipe;
 
 pub use http::{MAX_BODY_BYTES, Running, Server};
 pub use next::Strategy;
@@ -137,14 +136,11 @@ pub struct StudioConfig {
     pub load: LoadOptions,
     /// Folder of per-trajectory videos (`<index>.mp4` or `.webm`).
     pub videos: Option<PathBuf>,
-    /// Training settings of the Train button (its steps can be changed on
-    /// the page). Default: [`TrainConfig::recommended`], R4 plus
-    /// Bradley–Terry, as `r4 train` trains by default.
-    pub train: TrainConfig,
-    /// How the Train button chooses λ before it trains, on validation splits
-    /// of the trajectories it trains on (default: [`L2Search::default`], the
-    /// search `r4 train` runs by default); `None` trains with `train.l2`.
-    pub l2_search: Option<L2Search>,
+    /// What the Train button fits (its steps can be changed on the page),
+    /// with λ chosen on validation splits of the trajectories it trains on.
+    /// Default: [`Recipe::default`], what `r4 train` fits by default; a
+    /// recipe without a search trains with `recipe.train.l2`.
+    pub recipe: Recipe,
     /// Seed of the random order and of the held-out split.
     pub seed: u64,
     /// The access token (default: 32 random bytes, hex).
@@ -168,8 +164,7 @@ impl StudioConfig {
                 ..LoadOptions::default()
             },
             videos: None,
-            train: TrainConfig::recommended(),
-            l2_search: Some(L2Search::default()),
+            recipe: Recipe::default(),
             seed: 0,
             token: None,
             rater: "rater".into(),
@@ -250,29 +245,9 @@ impl Studio {
                 "a token must have at least 16 letters or digits".into(),
             ));
         }
-        cfg.train
+        cfg.recipe
             .validate()
             .map_err(|e| StudioError::Config(format!("training settings: {e}")))?;
-        if let Some(search) = &cfg.l2_search {
-            if search.members.is_some_and(|m| !valid_search_members(m)) {
-                return Err(StudioError::Config(format!(
-                    "the λ search's members must be 1 to {}",
-                    r4_infer::MAX_MEMBERS
-                )));
-            }
-            if !valid_outputs(&search.outputs) {
-                return Err(StudioError::Config(format!(
-                    "the λ search lists an output activation twice: {:?}",
-                    search.outputs
-                )));
-            }
-            if !valid_l2_grid(&search.grid) {
-                return Err(StudioError::Config(format!(
-                    "the λ search's candidates must be finite and >= 0, and at least one: {:?}",
-                    search.grid
-                )));
-            }
-        }
         let (data, warnings) = Dataset::load_with_warnings(&cfg.data, &cfg.load)?;
         if data.is_empty() {
             return Err(StudioError::Data(DataError::new(

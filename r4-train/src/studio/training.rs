@@ -2,9 +2,9 @@
 //! a snapshot of the ratings, so rating goes on meanwhile.
 //!
 //! A run holds out a class-stratified fifth of the rated trajectories and
-//! trains on the rest, as `r4 train` does by default: λ chosen on validation
-//! splits of that rest (the studio's [`L2Search`]; a fixed λ without one),
-//! then the ensemble on all of it. It reports λ and its choice, pairwise accuracy on the held-out part,
+//! fits the studio's [`Recipe`] to the rest through [`fit`], as `r4 train`
+//! does: λ chosen on validation splits of that rest (a fixed λ without a
+//! search), then the ensemble on all of it. It reports λ and its choice, pairwise accuracy on the held-out part,
 //! TAC (tau-b against `true_return`, when the data has it) on the held-out
 //! part and on every trajectory of the data, and the certificate's verdict
 //! for a linear reward on the rated trajectories. It saves
@@ -21,9 +21,11 @@ use tokio::sync::watch;
 use super::project::Project;
 use super::{RequestError, Studio, StudioError};
 use crate::data::Dataset;
-use crate::experiment::{ExperimentError, L2Search, choose_l2, holds_two_classes, score_line};
+use crate::fit::{Observer, Recipe, fit};
 use crate::metrics::{Metrics, kendall_tau_b};
-use crate::train::{TrainConfig, finish, stratified_split, train_with_stop};
+use crate::train::{
+    Choice, Scored, SearchError, TrainError, holds_two_classes, score_line, stratified_split,
+};
 
 /// Most optimiser steps the page may ask for.
 pub(crate) const MAX_STEPS: usize = 200_000;
@@ -100,15 +102,15 @@ impl Jobs {
 /// Starts a training run of `steps` optimiser steps per member (the
 /// configured number when `None`).
 pub(crate) fn start(studio: &Arc<Studio>, steps: Option<usize>) -> Result<(), RequestError> {
-    let mut cfg = studio.cfg.train.clone();
+    let mut recipe = studio.cfg.recipe.clone();
     if let Some(s) = steps {
         if s == 0 || s > MAX_STEPS {
             return Err(RequestError::Bad(format!(
                 "steps must be 1 to {MAX_STEPS}, not {s}"
             )));
         }
-        cfg.steps = s;
-        cfg.eval_every = cfg.eval_every.min(s);
+        recipe.train.steps = s;
+        recipe.train.eval_every = recipe.train.eval_every.min(s);
     }
     let (ds, idx) = studio.rated_dataset()?;
     let counts = ds.class_counts();
@@ -127,9 +129,8 @@ pub(crate) fn start(studio: &Arc<Studio>, steps: Option<usize>) -> Result<(), Re
     let train_ds = ds.subset(&train_idx);
     let held = ds.subset(&held_idx);
     let held = (held.len() >= 2 && holds_two_classes(&held)).then_some(held);
-    let search = studio.cfg.l2_search.clone();
-    let search_steps = search.as_ref().map_or(0, |s| s.steps(&cfg, &train_ds));
-    let total = search_steps + cfg.steps * cfg.ensemble;
+    let search_steps = recipe.search_steps(&train_ds);
+    let total = recipe.total_steps(&train_ds);
     let jobs = &studio.jobs;
     if jobs
         .running
@@ -171,7 +172,7 @@ pub(crate) fn start(studio: &Arc<Studio>, steps: Option<usize>) -> Result<(), Re
                 train: &train_ds,
                 held: held.as_ref(),
             };
-            let outcome = run(&studio, &cfg, search.as_ref(), &sets, total);
+            let outcome = run(&studio, &recipe, &sets, total);
             let previous = jobs.status.borrow().result.clone();
             let status = match outcome {
                 Ok(result) => Status {
@@ -184,10 +185,8 @@ pub(crate) fn start(studio: &Arc<Studio>, steps: Option<usize>) -> Result<(), Re
                 Err(e) => {
                     let cancelled = matches!(
                         &e,
-                        RunError::Train(crate::train::TrainError::Cancelled { .. })
-                            | RunError::Search(ExperimentError::Train(
-                                crate::train::TrainError::Cancelled { .. }
-                            ))
+                        RunError::Train(TrainError::Cancelled { .. })
+                            | RunError::Search(SearchError::Train(TrainError::Cancelled { .. }))
                     );
                     Status {
                         state: if cancelled { "cancelled" } else { "failed" },
@@ -213,9 +212,9 @@ pub(crate) fn start(studio: &Arc<Studio>, steps: Option<usize>) -> Result<(), Re
 #[derive(Debug, thiserror::Error)]
 enum RunError {
     #[error(transparent)]
-    Train(#[from] crate::train::TrainError),
+    Train(#[from] TrainError),
     #[error("choosing λ: {0}")]
-    Search(#[from] ExperimentError),
+    Search(SearchError),
     #[error(transparent)]
     Studio(#[from] StudioError),
     #[error("{0}")]
@@ -232,74 +231,69 @@ struct Sets<'a> {
     held: Option<&'a Dataset>,
 }
 
-fn run(
-    studio: &Studio,
-    cfg: &TrainConfig,
-    search: Option<&L2Search>,
-    sets: &Sets<'_>,
+/// The page's view of a fit: one count over the search's trainings and the
+/// final one (each step call is one step of one member), about a hundred
+/// updates a run, and each score and the choice as the status message.
+struct PageObserver<'a> {
+    jobs: &'a Jobs,
+    done: AtomicUsize,
     total: usize,
-) -> Result<Value, RunError> {
-    let jobs = &studio.jobs;
-    let (ds, idx, train_ds, held) = (sets.rated, sets.idx, sets.train, sets.held);
-    // One count over the search's trainings and the final one: each call is
-    // one step of one member.
-    let done = AtomicUsize::new(0);
-    let progress = |_member: usize, _step: usize, _msg: &str| {
-        let sum = (done.fetch_add(1, Ordering::Relaxed) + 1).min(total);
+}
+
+impl Observer for PageObserver<'_> {
+    fn step(&self, _member: usize, _step: usize, _message: &str) {
+        let (jobs, total) = (self.jobs, self.total);
+        let sum = (self.done.fetch_add(1, Ordering::Relaxed) + 1).min(total);
         let old = jobs.status.borrow().step;
-        // About a hundred updates per run.
         if sum * 100 / total.max(1) != old * 100 / total.max(1) {
             jobs.status.send_modify(|s| s.step = sum);
         }
+    }
+
+    fn scored(&self, scored: &Scored, splits: usize) {
+        let line = score_line(scored, splits);
+        self.jobs
+            .status
+            .send_modify(|s| s.message = format!("choosing λ: {line}"));
+    }
+
+    fn chosen(&self, choice: &Choice) {
+        let how = match &choice.skipped {
+            Some(why) => format!("not chosen: {why}"),
+            None => format!(
+                "chosen, mean validation pairwise accuracy {:.4}",
+                choice.accuracy.unwrap_or(f64::NAN)
+            ),
+        };
+        let output = choice
+            .output
+            .map_or(String::new(), |o| format!(" and a {} output", o.name()));
+        self.jobs.status.send_modify(|s| {
+            s.message = format!("training with λ = {}{output} ({how})", choice.l2);
+        });
+    }
+}
+
+fn run(studio: &Studio, recipe: &Recipe, sets: &Sets<'_>, total: usize) -> Result<Value, RunError> {
+    let jobs = &studio.jobs;
+    let (ds, idx, train_ds, held) = (sets.rated, sets.idx, sets.train, sets.held);
+    let observer = PageObserver {
+        jobs,
+        done: AtomicUsize::new(0),
+        total,
     };
-    let t_search = std::time::Instant::now();
-    let (cfg, choice) = match search {
-        None => (cfg.clone(), None),
-        Some(search) => {
-            let k = search.splits.get();
-            let choice = choose_l2(
-                cfg,
-                train_ds,
-                search,
-                &progress,
-                &mut |scored| {
-                    let line = score_line(scored, k);
-                    jobs.status
-                        .send_modify(|s| s.message = format!("choosing λ: {line}"));
-                },
-                &jobs.stop,
-            )
-            .map_err(|e| match e {
-                ExperimentError::Train(t) => RunError::Train(t),
-                e => RunError::Search(e),
-            })?;
-            let how = match &choice.skipped {
-                Some(why) => format!("not chosen: {why}"),
-                None => format!(
-                    "chosen, mean validation pairwise accuracy {:.4}",
-                    choice.accuracy.unwrap_or(f64::NAN)
-                ),
-            };
-            let output = choice
-                .output
-                .map_or(String::new(), |o| format!(" and a {} output", o.name()));
-            jobs.status.send_modify(|s| {
-                s.message = format!("training with λ = {}{output} ({how})", choice.l2);
-            });
-            (choice.apply(cfg), Some((choice.l2, choice.report)))
-        }
-    };
-    let search_seconds = choice.as_ref().map(|_| t_search.elapsed().as_secs_f64());
+    let fitted = fit(recipe, train_ds, held, &observer, &jobs.stop).map_err(|e| match e {
+        SearchError::Train(t) => RunError::Train(t),
+        e => RunError::Search(e),
+    })?;
+    let (cfg, trained, fin) = (&fitted.train, &fitted.trained, &fitted.finished);
     // λ as given or chosen (an f32 setting in its shortest decimal form).
-    let (l2, choice) = match choice {
-        Some((l2, report)) => (l2, Some(report)),
-        None => (
-            cfg.l2.to_string().parse().unwrap_or(f64::from(cfg.l2)),
-            None,
-        ),
+    let l2 = match &fitted.choice {
+        Some(c) => c.l2,
+        None => cfg.l2.to_string().parse().unwrap_or(f64::from(cfg.l2)),
     };
-    let trained = train_with_stop(&cfg, train_ds, held, &progress, &jobs.stop)?;
-    let fin = finish(&trained, train_ds, held)?;
+    let choice = fitted.choice.as_ref().map(|c| c.report.clone());
+    let search_seconds = fitted.search_seconds;
     let project = &studio.project;
     let version = project.versions().last().map_or(1, |v| v + 1);
     let model_path = project.model_path(version, "r4");

@@ -271,6 +271,26 @@ pub enum ConfigError {
         /// What it needs, in words.
         needs: &'static str,
     },
+    /// A fixed setting and a search for it, both given.
+    #[error("give `{fixed}` ({fixed_is}) or `{search}` ({search_is}), not both")]
+    Conflict {
+        /// The fixed setting.
+        fixed: &'static str,
+        /// What it is, in words.
+        fixed_is: &'static str,
+        /// The search option.
+        search: &'static str,
+        /// What it is, in words.
+        search_is: &'static str,
+    },
+    /// A search option that is not usable.
+    #[error("`{field}` {why}")]
+    Search {
+        /// The option.
+        field: &'static str,
+        /// What is wrong, in words.
+        why: &'static str,
+    },
 }
 
 /// A number in a message: plain when short, scientific when not.
@@ -286,7 +306,10 @@ impl ConfigError {
     /// The [`TrainConfig`] field (or online setting) at fault.
     pub fn field(&self) -> &'static str {
         match self {
-            Self::OutOfRange { field, .. } | Self::Requires { field, .. } => field,
+            Self::OutOfRange { field, .. }
+            | Self::Requires { field, .. }
+            | Self::Search { field, .. } => field,
+            Self::Conflict { search, .. } => search,
             Self::TooManyLayers { .. } | Self::HiddenWidth { .. } => "hidden",
         }
     }

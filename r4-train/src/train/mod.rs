@@ -9,6 +9,9 @@
 //!   │    └─ engine.rs  one step: unique trajectories ─> net.rs (faer) ─> returns ─> loss ─> gradient
 //!   │         └─ workers.rs  the engine's threads, spawned once, one share of the rows each
 //!   └─ export.rs    Trained: spec (output scale), parameters, history ─> r4_infer::save
+//!
+//! Search ─run─> Choice (search.rs: λ and the output on validation splits)
+//!   └─ validation.rs  the one scorer: candidates trained on 80%, pairwise accuracy on 20%
 //! ```
 //!
 //! One step of one member:
@@ -35,7 +38,9 @@ mod inputs;
 mod member;
 pub mod net;
 mod report;
+mod search;
 mod split;
+mod validation;
 mod workers;
 
 pub(crate) use config::check;
@@ -52,4 +57,16 @@ pub use inputs::{inputs, normalization, predict_returns, step_inputs};
 pub(crate) use member::MemberState;
 pub use member::Progress;
 pub use report::{Finished, finish, report_json};
+pub use search::{
+    Choice, DEFAULT_L2_GRID, DEFAULT_L2_MEMBERS, DEFAULT_L2_SPLITS, OUTPUT_CHOICES, Scored, Search,
+    SearchError, score_line, valid_outputs,
+};
+pub(crate) use search::{OutputScores, best_pair, output_candidates, with_output};
 pub use split::{bootstrap, stratified_split};
+pub(crate) use validation::ensemble_returns;
+#[cfg(feature = "studio")]
+pub(crate) use validation::holds_two_classes;
+pub use validation::{
+    Knob, VALIDATION_FRAC, best_of, choice_json, search_cfg, valid_l2_grid, valid_search_members,
+    validation_scores,
+};

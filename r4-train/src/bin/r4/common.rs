@@ -2,12 +2,17 @@
 //! mapping of library field names to flags.
 
 use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+use std::sync::atomic::AtomicBool;
 
 use anyhow::{Context, Result};
 use r4_infer::OwnedModel;
 use r4_train::data::Dataset;
+use r4_train::fit::{Fitted, Observer, Recipe, fit};
 use r4_train::metrics::Metrics;
-use r4_train::train::{TrainConfig, Trained, train};
+use r4_train::train::{Choice, Scored, Search, TrainConfig, VALIDATION_FRAC, score_line};
+
+use crate::progress::{Progress, StepCount};
 
 /// Loads a model file.
 pub fn load_model(p: &Path) -> Result<OwnedModel> {
@@ -43,18 +48,109 @@ pub fn flags_in(msg: &str) -> String {
     out
 }
 
-/// Trains with progress on stderr (bars on a terminal, lines otherwise).
-pub fn run_training(
-    cfg: &TrainConfig,
+/// Fits `recipe` with progress on stderr (bars on a terminal, lines
+/// otherwise): the search's trainings counted as one bar with each score as
+/// a note, then the ensemble's bar. `data_name` is how messages name the
+/// training data (`--data`).
+pub fn run_fit(
+    recipe: &Recipe,
     data: &Dataset,
     test: Option<&Dataset>,
     quiet: bool,
-) -> Result<Trained> {
-    let progress = crate::progress::Progress::new(cfg.ensemble, cfg.steps, quiet);
-    let cb = |m: usize, s: usize, msg: &str| progress.report(m, s, msg);
-    let t = train(cfg, data, test, &cb);
-    progress.finish();
-    Ok(t?)
+    data_name: &'static str,
+) -> Result<Fitted> {
+    let observer = CliObserver {
+        quiet,
+        data_name,
+        search_steps: recipe.search_steps(data),
+        search: OnceLock::new(),
+        training: OnceLock::new(),
+    };
+    let fitted = fit(recipe, data, test, &observer, &AtomicBool::new(false));
+    if let Some(p) = observer.training.get() {
+        p.finish();
+    }
+    if let Some(c) = observer.search.get() {
+        c.finish();
+    }
+    Ok(fitted?)
+}
+
+/// `, a softplus output` when the search chose the output.
+pub fn output_words(c: &Choice) -> String {
+    c.output
+        .map_or(String::new(), |o| format!(", a {} output", o.name()))
+}
+
+/// The command line's view of a fit.
+struct CliObserver {
+    quiet: bool,
+    data_name: &'static str,
+    search_steps: usize,
+    search: OnceLock<StepCount>,
+    training: OnceLock<Progress>,
+}
+
+impl Observer for CliObserver {
+    fn step(&self, member: usize, step: usize, message: &str) {
+        if let Some(p) = self.training.get() {
+            p.report(member, step, message);
+        } else if let Some(c) = self.search.get() {
+            c.step();
+        }
+    }
+
+    fn search_started(&self, search: &Search, trainings: usize, members: usize) {
+        let k = search.splits.get();
+        if !self.quiet && trainings > 0 {
+            let on = if k == 1 {
+                "a split".to_string()
+            } else {
+                format!("each of {k} splits")
+            };
+            let grid = &search.grid;
+            let what = if search.outputs.is_empty() {
+                format!("λ from {grid:?}")
+            } else {
+                let names: Vec<&str> = search.outputs.iter().map(|o| o.name()).collect();
+                format!("the output from {names:?} and λ from {grid:?}")
+            };
+            eprintln!(
+                "r4: choosing {what}: {trainings} trainings of {members} member(s) on {:.0}% of {} in {on}, scored on the rest (--l2 fixes λ instead)",
+                100.0 * (1.0 - VALIDATION_FRAC),
+                self.data_name
+            );
+        }
+        let _ = self
+            .search
+            .set(StepCount::new("choosing λ", self.search_steps, self.quiet));
+    }
+
+    fn scored(&self, scored: &Scored, splits: usize) {
+        if let (false, Some(c)) = (self.quiet, self.search.get()) {
+            c.note(&format!("r4:   {}", score_line(scored, splits)));
+        }
+    }
+
+    fn chosen(&self, choice: &Choice) {
+        if let Some(c) = self.search.get() {
+            c.finish();
+        }
+        // Said whether or not --quiet: the training is not what was asked.
+        if let Some(why) = &choice.skipped {
+            eprintln!(
+                "r4: λ not chosen: {why}; training with λ = {}{}",
+                choice.l2,
+                output_words(choice)
+            );
+        }
+    }
+
+    fn training_started(&self, cfg: &TrainConfig) {
+        let _ = self
+            .training
+            .set(Progress::new(cfg.ensemble, cfg.steps, self.quiet));
+    }
 }
 
 /// One line of metrics.

@@ -1,18 +1,16 @@
 //! `r4 demo`: the main job on built-in data, end to end.
 
 use std::path::PathBuf;
-use std::sync::atomic::AtomicBool;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use r4_train::data::write_dataset_npz;
-use r4_train::experiment::{L2Search, choose_l2};
+use r4_train::fit::Recipe;
 use r4_train::sim::arm;
 use r4_train::train::{TrainConfig, inputs, net, stratified_split};
 use r4_train::{eval, plot};
 
-use crate::common::{fmt_metrics, run_training, write_text};
-use crate::progress::StepCount;
+use crate::common::{fmt_metrics, run_fit, write_text};
 
 /// The main job on built-in data: generate, train, evaluate, export, reload.
 #[derive(Args)]
@@ -39,7 +37,7 @@ pub fn run(a: DemoArgs) -> Result<()> {
     let cfg = TrainConfig {
         steps,
         seed,
-        ..TrainConfig::recommended()
+        ..Recipe::default().train
     };
     // Refuse bad settings before anything is written.
     cfg.validate()?;
@@ -63,31 +61,22 @@ pub fn run(a: DemoArgs) -> Result<()> {
     );
     // 2. training: λ chosen on validation splits of the training data, as
     // `r4 train` does by default, then the ensemble on all of it.
-    let search = L2Search::default_for(&cfg, false);
-    let t_search = std::time::Instant::now();
-    if !quiet {
-        eprintln!(
-            "r4 demo: choosing λ from {:?} and the output from {:?} on {} validation splits ({} single-member trainings)",
-            search.grid,
-            search.outputs.iter().map(|o| o.name()).collect::<Vec<_>>(),
-            search.splits,
-            search.trainings(&train_ds)
-        );
-    }
-    let count = StepCount::new("choosing λ", search.steps(&cfg, &train_ds), quiet);
-    let choice = choose_l2(
-        &cfg,
+    let recipe = Recipe {
+        train: cfg,
+        ..Recipe::default()
+    };
+    let fitted = run_fit(
+        &recipe,
         &train_ds,
-        &search,
-        &|_, _, _| count.step(),
-        &mut |_| {},
-        &AtomicBool::new(false),
-    );
-    count.finish();
-    let choice = choice?;
-    let search_seconds = t_search.elapsed().as_secs_f64();
-    let cfg = choice.apply(&cfg);
-    let trained = run_training(&cfg, &train_ds, Some(&test_ds), quiet)?;
+        Some(&test_ds),
+        quiet,
+        "the training data",
+    )?;
+    let (cfg, trained) = (&fitted.train, &fitted.trained);
+    let (Some(search), Some(choice)) = (&recipe.search, &fitted.choice) else {
+        bail!("the demo's recipe has a search");
+    };
+    let search_seconds = fitted.search_seconds.unwrap_or(0.0);
     let chosen = match (&choice.skipped, choice.accuracy) {
         (None, Some(acc)) => format!(
             "λ = {} and a {} output chosen from {:?} × {:?} on {} validation splits of the training data (mean pairwise accuracy {acc:.4}; {} single-member trainings, {search_seconds:.1} s)",

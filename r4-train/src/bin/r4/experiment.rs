@@ -7,13 +7,11 @@ use anyhow::{Context, Result, bail};
 
 use clap::{Args, ValueEnum};
 use r4_infer::{OutputActivation, SoftRankKind};
-use r4_train::experiment::{
-    self, Event, Knob, Method, Task, summarize, write_csv, write_summary_csv,
-};
+use r4_train::experiment::{self, Event, Method, Task, summarize, write_csv, write_summary_csv};
 use r4_train::plot;
 
 use crate::train::OutputArg;
-use r4_train::train::{Loss, SINKHORN_ZSCORE_EPS, TrainConfig};
+use r4_train::train::{Knob, Loss, SINKHORN_ZSCORE_EPS, TrainConfig};
 
 #[derive(Clone, Copy, ValueEnum, PartialEq, Eq, Debug)]
 pub enum Which {
@@ -241,7 +239,7 @@ fn with_search_members(methods: Vec<Method>, members: Option<usize>) -> Result<V
     let Some(k) = members else {
         return Ok(methods);
     };
-    if !experiment::valid_search_members(k) {
+    if !r4_train::train::valid_search_members(k) {
         bail!(
             "--search-members must be 1 to {}, got {k}",
             r4_infer::MAX_MEMBERS
@@ -283,17 +281,17 @@ fn announce_pooled(methods: &[Method], runs_per_method: usize, quiet: bool) {
 }
 
 /// The outputs `-joint` methods choose from: `--output-choose`, or
-/// [`experiment::OUTPUT_CHOICES`]; refused when listed twice, or given
+/// [`r4_train::train::OUTPUT_CHOICES`]; refused when listed twice, or given
 /// without a `-joint` method (it would change nothing).
 fn joint_outputs(
     choose: Option<&[OutputArg]>,
     names: Option<&[String]>,
 ) -> Result<Vec<OutputActivation>> {
     let Some(given) = choose else {
-        return Ok(experiment::OUTPUT_CHOICES.to_vec());
+        return Ok(r4_train::train::OUTPUT_CHOICES.to_vec());
     };
     let outputs: Vec<OutputActivation> = given.iter().map(|o| o.spec()).collect();
-    if !experiment::valid_outputs(&outputs) {
+    if !r4_train::train::valid_outputs(&outputs) {
         bail!("--output-choose lists an output twice: {given:?}");
     }
     if !names.is_some_and(|n| n.iter().any(|m| m.ends_with("-joint"))) {
@@ -343,7 +341,7 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
     if tasks.is_empty() {
         bail!("no tasks: give --data or drop --no-arm");
     }
-    if !experiment::valid_l2_grid(&a.l2_grid) {
+    if !r4_train::train::valid_l2_grid(&a.l2_grid) {
         bail!(
             "--l2-grid must list finite penalties >= 0, got {:?}",
             a.l2_grid

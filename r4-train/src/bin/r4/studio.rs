@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use r4_train::experiment::L2Search;
+use r4_train::fit::{Recipe, SearchOptions};
 use r4_train::studio::{Studio, StudioConfig};
 use r4_train::train::TrainConfig;
 
@@ -83,29 +83,28 @@ pub fn run(a: StudioArgs) -> Result<()> {
     cfg.rater = a.rater;
     cfg.seed = a.seed;
     cfg.load.max_input_bytes = a.max_input_bytes;
-    if let Some(l2) = a.l2 {
-        if !l2.is_finite() || l2 < 0.0 {
-            anyhow::bail!("--l2 must be finite and >= 0, not {l2}");
-        }
+    if let Some(l2) = a.l2
+        && (!l2.is_finite() || l2 < 0.0)
+    {
+        anyhow::bail!("--l2 must be finite and >= 0, not {l2}");
     }
-    cfg.train = TrainConfig {
+    let train = TrainConfig {
         steps: a.steps,
         ensemble: a.ensemble,
         hidden: a.hidden,
         threads: a.threads,
         seed: a.seed,
-        l2: a.l2.unwrap_or(0.0) as f32,
-        ..TrainConfig::recommended()
+        ..Recipe::default().train
     };
-    if a.l2.is_some() {
-        cfg.l2_search = None;
-    }
-    if let Some(search) = &mut cfg.l2_search {
-        search.outputs = match &a.output_choose {
-            Some(o) => o.iter().map(|o| o.spec()).collect(),
-            None => L2Search::default_for(&cfg.train, false).outputs,
-        };
-    }
+    let options = SearchOptions {
+        l2: a.l2,
+        output_choose: a
+            .output_choose
+            .as_ref()
+            .map(|o| o.iter().map(|o| o.spec()).collect()),
+        ..SearchOptions::default()
+    };
+    cfg.recipe = Recipe::from_options(train, &options)?;
     let studio = Studio::open(cfg).context("cannot open the studio")?;
     for w in studio.warnings() {
         eprintln!("warning: {w}");

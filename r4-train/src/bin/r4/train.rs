@@ -2,21 +2,16 @@
 
 use std::num::NonZeroUsize;
 use std::path::PathBuf;
-use std::sync::atomic::AtomicBool;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use r4_infer::{Activation, OutputActivation, SoftRankKind};
-use r4_train::experiment::{
-    DEFAULT_L2_GRID, DEFAULT_L2_MEMBERS, DEFAULT_L2_SPLITS, L2Choice, L2Search, VALIDATION_FRAC,
-    choose_l2, score_line, valid_l2_grid, valid_outputs, valid_search_members,
-};
-use r4_train::train::{
-    Loss, TrainConfig, WithinClass, check_training, default_eps, finish, report_json,
-};
+use r4_train::fit::{Recipe, SearchOptions};
+use r4_train::train::{Loss, TrainConfig, WithinClass, default_eps};
 
-use crate::common::{InputArgs, check_io, fmt_metrics, run_training, with_ext, write_text};
-use crate::progress::StepCount;
+use crate::common::{
+    InputArgs, check_io, fmt_metrics, output_words, run_fit, with_ext, write_text,
+};
 
 #[derive(Clone, Copy, ValueEnum, PartialEq, Eq, Debug)]
 enum LossArg {
@@ -285,9 +280,9 @@ fn config(a: &TrainArgs) -> TrainConfig {
 
 /// `r4 train`.
 pub fn run(a: TrainArgs) -> Result<()> {
-    let cfg = config(&a);
+    let recipe = Recipe::from_options(config(&a), &search_options(&a))?;
     // Everything that can be refused is refused before any work.
-    cfg.validate()?;
+    recipe.validate()?;
     let report_path = a
         .report
         .clone()
@@ -296,49 +291,11 @@ pub fn run(a: TrainArgs) -> Result<()> {
     if let Some(t) = &a.test {
         inputs.push(("--test", t.as_path()));
     }
-    check_io(
-        &inputs,
-        &[
-            ("--out", a.out.as_path()),
-            ("--report", report_path.as_path()),
-        ],
-    )?;
-    let search = (a.l2.is_none()).then(|| L2Search {
-        grid: a
-            .l2_choose
-            .clone()
-            .unwrap_or_else(|| DEFAULT_L2_GRID.to_vec()),
-        splits: a
-            .l2_splits
-            .unwrap_or(NonZeroUsize::new(DEFAULT_L2_SPLITS).unwrap_or(NonZeroUsize::MIN)),
-        members: Some(a.l2_members.unwrap_or(DEFAULT_L2_MEMBERS)),
-        // A list the user gave is refused on data too small to score it.
-        fallback: a.l2_choose.is_none().then_some(DEFAULT_L2_GRID[0]),
-        // The default also chooses the output, unless it was given or the
-        // reward is linear.
-        outputs: match &a.output_choose {
-            Some(o) => o.iter().map(|o| o.spec()).collect(),
-            None => L2Search::default_for(&cfg, a.output_activation.is_some()).outputs,
-        },
-    });
-    if let Some(o) = &a.output_choose
-        && search.as_ref().is_some_and(|s| !valid_outputs(&s.outputs))
-    {
-        bail!("--output-choose lists an output twice: {o:?}");
-    }
-    if let Some(grid) = &a.l2_choose
-        && !valid_l2_grid(grid)
-    {
-        bail!("--l2-choose must list finite penalties >= 0, got {grid:?}");
-    }
-    if let Some(k) = a.l2_members
-        && !valid_search_members(k)
-    {
-        bail!(
-            "--l2-members must be 1 to {}, got {k}",
-            r4_infer::MAX_MEMBERS
-        );
-    }
+    let outputs = [
+        ("--out", a.out.as_path()),
+        ("--report", report_path.as_path()),
+    ];
+    check_io(&inputs, &outputs)?;
     let data = a.input.load(&a.data)?;
     let test = a
         .test
@@ -355,50 +312,46 @@ pub fn run(a: TrainArgs) -> Result<()> {
             a.data.display()
         );
     }
-    // What the training would refuse (a test set of other dimensions, a
-    // run too large for memory) is refused before a search trains anything.
-    check_training(&cfg, &data, test.as_ref())?;
-    let (cfg, choice) = match &search {
-        None => (cfg, None),
-        Some(search) => {
-            let choice = search_l2(&cfg, &data, search, a.quiet)?;
-            (choice.apply(&cfg), Some(choice.report))
-        }
-    };
-    let trained = run_training(&cfg, &data, test.as_ref(), a.quiet)?;
-    // Metrics through the deployment path, from the bytes that will be saved.
-    let done = finish(&trained, &data, test.as_ref())?;
-    let (train_metrics, test_metrics) = (&done.train, done.test.as_ref());
-    let size = done.bytes.len();
+    let fitted = run_fit(&recipe, &data, test.as_ref(), a.quiet, "--data")?;
+    if let (Some(c), Some(s)) = (&fitted.choice, &recipe.search)
+        && c.skipped.is_none()
+    {
+        let mean = if s.splits.get() == 1 { "" } else { "mean " };
+        println!(
+            "chose λ = {}{} ({mean}validation pairwise accuracy {:.4})",
+            c.l2,
+            output_words(c),
+            c.accuracy.unwrap_or(f64::NAN)
+        );
+    }
+    let (t, done) = (&fitted.trained, &fitted.finished);
     println!(
         "trained {} member(s) × {} steps in {:.1} s ({:.2} ms/step, {} threads); kept step(s) {:?}",
-        cfg.ensemble,
-        cfg.steps,
-        trained.seconds,
-        trained.seconds_per_step * 1e3,
-        trained.threads,
-        trained.best_step
+        fitted.train.ensemble,
+        fitted.train.steps,
+        t.seconds,
+        t.seconds_per_step * 1e3,
+        t.threads,
+        t.best_step
     );
-    println!("train: {}", fmt_metrics(train_metrics));
-    if let Some(t) = test_metrics {
-        println!("test:  {}", fmt_metrics(t));
+    println!("train: {}", fmt_metrics(&done.train));
+    if let Some(m) = &done.test {
+        println!("test:  {}", fmt_metrics(m));
     }
-    let mut report = report_json(&trained, &done);
+    let mut report = fitted.report();
     report["data"] = serde_json::json!(a.data);
     report["test"] = serde_json::json!(a.test);
     report["model"] = serde_json::json!(a.out);
-    if let Some(c) = choice {
-        report["l2_choice"] = c;
-    }
     // The report first, the model last: a model file on disk always has its
     // report beside it.
     write_text(&report_path, &serde_json::to_string_pretty(&report)?)?;
-    r4_infer::write_atomic(&a.out, |f| std::io::Write::write_all(f, &done.bytes))
+    r4_infer::write_atomic(&a.out, |f| std::io::Write::write_all(f, fitted.bytes()))
         .with_context(|| format!("cannot write {}", a.out.display()))?;
     println!(
-        "wrote {} ({size} bytes, output scale {:.4})",
+        "wrote {} ({} bytes, output scale {:.4})",
         a.out.display(),
-        trained.spec.output_scale
+        done.bytes.len(),
+        t.spec.output_scale
     );
     if !a.quiet {
         eprintln!("r4: report in {}", report_path.display());
@@ -406,68 +359,17 @@ pub fn run(a: TrainArgs) -> Result<()> {
     Ok(())
 }
 
-/// λ (and the output, when asked) chosen by `search` on validation splits of
-/// `data`, or its fallback on data too small for one.
-fn search_l2(
-    cfg: &TrainConfig,
-    data: &r4_train::data::Dataset,
-    search: &L2Search,
-    quiet: bool,
-) -> Result<L2Choice> {
-    let k = search.splits.get();
-    let grid = &search.grid;
-    if !quiet {
-        let on = if k == 1 {
-            "a split".to_string()
-        } else {
-            format!("each of {k} splits")
-        };
-        let what = if search.outputs.is_empty() {
-            format!("λ from {grid:?}")
-        } else {
-            let names: Vec<&str> = search.outputs.iter().map(|o| o.name()).collect();
-            format!("the output from {names:?} and λ from {grid:?}")
-        };
-        eprintln!(
-            "r4: choosing {what}: {} trainings of {} member(s) on {:.0}% of --data in {on}, scored on the rest (--l2 fixes λ instead)",
-            grid.len() * k * search.outputs.len().max(1),
-            search.members.unwrap_or(cfg.ensemble),
-            100.0 * (1.0 - VALIDATION_FRAC)
-        );
+/// The λ and output options as given.
+fn search_options(a: &TrainArgs) -> SearchOptions {
+    SearchOptions {
+        l2: a.l2.map(f64::from),
+        l2_choose: a.l2_choose.clone(),
+        l2_splits: a.l2_splits.map(NonZeroUsize::get),
+        l2_members: a.l2_members,
+        output_activation: a.output_activation.map(OutputArg::spec),
+        output_choose: a
+            .output_choose
+            .as_ref()
+            .map(|o| o.iter().map(|o| o.spec()).collect()),
     }
-    let never = AtomicBool::new(false);
-    let count = StepCount::new("choosing λ", search.steps(cfg, data), quiet);
-    let choice = choose_l2(
-        cfg,
-        data,
-        search,
-        &|_, _, _| count.step(),
-        &mut |scored| {
-            if !quiet {
-                count.note(&format!("r4:   {}", score_line(scored, k)));
-            }
-        },
-        &never,
-    );
-    count.finish();
-    let choice = choice?;
-    let output = choice
-        .output
-        .map_or(String::new(), |o| format!(", a {} output", o.name()));
-    match &choice.skipped {
-        // Said whether or not --quiet: the training is not what was asked.
-        Some(why) => eprintln!(
-            "r4: λ not chosen: {why}; training with λ = {}{output}",
-            choice.l2
-        ),
-        None => {
-            let mean = if k == 1 { "" } else { "mean " };
-            let acc = choice.accuracy.unwrap_or(f64::NAN);
-            println!(
-                "chose λ = {}{output} ({mean}validation pairwise accuracy {acc:.4})",
-                choice.l2
-            );
-        }
-    }
-    Ok(choice)
 }

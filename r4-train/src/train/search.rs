@@ -1,21 +1,40 @@
-//! The λ search that `r4 train` and Python's `r4.train` run before a
-//! training: candidates (λ, and optionally the output activation) scored on
-//! validation splits of the training data, the best then trained on all of
-//! it.
+//! The search that `r4 train`, the studio and Python's `r4.train` run
+//! before a training: candidates (λ, and optionally the output activation)
+//! scored on validation splits of the training data
+//! ([`validation_scores`]), the best then trained on all of it.
 
 use std::num::NonZeroUsize;
 use std::sync::atomic::AtomicBool;
 
 use r4_infer::OutputActivation;
 
-use crate::data::Dataset;
-use crate::train::{Progress, TrainConfig, check_training, stratified_split};
-
-use super::runs::{
-    VALIDATION_FRAC, best_of, choice_json, holds_two_classes, search_cfg,
-    validation_scores_with_stop,
+use super::validation::{
+    Knob, VALIDATION_FRAC, best_of, choice_json, holds_two_classes, search_cfg, validation_scores,
 };
-use super::{ExperimentError, Knob};
+use super::{Progress, TrainConfig, TrainError, check_training, stratified_split};
+use crate::data::Dataset;
+
+/// Why a search could not choose.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum SearchError {
+    /// A grid of candidate settings is empty.
+    #[error("no candidate setting to choose from")]
+    EmptyGrid,
+    /// The validation split holds no two trajectories of different classes,
+    /// so no setting can be chosen on it (a class needs 3 or more ratings to
+    /// give one to the split).
+    #[error(
+        "too few ratings to choose a setting on a validation split (trajectories per class {counts:?}; a class needs 3 or more to give one)"
+    )]
+    NoValidation {
+        /// Trajectories per class of the data split.
+        counts: Vec<usize>,
+    },
+    /// A training (of the search or the final one) failed or was cancelled.
+    #[error(transparent)]
+    Train(#[from] TrainError),
+}
 
 /// The default λ candidates: the two penalties the per-run searches of
 /// `docs/experiments.md` chose most often (from {0, 1e-3, 1e-2, 1e-1}).
@@ -49,19 +68,19 @@ pub const OUTPUT_CHOICES: [OutputActivation; 2] =
 /// (the grid's first) when the data are too small for a validation split,
 /// and the output activation chosen from [`OUTPUT_CHOICES`] with it (the
 /// joint choice of `r4-bt-joint` in `docs/experiments.md`, "A positive
-/// per-step reward"). [`L2Search::default_for`] leaves the output alone
+/// per-step reward"). [`Search::default_for`] leaves the output alone
 /// where it was given, or where the reward is linear.
 ///
 /// ```
-/// use r4_train::experiment::{L2Search, OUTPUT_CHOICES};
-/// let s = L2Search::default();
+/// use r4_train::train::{Search, OUTPUT_CHOICES};
+/// let s = Search::default();
 /// assert_eq!((s.grid.as_slice(), s.splits.get(), s.members), (&[0.01, 0.1][..], 5, Some(1)));
 /// assert_eq!(s.fallback, Some(0.01));
 /// assert_eq!(s.outputs, OUTPUT_CHOICES);
 /// ```
 #[derive(Debug, Clone, PartialEq)]
-pub struct L2Search {
-    /// The candidates (see [`valid_l2_grid`](super::valid_l2_grid)).
+pub struct Search {
+    /// The candidates (see [`valid_l2_grid`]).
     pub grid: Vec<f64>,
     /// How many validation splits score each candidate.
     pub splits: NonZeroUsize,
@@ -69,7 +88,7 @@ pub struct L2Search {
     /// training's own).
     pub members: Option<usize>,
     /// The λ to train with when the data cannot give a validation split
-    /// (`None`: refuse with [`ExperimentError::NoValidation`]).
+    /// (`None`: refuse with [`SearchError::NoValidation`]).
     pub fallback: Option<f64>,
     /// Output activations to choose from jointly with λ, earlier ones
     /// preferred on ties (the first is also the one a fallback trains
@@ -77,20 +96,20 @@ pub struct L2Search {
     pub outputs: Vec<OutputActivation>,
 }
 
-impl L2Search {
+impl Search {
     /// The default search for the training `cfg`: [`Default`], without the
     /// output choice when `output_given` (the caller fixed the output
     /// activation) or when `cfg` is a linear reward (no hidden layer: the
     /// certificate's model class, which only a linear output keeps).
     ///
     /// ```
-    /// use r4_train::experiment::L2Search;
+    /// use r4_train::train::Search;
     /// use r4_train::train::TrainConfig;
     /// let net = TrainConfig::recommended();
     /// let linear = TrainConfig { hidden: vec![], ..net.clone() };
-    /// assert_eq!(L2Search::default_for(&net, false), L2Search::default());
-    /// assert!(L2Search::default_for(&net, true).outputs.is_empty());
-    /// assert!(L2Search::default_for(&linear, false).outputs.is_empty());
+    /// assert_eq!(Search::default_for(&net, false), Search::default());
+    /// assert!(Search::default_for(&net, true).outputs.is_empty());
+    /// assert!(Search::default_for(&linear, false).outputs.is_empty());
     /// ```
     pub fn default_for(cfg: &TrainConfig, output_given: bool) -> Self {
         let mut s = Self::default();
@@ -100,13 +119,117 @@ impl L2Search {
         s
     }
 
+    /// Runs the search for the training `cfg` on `data`: every validation
+    /// training reports its steps to `progress`, `each` is called with each
+    /// [`Scored`] as it is scored, and a set `stop` cancels the search. What
+    /// training `cfg` on `data` would refuse ([`check_training`]) is refused
+    /// first, before any validation training; so is an output activation the
+    /// training refuses.
+    ///
+    /// ```
+    /// use std::sync::atomic::AtomicBool;
+    /// use r4_train::train::{OUTPUT_CHOICES, Search};
+    /// use r4_train::train::TrainConfig;
+    /// let cfg = TrainConfig { steps: 20, hidden: vec![8], ..TrainConfig::default() };
+    /// let never = AtomicBool::new(false);
+    /// let (ds, _) = r4_train::sim::arm::generate(60, 3, 0);
+    /// // λ alone, on 5 splits.
+    /// let l2_only = Search { outputs: vec![], ..Search::default() };
+    /// let c = l2_only.run(&cfg, &ds, &|_, _, _| {}, &mut |_| {}, &never).unwrap();
+    /// assert!(c.l2 == 0.01 || c.l2 == 0.1);
+    /// assert_eq!((c.report["splits"].as_u64(), c.output), (Some(5), None));
+    /// // The default: the output chosen with λ, 2 × 2 candidates on 5 splits.
+    /// let mut n = 0;
+    /// let c = Search::default().run(&cfg, &ds, &|_, _, _| {}, &mut |_| n += 1, &never).unwrap();
+    /// assert_eq!((n, OUTPUT_CHOICES.contains(&c.output.unwrap())), (20, true));
+    /// assert_eq!(c.apply(&cfg).output_activation, c.output.unwrap());
+    /// // Two trajectories a class leave none for a validation split: the fallback.
+    /// let (tiny, _) = r4_train::sim::arm::generate(6, 3, 0);
+    /// let c = Search::default().run(&cfg, &tiny, &|_, _, _| {}, &mut |_| {}, &never).unwrap();
+    /// assert_eq!((c.l2, c.output, c.skipped.is_some()), (0.01, Some(OUTPUT_CHOICES[0]), true));
+    /// let strict = Search { fallback: None, ..Search::default() };
+    /// assert!(strict.run(&cfg, &tiny, &|_, _, _| {}, &mut |_| {}, &never).is_err());
+    /// ```
+    pub fn run(
+        &self,
+        cfg: &TrainConfig,
+        data: &Dataset,
+        progress: Progress<'_>,
+        each: &mut dyn FnMut(&Scored),
+        stop: &AtomicBool,
+    ) -> Result<Choice, SearchError> {
+        let search = self;
+        // The final training's own refusals come before any search training.
+        check_training(cfg, data, None)?;
+        let candidates = output_candidates(&search.outputs);
+        let with = |o: Option<OutputActivation>| with_output(cfg, o);
+        for &o in &candidates {
+            check_training(&with(o), data, None)?;
+        }
+        let members = search.members_of(cfg);
+        // Each output's (λ, mean accuracy) over the grid.
+        let mut rows: Vec<OutputScores> = Vec::new();
+        for &o in &candidates {
+            let scfg = search_cfg(&with(o), search.members);
+            let scores = validation_scores(
+                &scfg,
+                data,
+                Knob::L2,
+                &search.grid,
+                search.splits,
+                progress,
+                &mut |split, l2, accuracy| {
+                    each(&Scored {
+                        split,
+                        output: o,
+                        l2,
+                        accuracy,
+                    })
+                },
+                stop,
+            );
+            match scores {
+                Ok(scores) => rows.push((o, scores)),
+                Err(e @ SearchError::NoValidation { .. }) => {
+                    return fall_back(search, members, candidates[0], e);
+                }
+                Err(e) => return Err(e),
+            }
+        }
+        let (row, l2, acc) = best_pair(&rows).ok_or(SearchError::EmptyGrid)?;
+        let (output, scores) = &rows[row];
+        let mut report = choice_json(scores, search.splits, members);
+        if let Some(o) = output {
+            output_json(&mut report, search, *o);
+            let by: serde_json::Map<String, serde_json::Value> = rows
+                .iter()
+                .filter_map(|(o, s)| {
+                    o.map(|o| {
+                        (
+                            o.name().to_string(),
+                            serde_json::json!(s.iter().map(|s| s.1).collect::<Vec<_>>()),
+                        )
+                    })
+                })
+                .collect();
+            report["validation_accuracy_by_output"] = serde_json::Value::Object(by);
+        }
+        Ok(Choice {
+            l2,
+            output: *output,
+            accuracy: Some(acc),
+            report,
+            skipped: None,
+        })
+    }
+
     /// The ensemble members of each validation training of `cfg`.
     ///
     /// ```
-    /// use r4_train::experiment::L2Search;
+    /// use r4_train::train::Search;
     /// use r4_train::train::TrainConfig;
-    /// let own = L2Search { members: None, ..L2Search::default() };
-    /// assert_eq!((L2Search::default().members_of(&TrainConfig::default()), own.members_of(&TrainConfig::default())), (1, 4));
+    /// let own = Search { members: None, ..Search::default() };
+    /// assert_eq!((Search::default().members_of(&TrainConfig::default()), own.members_of(&TrainConfig::default())), (1, 4));
     /// ```
     pub fn members_of(&self, cfg: &TrainConfig) -> usize {
         self.members.unwrap_or(cfg.ensemble)
@@ -117,13 +240,13 @@ impl L2Search {
     /// validation split (then it falls back, or refuses).
     ///
     /// ```
-    /// use r4_train::experiment::L2Search;
+    /// use r4_train::train::Search;
     /// // 2 outputs × 2 λ × 5 splits.
-    /// let s = L2Search::default();
+    /// let s = Search::default();
     /// assert_eq!(s.trainings(&r4_train::sim::arm::generate(60, 3, 0).0), 20);
     /// assert_eq!(s.trainings(&r4_train::sim::arm::generate(6, 3, 0).0), 0);
     /// // λ alone: half as many.
-    /// let l2_only = L2Search { outputs: vec![], ..L2Search::default() };
+    /// let l2_only = Search { outputs: vec![], ..Search::default() };
     /// assert_eq!(l2_only.trainings(&r4_train::sim::arm::generate(60, 3, 0).0), 10);
     /// ```
     pub fn trainings(&self, data: &Dataset) -> usize {
@@ -141,18 +264,18 @@ impl L2Search {
     /// progress against.
     ///
     /// ```
-    /// use r4_train::experiment::L2Search;
+    /// use r4_train::train::Search;
     /// use r4_train::train::TrainConfig;
     /// let cfg = TrainConfig { steps: 100, ..TrainConfig::recommended() };
     /// let data = r4_train::sim::arm::generate(60, 3, 0).0;
-    /// assert_eq!(L2Search::default().steps(&cfg, &data), 20 * 100);
+    /// assert_eq!(Search::default().steps(&cfg, &data), 20 * 100);
     /// ```
     pub fn steps(&self, cfg: &TrainConfig, data: &Dataset) -> usize {
         self.trainings(data) * self.members_of(cfg) * cfg.steps
     }
 }
 
-impl Default for L2Search {
+impl Default for Search {
     fn default() -> Self {
         Self {
             grid: DEFAULT_L2_GRID.to_vec(),
@@ -170,7 +293,7 @@ impl Default for L2Search {
 ///
 /// ```
 /// use r4_infer::OutputActivation::{Linear, Softplus};
-/// use r4_train::experiment::valid_outputs;
+/// use r4_train::train::valid_outputs;
 /// assert!(valid_outputs(&[Linear, Softplus]) && valid_outputs(&[]));
 /// assert!(!valid_outputs(&[Linear, Softplus, Linear]));
 /// ```
@@ -199,7 +322,7 @@ pub struct Scored {
 ///
 /// ```
 /// use r4_infer::OutputActivation;
-/// use r4_train::experiment::{Scored, score_line};
+/// use r4_train::train::{Scored, score_line};
 /// let s = Scored { split: 1, output: None, l2: 0.1, accuracy: 0.99504 };
 /// assert_eq!(score_line(&s, 5), "split 2/5, λ = 0.1: validation pairwise accuracy 0.9950");
 /// let s = Scored { split: 0, output: Some(OutputActivation::Softplus), l2: 0.01, accuracy: 1.0 };
@@ -221,10 +344,10 @@ pub fn score_line(s: &Scored, splits: usize) -> String {
     )
 }
 
-/// The outcome of an [`L2Search`]: the λ (and output activation) to train
+/// The outcome of an [`Search`]: the λ (and output activation) to train
 /// with and its record for the training report.
 #[derive(Debug, Clone, PartialEq)]
-pub struct L2Choice {
+pub struct Choice {
     /// The λ chosen, or the fallback.
     pub l2: f64,
     /// The output activation chosen (the first of the search's `outputs`
@@ -242,15 +365,15 @@ pub struct L2Choice {
     pub skipped: Option<String>,
 }
 
-impl L2Choice {
+impl Choice {
     /// `cfg` with the chosen λ and, when the search chose one, output
     /// activation: what trains on all of the data.
     ///
     /// ```
     /// use r4_infer::OutputActivation;
-    /// use r4_train::experiment::L2Choice;
+    /// use r4_train::train::Choice;
     /// use r4_train::train::TrainConfig;
-    /// let c = L2Choice { l2: 0.1, output: Some(OutputActivation::Softplus), accuracy: None, report: serde_json::Value::Null, skipped: None };
+    /// let c = Choice { l2: 0.1, output: Some(OutputActivation::Softplus), accuracy: None, report: serde_json::Value::Null, skipped: None };
     /// let cfg = c.apply(&TrainConfig::recommended());
     /// assert_eq!((cfg.l2, cfg.output_activation), (0.1, OutputActivation::Softplus));
     /// ```
@@ -259,111 +382,8 @@ impl L2Choice {
     }
 }
 
-/// Runs `search` for the training `cfg` on `data`: every validation
-/// training reports its steps to `progress`, `each` is called with each
-/// [`Scored`] as it is scored, and a set `stop` cancels the search. What
-/// training `cfg` on `data` would refuse ([`check_training`]) is refused
-/// first, before any validation training; so is an output activation the
-/// training refuses.
-///
-/// ```
-/// use std::sync::atomic::AtomicBool;
-/// use r4_train::experiment::{L2Search, OUTPUT_CHOICES, choose_l2};
-/// use r4_train::train::TrainConfig;
-/// let cfg = TrainConfig { steps: 20, hidden: vec![8], ..TrainConfig::default() };
-/// let never = AtomicBool::new(false);
-/// let (ds, _) = r4_train::sim::arm::generate(60, 3, 0);
-/// // λ alone, on 5 splits.
-/// let l2_only = L2Search { outputs: vec![], ..L2Search::default() };
-/// let c = choose_l2(&cfg, &ds, &l2_only, &|_, _, _| {}, &mut |_| {}, &never).unwrap();
-/// assert!(c.l2 == 0.01 || c.l2 == 0.1);
-/// assert_eq!((c.report["splits"].as_u64(), c.output), (Some(5), None));
-/// // The default: the output chosen with λ, 2 × 2 candidates on 5 splits.
-/// let mut n = 0;
-/// let c = choose_l2(&cfg, &ds, &L2Search::default(), &|_, _, _| {}, &mut |_| n += 1, &never).unwrap();
-/// assert_eq!((n, OUTPUT_CHOICES.contains(&c.output.unwrap())), (20, true));
-/// assert_eq!(c.apply(&cfg).output_activation, c.output.unwrap());
-/// // Two trajectories a class leave none for a validation split: the fallback.
-/// let (tiny, _) = r4_train::sim::arm::generate(6, 3, 0);
-/// let c = choose_l2(&cfg, &tiny, &L2Search::default(), &|_, _, _| {}, &mut |_| {}, &never).unwrap();
-/// assert_eq!((c.l2, c.output, c.skipped.is_some()), (0.01, Some(OUTPUT_CHOICES[0]), true));
-/// let strict = L2Search { fallback: None, ..L2Search::default() };
-/// assert!(choose_l2(&cfg, &tiny, &strict, &|_, _, _| {}, &mut |_| {}, &never).is_err());
-/// ```
-pub fn choose_l2(
-    cfg: &TrainConfig,
-    data: &Dataset,
-    search: &L2Search,
-    progress: Progress<'_>,
-    each: &mut dyn FnMut(&Scored),
-    stop: &AtomicBool,
-) -> Result<L2Choice, ExperimentError> {
-    // The final training's own refusals come before any search training.
-    check_training(cfg, data, None)?;
-    let candidates = output_candidates(&search.outputs);
-    let with = |o: Option<OutputActivation>| with_output(cfg, o);
-    for &o in &candidates {
-        check_training(&with(o), data, None)?;
-    }
-    let members = search.members_of(cfg);
-    // Each output's (λ, mean accuracy) over the grid.
-    let mut rows: Vec<OutputScores> = Vec::new();
-    for &o in &candidates {
-        let scfg = search_cfg(&with(o), search.members);
-        let scores = validation_scores_with_stop(
-            &scfg,
-            data,
-            Knob::L2,
-            &search.grid,
-            search.splits,
-            progress,
-            &mut |split, l2, accuracy| {
-                each(&Scored {
-                    split,
-                    output: o,
-                    l2,
-                    accuracy,
-                })
-            },
-            stop,
-        );
-        match scores {
-            Ok(scores) => rows.push((o, scores)),
-            Err(e @ ExperimentError::NoValidation { .. }) => {
-                return fall_back(search, members, candidates[0], e);
-            }
-            Err(e) => return Err(e),
-        }
-    }
-    let (row, l2, acc) = best_pair(&rows).ok_or(ExperimentError::EmptyGrid)?;
-    let (output, scores) = &rows[row];
-    let mut report = choice_json(scores, search.splits, members);
-    if let Some(o) = output {
-        output_json(&mut report, search, *o);
-        let by: serde_json::Map<String, serde_json::Value> = rows
-            .iter()
-            .filter_map(|(o, s)| {
-                o.map(|o| {
-                    (
-                        o.name().to_string(),
-                        serde_json::json!(s.iter().map(|s| s.1).collect::<Vec<_>>()),
-                    )
-                })
-            })
-            .collect();
-        report["validation_accuracy_by_output"] = serde_json::Value::Object(by);
-    }
-    Ok(L2Choice {
-        l2,
-        output: *output,
-        accuracy: Some(acc),
-        report,
-        skipped: None,
-    })
-}
-
 /// The report's `outputs` (the search's candidates) and `chosen_output`.
-fn output_json(report: &mut serde_json::Value, search: &L2Search, chosen: OutputActivation) {
+fn output_json(report: &mut serde_json::Value, search: &Search, chosen: OutputActivation) {
     report["outputs"] =
         serde_json::json!(search.outputs.iter().map(|o| o.name()).collect::<Vec<_>>());
     report["chosen_output"] = serde_json::json!(chosen.name());
@@ -411,11 +431,11 @@ pub(crate) fn best_pair(rows: &[OutputScores]) -> Option<(usize, f64, f64)> {
 /// The choice when the data are too small for a validation split: the
 /// search's fallback λ (and first output), or the refusal `e` without one.
 fn fall_back(
-    search: &L2Search,
+    search: &Search,
     members: usize,
     output: Option<OutputActivation>,
-    e: ExperimentError,
-) -> Result<L2Choice, ExperimentError> {
+    e: SearchError,
+) -> Result<Choice, SearchError> {
     let Some(l2) = search.fallback else {
         return Err(e);
     };
@@ -427,7 +447,7 @@ fn fall_back(
     if let Some(o) = output {
         output_json(&mut report, search, o);
     }
-    Ok(L2Choice {
+    Ok(Choice {
         l2,
         output,
         accuracy: None,
