@@ -33,6 +33,7 @@ use crate::train::{SearchError, TrainError};
 
 mod output;
 mod perturb;
+mod rows;
 mod runs;
 mod tasks;
 
@@ -40,10 +41,8 @@ pub use output::{
     CSV_HEADER, SEARCH_CSV_HEADER, csv_line, search_csv_line, write_csv, write_summary_csv,
 };
 pub use perturb::{NoiseModel, add_noise, rerate, swap_noise};
-pub use runs::{
-    Event, Report, Row, Summary, baselines, choose, choose_eps, classes, noise, run_one, summarize,
-    thread_cpu_seconds,
-};
+pub use rows::{Event, Report, Row, Summary, summarize};
+pub use runs::{baselines, choose, choose_eps, classes, noise, run_one, thread_cpu_seconds};
 pub use tasks::{Method, Task};
 
 /// Why an experiment could not run.

@@ -39,9 +39,11 @@ pub mod agreement;
 mod export;
 mod http;
 pub mod journal;
+mod media;
 mod next;
 mod project;
 pub mod ratings;
+mod respond;
 mod training;
 
 use std::net::{IpAddr, Ipv4Addr};

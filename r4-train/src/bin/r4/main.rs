@@ -13,6 +13,8 @@ mod common;
 mod demo;
 mod eval;
 mod experiment;
+// The sweeps of the paper's claims (`r4 experiment`).
+use self::experiment as sweeps;
 mod export;
 mod gen_data;
 mod inspect;
@@ -44,7 +46,7 @@ enum Command {
     /// Exit status: 0 FEASIBLE, 1 INFEASIBLE, 2 error.
     Certify(certify::CertifyArgs),
     /// The paper's claims: label noise, number of classes, baselines (CSV + SVG).
-    Experiment(experiment::ExperimentArgs),
+    Experiment(sweeps::ExperimentArgs),
     /// Show a model file's spec, sizes and training settings.
     Inspect {
         /// The model file.
@@ -76,7 +78,7 @@ fn main() -> ExitCode {
             Ok(certify::Verdict::Infeasible) => return ExitCode::from(1),
             Err(e) => Err(e),
         },
-        Command::Experiment(a) => experiment::run(a),
+        Command::Experiment(a) => sweeps::run(a),
         Command::Inspect { model, json } => inspect::run(&model, json),
         Command::Export(a) => export::run(a),
         Command::Relabel(a) => relabel::run(a),
