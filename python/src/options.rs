@@ -7,10 +7,10 @@ use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use r4_infer::{Activation, OutputActivation, SoftRankKind};
+use r4_infer::{Named, OutputActivation};
 use r4_train::fit::{Recipe, SearchOptions};
-use r4_train::online::{OnlineConfig, QueryStrategy};
-use r4_train::train::{Loss, TrainConfig, WithinClass, default_eps};
+use r4_train::online::OnlineConfig;
+use r4_train::train::{TrainConfig, default_eps};
 
 use crate::errors::{Kind, err};
 
@@ -70,42 +70,23 @@ fn get<'py, T: FromPyObjectOwned<'py>>(
     v.extract::<T>().map_err(|_| bad(key, want, v))
 }
 
-/// `v` as one of the named values: a string among `names` (the ones the
-/// error lists) or `aliases`, with `_` read as `-`.
-fn named<T: Copy>(
-    key: &str,
-    v: &Bound<'_, PyAny>,
-    names: &[(&str, T)],
-    aliases: &[(&str, T)],
-) -> PyResult<T> {
-    let quoted: Vec<String> = names.iter().map(|(n, _)| format!("\"{n}\"")).collect();
+/// `v` as one of a named setting's values: a string the library's
+/// `FromStr` takes (its names, or an alias), with `_` read as `-`; refused
+/// with the names listed.
+fn named<T: Named + std::str::FromStr>(key: &str, v: &Bound<'_, PyAny>) -> PyResult<T> {
+    let quoted: Vec<String> = T::NAMES.iter().map(|n| format!("\"{n}\"")).collect();
     let want = match quoted.split_last() {
         Some((last, [])) => last.clone(),
         Some((last, rest)) => format!("{} or {last}", rest.join(", ")),
         None => String::new(),
     };
     let s: String = get(key, &want, v)?;
-    let s = s.replace('_', "-");
-    names
-        .iter()
-        .chain(aliases)
-        .find(|(n, _)| *n == s)
-        .map(|&(_, t)| t)
-        .ok_or_else(|| bad(key, &want, v))
+    s.replace('_', "-").parse().map_err(|_| bad(key, &want, v))
 }
 
 /// `v` as an output activation's name.
 fn output_named(key: &str, v: &Bound<'_, PyAny>) -> PyResult<OutputActivation> {
-    named(
-        key,
-        v,
-        &[
-            ("linear", OutputActivation::Linear),
-            ("tanh", OutputActivation::Tanh),
-            ("softplus", OutputActivation::Softplus),
-        ],
-        &[],
-    )
+    named(key, v)
 }
 
 fn unknown(key: &str, allowed: &[&[&str]]) -> PyErr {
@@ -124,22 +105,7 @@ fn apply_train(
     v: &Bound<'_, PyAny>,
 ) -> PyResult<bool> {
     match key {
-        "loss" => {
-            cfg.loss = named(
-                key,
-                v,
-                &[
-                    ("rmse", Loss::Rmse),
-                    ("rmse-logistic", Loss::RmseLogistic),
-                    ("rmse-bt", Loss::RmseBt),
-                    ("rmse-scaled", Loss::RmseScaled),
-                    ("rbrl", Loss::Rbrl),
-                    ("rbrl-fixed", Loss::RbrlFixed),
-                    ("bt", Loss::BradleyTerry),
-                ],
-                &[("bradley-terry", Loss::BradleyTerry)],
-            )?
-        }
+        "loss" => cfg.loss = named(key, v)?,
         "steps" => cfg.steps = get(key, "a positive integer", v)?,
         "batch" => cfg.batch = get(key, "a positive integer", v)?,
         "lr" => cfg.lr = get::<f64>(key, "a positive number", v)? as f32,
@@ -155,32 +121,10 @@ fn apply_train(
                 cfg.hidden = Vec::new();
             }
         }
-        "activation" => {
-            cfg.activation = named(
-                key,
-                v,
-                &[
-                    ("relu", Activation::Relu),
-                    ("leaky-relu", Activation::LeakyRelu),
-                ],
-                &[],
-            )?
-        }
+        "activation" => cfg.activation = named(key, v)?,
         "output_activation" => cfg.output_activation = output_named(key, v)?,
         "l2" => cfg.l2 = get::<f64>(key, "a number", v)? as f32,
-        "soft_rank" => {
-            cfg.soft_rank = named(
-                key,
-                v,
-                &[
-                    ("pav-l2", SoftRankKind::PavL2),
-                    ("pav-kl", SoftRankKind::PavKl),
-                    ("sinkhorn", SoftRankKind::Sinkhorn),
-                    ("sinkhorn-zscore", SoftRankKind::SinkhornZscore),
-                ],
-                &[],
-            )?
-        }
+        "soft_rank" => cfg.soft_rank = named(key, v)?,
         "eps" => {
             if !v.is_none() {
                 cfg.eps = get(key, "a positive number", v)?;
@@ -189,17 +133,7 @@ fn apply_train(
         }
         "zscore" => cfg.zscore = get(key, "True or False", v)?,
         "per_class" => cfg.per_class = get(key, "a positive integer", v)?,
-        "within_class" => {
-            cfg.within_class = named(
-                key,
-                v,
-                &[
-                    ("mid-rank", WithinClass::MidRank),
-                    ("predicted", WithinClass::Predicted),
-                ],
-                &[],
-            )?
-        }
+        "within_class" => cfg.within_class = named(key, v)?,
         "gamma" => cfg.gamma = get(key, "a number in (0, 1]", v)?,
         "state_only" => cfg.state_only = get(key, "True or False", v)?,
         "normalize" => cfg.normalize = get(key, "True or False", v)?,
@@ -307,17 +241,7 @@ pub fn online_config(options: Option<&Bound<'_, PyDict>>) -> PyResult<OnlineConf
                 "low_fraction" => cfg.low_fraction = get(&key, "a number in (0, 1]", &v)?,
                 "low_share" => cfg.low_share = get(&key, "a number in [0, 1]", &v)?,
                 "best_window" => cfg.best_window = get(&key, "a number in [0, 1]", &v)?,
-                "strategy" => {
-                    cfg.strategy = named(
-                        &key,
-                        &v,
-                        &[
-                            ("stratified", QueryStrategy::Stratified),
-                            ("disagreement", QueryStrategy::Disagreement),
-                        ],
-                        &[],
-                    )?
-                }
+                "strategy" => cfg.strategy = named(&key, &v)?,
                 _ => return Err(unknown(&key, &[TRAIN_KEYS, ONLINE_KEYS])),
             }
         }

@@ -47,17 +47,17 @@ impl fmt::Display for ShapeDesc {
         match (self.hidden_act, self.output_act) {
             (HiddenAct::Relu, OutputAct::Linear) => Ok(()),
             (h, o) => {
-                let h = if h == HiddenAct::Relu {
-                    "relu"
-                } else {
-                    "leaky-relu"
+                use crate::spec::{Activation, OutputActivation};
+                let h = match h {
+                    HiddenAct::Relu => Activation::Relu,
+                    HiddenAct::LeakyRelu => Activation::LeakyRelu,
                 };
-                let o = if o == OutputAct::Linear {
-                    "linear"
-                } else {
-                    "tanh"
+                let o = match o {
+                    OutputAct::Linear => OutputActivation::Linear,
+                    OutputAct::Tanh => OutputActivation::Tanh,
+                    OutputAct::Softplus => OutputActivation::Softplus,
                 };
-                write!(f, " ({h}, {o} output)")
+                write!(f, " ({}, {} output)", h.name(), o.name())
             }
         }
     }

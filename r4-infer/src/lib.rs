@@ -94,6 +94,7 @@ pub mod error;
 pub mod file;
 pub mod format;
 pub mod model;
+pub mod names;
 pub mod spec;
 
 pub use error::{InferError, ShapeDesc};
@@ -107,6 +108,7 @@ pub use format::{
     encoded_len,
 };
 pub use model::Model;
+pub use names::{Named, UnknownName};
 pub use r4_core;
 pub use spec::{
     Activation, MAX_MEMBERS, ModelSpec, OutputActivation, SoftRankKind, SoftRankSpec, TrainInfo,

@@ -50,15 +50,12 @@ impl Activation {
             Self::LeakyRelu => HiddenAct::LeakyRelu,
         }
     }
-
-    /// The name used by the CLI, JSON and Python (`relu`, `leaky-relu`).
-    pub const fn name(self) -> &'static str {
-        match self {
-            Self::Relu => "relu",
-            Self::LeakyRelu => "leaky-relu",
-        }
-    }
 }
+
+crate::impl_names!(Activation, "activation", [
+    Relu => "relu": "max(x, 0)",
+    LeakyRelu => "leaky-relu": "x above 0, 0.01 x below (White et al.'s RbRL network)",
+]);
 
 impl OutputActivation {
     /// The kernel's activation.
@@ -69,17 +66,13 @@ impl OutputActivation {
             Self::Softplus => OutputAct::Softplus,
         }
     }
-
-    /// The name used by the CLI, JSON and Python (`linear`, `tanh`,
-    /// `softplus`).
-    pub const fn name(self) -> &'static str {
-        match self {
-            Self::Linear => "linear",
-            Self::Tanh => "tanh",
-            Self::Softplus => "softplus",
-        }
-    }
 }
+
+crate::impl_names!(OutputActivation, "output activation", [
+    Linear => "linear": "the affine output",
+    Tanh => "tanh": "tanh of it (White et al.'s RbRL network)",
+    Softplus => "softplus": "softplus of it: a positive per-step reward, so returns grow with episode length where steps score alike",
+]);
 
 /// The soft-rank operator a model was trained with.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -97,6 +90,13 @@ pub enum SoftRankKind {
     /// with the unbiased std (the R4 authors' `rMSE_ot.py`).
     SinkhornZscore,
 }
+
+crate::impl_names!(SoftRankKind, "soft rank", [
+    PavL2 => "pav-l2": "permutahedron projection, L2 (the paper's)",
+    PavKl => "pav-kl": "permutahedron projection, KL",
+    Sinkhorn => "sinkhorn": "entropic optimal transport (ott-jax: squashed z-scores)",
+    SinkhornZscore => "sinkhorn-zscore": "entropic optimal transport from plain z-scores (the R4 authors' rMSE_ot.py)",
+]);
 
 /// Soft-rank settings used in training (informational at inference).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

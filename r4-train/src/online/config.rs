@@ -13,6 +13,11 @@ pub enum QueryStrategy {
     Disagreement,
 }
 
+r4_infer::impl_names!(QueryStrategy, "query strategy", [
+    Stratified => "stratified": "by predicted return: a share from the lowest-predicted episodes, best or uniform windows",
+    Disagreement => "disagreement": "the windows on which the ensemble members disagree most",
+]);
+
 /// Online settings.
 #[derive(Debug, Clone, PartialEq)]
 pub struct OnlineConfig {

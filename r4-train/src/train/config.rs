@@ -163,40 +163,60 @@ impl Default for TrainConfig {
 /// Every loss sees the same labels per step: `batch` groups of `per_class`
 /// trajectories of every class (RbRL draws the same number uniformly instead,
 /// as its paper does, so class shares vary from batch to batch).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Loss {
     /// R4: ranking mean squared error over differentiable soft ranks.
-    #[serde(rename = "rmse")]
     Rmse,
     /// Rating-based RL as White et al. (AAAI 2024) wrote it: class boundaries
     /// that follow the batch's predictions; see [`crate::losses::rbrl_adaptive`].
-    #[serde(rename = "rbrl")]
     Rbrl,
     /// A variant of RbRL with boundaries fixed at the batch's class shares;
     /// see [`crate::losses::rbrl`].
-    #[serde(rename = "rbrl-fixed")]
     RbrlFixed,
     /// Bradley–Terry on preferences derived from the ratings (every
     /// cross-class pair in a group): see [`crate::losses::bradley_terry`].
-    #[serde(rename = "bt")]
     BradleyTerry,
     /// R4 plus a logistic term on the misordered cross-class pairs of each
     /// group ([`crate::losses::misordered_logistic`]), weight 1: the rank
     /// loss keeps its gradient where PAV's vanishes.
-    #[serde(rename = "rmse-logistic")]
     RmseLogistic,
     /// R4 plus Bradley–Terry over every cross-class pair of each group
     /// ([`crate::losses::bradley_terry`]), weight 1: rMSE's soft ranks with
     /// a pairwise margin that never saturates.
-    #[serde(rename = "rmse-bt")]
     RmseBt,
     /// R4 with every return of a step divided by the standard deviation of
     /// the step's returns, detached: ε is then relative to the batch's spread,
     /// so the network cannot make the PAV soft ranks hard (and their gradient
     /// zero) by growing its output scale.
-    #[serde(rename = "rmse-scaled")]
     RmseScaled,
 }
+
+r4_infer::impl_names!(Loss, "loss", [
+    Rmse => "rmse": "R4: ranking MSE over soft ranks (the paper's loss)",
+    Rbrl => "rbrl": "rating-based RL as White et al. (2024) wrote it: k = 30, class boundaries that follow the batch's predictions",
+    RbrlFixed => "rbrl-fixed": "the RbRL variant with boundaries fixed at the batch's class shares",
+    BradleyTerry => "bt" | "bradley-terry": "Bradley–Terry on preferences derived from the ratings",
+    RmseLogistic => "rmse-logistic": "R4 plus a logistic term on the misordered cross-class pairs of each group",
+    RmseBt => "rmse-bt": "R4 plus a Bradley–Terry term (weight 1) over every cross-class pair of each group",
+    RmseScaled => "rmse-scaled": "R4 with returns divided by the step's (detached) return std, so ε is relative",
+]);
+
+r4_infer::impl_names!(WithinClass, "within-class target", [
+    MidRank => "mid-rank": "every trajectory of a class gets the class's mid-rank (the paper's)",
+    Predicted => "predicted": "the class's ranks, in the order of the current predictions",
+]);
+
+/// Named settings are written in reports by their one name.
+macro_rules! serialize_by_name {
+    ($($ty:ty),+) => {$(
+        impl Serialize for $ty {
+            fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+                s.serialize_str(self.name())
+            }
+        }
+    )+};
+}
+serialize_by_name!(Loss, WithinClass);
 
 impl Loss {
     /// Whether the loss is R4's rMSE over soft ranks (alone or with a term
@@ -216,8 +236,7 @@ impl Loss {
 }
 
 /// The target ranks of a class's trajectories within a group.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "kebab-case")]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum WithinClass {
     /// Every trajectory of class `k` gets the class's mid-rank
     /// `k m + (m - 1) / 2` (the R4 paper's targets).

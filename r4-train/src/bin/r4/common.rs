@@ -6,13 +6,29 @@ use std::sync::OnceLock;
 use std::sync::atomic::AtomicBool;
 
 use anyhow::{Context, Result};
-use r4_infer::OwnedModel;
+use r4_infer::{Named, OwnedModel};
 use r4_train::data::Dataset;
 use r4_train::fit::{Fitted, Observer, Recipe, fit};
 use r4_train::metrics::Metrics;
 use r4_train::train::{Choice, Scored, Search, TrainConfig, VALIDATION_FRAC, score_line};
 
 use crate::progress::{Progress, StepCount};
+
+/// A value parser for a named setting: the library's names as the possible
+/// values (each with its line of help), parsed by the library's `FromStr`,
+/// so the command line spells no name of its own.
+pub fn named<T>() -> impl clap::builder::TypedValueParser<Value = T>
+where
+    T: Named + std::str::FromStr<Err = r4_infer::UnknownName> + Clone + Send + Sync,
+{
+    use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
+    PossibleValuesParser::new(
+        T::ALL
+            .iter()
+            .map(|v| PossibleValue::new(v.name()).help(v.about())),
+    )
+    .try_map(|s| s.parse::<T>())
+}
 
 /// Loads a model file.
 pub fn load_model(p: &Path) -> Result<OwnedModel> {

@@ -10,7 +10,7 @@ use r4_infer::{OutputActivation, SoftRankKind};
 use r4_train::experiment::{self, Event, Method, Task, summarize, write_csv, write_summary_csv};
 use r4_train::plot;
 
-use crate::train::OutputArg;
+use crate::common::named;
 use r4_train::train::{Knob, Loss, SINKHORN_ZSCORE_EPS, TrainConfig};
 
 #[derive(Clone, Copy, ValueEnum, PartialEq, Eq, Debug)]
@@ -110,13 +110,13 @@ pub struct ExperimentArgs {
     /// The output activations a `-joint` method chooses from together with
     /// λ [default: linear,softplus, as `r4 train`]; of equals, the earlier
     /// output and then the earlier λ win.
-    #[arg(long, value_enum, value_delimiter = ',')]
-    output_choose: Option<Vec<OutputArg>>,
+    #[arg(long, value_parser = named::<OutputActivation>(), value_delimiter = ',')]
+    output_choose: Option<Vec<OutputActivation>>,
     /// The output activation of every method's network but RbRL's own
     /// (`rbrl-net`, tanh); other than linear, the methods' names gain it
     /// (`r4-bt-softplus-l2-pooled`).
-    #[arg(long, value_enum, default_value_t = OutputArg::Linear)]
-    output_activation: OutputArg,
+    #[arg(long, value_parser = named::<OutputActivation>(), default_value_t = OutputActivation::Linear)]
+    output_activation: OutputActivation,
     /// No per-run progress lines.
     #[arg(long)]
     quiet: bool,
@@ -284,13 +284,13 @@ fn announce_pooled(methods: &[Method], runs_per_method: usize, quiet: bool) {
 /// [`r4_train::train::OUTPUT_CHOICES`]; refused when listed twice, or given
 /// without a `-joint` method (it would change nothing).
 fn joint_outputs(
-    choose: Option<&[OutputArg]>,
+    choose: Option<&[OutputActivation]>,
     names: Option<&[String]>,
 ) -> Result<Vec<OutputActivation>> {
     let Some(given) = choose else {
         return Ok(r4_train::train::OUTPUT_CHOICES.to_vec());
     };
-    let outputs: Vec<OutputActivation> = given.iter().map(|o| o.spec()).collect();
+    let outputs = given.to_vec();
     if !r4_train::train::valid_outputs(&outputs) {
         bail!("--output-choose lists an output twice: {given:?}");
     }
@@ -356,7 +356,7 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
         batch: a.batch,
         ensemble: a.ensemble,
         l2: a.l2,
-        output_activation: a.output_activation.spec(),
+        output_activation: a.output_activation,
         ..TrainConfig::paper()
     };
     let count = a

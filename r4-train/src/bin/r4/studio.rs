@@ -41,13 +41,13 @@ pub struct StudioArgs {
     #[arg(long, default_value = "rater")]
     rater: String,
     /// Optimiser steps per member of the Train button (changeable on the page).
-    #[arg(long, default_value_t = 1500)]
+    #[arg(long, default_value_t = Recipe::default().train.steps)]
     steps: usize,
     /// Ensemble members.
-    #[arg(long, default_value_t = 4)]
+    #[arg(long, default_value_t = Recipe::default().train.ensemble)]
     ensemble: usize,
     /// Hidden widths.
-    #[arg(long, value_delimiter = ',', default_value = "100,100")]
+    #[arg(long, value_delimiter = ',', default_values_t = Recipe::default().train.hidden)]
     hidden: Vec<usize>,
     /// A fixed L2 penalty λ for the Train button. Without it, each training
     /// chooses λ from 0.01 and 0.1, and the output from linear and softplus,
@@ -59,8 +59,8 @@ pub struct StudioArgs {
     /// Choose the output activation jointly with λ from these [default:
     /// linear,softplus], as `r4 train --output-choose` does: each output
     /// multiplies the search's trainings.
-    #[arg(long, value_enum, value_delimiter = ',', conflicts_with = "l2")]
-    output_choose: Option<Vec<crate::train::OutputArg>>,
+    #[arg(long, value_parser = crate::common::named::<r4_infer::OutputActivation>(), value_delimiter = ',', conflicts_with = "l2")]
+    output_choose: Option<Vec<r4_infer::OutputActivation>>,
     /// Training threads (0: all cores).
     #[arg(long, default_value_t = 0)]
     threads: usize,
@@ -98,10 +98,7 @@ pub fn run(a: StudioArgs) -> Result<()> {
     };
     let options = SearchOptions {
         l2: a.l2,
-        output_choose: a
-            .output_choose
-            .as_ref()
-            .map(|o| o.iter().map(|o| o.spec()).collect()),
+        output_choose: a.output_choose.clone(),
         ..SearchOptions::default()
     };
     cfg.recipe = Recipe::from_options(train, &options)?;

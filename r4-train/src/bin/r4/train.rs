@@ -4,96 +4,18 @@ use std::num::NonZeroUsize;
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
-use clap::{Args, ValueEnum};
+use clap::Args;
 use r4_infer::{Activation, OutputActivation, SoftRankKind};
 use r4_train::fit::{Recipe, SearchOptions};
 use r4_train::train::{Loss, TrainConfig, WithinClass, default_eps};
 
 use crate::common::{
-    InputArgs, check_io, fmt_metrics, output_words, run_fit, with_ext, write_text,
+    InputArgs, check_io, fmt_metrics, named, output_words, run_fit, with_ext, write_text,
 };
 
-#[derive(Clone, Copy, ValueEnum, PartialEq, Eq, Debug)]
-enum LossArg {
-    /// R4: ranking MSE over soft ranks.
-    Rmse,
-    /// Rating-based RL as White et al. (2024) wrote it: k = 30, class
-    /// boundaries that follow the batch's predictions.
-    Rbrl,
-    /// The RbRL variant with boundaries fixed at the batch's class shares.
-    RbrlFixed,
-    /// Bradley–Terry on preferences derived from the ratings.
-    Bt,
-    /// R4 plus a logistic term on the misordered cross-class pairs of each group.
-    RmseLogistic,
-    /// R4 plus Bradley–Terry over every cross-class pair of each group.
-    RmseBt,
-    /// R4 with returns divided by the step's (detached) return std, so ε is relative.
-    RmseScaled,
-}
-
-impl LossArg {
-    fn loss(self) -> r4_train::train::Loss {
-        match self {
-            Self::Rmse => Loss::Rmse,
-            Self::Rbrl => Loss::Rbrl,
-            Self::RbrlFixed => Loss::RbrlFixed,
-            Self::Bt => Loss::BradleyTerry,
-            Self::RmseLogistic => Loss::RmseLogistic,
-            Self::RmseBt => Loss::RmseBt,
-            Self::RmseScaled => Loss::RmseScaled,
-        }
-    }
-}
-
-#[derive(Clone, Copy, ValueEnum, PartialEq, Eq, Debug)]
-enum SoftRank {
-    /// Permutahedron projection, L2 (the paper's).
-    PavL2,
-    /// Permutahedron projection, KL.
-    PavKl,
-    /// Entropic optimal transport (ott-jax: squashed z-scores).
-    Sinkhorn,
-    /// Entropic optimal transport from plain z-scores (the R4 authors' rMSE_ot.py).
-    SinkhornZscore,
-}
-
-#[derive(Clone, Copy, ValueEnum, PartialEq, Eq, Debug)]
-enum ActivationArg {
-    /// max(x, 0).
-    Relu,
-    /// x above 0, 0.01 x below (White et al.'s RbRL network).
-    LeakyRelu,
-}
-
-#[derive(Clone, Copy, ValueEnum, PartialEq, Eq, Debug)]
-pub(crate) enum OutputArg {
-    /// The affine output.
-    Linear,
-    /// tanh of it (White et al.'s RbRL network).
-    Tanh,
-    /// softplus of it: a positive per-step reward, so that returns grow with
-    /// episode length where steps score alike (a version 3 model file).
-    Softplus,
-}
-
-impl OutputArg {
-    /// The model file's output activation.
-    pub(crate) fn spec(self) -> OutputActivation {
-        match self {
-            Self::Linear => OutputActivation::Linear,
-            Self::Tanh => OutputActivation::Tanh,
-            Self::Softplus => OutputActivation::Softplus,
-        }
-    }
-}
-
-#[derive(Clone, Copy, ValueEnum, PartialEq, Eq, Debug)]
-enum WithinArg {
-    /// Every trajectory of a class gets the class's mid-rank (the paper's).
-    MidRank,
-    /// The class's ranks, in the order of the current predictions.
-    Predicted,
+/// The defaults every option below shows: the library's.
+fn defaults() -> TrainConfig {
+    Recipe::default().train
 }
 
 #[derive(Args)]
@@ -111,38 +33,38 @@ pub struct TrainArgs {
     /// JSON report of the run [default: OUT with extension .report.json].
     #[arg(long)]
     report: Option<PathBuf>,
-    /// Loss: R4's rMSE plus Bradley–Terry (the default, which beat the paper's
-    /// rMSE and Bradley–Terry on all 8 tasks of docs/experiments.md with λ
-    /// chosen as below), the paper's rMSE alone (`rmse`), or a baseline.
-    #[arg(long, value_enum, default_value = "rmse-bt")]
-    loss: LossArg,
+    /// Loss: R4 with a Bradley–Terry term (the default; see
+    /// docs/experiments.md for how it compares with Bradley–Terry given the
+    /// same search), the paper's rMSE alone (`rmse`), or a baseline.
+    #[arg(long, value_parser = named::<Loss>(), default_value_t = defaults().loss)]
+    loss: Loss,
     /// Optimiser steps (per ensemble member).
-    #[arg(long, default_value_t = 1500)]
+    #[arg(long, default_value_t = defaults().steps)]
     steps: usize,
     /// Groups per step.
-    #[arg(long, default_value_t = 64)]
+    #[arg(long, default_value_t = defaults().batch)]
     batch: usize,
     /// Adam learning rate.
-    #[arg(long, default_value_t = 3e-4)]
+    #[arg(long, default_value_t = defaults().lr)]
     lr: f32,
     /// Decay the learning rate to 0 over the steps on a half cosine.
     #[arg(long)]
     lr_decay: bool,
     /// Hidden widths, comma separated.
-    #[arg(long, value_delimiter = ',', default_value = "100,100")]
+    #[arg(long, value_delimiter = ',', default_values_t = defaults().hidden)]
     hidden: Vec<usize>,
     /// Linear reward (no hidden layer): the certificate's model class.
     #[arg(long, conflicts_with = "hidden")]
     linear: bool,
     /// Activation of the hidden layers. White et al.'s RbRL network is
     /// `--hidden 256,256,256 --activation leaky-relu --output-activation tanh --ensemble 3`.
-    #[arg(long, value_enum, default_value_t = ActivationArg::Relu)]
-    activation: ActivationArg,
+    #[arg(long, value_parser = named::<Activation>(), default_value_t = defaults().activation)]
+    activation: Activation,
     /// Activation of the output, before the output scale. Without it (and
     /// without --l2), the output is chosen with λ as --output-choose says;
     /// with --l2, or for a --linear reward, it is linear.
-    #[arg(long, value_enum)]
-    output_activation: Option<OutputArg>,
+    #[arg(long, value_parser = named::<OutputActivation>())]
+    output_activation: Option<OutputActivation>,
     /// Choose the output activation jointly with λ from these [default:
     /// linear,softplus]: every output is scored with every λ of the search,
     /// on the same splits; of equals, the earlier output and then the earlier
@@ -150,12 +72,12 @@ pub struct TrainArgs {
     /// Softplus makes every per-step reward positive (see docs/experiments.md,
     /// "A positive per-step reward"); `--output-activation linear` keeps the
     /// output linear and halves the search.
-    #[arg(long, value_enum, value_delimiter = ',', conflicts_with_all = ["output_activation", "l2"])]
-    output_choose: Option<Vec<OutputArg>>,
+    #[arg(long, value_parser = named::<OutputActivation>(), value_delimiter = ',', conflicts_with_all = ["output_activation", "l2"])]
+    output_choose: Option<Vec<OutputActivation>>,
     /// L2 penalty λ on all parameters, fixed (`--l2 0`: none, the paper's
     /// recipe). Without it λ is chosen as --l2-choose says.
     #[arg(long)]
-    l2: Option<f32>,
+    l2: Option<f64>,
     /// Choose λ from these penalties [default: 0.01,0.1]: each candidate
     /// trains on a class-stratified 80% of --data and is scored by pairwise
     /// accuracy on the other 20%; the best then trains on all of --data. The
@@ -176,8 +98,8 @@ pub struct TrainArgs {
     #[arg(long, conflicts_with = "l2")]
     l2_members: Option<usize>,
     /// Soft-rank operator.
-    #[arg(long, value_enum, default_value_t = SoftRank::PavL2)]
-    soft_rank: SoftRank,
+    #[arg(long, value_parser = named::<SoftRankKind>(), default_value_t = defaults().soft_rank)]
+    soft_rank: SoftRankKind,
     /// Soft-rank strength ε [default: 1 for PAV (in return units), 0.01 for
     /// Sinkhorn (on its squashed [0, 1] scale)].
     #[arg(long)]
@@ -186,14 +108,14 @@ pub struct TrainArgs {
     #[arg(long)]
     zscore: bool,
     /// Trajectories per class in each group.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = defaults().per_class)]
     per_class: usize,
     /// Target ranks within a class (with --per-class above 1): the class's
     /// mid-rank for all, or its ranks in the currently predicted order.
-    #[arg(long, value_enum, default_value_t = WithinArg::MidRank)]
-    within_class: WithinArg,
+    #[arg(long, value_parser = named::<WithinClass>(), default_value_t = defaults().within_class)]
+    within_class: WithinClass,
     /// Discount of predicted returns.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = defaults().gamma)]
     gamma: f64,
     /// Reward of the state only.
     #[arg(long)]
@@ -203,22 +125,22 @@ pub struct TrainArgs {
     no_normalize: bool,
     /// Ensemble members, trained in parallel; the reward is their mean, the
     /// std their disagreement. Use 1 for the paper's single network.
-    #[arg(long, default_value_t = 4)]
+    #[arg(long, default_value_t = defaults().ensemble)]
     ensemble: usize,
     /// Train each member on a class-stratified bootstrap resample (bagging).
     #[arg(long)]
     bootstrap: bool,
     /// Seed.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = defaults().seed)]
     seed: u64,
     /// Worker threads (0: all cores). Results are bit-identical for a given count.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = defaults().threads)]
     threads: usize,
     /// Hold out this fraction of --data (stratified) to keep the best checkpoint.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = defaults().val_frac)]
     val_frac: f64,
     /// Evaluate every this many steps.
-    #[arg(long, default_value_t = 100)]
+    #[arg(long, default_value_t = defaults().eval_every)]
     eval_every: usize,
     /// Stop after this many evaluations without improvement (needs --val-frac).
     #[arg(long)]
@@ -234,14 +156,8 @@ pub struct TrainArgs {
 }
 
 fn config(a: &TrainArgs) -> TrainConfig {
-    let soft_rank = match a.soft_rank {
-        SoftRank::PavL2 => SoftRankKind::PavL2,
-        SoftRank::PavKl => SoftRankKind::PavKl,
-        SoftRank::Sinkhorn => SoftRankKind::Sinkhorn,
-        SoftRank::SinkhornZscore => SoftRankKind::SinkhornZscore,
-    };
     TrainConfig {
-        loss: a.loss.loss(),
+        loss: a.loss,
         steps: a.steps,
         batch: a.batch,
         lr: a.lr,
@@ -251,20 +167,12 @@ fn config(a: &TrainArgs) -> TrainConfig {
         } else {
             a.hidden.clone()
         },
-        activation: match a.activation {
-            ActivationArg::Relu => Activation::Relu,
-            ActivationArg::LeakyRelu => Activation::LeakyRelu,
-        },
-        output_activation: a.output_activation.unwrap_or(OutputArg::Linear).spec(),
-        l2: a.l2.unwrap_or(0.0),
-        soft_rank,
-        eps: a.eps.unwrap_or(default_eps(soft_rank)),
+        activation: a.activation,
+        soft_rank: a.soft_rank,
+        eps: a.eps.unwrap_or(default_eps(a.soft_rank)),
         zscore: a.zscore,
         per_class: a.per_class,
-        within_class: match a.within_class {
-            WithinArg::MidRank => WithinClass::MidRank,
-            WithinArg::Predicted => WithinClass::Predicted,
-        },
+        within_class: a.within_class,
         gamma: a.gamma,
         state_only: a.state_only,
         normalize: !a.no_normalize,
@@ -275,6 +183,8 @@ fn config(a: &TrainArgs) -> TrainConfig {
         val_frac: a.val_frac,
         eval_every: a.eval_every,
         patience: a.patience,
+        // λ and the output come from the search options (`Recipe::from_options`).
+        ..defaults()
     }
 }
 
@@ -362,14 +272,11 @@ pub fn run(a: TrainArgs) -> Result<()> {
 /// The λ and output options as given.
 fn search_options(a: &TrainArgs) -> SearchOptions {
     SearchOptions {
-        l2: a.l2.map(f64::from),
+        l2: a.l2,
         l2_choose: a.l2_choose.clone(),
         l2_splits: a.l2_splits.map(NonZeroUsize::get),
         l2_members: a.l2_members,
-        output_activation: a.output_activation.map(OutputArg::spec),
-        output_choose: a
-            .output_choose
-            .as_ref()
-            .map(|o| o.iter().map(|o| o.spec()).collect()),
+        output_activation: a.output_activation,
+        output_choose: a.output_choose.clone(),
     }
 }
