@@ -94,9 +94,6 @@ pub unsafe extern "C" fn r4_reward_batch_mt(
     unsafe { batch_entry(model, obs, act, rows, out, threads, fast != 0) }
 }
 
-/// Rows of a batch per thread below which one thread does it all.
-const ROWS_PER_THREAD: usize = 4096;
-
 /// The checks of `r4_reward_batch`, then the rows on `threads` threads.
 ///
 /// # Safety
@@ -134,10 +131,10 @@ unsafe fn batch_entry(
     })
 }
 
-/// Rewards of `out.len()` rows on `threads` threads (0: every core), the
-/// rows split into contiguous parts so that the bits do not depend on the
-/// count; the exact path, or the fused multiply-add one when `fast`. One
-/// thread (or fewer than two parts' worth of rows) runs on the caller's
+/// Rewards of `out.len()` rows on `threads` threads (0: every core):
+/// [`Model::reward_rows`], r4-infer's one row split, so the bits do not
+/// depend on the count; the exact path, or the fused multiply-add one when
+/// `fast`. One thread (or too few rows for two parts) runs on the caller's
 /// thread and starts nothing.
 pub fn rewards_threaded(
     m: &Model<'_>,
@@ -147,43 +144,5 @@ pub fn rewards_threaded(
     threads: usize,
     fast: bool,
 ) -> Result<(), InferError> {
-    let rows = out.len();
-    let run = |o: &[f32], a: &[f32], d: &mut [f32]| {
-        if fast {
-            m.reward_batch_fast(o, a, d)
-        } else {
-            rewards(m, o, a, d)
-        }
-    };
-    let threads = if threads == 0 {
-        std::thread::available_parallelism().map_or(1, |n| n.get())
-    } else {
-        threads
-    }
-    .clamp(1, rows.div_ceil(ROWS_PER_THREAD).max(1));
-    if threads == 1 {
-        return run(obs, act, out);
-    }
-    let (od, ad) = (m.obs_dim(), m.act_dim());
-    let chunk = rows.div_ceil(threads);
-    let results: Vec<Result<(), InferError>> = std::thread::scope(|s| {
-        let handles: Vec<_> = out
-            .chunks_mut(chunk)
-            .enumerate()
-            .map(|(i, d)| {
-                let (r0, n) = (i * chunk, d.len());
-                let (oc, ac) = (&obs[r0 * od..(r0 + n) * od], &act[r0 * ad..(r0 + n) * ad]);
-                let run = &run;
-                s.spawn(move || run(oc, ac, d))
-            })
-            .collect();
-        handles
-            .into_iter()
-            .map(|h| {
-                h.join()
-                    .unwrap_or(Err(InferError::Malformed("worker panicked")))
-            })
-            .collect()
-    });
-    results.into_iter().collect()
+    m.reward_rows(obs, act, out, threads, fast)
 }

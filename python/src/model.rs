@@ -7,12 +7,12 @@ use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::{PyBytes, PyDict};
 
-use r4_infer::{InferError, OwnedModel, SoftRankKind};
+use r4_infer::{InferError, OwnedModel};
 
 use crate::arrays::{Input, check_finite, fmt_shape, ints};
 use crate::errors::{IntoPy, data};
 
-/// Rows below which a batch runs on the calling thread.
+/// Steps below which a batch of trajectories runs on the calling thread.
 const PARALLEL_ROWS: usize = 16_384;
 
 /// A reward model (a `.r4` file), immutable and safe to share between
@@ -41,46 +41,22 @@ fn f32_scalar(py: Python<'_>, x: f32) -> PyResult<Py<PyAny>> {
     Ok(t.bind(py).call1((x as f64,))?.unbind())
 }
 
-fn kind_name(k: SoftRankKind) -> &'static str {
-    match k {
-        SoftRankKind::PavL2 => "pav-l2",
-        SoftRankKind::PavKl => "pav-kl",
-        SoftRankKind::Sinkhorn => "sinkhorn",
-        SoftRankKind::SinkhornZscore => "sinkhorn-zscore",
-        _ => "other",
-    }
-}
-
-/// Splits `out` into chunks of rows and runs `f(first_row, chunk)` on each,
-/// in parallel for large batches; the first error (in row order) wins.
+/// `f(first_row, part)` on contiguous parts of `out` of at least
+/// `min_rows` rows each, on every core ([`r4_infer::rows::split_rows`], the
+/// one row split of the C ABI and the trainer too); the first error (in row
+/// order) wins.
 fn par_rows<T: Send>(
     out: &mut [T],
+    min_rows: usize,
     f: impl Fn(usize, &mut [T]) -> Result<(), InferError> + Sync,
 ) -> Result<(), InferError> {
-    let rows = out.len();
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
-    if rows < PARALLEL_ROWS || threads == 1 {
-        return f(0, out);
-    }
-    let chunk = rows.div_ceil(threads);
-    let results: Vec<Result<(), InferError>> = std::thread::scope(|s| {
-        let handles: Vec<_> = out
-            .chunks_mut(chunk)
-            .enumerate()
-            .map(|(i, c)| {
-                let f = &f;
-                s.spawn(move || f(i * chunk, c))
-            })
-            .collect();
-        handles
-            .into_iter()
-            .map(|h| {
-                h.join()
-                    .unwrap_or(Err(InferError::Malformed("worker panicked")))
-            })
-            .collect()
-    });
-    results.into_iter().collect()
+    r4_infer::rows::split_rows(
+        out,
+        0,
+        min_rows,
+        || InferError::Malformed("worker panicked"),
+        f,
+    )
 }
 
 impl Model {
@@ -229,7 +205,7 @@ impl Model {
         d.set_item("gamma", s.gamma)?;
         d.set_item("output_scale", s.output_scale)?;
         d.set_item("output_shift", s.output_shift)?;
-        d.set_item("soft_rank", kind_name(s.soft_rank.kind))?;
+        d.set_item("soft_rank", s.soft_rank.kind.name())?;
         d.set_item("eps", s.soft_rank.eps)?;
         d.set_item("zscore", s.soft_rank.zscore)?;
         d.set_item("steps", s.train.steps)?;
@@ -321,10 +297,8 @@ impl Model {
             return Ok(f32_scalar(py, v)?.into_bound(py));
         }
         let mut out = vec![0.0f32; r.rows];
-        py.detach(|| {
-            ffi::batch::rewards_threaded(&m, &r.obs, &r.act, &mut out, threads.unwrap_or(0), fast)
-        })
-        .py()?;
+        py.detach(|| m.reward_rows(&r.obs, &r.act, &mut out, threads.unwrap_or(0), fast))
+            .py()?;
         Self::reshape(py, out, &r.lead)
     }
 
@@ -355,7 +329,7 @@ impl Model {
         let (od, ad) = (self.obs_dim(), r.act.len() / r.rows.max(1));
         let mut out = vec![(0.0f32, 0.0f32); r.rows];
         py.detach(|| {
-            par_rows(&mut out, |start, chunk| {
+            par_rows(&mut out, r4_infer::rows::ROWS_PER_THREAD, |start, chunk| {
                 for (i, o) in chunk.iter_mut().enumerate() {
                     let row = start + i;
                     *o = m.reward_ensemble(
@@ -515,7 +489,7 @@ impl Model {
             if lens.len() * h < PARALLEL_ROWS {
                 work(0, &mut out)
             } else {
-                par_rows(&mut out, work)
+                par_rows(&mut out, 1, work)
             }
         })
         .py()?;

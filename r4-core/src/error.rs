@@ -79,12 +79,12 @@ impl core::error::Error for SoftRankError {}
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[non_exhaustive]
 pub enum MlpError {
-    /// More hidden layers than [`crate::mlp::MAX_HIDDEN_LAYERS`].
+    /// More hidden layers than [`crate::limits::MAX_HIDDEN_LAYERS`].
     TooManyLayers {
         /// Hidden layers requested.
         layers: usize,
     },
-    /// A layer width is zero or above [`crate::mlp::MAX_WIDTH`].
+    /// A layer width is zero or above [`crate::limits::MAX_WIDTH`].
     BadWidth {
         /// Index of the layer (0 = input).
         layer: usize,
@@ -115,12 +115,12 @@ impl fmt::Display for MlpError {
             Self::TooManyLayers { layers } => write!(
                 f,
                 "{layers} hidden layers requested, at most {} supported",
-                crate::mlp::MAX_HIDDEN_LAYERS
+                crate::limits::MAX_HIDDEN_LAYERS
             ),
             Self::BadWidth { layer, width } => write!(
                 f,
                 "layer {layer} has width {width}; widths must be in 1..={}",
-                crate::mlp::MAX_WIDTH
+                crate::limits::MAX_WIDTH
             ),
             Self::LengthMismatch {
                 what,

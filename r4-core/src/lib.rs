@@ -61,6 +61,7 @@
 #![forbid(unsafe_code)]
 
 pub mod error;
+mod limits;
 pub mod loss;
 pub mod mlp;
 pub mod returns;

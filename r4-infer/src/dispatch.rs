@@ -258,3 +258,68 @@ pub fn reward_batch_fast(
     }
     reward_batch(Isa::best(), m, obs, act, out)
 }
+
+/// The model's dispatching entry points (with `std`): each runs the build
+/// for the widest vector unit the CPU has, with the bits of every other
+/// build.
+impl Model<'_> {
+    /// The reward for one (s, a): the ensemble mean (summed over members in
+    /// order, in `f32`, divided by the count) plus the output shift. With one
+    /// member it is that member's output, bit for bit.
+    ///
+    /// Errors on wrong lengths and NaN/∞ inputs (and on an overflowing result);
+    /// `act` must be empty for a state-only model.
+    ///
+    /// ```
+    /// let bytes = include_bytes!("../tests/data/golden.r4");
+    /// let mut storage = [0.0f32; 64];
+    /// let model = r4_infer::decode(bytes).unwrap().load_into(&mut storage).unwrap();
+    /// let r = model.reward(&[0.1, 0.2], &[0.3]).unwrap();
+    /// assert!(r.is_finite());
+    /// assert!(model.reward(&[0.1], &[0.3]).is_err());          // wrong length
+    /// assert!(model.reward(&[f32::NAN, 0.2], &[0.3]).is_err()); // NaN input
+    /// ```
+    ///
+    /// With the `std` feature the call runs the build for the widest vector
+    /// unit the CPU has (AVX-512 or AVX2, detected once; see
+    /// [`crate::dispatch`]), with the same bits as every other build.
+    #[inline]
+    pub fn reward(&self, obs: &[f32], act: &[f32]) -> Result<f32, InferError> {
+        reward(Isa::best(), self, obs, act)
+    }
+
+    /// Rewards of `out.len()` rows of row-major `obs` (`rows × obs_dim`) and
+    /// `act` (`rows × act_dim`): the same bits as [`Self::reward`] row by row.
+    /// All inputs are checked before anything is written; only an overflowing
+    /// reward can stop it part-way.
+    ///
+    /// Rows go through the network in blocks (four rows at a time for
+    /// layers up to 256 wide), so each weight loaded serves every row of the
+    /// block. With the `std` feature the widest vector unit is used, as for
+    /// [`Self::reward`].
+    #[inline]
+    pub fn reward_batch(
+        &self,
+        obs: &[f32],
+        act: &[f32],
+        out: &mut [f32],
+    ) -> Result<(), InferError> {
+        reward_batch(Isa::best(), self, obs, act, out)
+    }
+
+    /// Like [`Self::reward_batch`], on the host's fastest arithmetic: fused
+    /// multiply-adds where the CPU has them (AVX-512 or AVX2 with FMA), so
+    /// results differ from the exact path in the last bits (the largest
+    /// deviation measured on realistic inputs is documented in the README
+    /// and checked by a test: within 1e-5 of max(1, |reward|)). For
+    /// host-side relabelling where bit-identity with the device does not
+    /// matter; without FMA it is the exact path.
+    pub fn reward_batch_fast(
+        &self,
+        obs: &[f32],
+        act: &[f32],
+        out: &mut [f32],
+    ) -> Result<(), InferError> {
+        reward_batch_fast(self, obs, act, out)
+    }
+}

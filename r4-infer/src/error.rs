@@ -36,33 +36,6 @@ impl ShapeDesc {
     }
 }
 
-impl fmt::Display for ShapeDesc {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}", self.inputs)?;
-        for h in &self.hidden[..(self.depth as usize).min(4)] {
-            write!(f, "-{h}")?;
-        }
-        f.write_str("-1")?;
-        use r4_core::mlp::{HiddenAct, OutputAct};
-        match (self.hidden_act, self.output_act) {
-            (HiddenAct::Relu, OutputAct::Linear) => Ok(()),
-            (h, o) => {
-                use crate::spec::{Activation, OutputActivation};
-                let h = match h {
-                    HiddenAct::Relu => Activation::Relu,
-                    HiddenAct::LeakyRelu => Activation::LeakyRelu,
-                };
-                let o = match o {
-                    OutputAct::Linear => OutputActivation::Linear,
-                    OutputAct::Tanh => OutputActivation::Tanh,
-                    OutputAct::Softplus => OutputActivation::Softplus,
-                };
-                write!(f, " ({}, {} output)", h.name(), o.name())
-            }
-        }
-    }
-}
-
 /// Everything that can go wrong decoding, loading or evaluating a model.
 ///
 /// Decoding any byte string yields either a model or one of these; it never

@@ -95,6 +95,8 @@ pub mod file;
 pub mod format;
 pub mod model;
 pub mod names;
+#[cfg(feature = "std")]
+pub mod rows;
 pub mod spec;
 
 pub use error::{InferError, ShapeDesc};

@@ -160,17 +160,13 @@ impl<'s> Model<'s> {
     ///
     /// With the `std` feature the call runs the build for the widest vector
     /// unit the CPU has (AVX-512 or AVX2, detected once; see
-    /// [`crate::dispatch`]), with the same bits as every other build.
+    /// `r4_infer::dispatch`), with the same bits as every other build.
+    /// (Built without `std`: the portable build; with it, this method is
+    /// the dispatching one of `r4_infer::dispatch`.)
+    #[cfg(not(feature = "std"))]
     #[inline]
     pub fn reward(&self, obs: &[f32], act: &[f32]) -> Result<f32, InferError> {
-        #[cfg(feature = "std")]
-        {
-            crate::dispatch::reward(crate::dispatch::Isa::best(), self, obs, act)
-        }
-        #[cfg(not(feature = "std"))]
-        {
-            self.reward_portable::<32>(obs, act)
-        }
+        self.reward_portable::<32>(obs, act)
     }
 
     /// [`Self::reward`] in the build the caller is compiled for, with `C`
@@ -263,6 +259,7 @@ impl<'s> Model<'s> {
     /// layers up to 256 wide), so each weight loaded serves every row of the
     /// block. With the `std` feature the widest vector unit is used, as for
     /// [`Self::reward`].
+    #[cfg(not(feature = "std"))]
     #[inline]
     pub fn reward_batch(
         &self,
@@ -270,31 +267,7 @@ impl<'s> Model<'s> {
         act: &[f32],
         out: &mut [f32],
     ) -> Result<(), InferError> {
-        #[cfg(feature = "std")]
-        {
-            crate::dispatch::reward_batch(crate::dispatch::Isa::best(), self, obs, act, out)
-        }
-        #[cfg(not(feature = "std"))]
-        {
-            self.reward_batch_portable::<2, 16>(obs, act, out)
-        }
-    }
-
-    /// Like [`Self::reward_batch`], on the host's fastest arithmetic: fused
-    /// multiply-adds where the CPU has them (AVX-512 or AVX2 with FMA), so
-    /// results differ from the exact path in the last bits (the largest
-    /// deviation measured on realistic inputs is documented in the README
-    /// and checked by a test: within 1e-5 of max(1, |reward|)). For
-    /// host-side relabelling where bit-identity with the device does not
-    /// matter; without FMA it is the exact path.
-    #[cfg(feature = "std")]
-    pub fn reward_batch_fast(
-        &self,
-        obs: &[f32],
-        act: &[f32],
-        out: &mut [f32],
-    ) -> Result<(), InferError> {
-        crate::dispatch::reward_batch_fast(self, obs, act, out)
+        self.reward_batch_portable::<2, 16>(obs, act, out)
     }
 
     /// [`Self::reward_batch`] in the caller's build: blocks of up to `R`

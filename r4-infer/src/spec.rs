@@ -5,7 +5,7 @@ use r4_core::MlpShape;
 use r4_core::mlp::{HiddenAct, MAX_HIDDEN_LAYERS, OutputAct};
 use serde::{Deserialize, Serialize};
 
-use crate::error::InferError;
+use crate::error::{InferError, ShapeDesc};
 
 /// Most ensemble members a file may hold.
 pub const MAX_MEMBERS: u32 = 256;
@@ -297,5 +297,33 @@ impl ModelSpec {
             ));
         }
         Ok(())
+    }
+}
+
+/// A shape as messages write it: `12-100-100-1`, with the activations named
+/// (by the name table) when they are not ReLU and linear.
+impl core::fmt::Display for ShapeDesc {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(f, "{}", self.inputs)?;
+        for h in &self.hidden[..(self.depth as usize).min(4)] {
+            write!(f, "-{h}")?;
+        }
+        f.write_str("-1")?;
+        use r4_core::mlp::{HiddenAct, OutputAct};
+        match (self.hidden_act, self.output_act) {
+            (HiddenAct::Relu, OutputAct::Linear) => Ok(()),
+            (h, o) => {
+                let h = match h {
+                    HiddenAct::Relu => Activation::Relu,
+                    HiddenAct::LeakyRelu => Activation::LeakyRelu,
+                };
+                let o = match o {
+                    OutputAct::Linear => OutputActivation::Linear,
+                    OutputAct::Tanh => OutputActivation::Tanh,
+                    OutputAct::Softplus => OutputActivation::Softplus,
+                };
+                write!(f, " ({}, {} output)", h.name(), o.name())
+            }
+        }
     }
 }

@@ -70,22 +70,24 @@ fn par_trajectories<T: Send>(
     threads: usize,
     f: impl Fn(usize, &mut [T]) -> Result<(), InferError> + Sync,
 ) -> Result<(), EvalError> {
-    let threads = crate::par::threads_or_all(threads).clamp(1, n.max(1));
-    let chunk = n.div_ceil(threads).max(1);
-    let mut parts: Vec<(&mut [T], Result<(), EvalError>)> = out
-        .chunks_mut(chunk * per.max(1))
-        .map(|p| (p, Ok(())))
-        .collect();
-    crate::par::for_each_mut(&mut parts, threads, |c, (part, result)| {
-        for (k, o) in part.chunks_mut(per.max(1)).enumerate() {
-            let trajectory = c * chunk + k;
-            if let Err(source) = f(trajectory, o) {
-                *result = Err(EvalError::Infer { trajectory, source });
-                return;
+    // One slot per trajectory, split by r4-infer's one row split.
+    let mut slots: Vec<&mut [T]> = out.chunks_mut(per.max(1)).take(n).collect();
+    r4_infer::rows::split_rows(
+        &mut slots,
+        threads,
+        1,
+        || EvalError::Infer {
+            trajectory: 0,
+            source: InferError::Malformed("worker panicked"),
+        },
+        |first, part| {
+            for (k, o) in part.iter_mut().enumerate() {
+                let trajectory = first + k;
+                f(trajectory, o).map_err(|source| EvalError::Infer { trajectory, source })?;
             }
-        }
-    });
-    parts.into_iter().try_for_each(|(_, r)| r)
+            Ok(())
+        },
+    )
 }
 
 fn traj_act<'d>(model: &Model<'_>, ds: &'d Dataset, a: usize, b: usize) -> &'d [f32] {
@@ -158,40 +160,23 @@ pub fn step_rewards_with(
     check_dims(model, ds)?;
     let steps = ds.total_steps();
     let mut out = vec![0.0f32; steps];
-    let threads = crate::par::threads_or_all(threads).clamp(1, steps.max(1));
-    let chunk = steps.div_ceil(threads).max(1);
     let ad = if model.act_dim() == 0 { 0 } else { ds.act_dim };
-    let mut parts: Vec<(&mut [f32], Result<(), EvalError>)> =
-        out.chunks_mut(chunk).map(|p| (p, Ok(()))).collect();
-    crate::par::for_each_mut(&mut parts, threads, |c, (part, result)| {
-        let a = c * chunk;
-        let b = a + part.len();
-        let (o, x) = (
-            &ds.obs[a * ds.obs_dim..b * ds.obs_dim],
-            &ds.act[a * ad..b * ad],
-        );
-        let done = if fast {
-            model.reward_batch_fast(o, x, part)
-        } else {
-            model.reward_batch(o, x, part)
-        };
-        if let Err(source) = done {
-            // Name the trajectory of the first step that failed.
-            let row = (a..b)
-                .find(|&r| {
-                    model
-                        .reward(
-                            &ds.obs[r * ds.obs_dim..(r + 1) * ds.obs_dim],
-                            &ds.act[r * ad..(r + 1) * ad],
-                        )
-                        .is_err()
-                })
-                .unwrap_or(a);
-            let trajectory = ds.offsets.partition_point(|&o| o <= row).saturating_sub(1);
-            *result = Err(EvalError::Infer { trajectory, source });
-        }
-    });
-    parts.into_iter().try_for_each(|(_, r)| r)?;
+    let act = &ds.act[..steps * ad];
+    if let Err(source) = model.reward_rows(&ds.obs, act, &mut out, threads, fast) {
+        // Name the trajectory of the first step that fails.
+        let row = (0..steps)
+            .find(|&r| {
+                model
+                    .reward(
+                        &ds.obs[r * ds.obs_dim..(r + 1) * ds.obs_dim],
+                        &ds.act[r * ad..(r + 1) * ad],
+                    )
+                    .is_err()
+            })
+            .unwrap_or(0);
+        let trajectory = ds.offsets.partition_point(|&o| o <= row).saturating_sub(1);
+        return Err(EvalError::Infer { trajectory, source });
+    }
     Ok(out)
 }
 

@@ -6,9 +6,10 @@
 //! The `r4` command line (`src/bin/r4/`) is a thin layer over it.
 //!
 //! ```text
-//! ratings.npz / .csv ─> data::Dataset ─> sampler::Sampler ─> train::train ─> train::Trained ─> r4_infer::save ─> model.r4
-//!                           │              (train/engine: net (faer) ─> returns ─> r4-core soft ranks + rMSE
-//!                           │                             or losses::{rbrl, bradley_terry})
+//! ratings.npz / .csv ─> data::Dataset ─> fit::fit(Recipe) ─> train::Search (λ, output) ─> train::train ─> fit::Fitted ─> model.r4
+//!                           │              (sampler::Sampler groups; train/engine one step:
+//!                           │               net (faer) ─> returns ─> r4-core soft ranks + rMSE
+//!                           │               or losses::{rbrl, bradley_terry})
 //!                           ├─> eval (r4-infer's deployment path) ─> metrics::Metrics
 //!                           ├─> certify::Features ─> certify::certify (clarabel LP) ─> feasible w / conflicting ratings
 //!                           └─> experiment (noise, classes, baselines) ─> CSV (+ plot, SVG)
@@ -21,14 +22,15 @@
 //! | [`convert`] | a model as ONNX, as a C array, as numpy weights |
 //! | [`data`] | `Dataset`, bounded NPZ (own `.npy` parser) and CSV readers, validation, NPZ/NPY writers |
 //! | [`sampler`] | class-stratified groups and their target ranks |
-//! | [`train`] | settings, the step engine, members, ensembles, export |
+//! | [`fit`] | `Recipe` and `fit`: the one training path of every front end |
+//! | [`train`] | settings, the step engine, members, ensembles, export, the λ/output search |
 //! | [`losses`] | the baselines' losses (RbRL, Bradley–Terry) |
 //! | [`mem`] | memory estimates, checked before long jobs |
 //! | [`metrics`] | tau-b, pairwise accuracy |
 //! | [`eval`] | a saved model on a dataset, through r4-infer |
 //! | [`online`] | the incremental learner, query selection, feedback schedule |
 //! | `certify` | the LP certificate (feature `certify`) |
-//! | [`experiment`] | the paper's sweeps |
+//! | [`experiment`] | the paper's sweeps, over recipes |
 //! | [`sim`] | built-in simulators |
 //! | [`par`] | deterministic parallel loops |
 //! | `plot` | SVG pictures (feature `plot`) |
@@ -49,21 +51,18 @@
 //! ```
 //!
 //! `TrainConfig::default()` is the R4 paper's recipe with 4 members. What
-//! `r4 train` trains by default (R4 plus Bradley–Terry, its L2 penalty chosen
-//! on validation splits of the data, the best learner of
-//! `docs/experiments.md`) is that search, then the training:
+//! `r4 train` trains by default is [`fit::Recipe::default`]: R4 with a
+//! Bradley–Terry term, λ and the output activation chosen on validation
+//! splits of the data, then the ensemble on all of it:
 //!
 //! ```no_run
 //! use std::sync::atomic::AtomicBool;
 //! use r4_train::data::Dataset;
-//! use r4_train::experiment::{L2Search, choose_l2};
-//! use r4_train::train::{TrainConfig, train};
+//! use r4_train::fit::{Recipe, fit};
 //!
 //! let data = Dataset::load("ratings.npz")?;
-//! let cfg = TrainConfig::recommended();
-//! let never = AtomicBool::new(false);
-//! let choice = choose_l2(&cfg, &data, &L2Search::default(), &|_, _, _| {}, &mut |_| {}, &never)?;
-//! let model = train(&choice.apply(&cfg), &data, None, &|_, _, _| {})?;
+//! let fitted = fit(&Recipe::default(), &data, None, &(), &AtomicBool::new(false))?;
+//! std::fs::write("model.r4", fitted.bytes())?;
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 #![deny(missing_docs)]

@@ -1,5 +1,7 @@
-//! Deterministic parallel loops: every result lands at its item's index, so
-//! the output never depends on which thread ran what or in which order.
+//! Deterministic parallel loops over jobs (trainings, runs, members): every
+//! result lands at its item's index, so the output never depends on which
+//! thread ran what or in which order. Rows of a batch are split by
+//! r4-infer's one row split instead ([`r4_infer::rows::split_rows`]).
 //!
 //! ```
 //! let squares = r4_train::par::map(10, 3, |i| i * i);
@@ -15,11 +17,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// `threads`, or every core the process may use when it is 0.
 pub fn threads_or_all(threads: usize) -> usize {
-    if threads == 0 {
-        std::thread::available_parallelism().map_or(1, |n| n.get())
-    } else {
-        threads
-    }
+    r4_infer::rows::threads_or_all(threads)
 }
 
 /// Calls `f(i, &mut items[i])` for every item on up to `threads` threads (0:

@@ -80,12 +80,7 @@ pub use kernels::{Exact, MulAdd, with_scratch};
 pub use shape::{LayerSpan, MlpShape};
 pub use view::MlpView;
 
-/// Most hidden layers a model may have.
-pub const MAX_HIDDEN_LAYERS: usize = 4;
-
-/// Widest layer (input or hidden) a runtime-shaped model may have; the forward
-/// pass keeps two buffers of this many `f32` on the stack (8 KiB).
-pub const MAX_WIDTH: usize = 1024;
+pub use crate::limits::{MAX_HIDDEN_LAYERS, MAX_WIDTH};
 
 /// Number of parameters of an MLP with `inputs` inputs and `layers` hidden
 /// layers of `hidden` units each (uniform width).

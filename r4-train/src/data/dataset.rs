@@ -207,7 +207,7 @@ impl Dataset {
         Ok(ds)
     }
 
-    /// Checks the invariants listed in [the module docs](self) (unrated data,
+    /// Checks the invariants listed in [the module docs](crate::data) (unrated data,
     /// `num_classes == 0`, is checked for its values only).
     pub fn validate(&self, file: &Path) -> Result<(), DataError> {
         if self.is_empty() {

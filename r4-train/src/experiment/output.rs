@@ -68,7 +68,8 @@ pub const SEARCH_CSV_HEADER: &str = "experiment,task,method,x,seed,setting,value
 /// written in full, so sums over splits can be recomputed exactly.
 ///
 /// ```
-/// use r4_train::experiment::{Event, Knob, search_csv_line};
+/// use r4_train::experiment::{Event, search_csv_line};
+/// use r4_train::train::Knob;
 /// let e = Event::Search { done: 1, total: 4, task: "arm", method: "bt-l2-pooled", x: 0.0,
 ///                         seed: 3, knob: Knob::L2, value: 0.01, output: None, accuracy: 0.9975 };
 /// assert_eq!(search_csv_line("baselines", &e).unwrap(),

@@ -22,13 +22,13 @@ pub struct Row {
     /// Test TAC.
     pub tac: f64,
     /// The soft-rank strength ε the run trained with, when it was chosen on
-    /// a validation split ([`Method::tune`]); `None` when fixed.
+    /// a validation split ([`Method::tune`](super::Method::tune)); `None` when fixed.
     pub eps: Option<f64>,
     /// The L2 penalty λ the run trained with, when it was chosen on a
     /// validation split; `None` when fixed.
     pub l2: Option<f64>,
     /// The output activation the run trained with, when it was chosen with
-    /// λ on a validation split ([`Method::outputs`]); `None` when fixed.
+    /// λ on a validation split ([`Method::outputs`](super::Method::outputs)); `None` when fixed.
     pub output: Option<OutputActivation>,
     /// Training seconds, wall time (a validation search included, for
     /// methods that choose a setting per run): other load on the machine
@@ -62,8 +62,8 @@ pub struct Summary {
     pub max: f64,
 }
 
-/// What an experiment reports as it goes ([`noise`], [`classes`],
-/// [`baselines`]): the validation trainings of per-task searches
+/// What an experiment reports as it goes ([`noise`](super::noise), [`classes`](super::classes),
+/// [`baselines`](super::baselines)): the validation trainings of per-task searches
 /// (`-l2-pooled` methods, which run before any run can finish), each
 /// per-task choice, then every finished run, with the validation trainings
 /// of a run's own search (`-tuned`, `-l2-tuned`) before it.
@@ -114,7 +114,7 @@ pub enum Event<'a> {
         /// The candidate value.
         value: f64,
         /// The candidate output activation, when the search chooses one
-        /// with λ ([`Method::outputs`]).
+        /// with λ ([`Method::outputs`](super::Method::outputs)).
         output: Option<OutputActivation>,
         /// Its validation pairwise accuracy.
         accuracy: f64,
@@ -133,7 +133,7 @@ pub enum Event<'a> {
         /// The value chosen.
         value: f64,
         /// The output activation chosen with it, when the search chooses one
-        /// ([`Method::outputs`]).
+        /// ([`Method::outputs`](super::Method::outputs)).
         output: Option<OutputActivation>,
         /// Its mean validation accuracy over the seeds' splits.
         accuracy: f64,

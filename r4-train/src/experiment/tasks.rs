@@ -96,7 +96,7 @@ pub struct Method {
     /// setting then trains the whole ensemble.
     pub search_members: Option<usize>,
     /// With `tune` choosing λ: the output activations chosen jointly with
-    /// it, as [`super::L2Search::outputs`] does for `r4 train` (each
+    /// it, as [`Search::outputs`](crate::train::Search::outputs) does for `r4 train` (each
     /// output's λ grid scored on the same splits, the best (output, λ) pair
     /// trained; the earlier output, then the earlier λ, of equals). Empty:
     /// `cfg`'s output, not searched.
@@ -155,7 +155,7 @@ impl Method {
     /// The same method with its output activation and L2 penalty chosen
     /// together once per task, from `outputs` × `grid`, on the validation
     /// accuracies averaged over the seeds' splits: the choice `r4 train`
-    /// makes by default ([`super::L2Search`] with `outputs`) when its splits
+    /// makes by default ([`Search`](crate::train::Search) with `outputs`) when its splits
     /// are the seeds' ones. The name gains `-joint`.
     ///
     /// ```

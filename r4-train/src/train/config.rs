@@ -57,7 +57,7 @@ pub fn default_eps(kind: SoftRankKind) -> f64 {
 ///
 /// [`TrainConfig::paper`] is the single-member recipe. What `r4 train` and
 /// Python's `r4.train` train by default is [`TrainConfig::recommended`] with
-/// its L2 penalty chosen by [`L2Search::default`](crate::experiment::L2Search).
+/// its L2 penalty chosen by [`Search::default`](crate::train::Search).
 /// [`TrainConfig::validate`]
 /// checks every field; [`train`](crate::train::train) and
 /// [`OnlineLearner::new`](crate::online::OnlineLearner::new) call it.
@@ -364,7 +364,7 @@ impl TrainConfig {
     /// The settings `r4 train` and Python's `r4.train` start from: the
     /// defaults with R4's rMSE plus Bradley–Terry ([`Loss::RmseBt`]). Those
     /// two then choose λ with
-    /// [`L2Search::default`](crate::experiment::L2Search) unless it is given,
+    /// [`Search::default`](crate::train::Search) unless it is given,
     /// which makes the learner `r4-bt-l2-pooled` of `docs/experiments.md`:
     /// ahead of the paper's recipe and of Bradley–Terry on all 8 of its tasks,
     /// with one member and with four.

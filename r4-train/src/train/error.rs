@@ -79,3 +79,25 @@ pub enum TrainError {
     #[error("model spec: {0}")]
     Spec(#[from] r4_infer::InferError),
 }
+
+/// Why a search could not choose.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum SearchError {
+    /// A grid of candidate settings is empty.
+    #[error("no candidate setting to choose from")]
+    EmptyGrid,
+    /// The validation split holds no two trajectories of different classes,
+    /// so no setting can be chosen on it (a class needs 3 or more ratings to
+    /// give one to the split).
+    #[error(
+        "too few ratings to choose a setting on a validation split (trajectories per class {counts:?}; a class needs 3 or more to give one)"
+    )]
+    NoValidation {
+        /// Trajectories per class of the data split.
+        counts: Vec<usize>,
+    },
+    /// A training (of the search or the final one) failed or was cancelled.
+    #[error(transparent)]
+    Train(#[from] TrainError),
+}

@@ -50,7 +50,7 @@ pub use config::{
 };
 pub use engine::StepEngine;
 pub use ensemble::{check_training, train, train_with_stop};
-pub use error::TrainError;
+pub use error::{SearchError, TrainError};
 pub use export::{EvalPoint, Trained};
 pub(crate) use export::{SpecInputs, model_spec, unit_std_scale};
 pub use inputs::{inputs, normalization, predict_returns, step_inputs};
@@ -59,7 +59,7 @@ pub use member::Progress;
 pub use report::{Finished, finish, report_json};
 pub use search::{
     Choice, DEFAULT_L2_GRID, DEFAULT_L2_MEMBERS, DEFAULT_L2_SPLITS, OUTPUT_CHOICES, Scored, Search,
-    SearchError, score_line, valid_outputs,
+    score_line, valid_outputs,
 };
 pub(crate) use search::{OutputScores, best_pair, output_candidates, with_output};
 pub use split::{bootstrap, stratified_split};

@@ -8,33 +8,12 @@ use std::sync::atomic::AtomicBool;
 
 use r4_infer::OutputActivation;
 
+use super::error::SearchError;
 use super::validation::{
     Knob, VALIDATION_FRAC, best_of, choice_json, holds_two_classes, search_cfg, validation_scores,
 };
-use super::{Progress, TrainConfig, TrainError, check_training, stratified_split};
+use super::{Progress, TrainConfig, check_training, stratified_split};
 use crate::data::Dataset;
-
-/// Why a search could not choose.
-#[derive(Debug, thiserror::Error)]
-#[non_exhaustive]
-pub enum SearchError {
-    /// A grid of candidate settings is empty.
-    #[error("no candidate setting to choose from")]
-    EmptyGrid,
-    /// The validation split holds no two trajectories of different classes,
-    /// so no setting can be chosen on it (a class needs 3 or more ratings to
-    /// give one to the split).
-    #[error(
-        "too few ratings to choose a setting on a validation split (trajectories per class {counts:?}; a class needs 3 or more to give one)"
-    )]
-    NoValidation {
-        /// Trajectories per class of the data split.
-        counts: Vec<usize>,
-    },
-    /// A training (of the search or the final one) failed or was cancelled.
-    #[error(transparent)]
-    Train(#[from] TrainError),
-}
 
 /// The default λ candidates: the two penalties the per-run searches of
 /// `docs/experiments.md` chose most often (from {0, 1e-3, 1e-2, 1e-1}).
@@ -80,7 +59,7 @@ pub const OUTPUT_CHOICES: [OutputActivation; 2] =
 /// ```
 #[derive(Debug, Clone, PartialEq)]
 pub struct Search {
-    /// The candidates (see [`valid_l2_grid`]).
+    /// The candidates (see [`valid_l2_grid`](super::valid_l2_grid)).
     pub grid: Vec<f64>,
     /// How many validation splits score each candidate.
     pub splits: NonZeroUsize,
@@ -301,7 +280,7 @@ pub fn valid_outputs(outputs: &[OutputActivation]) -> bool {
     (1..outputs.len()).all(|i| !outputs[..i].contains(&outputs[i]))
 }
 
-/// One validation score of a search, as [`choose_l2`] reports it.
+/// One validation score of a search, as [`Search::run`] reports it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Scored {
     /// The validation split (0-based).
@@ -316,7 +295,7 @@ pub struct Scored {
 }
 
 /// The line front ends show as a validation training of a search is scored
-/// (`each` of [`choose_l2`]) when the search has `splits` splits: the split
+/// (`each` of [`Search::run`]) when the search has `splits` splits: the split
 /// (left out when there is one), the candidate output when the search
 /// chooses one, λ and the accuracy.
 ///

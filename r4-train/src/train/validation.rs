@@ -7,7 +7,7 @@
 use std::num::NonZeroUsize;
 use std::sync::atomic::AtomicBool;
 
-use super::search::SearchError;
+use super::error::SearchError;
 use super::{
     Progress, TrainConfig, Trained, inputs, predict_returns, stratified_split, train_with_stop,
 };
