@@ -18,6 +18,14 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 usage() { echo "usage: scripts/install.sh [--prebuilt DIR] [PREFIX]" >&2; exit 2; }
+case "${1:-}" in
+  -h|--help)
+    # The header above, without the shell syntax.
+    sed -n '2,/^set -euo/p' "$0" | sed '$d; s/^# \{0,1\}//'
+    exit 0 ;;
+  -*)
+    [ "$1" = "--prebuilt" ] || { echo "install.sh: unknown option $1" >&2; usage; } ;;
+esac
 prebuilt=""
 if [ "${1:-}" = "--prebuilt" ]; then
   [ $# -ge 2 ] || usage
@@ -25,6 +33,7 @@ if [ "${1:-}" = "--prebuilt" ]; then
   shift 2
 fi
 [ $# -le 1 ] || usage
+case "${1:-}" in -*) echo "install.sh: unknown option $1" >&2; usage ;; esac
 prefix="${1:-/usr/local}"
 version=$(sed -n 's/^version = "\(.*\)"/\1/p' Cargo.toml | head -1)
 major="${version%%.*}"

@@ -35,6 +35,14 @@ grep -q "<version>$version</version>" package.xml || fail "package.xml's version
 grep -q "set(PACKAGE_VERSION \"$version\")" cmake/r4ConfigVersion.cmake || fail "cmake/r4ConfigVersion.cmake's version is not $version"
 ok "package.xml and r4ConfigVersion.cmake say version $version"
 
+# --help prints the usage and builds nothing; an unknown option is refused at once.
+bash scripts/install.sh --help | grep -q "scripts/install.sh --prebuilt DIR" || fail "install.sh --help prints no usage"
+for bad in --prefix -x; do
+  if bash scripts/install.sh "$bad" >/dev/null 2>&1; then fail "install.sh $bad was accepted"; fi
+done
+[ ! -e "$PWD/--help" ] && [ ! -e "$PWD/--prefix" ] || fail "install.sh took an option for the prefix"
+ok "install.sh --help and unknown options"
+
 # 1. Install without cargo.
 p="$tmp/a/prefix"
 PATH_NO_CARGO=$(echo "$PATH" | tr ':' '\n' | grep -v cargo | paste -sd:)

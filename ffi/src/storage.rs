@@ -104,7 +104,13 @@ pub unsafe extern "C" fn r4_model_from_file(
         let path = unsafe { CStr::from_ptr(path) }
             .to_str()
             .map_err(|_| R4_INVALID_ARGUMENT)?;
-        let data = std::fs::read(path).map_err(|_| R4_IO_ERROR)?;
+        // Bounded as `r4 inspect` reads: a file without the magic is refused
+        // after 4 bytes (`/dev/zero` is not read on), and nothing is read past
+        // the largest model file the format can hold.
+        let data = r4_infer::read_model_file(path).map_err(|e| match e {
+            r4_infer::LoadError::Decode(_, e) => r4_status::from(e),
+            _ => R4_IO_ERROR,
+        })?;
         // SAFETY: `data` outlives the call; `out` is checked above.
         match unsafe { r4_model_from_bytes(data.as_ptr(), data.len(), out) } {
             R4_OK => Ok(()),

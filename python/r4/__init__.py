@@ -22,6 +22,8 @@ are ``ValueError`` subclasses; :class:`TrainError` (divergence, memory) is a
 
 from __future__ import annotations
 
+import sys
+import warnings
 from typing import Any, Optional
 
 from . import _r4
@@ -43,6 +45,7 @@ from ._r4 import (
 from . import metrics
 
 __all__ = [
+    "RewardWarning",
     "CertifyError",
     "ConfigError",
     "DataError",
@@ -60,6 +63,28 @@ __all__ = [
     "metrics",
     "train",
 ]
+
+
+class RewardWarning(UserWarning):
+    """A learned reward that may train a policy to do something else than
+    the task: mostly an offset per step, or returns that mostly follow
+    episode length (``report["reward_stats"]`` has the figures)."""
+
+
+def _plain_progress():
+    """Progress as plain lines on stderr, one every 5% (as ``r4 train`` prints
+    off a terminal), for when tqdm is not installed."""
+    state = {"shown": -1}
+
+    def callback(done: int, total: int, message: str) -> None:
+        pct = 100 * done // max(total, 1)
+        step = pct // 5
+        if step > state["shown"]:
+            state["shown"] = step
+            extra = f" ({message})" if message else ""
+            print(f"r4 train: {pct}% ({done}/{total} steps){extra}", file=sys.stderr, flush=True)
+
+    return callback
 
 
 def train(
@@ -137,7 +162,9 @@ def train(
             from tqdm.auto import tqdm
         except ImportError:
             tqdm = None
-        if tqdm is not None:
+        if tqdm is None:
+            callback = _plain_progress()
+        else:
             state = {"bar": None}
 
             def callback(done: int, total: int, message: str) -> None:
@@ -150,10 +177,13 @@ def train(
 
             bar = state
     try:
-        return _r4.train(dataset, test, options, callback)
+        trained = _r4.train(dataset, test, options, callback)
     finally:
         if bar is not None and bar["bar"] is not None:
             bar["bar"].close()
+    for w in trained.report.get("reward_stats", {}).get("warnings", []):
+        warnings.warn(f"r4.train: {w}", RewardWarning, stacklevel=2)
+    return trained
 
 
 def from_trajectories(

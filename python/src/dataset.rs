@@ -196,6 +196,77 @@ impl Dataset {
         self.inner.len()
     }
 
+    /// Pickles everything the dataset holds (steps, ratings, classes, true
+    /// returns, horizon and the flat-step layout), so `copy`, `deepcopy` and
+    /// multiprocessing work; the state is checked again when unpickled.
+    fn __reduce__<'py>(
+        slf: &Bound<'py, Self>,
+    ) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyAny>,))> {
+        let py = slf.py();
+        let d = &slf.get().inner;
+        let state = PyDict::new(py);
+        state.set_item("obs_dim", d.obs_dim)?;
+        state.set_item("act_dim", d.act_dim)?;
+        state.set_item("obs", PyArray1::from_slice(py, &d.obs))?;
+        state.set_item("act", PyArray1::from_slice(py, &d.act))?;
+        state.set_item("offsets", d.offsets.clone())?;
+        state.set_item("ratings", d.ratings.clone())?;
+        state.set_item("num_classes", d.num_classes)?;
+        state.set_item("true_return", d.true_return.clone())?;
+        state.set_item("horizon", d.horizon)?;
+        state.set_item(
+            "layout",
+            d.layout.as_ref().map(|l| (l.shape.clone(), l.rows.clone())),
+        )?;
+        let rebuild = slf.get_type().getattr("_from_state")?;
+        Ok((rebuild, (state.into_any(),)))
+    }
+
+    /// The dataset a pickled state describes (see `__reduce__`), checked as
+    /// a loaded file is.
+    #[staticmethod]
+    fn _from_state(state: &Bound<'_, PyDict>) -> PyResult<Self> {
+        let item = |k: &str| -> PyResult<Bound<'_, PyAny>> {
+            state
+                .get_item(k)?
+                .ok_or_else(|| data(format!("a pickled r4.Dataset without `{k}`")))
+        };
+        let obs: Vec<f32> = item("obs")?
+            .extract::<numpy::PyReadonlyArray1<f32>>()?
+            .as_slice()?
+            .to_vec();
+        let act: Vec<f32> = item("act")?
+            .extract::<numpy::PyReadonlyArray1<f32>>()?
+            .as_slice()?
+            .to_vec();
+        let layout: Option<(Vec<usize>, Vec<usize>)> = item("layout")?.extract()?;
+        let ds = Inner::from_parts(
+            Path::new("<pickled r4.Dataset>"),
+            r4_train::data::DatasetParts {
+                obs_dim: item("obs_dim")?.extract()?,
+                act_dim: item("act_dim")?.extract()?,
+                obs,
+                act,
+                offsets: item("offsets")?.extract()?,
+                ratings: item("ratings")?.extract()?,
+                num_classes: item("num_classes")?.extract()?,
+                true_return: item("true_return")?.extract()?,
+                horizon: item("horizon")?.extract()?,
+                layout: layout.map(|(shape, rows)| r4_train::data::FlatLayout { shape, rows }),
+            },
+        )
+        .py()?;
+        Ok(Self::wrap(ds))
+    }
+
+    /// Equal when every step, rating, class count, true return and layout
+    /// is equal.
+    fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
+        other
+            .cast::<Dataset>()
+            .is_ok_and(|o| *o.get().inner == *self.inner)
+    }
+
     fn __repr__(&self) -> String {
         let d = &self.inner;
         format!(

@@ -182,6 +182,34 @@ impl Model {
         Ok(PyBytes::new(py, &bytes))
     }
 
+    /// Pickles through the model file's bytes (so `copy`, `deepcopy`,
+    /// multiprocessing and `SubprocVecEnv` work): the copy gives the same
+    /// rewards bit for bit.
+    fn __reduce__<'py>(
+        slf: &Bound<'py, Self>,
+    ) -> PyResult<(Bound<'py, PyAny>, (Bound<'py, PyBytes>,))> {
+        let py = slf.py();
+        let from_bytes = slf.get_type().getattr("from_bytes")?;
+        Ok((from_bytes, (slf.get().to_bytes(py)?,)))
+    }
+
+    /// Equal when the model files are equal, byte for byte.
+    fn __eq__(&self, other: &Bound<'_, PyAny>) -> PyResult<bool> {
+        let Ok(other) = other.cast::<Model>() else {
+            return Ok(false);
+        };
+        let (a, b) = (self.inner.parts(), other.get().inner.parts());
+        Ok(r4_infer::encode(&a).py()? == r4_infer::encode(&b).py()?)
+    }
+
+    /// A hash of the model file's bytes (models are immutable).
+    fn __hash__(&self) -> PyResult<u64> {
+        use std::hash::{Hash, Hasher};
+        let mut h = std::collections::hash_map::DefaultHasher::new();
+        r4_infer::encode(&self.inner.parts()).py()?.hash(&mut h);
+        Ok(h.finish())
+    }
+
     /// Writes the model file (atomically: a failed write leaves any old
     /// file intact).
     fn save(&self, py: Python<'_>, path: std::path::PathBuf) -> PyResult<()> {

@@ -178,3 +178,30 @@ def test_flat_step_arrays_ratings_files_and_scales(tmp_path):
     np.testing.assert_array_equal(ds.to_arrays()["ratings"], ratings)
     with pytest.raises(r4.DataError, match="strict"):
         r4.Dataset.load(flat, ratings=csv, strict=True)
+
+
+def test_pickle_copy_and_equality(tmp_path):
+    import copy
+    import pickle
+
+    obs, act, ratings, lengths, ret = synthetic(seed=4)
+    padded = r4.Dataset(obs, act, ratings, lengths, ret)
+    # Flat step arrays carry a layout (for writing rewards back): kept too.
+    steps_o = np.concatenate([obs[i, : lengths[i]] for i in range(len(lengths))])
+    terminals = np.zeros(len(steps_o), dtype=bool)
+    terminals[np.cumsum(lengths) - 1] = True
+    np.savez(tmp_path / "flat.npz", observations=steps_o, terminals=terminals)
+    unrated = r4.Dataset.load(tmp_path / "flat.npz", require_ratings=False)
+    for ds in (padded, unrated):
+        for back in (pickle.loads(pickle.dumps(ds)), copy.copy(ds), copy.deepcopy(ds)):
+            assert isinstance(back, r4.Dataset) and back == ds
+            a, b = back.to_arrays(), ds.to_arrays()
+            for k in ("obs", "act", "ratings", "lengths"):
+                np.testing.assert_array_equal(a[k], b[k])
+    assert padded != unrated and padded != "data"
+    assert padded != r4.Dataset(obs, act, (np.asarray(ratings) + 1) % 3, lengths, ret)
+    # A tampered state is refused as data, never a crash.
+    fn, (state,) = padded.__reduce__()
+    for key, value in [("offsets", [0, 10 ** 9]), ("horizon", 0), ("obs", np.zeros(3, np.float32))]:
+        with pytest.raises(r4.DataError):
+            fn({**state, key: value})

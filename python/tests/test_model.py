@@ -240,3 +240,24 @@ def test_save_roundtrip(model, tmp_path):
     assert r4.Model.load(p).to_bytes() == model.to_bytes()
     with pytest.raises(OSError):
         model.save(tmp_path / "no" / "such" / "dir" / "m.r4")
+
+
+def test_pickle_copy_and_equality(model, arrays, arm_model):
+    import copy
+    import pickle
+
+    obs, act = arrays["obs"][:3], arrays["act"][:3]
+    for other in (pickle.loads(pickle.dumps(model)), copy.copy(model), copy.deepcopy(model)):
+        assert isinstance(other, r4.Model)
+        assert other == model and hash(other) == hash(model)
+        np.testing.assert_array_equal(other.reward(obs, act), model.reward(obs, act))
+    assert model == r4.Model.load(arm_model)
+    other = r4.train(_tiny(), steps=5, hidden=[4], ensemble=1, l2=0, progress=False).model
+    assert model != other and model != "a model"
+
+
+def _tiny():
+    rng = np.random.default_rng(1)
+    obs = [rng.normal(size=(4, 10)).astype(np.float32) for _ in range(6)]
+    act = [rng.normal(size=(4, 2)).astype(np.float32) for _ in range(6)]
+    return r4.from_trajectories(obs, act, [0, 0, 1, 1, 2, 2])

@@ -64,8 +64,10 @@ def test_same_model_as_r4_train(opts, flags, arm_npz, r4_bin, tmp_path):
     # The reports name settings as the CLI does.
     cfg = rep["train"]["config"]
     assert cfg["loss"] == opts.get("loss", "rmse-bt")
-    # Without `l2`, both chose λ with the default search.
+    # Without `l2`, both chose λ with the default search, and report its time.
     assert ("l2_choice" in rep) == ("l2" not in opts)
+    assert rep.get("l2_choice") == cli_report.get("l2_choice")
+    assert ("search_seconds" in rep) == ("l2" not in opts) == ("search_seconds" in cli_report)
     assert cfg["soft_rank"] == opts.get("soft_rank", "pav-l2")
     assert cfg["hidden"] == ([] if opts.get("linear") else opts.get("hidden", [100, 100]))
     inspect = json.loads(run([r4_bin, "inspect", out, "--json"]).stdout)
@@ -387,3 +389,49 @@ def test_default_search_falls_back_on_tiny_data():
     assert seen[-1][0] == seen[-1][1] == 5
     with pytest.raises(r4.DataError, match="too few ratings"):
         r4.train(data, steps=5, hidden=[4], ensemble=1, l2_choose=[0.01, 0.1], progress=False)
+
+
+def test_one_candidate_is_not_searched(arm_npz):
+    data = r4.Dataset.load(arm_npz)
+    calls = []
+    trained = r4.train(data, steps=20, hidden=[8], ensemble=1, l2_choose=[0.1], output_activation="linear",
+                       progress=lambda done, total, msg: calls.append((done, total, msg)))
+    choice = trained.report["l2_choice"]
+    assert choice["skipped"].startswith("one candidate"), choice
+    assert choice["chosen"] == 0.1
+    # Progress counts the final training alone.
+    assert {t for _, t, _ in calls} == {20}
+    fixed = r4.train(data, steps=20, hidden=[8], ensemble=1, l2=0.1, progress=False)
+    assert trained.to_bytes() == fixed.to_bytes()
+
+
+def test_reward_statistics_and_their_warnings(arm_npz):
+    data = r4.Dataset.load(arm_npz)
+    # A softplus output: every step rewarded, mostly an offset.
+    with pytest.warns(r4.RewardWarning, match="mostly an offset"):
+        t = r4.train(data, steps=20, hidden=[8], ensemble=1, l2=0.01, output_activation="softplus",
+                     progress=False)
+    s = t.report["reward_stats"]
+    r = t.model.reward(*[data.to_arrays()[k] for k in ("obs", "act")])
+    steps = np.concatenate([r[i, :n] for i, n in enumerate(data.lengths)])
+    assert s["mean"] == pytest.approx(float(steps.astype(np.float64).mean()), rel=1e-6)
+    assert s["std"] == pytest.approx(float(steps.astype(np.float64).std()), rel=1e-5)
+    assert s["fraction_positive"] == 1.0
+    assert s["warnings"] and "offset" in s["warnings"][0]
+
+
+def test_progress_without_tqdm_prints_plain_lines(arm_npz, monkeypatch, capsys):
+    import builtins
+
+    real = builtins.__import__
+
+    def no_tqdm(name, *a, **k):
+        if name.startswith("tqdm"):
+            raise ImportError(name)
+        return real(name, *a, **k)
+
+    monkeypatch.setattr(builtins, "__import__", no_tqdm)
+    r4.train(r4.Dataset.load(arm_npz), steps=40, hidden=[8], ensemble=1, l2=0, progress=True)
+    lines = [l for l in capsys.readouterr().err.splitlines() if l.startswith("r4 train: ")]
+    assert lines[-1].startswith("r4 train: 100% (40/40 steps)")
+    assert 2 <= len(lines) <= 21

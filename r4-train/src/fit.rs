@@ -39,13 +39,14 @@ use std::time::Instant;
 use r4_infer::OutputActivation;
 
 use crate::data::Dataset;
+use crate::reward_stats::RewardStats;
 
 // The message of an `l2_members` refusal names the limit.
 const _: () = assert!(r4_infer::MAX_MEMBERS == 256);
 use crate::train::{
     Choice, ConfigError, DEFAULT_L2_MEMBERS, Finished, Scored, Search, SearchError, TrainConfig,
-    Trained, check_training, finish, report_json, train_with_stop, valid_l2_grid, valid_outputs,
-    valid_search_members,
+    TrainError, Trained, check_training, finish, report_json, train_with_stop, valid_l2_grid,
+    valid_outputs, valid_search_members,
 };
 
 /// Everything a fit needs: the training's settings (loss, network,
@@ -297,6 +298,9 @@ pub struct Fitted {
     pub choice: Option<Choice>,
     /// Wall-clock seconds of the search, when there was one.
     pub search_seconds: Option<f64>,
+    /// The learned per-step reward on `data`: mean, spread, share positive,
+    /// correlation of returns with length, and what they warn of.
+    pub reward: RewardStats,
 }
 
 impl Fitted {
@@ -306,7 +310,8 @@ impl Fitted {
     }
 
     /// The report every front end writes ([`report_json`]) with the search's
-    /// record (`l2_choice`) and time (`search_seconds`) when there was one;
+    /// record (`l2_choice`) and time (`search_seconds`) when there was one,
+    /// and the learned reward's statistics (`reward_stats`);
     /// `data`, `test` and `model` are null for front ends with files to
     /// fill in.
     pub fn report(&self) -> serde_json::Value {
@@ -315,6 +320,7 @@ impl Fitted {
             r["l2_choice"] = c.report.clone();
             r["search_seconds"] = serde_json::json!(self.search_seconds);
         }
+        r["reward_stats"] = self.reward.json();
         r
     }
 }
@@ -355,11 +361,14 @@ pub fn fit(
     observer.training_started(&train);
     let trained = train_with_stop(&train, data, test, &progress, stop)?;
     let finished = finish(&trained, data, test)?;
+    let model = r4_infer::OwnedModel::from_bytes(&finished.bytes).map_err(TrainError::from)?;
+    let reward = RewardStats::on(&model.model(), data, train.threads).map_err(TrainError::from)?;
     Ok(Fitted {
         trained,
         finished,
         train,
         choice,
         search_seconds,
+        reward,
     })
 }

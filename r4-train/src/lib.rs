@@ -33,6 +33,7 @@
 //! | [`experiment`] | the paper's sweeps, over recipes |
 //! | [`sim`] | built-in simulators |
 //! | [`par`] | deterministic parallel loops |
+//! | [`reward_stats`] | a learned reward's per-step mean, spread and length bias, with warnings |
 //! | `plot` | SVG pictures (feature `plot`) |
 //! | `studio` | the rating studio: a local web app to rate, train and export (feature `studio`) |
 //!
@@ -82,6 +83,7 @@ pub mod online;
 pub mod par;
 #[cfg(feature = "plot")]
 pub mod plot;
+pub mod reward_stats;
 pub mod sampler;
 pub mod sim;
 #[cfg(feature = "studio")]

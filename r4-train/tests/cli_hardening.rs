@@ -202,6 +202,42 @@ fn bad_options_are_refused_before_any_side_effect() {
         "--steps is 0",
     );
     assert!(!demo.exists(), "demo created its folder before refusing");
+    // `r4 gen` writes an archive: a name with another extension is refused.
+    for name in ["data.csv", "data", "data.npy"] {
+        let p = d.join(name);
+        refused(
+            &["gen", "--n", "8", "--out", p.to_str().unwrap()],
+            "r4 gen writes an .npz archive",
+        );
+        assert!(!p.exists(), "{name} written");
+    }
+    // The search's options are checked by the library, named as flags.
+    refused(
+        &[
+            "train",
+            "--data",
+            &data,
+            "--out",
+            &out,
+            "--l2-choose",
+            "0,-1",
+            "--quiet",
+        ],
+        "--l2-choose must list finite penalties",
+    );
+    refused(
+        &[
+            "train",
+            "--data",
+            &data,
+            "--out",
+            &out,
+            "--l2-members",
+            "0",
+            "--quiet",
+        ],
+        "--l2-members is 0",
+    );
     // Divergence is reported at the step it happens, and nothing is written.
     refused(
         &[

@@ -221,3 +221,30 @@ fn csv_errors_name_file_trajectory_and_step() {
     let e = csv("frac.csv", &format!("{head}a,0.5,1,1\n")).unwrap_err();
     assert!(e.contains("not an integer"), "{e}");
 }
+
+#[test]
+fn csv_with_two_rating_or_trajectory_columns_is_refused() {
+    for (name, head) in [
+        ("two_ratings.csv", "trajectory,rating,obs_0,rating"),
+        ("rating_and_class.csv", "trajectory,rating,obs_0,class"),
+        ("two_ids.csv", "trajectory,episode,rating,obs_0"),
+    ] {
+        let e = csv(name, &format!("{head}\na,0,1,1\nb,1,0,0\n")).unwrap_err();
+        assert!(
+            e.contains(name) && e.contains("both give the") && e.contains("keep one"),
+            "{e}"
+        );
+    }
+    // A ratings file likewise.
+    let tmp = common::tempdir();
+    let ratings = tmp.path().join("ratings.csv");
+    std::fs::write(&ratings, "trajectory,rating,class\n0,1,1\n1,0,0\n").unwrap();
+    let data = tmp.path().join("data.csv");
+    std::fs::write(&data, "trajectory,obs_0\na,1\nb,0\n").unwrap();
+    let opts = r4_train::data::LoadOptions {
+        ratings: Some(ratings),
+        ..Default::default()
+    };
+    let e = Dataset::load_with(&data, &opts).unwrap_err().to_string();
+    assert!(e.contains("both give the rating"), "{e}");
+}

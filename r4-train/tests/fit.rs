@@ -106,10 +106,71 @@ fn the_command_and_the_library_fit_the_same_recipe_to_the_same_bytes() {
         )
         .unwrap();
         assert_eq!(cli["l2_choice"], report["l2_choice"], "{flags:?}");
+        assert_eq!(cli["reward_stats"], report["reward_stats"], "{flags:?}");
+        assert!(
+            cli["reward_stats"]["std"].as_f64().unwrap() > 0.0,
+            "{flags:?}"
+        );
         assert_eq!(
             cli["search_seconds"].is_number(),
             options.l2.is_none(),
             "{flags:?}"
         );
     }
+}
+
+#[test]
+fn one_candidate_trains_at_once_without_a_search() {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+
+    struct Count(AtomicUsize, AtomicUsize);
+    impl r4_train::fit::Observer for Count {
+        fn step(&self, _: usize, _: usize, _: &str) {
+            self.0.fetch_add(1, Ordering::Relaxed);
+        }
+        fn scored(&self, _: &r4_train::train::Scored, _: usize) {
+            self.1.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+    // Too small for a validation split: a one-candidate search needs none.
+    let (data, _) = r4_train::sim::arm::generate(6, 3, 0);
+    let train = TrainConfig {
+        steps: 10,
+        hidden: vec![4],
+        ensemble: 2,
+        ..Recipe::default().train
+    };
+    let options = SearchOptions {
+        l2_choose: Some(vec![0.1]),
+        output_activation: Some(r4_infer::OutputActivation::Softplus),
+        ..SearchOptions::default()
+    };
+    let recipe = Recipe::from_options(train.clone(), &options).unwrap();
+    assert_eq!(recipe.total_steps(&data), 2 * 10);
+    let seen = Count(AtomicUsize::new(0), AtomicUsize::new(0));
+    let fitted = fit(&recipe, &data, None, &seen, &AtomicBool::new(false)).unwrap();
+    // Only the final training's steps, nothing scored.
+    assert_eq!(seen.0.load(Ordering::Relaxed), 2 * 10);
+    assert_eq!(seen.1.load(Ordering::Relaxed), 0);
+    let c = fitted.choice.as_ref().unwrap();
+    assert!(
+        c.skipped.as_deref().unwrap().starts_with("one candidate"),
+        "{c:?}"
+    );
+    assert_eq!(
+        (fitted.train.l2, fitted.train.output_activation),
+        (0.1, r4_infer::OutputActivation::Softplus)
+    );
+    // The same model as the fixed λ, bit for bit.
+    let fixed = Recipe::from_options(
+        train,
+        &SearchOptions {
+            l2: Some(0.1),
+            output_activation: Some(r4_infer::OutputActivation::Softplus),
+            ..SearchOptions::default()
+        },
+    )
+    .unwrap();
+    let (bytes, _) = library_bytes(&fixed, &data);
+    assert_eq!(fitted.bytes(), bytes.as_slice());
 }

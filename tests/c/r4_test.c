@@ -257,6 +257,10 @@ int main(int argc, char **argv) {
     CHECK(r4_model_from_bytes(copy, len, &bad) == R4_UNSUPPORTED_VERSION);
     CHECK(bad == NULL);
     CHECK(r4_model_from_file("/nonexistent/model.r4", &bad) == R4_IO_ERROR);
+#ifdef __linux__
+    /* An endless file without the magic is refused after its first bytes. */
+    CHECK(r4_model_from_file("/dev/zero", &bad) == R4_BAD_MAGIC);
+#endif
     CHECK(r4_model_from_file(NULL, &bad) == R4_NULL_POINTER);
     CHECK(r4_model_required_size(bytes, len, NULL) == R4_NULL_POINTER);
     CHECK(r4_model_init(bytes, len, NULL, need, &bad) == R4_NULL_POINTER);

@@ -46,11 +46,30 @@ pub(crate) const TRAJECTORY_COLUMNS: &[&str] = &["trajectory", "traj", "episode"
 /// Header names of the rating column (any case).
 pub(crate) const RATING_COLUMNS: &[&str] = &["rating", "class"];
 
-/// The first column whose header is one of `names`, ignoring case.
-pub(crate) fn column(headers: &::csv::StringRecord, names: &[&str]) -> Option<usize> {
-    headers
+/// The column whose header is one of `names`, ignoring case; two such
+/// columns are refused (which one is meant cannot be known), naming `what`.
+pub(crate) fn column(
+    headers: &::csv::StringRecord,
+    names: &[&str],
+    what: &str,
+    path: &Path,
+) -> Result<Option<usize>, DataError> {
+    let mut found = headers
         .iter()
-        .position(|h| names.iter().any(|n| h.eq_ignore_ascii_case(n)))
+        .enumerate()
+        .filter(|(_, h)| names.iter().any(|n| h.eq_ignore_ascii_case(n)));
+    let first = found.next();
+    if let (Some((a, ha)), Some((b, hb))) = (first, found.next()) {
+        return Err(DataError::new(
+            path,
+            format!(
+                "columns {} ({ha:?}) and {} ({hb:?}) both give the {what}: keep one",
+                a + 1,
+                b + 1
+            ),
+        ));
+    }
+    Ok(first.map(|(i, _)| i))
 }
 
 /// Loads a `.csv` file (see [the data module](super)) with the default
@@ -130,10 +149,10 @@ pub(crate) fn load(
         .headers()
         .map_err(|e| DataError::new(path, format!("cannot read header: {e}")))?
         .clone();
-    let id_col = column(&headers, TRAJECTORY_COLUMNS)
+    let id_col = column(&headers, TRAJECTORY_COLUMNS, "trajectory", path)?
         .ok_or_else(|| DataError::new(path, "no trajectory column (header \"trajectory\")"))?;
-    let rating_col = column(&headers, RATING_COLUMNS);
-    let tr_col = column(&headers, &["true_return"]);
+    let rating_col = column(&headers, RATING_COLUMNS, "rating", path)?;
+    let tr_col = column(&headers, &["true_return"], "true return", path)?;
     let obs_cols = indexed(&headers, "obs_", path)?;
     let act_cols = indexed(&headers, "act_", path)?;
     if obs_cols.is_empty() {

@@ -142,8 +142,8 @@ pub(crate) fn read_file(
         .map_err(|e| DataError::new(path, format!("cannot read header: {e}")))?
         .clone();
     let (Some(id_col), Some(r_col)) = (
-        column(&headers, TRAJECTORY_COLUMNS),
-        column(&headers, RATING_COLUMNS),
+        column(&headers, TRAJECTORY_COLUMNS, "trajectory", path)?,
+        column(&headers, RATING_COLUMNS, "rating", path)?,
     ) else {
         return Err(DataError::new(
             path,

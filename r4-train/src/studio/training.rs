@@ -342,6 +342,7 @@ fn run(studio: &Studio, recipe: &Recipe, sets: &Sets<'_>, total: usize) -> Resul
         "l2_choice": choice,
         "seconds": trained.seconds,
         "search_seconds": search_seconds,
+        "reward_stats": fitted.reward.json(),
     });
     let json_path = project.model_path(version, "json");
     let text = serde_json::to_vec_pretty(&result).expect("json serializes");

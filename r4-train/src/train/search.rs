@@ -146,6 +146,10 @@ impl Search {
             check_training(&with(o), data, None)?;
         }
         let members = search.members_of(cfg);
+        if search.single() {
+            let why = SingleCandidate { l2: search.grid[0] }.to_string();
+            return Ok(skipped(search, members, candidates[0], search.grid[0], why));
+        }
         // Each output's (λ, mean accuracy) over the grid.
         let mut rows: Vec<OutputScores> = Vec::new();
         for &o in &candidates {
@@ -202,6 +206,19 @@ impl Search {
         })
     }
 
+    /// Whether there is one candidate alone (one λ, at most one output):
+    /// then nothing is searched, and the candidate trains at once.
+    ///
+    /// ```
+    /// use r4_train::train::Search;
+    /// let one = Search { grid: vec![0.1], outputs: vec![], ..Search::default() };
+    /// assert!(one.single() && !Search::default().single());
+    /// assert_eq!(one.trainings(&r4_train::sim::arm::generate(60, 3, 0).0), 0);
+    /// ```
+    pub fn single(&self) -> bool {
+        self.grid.len() == 1 && self.outputs.len() <= 1
+    }
+
     /// The ensemble members of each validation training of `cfg`.
     ///
     /// ```
@@ -230,7 +247,7 @@ impl Search {
     /// ```
     pub fn trainings(&self, data: &Dataset) -> usize {
         let (_, val) = stratified_split(data, VALIDATION_FRAC, 0);
-        if holds_two_classes(&data.subset(&val)) {
+        if !self.single() && holds_two_classes(&data.subset(&val)) {
             self.grid.len() * self.splits.get() * self.outputs.len().max(1)
         } else {
             0
@@ -340,7 +357,8 @@ pub struct Choice {
     /// `validation_accuracy_by_output` (each output's accuracies over
     /// `grid`), and `validation_accuracy` is the chosen output's.
     pub report: serde_json::Value,
-    /// Why no search ran (the data were too small), when it fell back.
+    /// Why nothing was scored, when it fell back (the data were too small
+    /// for a validation split) or had one candidate alone.
     pub skipped: Option<String>,
 }
 
@@ -418,7 +436,33 @@ fn fall_back(
     let Some(l2) = search.fallback else {
         return Err(e);
     };
-    let why = e.to_string();
+    Ok(skipped(search, members, output, l2, e.to_string()))
+}
+
+/// Why a search with one candidate trains it without scoring it.
+struct SingleCandidate {
+    l2: f64,
+}
+
+impl std::fmt::Display for SingleCandidate {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "one candidate (λ = {}): nothing to choose, so no validation training",
+            self.l2
+        )
+    }
+}
+
+/// The choice of a search that did not score: `l2` (and `output`), with
+/// `why` in the report's `skipped`.
+fn skipped(
+    search: &Search,
+    members: usize,
+    output: Option<OutputActivation>,
+    l2: f64,
+    why: String,
+) -> Choice {
     let mut report = choice_json(&[], search.splits, members);
     report["grid"] = serde_json::json!(search.grid);
     report["chosen"] = serde_json::json!(l2);
@@ -426,11 +470,11 @@ fn fall_back(
     if let Some(o) = output {
         output_json(&mut report, search, o);
     }
-    Ok(Choice {
+    Choice {
         l2,
         output,
         accuracy: None,
         report,
         skipped: Some(why),
-    })
+    }
 }

@@ -48,6 +48,15 @@ pub fn run(a: GenArgs) -> Result<()> {
     if n < classes || classes < 2 {
         bail!("need at least 2 classes and one rollout per class (n {n}, classes {classes})");
     }
+    // The file is an NPZ archive: a name that says otherwise would mislead
+    // every later reader (`r4 train` picks the format by extension).
+    let ext = out.extension().and_then(|e| e.to_str()).unwrap_or("");
+    if !ext.eq_ignore_ascii_case("npz") {
+        bail!(
+            "--out {}: r4 gen writes an .npz archive; name the file NAME.npz",
+            out.display()
+        );
+    }
     check_io(&[], &[("--out", out.as_path())])?;
     // Rollouts, the dataset, the padded arrays and their encoding.
     let per_rollout = (arm::HORIZON * (arm::OBS_DIM + arm::ACT_DIM) * 4 * 4) as u64;

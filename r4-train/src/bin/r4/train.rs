@@ -245,6 +245,17 @@ pub fn run(a: TrainArgs) -> Result<()> {
         t.best_step
     );
     println!("train: {}", fmt_metrics(&done.train));
+    let r = &fitted.reward;
+    println!(
+        "reward per step on --data: mean {:.4}, std {:.4}, {:.0}% positive",
+        r.mean,
+        r.std,
+        100.0 * r.fraction_positive
+    );
+    // Said whether or not --quiet: a policy trained on it may not do the task.
+    for w in r.warnings() {
+        eprintln!("r4: warning: {w}");
+    }
     if let Some(m) = &done.test {
         println!("test:  {}", fmt_metrics(m));
     }

@@ -257,7 +257,7 @@
       "<tr><th>model</th><td>" + r.model + " (" + r.members + " members, " + r.steps + " steps, " + fmt(r.seconds, 1) + " s" + (r.search_seconds == null ? "" : "; λ search " + fmt(r.search_seconds, 1) + " s") + ")</td></tr>" +
       "<tr><th>trained on / held out</th><td>" + r.trained_on + " / " + r.held_out + "</td></tr>" +
       (r.l2 === undefined ? "" : '<tr><th>L2 penalty λ</th><td id="train-l2">' + r.l2 + (r.l2_choice ? (r.l2_choice.skipped ? " (not chosen: " + r.l2_choice.skipped + ")" : " (chosen from " + r.l2_choice.grid.join(", ") + " on " + r.l2_choice.splits + " validation splits)") : "") + "</td></tr>") +
-      (r.output_activation === undefined ? "" : '<tr><th>output</th><td id="train-output">' + r.output_activation + (r.l2_choice && r.l2_choice.outputs ? " (chosen with λ from " + r.l2_choice.outputs.join(", ") + ")" : "") + "</td></tr>") +
+      (r.output_activation === undefined ? "" : '<tr><th>output</th><td id="train-output">' + r.output_activation + (r.l2_choice && r.l2_choice.outputs ? (r.l2_choice.skipped ? " (not chosen: the first of " + r.l2_choice.outputs.join(", ") + ")" : " (chosen with λ from " + r.l2_choice.outputs.join(", ") + ")") : "") + "</td></tr>") +
       '<tr><th>held-out pairwise accuracy</th><td id="heldout-acc">' + fmt(r.held_out_pairwise_accuracy) + "</td></tr>" +
       "<tr><th>training pairwise accuracy</th><td>" + fmt(r.train_pairwise_accuracy) + "</td></tr>" +
       (S.has_true_return ? "<tr><th>TAC held out / all " + r.trajectories + "</th><td>" + fmt(r.held_out_tac) + " / " + fmt(r.tac_all) + "</td></tr>" : "") +
