@@ -193,8 +193,8 @@ def from_trajectories(
     true_return: Any = None,
 ) -> Dataset:
     """A :class:`Dataset` from lists of per-trajectory arrays of any lengths:
-    ``obs[i]`` of shape ``[T_i, D]``, ``act[i]`` ``[T_i, A]`` (or ``act``
-    None), one rating per trajectory.
+    ``obs[i]`` of shape ``[T_i, D]``, ``act[i]`` ``[T_i, A]`` (``[T_i]``:
+    one action value per step; or ``act`` None), one rating per trajectory.
 
     >>> import numpy as np, r4
     >>> obs = [np.zeros((3, 2)), np.ones((5, 2))]
@@ -222,6 +222,8 @@ def from_trajectories(
         out = np.zeros((len(parts), h, width), dtype=np.float32)
         for i, p in enumerate(parts):
             p = np.asarray(p)
+            if name == "act" and p.ndim == 1:
+                p = p.reshape(-1, 1)  # one action value per step
             if p.ndim != 2 or p.shape != (lengths[i], width):
                 raise DataError(
                     f"{name}[{i}] has shape {p.shape}; expected ({lengths[i]}, {width})"
@@ -234,5 +236,6 @@ def from_trajectories(
     o = pad(obs, d, "obs")
     a = None
     if act is not None:
-        a = pad(act, np.asarray(act[0]).shape[1] if np.asarray(act[0]).ndim == 2 else 0, "act")
+        first = np.asarray(act[0])
+        a = pad(act, first.shape[1] if first.ndim == 2 else 1, "act")
     return Dataset(o, a, ratings, np.asarray(lengths, dtype=np.int64), true_return)

@@ -39,7 +39,7 @@ def step_reward_stats(model: "_r4.Model", dataset: "_r4.Dataset") -> tuple:
     >>> rng = np.random.default_rng(0)
     >>> obs = [rng.normal(size=(5, 2)).astype(np.float32) for _ in range(6)]
     >>> ds = r4.from_trajectories(obs, None, [0, 0, 1, 1, 2, 2])
-    >>> m = r4.train(ds, steps=5, hidden=[4], ensemble=1, l2=0, progress=False).model
+    >>> m = r4.train(ds, steps=5, hidden=[4], ensemble=1, l2=0, state_only=True, progress=False).model
     >>> mean, std = step_reward_stats(m, ds)
     >>> bool(std > 0)
     True
@@ -51,6 +51,36 @@ def step_reward_stats(model: "_r4.Model", dataset: "_r4.Dataset") -> tuple:
     act = None if model.info["state_only"] or dataset.act_dim == 0 else np.asarray(arrays["act"])[keep]
     r = np.asarray(model.reward(obs, act), dtype=np.float64)
     return float(r.mean()), float(r.std())
+
+
+def _flat_size(space: Any) -> Optional[int]:
+    """Values per step a Box (or one-hot Discrete) space gives the model."""
+    if isinstance(space, gymnasium.spaces.Discrete):
+        return int(space.n)
+    shape = getattr(space, "shape", None)
+    return None if shape is None else int(np.prod(shape))
+
+
+def _check_spaces(model: "_r4.Model", obs_space: Any, act_space: Any, who: str) -> None:
+    """Refuses, when the wrapper is built, a model whose input sizes are not
+    the environment's (rather than at the first ``step()``)."""
+    info = model.info
+    d = _flat_size(obs_space)
+    if d is not None and d != int(info["obs_dim"]):
+        raise _r4.ModelError(
+            f"{who}: the model reads {info['obs_dim']} observation values per step, "
+            f"the environment's observation space {obs_space} has {d}"
+        )
+    if info["state_only"]:
+        return
+    a = _flat_size(act_space)
+    # A Discrete action is one-hot (n values) or its index (one value).
+    ok = (a, 1) if isinstance(act_space, gymnasium.spaces.Discrete) else (a,)
+    if a is not None and int(info["act_dim"]) not in ok:
+        raise _r4.ModelError(
+            f"{who}: the model reads {info['act_dim']} action values per step, "
+            f"the environment's action space {act_space} has {a}"
+        )
 
 
 def _standardizer(model: "_r4.Model", standardize: Any) -> Optional[tuple]:
@@ -108,6 +138,7 @@ class LearnedReward(gymnasium.Wrapper):
     def __init__(self, env: gymnasium.Env, model: "_r4.Model", *, use_ensemble_std: bool = False,
                  standardize: Any = None):
         super().__init__(env)
+        _check_spaces(model, env.observation_space, env.action_space, "LearnedReward")
         self.model = model
         self.standardization = _standardizer(model, standardize)
         info = model.info
@@ -154,6 +185,7 @@ class LearnedRewardVec(gymnasium.vector.VectorWrapper):
 
     def __init__(self, env: gymnasium.vector.VectorEnv, model: "_r4.Model", *, standardize: Any = None):
         super().__init__(env)
+        _check_spaces(model, env.single_observation_space, env.single_action_space, "LearnedRewardVec")
         self.model = model
         self.standardization = _standardizer(model, standardize)
         info = model.info

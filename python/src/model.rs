@@ -59,6 +59,28 @@ fn par_rows<T: Send>(
     )
 }
 
+/// `threads=` as a count: None or 0 for every core; a negative number, a
+/// bool or a non-integer is refused as a setting (not an `OverflowError`).
+fn threads_arg(v: Option<&Bound<'_, PyAny>>) -> PyResult<usize> {
+    let Some(v) = v.filter(|v| !v.is_none()) else {
+        return Ok(0);
+    };
+    let bad = || {
+        crate::errors::err(
+            crate::errors::Kind::Config,
+            format!(
+                "`threads` is {}; expected 0 (every core) or a positive integer",
+                v.repr().map(|r| r.to_string()).unwrap_or_default()
+            ),
+        )
+    };
+    if v.is_instance_of::<pyo3::types::PyBool>() {
+        return Err(bad());
+    }
+    let n: i64 = v.extract().map_err(|_| bad())?;
+    usize::try_from(n).map_err(|_| bad())
+}
+
 impl Model {
     pub(crate) fn new(m: OwnedModel) -> Self {
         Self { inner: Arc::new(m) }
@@ -308,8 +330,9 @@ impl Model {
         act: Option<&Bound<'py, PyAny>>,
         lengths: Option<&Bound<'py, PyAny>>,
         fast: bool,
-        threads: Option<usize>,
+        threads: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyAny>> {
+        let threads = threads_arg(threads)?;
         let obs = Input::extract(obs, "obs")?;
         let act = act
             .filter(|a| !a.is_none())
@@ -325,7 +348,7 @@ impl Model {
             return Ok(f32_scalar(py, v)?.into_bound(py));
         }
         let mut out = vec![0.0f32; r.rows];
-        py.detach(|| m.reward_rows(&r.obs, &r.act, &mut out, threads.unwrap_or(0), fast))
+        py.detach(|| m.reward_rows(&r.obs, &r.act, &mut out, threads, fast))
             .py()?;
         Self::reshape(py, out, &r.lead)
     }

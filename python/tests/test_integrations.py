@@ -92,6 +92,22 @@ def test_standardized_reward_has_unit_scale_on_the_rated_steps(reacher_rated):
             LearnedReward(gym.make("Reacher-v5"), reacher_model, standardize=bad)
 
 
+def test_wrappers_refuse_a_model_of_other_spaces(reacher_model):
+    from r4.gym import LearnedReward, LearnedRewardVec
+    with pytest.raises(r4.ModelError, match="observation space"):
+        LearnedReward(gym.make("Pendulum-v1"), reacher_model)
+    with pytest.raises(r4.ModelError, match="observation space"):
+        LearnedRewardVec(gym.vector.SyncVectorEnv([lambda: gym.make("Pendulum-v1")] * 2), reacher_model)
+    # Right observations, wrong actions: InvertedPendulum's obs are 4 values, so build a
+    # model that reads Reacher's 10 observations and 1 action instead.
+    obs = [np.zeros((3, 10), np.float32) + i for i in range(6)]
+    act = [np.zeros((3, 1), np.float32) + i for i in range(6)]
+    one_act = r4.train(r4.from_trajectories(obs, act, [0, 0, 1, 1, 2, 2]), steps=3, hidden=[4],
+                       ensemble=1, l2=0, progress=False).model
+    with pytest.raises(r4.ModelError, match="action space"):
+        LearnedReward(gym.make("Reacher-v5"), one_act)
+
+
 def test_learned_reward_needs_reset(reacher_model):
     from r4.gym import LearnedReward
     env = LearnedReward(gym.make("Reacher-v5"), reacher_model)

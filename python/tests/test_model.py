@@ -156,6 +156,11 @@ def test_threads_and_the_fast_path(model):
     # Fused multiply-adds: not bit-identical, within the documented bound.
     assert np.max(np.abs(fast - exact) / np.maximum(1.0, np.abs(exact))) <= 1e-5
     assert np.array_equal(model.reward(obs, act, fast=True, threads=1), fast)
+    assert np.array_equal(model.reward(obs, act, threads=0), exact)
+    assert np.array_equal(model.reward(obs, act, threads=np.int64(2)), exact)
+    for bad in (-1, 2 ** 70, 1.5, True, "2"):
+        with pytest.raises(r4.ConfigError, match="threads"):
+            model.reward(obs, act, threads=bad)
 
 
 @pytest.mark.parametrize("case", [

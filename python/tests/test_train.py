@@ -423,6 +423,14 @@ def test_reward_statistics_and_their_warnings(arm_npz):
 def test_progress_without_tqdm_prints_plain_lines(arm_npz, monkeypatch, capsys):
     import builtins
 
+    # The fallback itself: a line at every 5% reached, whatever the call rate.
+    cb = r4._plain_progress()
+    for done in range(0, 101):
+        cb(done, 100, "loss 1.0" if done == 100 else "")
+    lines = capsys.readouterr().err.splitlines()
+    assert len(lines) == 21 and lines[0] == "r4 train: 0% (0/100 steps)"
+    assert lines[-1] == "r4 train: 100% (100/100 steps) (loss 1.0)"
+    # `progress=True` without tqdm uses it.
     real = builtins.__import__
 
     def no_tqdm(name, *a, **k):
@@ -433,5 +441,4 @@ def test_progress_without_tqdm_prints_plain_lines(arm_npz, monkeypatch, capsys):
     monkeypatch.setattr(builtins, "__import__", no_tqdm)
     r4.train(r4.Dataset.load(arm_npz), steps=40, hidden=[8], ensemble=1, l2=0, progress=True)
     lines = [l for l in capsys.readouterr().err.splitlines() if l.startswith("r4 train: ")]
-    assert lines[-1].startswith("r4 train: 100% (40/40 steps)")
-    assert 2 <= len(lines) <= 21
+    assert lines and lines[-1].startswith("r4 train: 100% (40/40 steps)")

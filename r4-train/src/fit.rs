@@ -148,6 +148,12 @@ impl Recipe {
                 }
             }
         }
+        if o.output_choose.as_ref().is_some_and(Vec::is_empty) {
+            return Err(ConfigError::Search {
+                field: "output_choose",
+                why: "must list at least one output activation",
+            });
+        }
         if o.output_activation.is_some() && o.output_choose.is_some() {
             return Err(ConfigError::Conflict {
                 fixed: "output_activation",
