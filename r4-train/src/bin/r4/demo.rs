@@ -20,10 +20,10 @@ pub struct DemoArgs {
     #[arg(long, default_value = "r4-demo")]
     out: PathBuf,
     /// Seed.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = r4_train::fit::Recipe::default().train.seed)]
     seed: u64,
     /// Training steps.
-    #[arg(long, default_value_t = 1500)]
+    #[arg(long, default_value_t = r4_train::fit::Recipe::default().train.steps)]
     steps: usize,
     /// No progress bar.
     #[arg(long)]

@@ -62,10 +62,10 @@ pub struct StudioArgs {
     #[arg(long, value_parser = crate::common::named::<r4_infer::OutputActivation>(), value_delimiter = ',', conflicts_with = "l2")]
     output_choose: Option<Vec<r4_infer::OutputActivation>>,
     /// Training threads (0: all cores).
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = Recipe::default().train.threads)]
     threads: usize,
     /// Seed of training, the held-out split and the random order.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = Recipe::default().train.seed)]
     seed: u64,
     /// Most bytes read from the data file (and its frames).
     #[arg(long, default_value_t = r4_train::data::DEFAULT_MAX_INPUT_BYTES)]
