@@ -1,4 +1,5 @@
-"""Stable-Baselines3 helpers: learned rewards in replay buffers.
+"""Stable-Baselines3 helpers: learned rewards in replay buffers, and a
+``VecEnv`` wrapper (``LearnedRewardVecEnv``) for SB3's vectorised envs.
 
 >>> from stable_baselines3 import SAC                          # doctest: +SKIP
 >>> import r4, r4.sb3                                          # doctest: +SKIP
@@ -19,7 +20,7 @@ import numpy as np
 
 from . import _r4
 
-__all__ = ["relabel"]
+__all__ = ["LearnedRewardVecEnv", "relabel"]
 
 
 def _unscale(actions: np.ndarray, space: Any) -> np.ndarray:
@@ -61,3 +62,77 @@ def relabel(replay_buffer: Any, model: "_r4.Model", *, scaled_actions: bool = Tr
     r = model.reward(obs, act)
     rewards[:size] = r.reshape(rewards[:size].shape).astype(rewards.dtype, copy=False)
     return size * n_envs
+
+
+def _learned_reward_vec_env() -> type:
+    """Builds ``LearnedRewardVecEnv`` on SB3's ``VecEnvWrapper`` when it is
+    first asked for (SB3 is imported only then)."""
+    try:
+        from stable_baselines3.common.vec_env import VecEnvWrapper
+    except ImportError as e:  # pragma: no cover - exercised without SB3
+        raise ImportError("r4.sb3.LearnedRewardVecEnv needs stable-baselines3") from e
+    from .gym import _act_values, _check_spaces, _standardizer
+
+    class LearnedRewardVecEnv(VecEnvWrapper):
+        """An SB3 ``VecEnv`` whose rewards are ``model``'s: ``r(s_t, a_t)``
+        for every sub-environment in one batch call per step, the
+        environment's own reward kept in ``info["env_reward"]`` (as
+        imitation's ``RewardVecEnvWrapper`` does for its reward nets).
+        ``standardize`` is as for ``r4.gym.LearnedReward``; the model is
+        checked against the spaces when the wrapper is built.
+
+        Logging: SB3's ``ep_rew_mean`` comes from a ``Monitor`` (or
+        ``VecMonitor``). Put ``Monitor`` *inside*, around each environment
+        before it is vectorised (``make_vec_env`` does), and it logs the
+        **true** return; a ``VecMonitor`` *outside* this wrapper would log
+        the learned one.
+
+        >>> from stable_baselines3.common.env_util import make_vec_env   # doctest: +SKIP
+        >>> venv = LearnedRewardVecEnv(make_vec_env("Reacher-v5", n_envs=4), model)  # doctest: +SKIP
+        """
+
+        def __init__(self, venv: Any, model: "_r4.Model", *, standardize: Any = None) -> None:
+            super().__init__(venv)
+            _check_spaces(model, venv.observation_space, venv.action_space, "LearnedRewardVecEnv")
+            self.model = model
+            self.standardization = _standardizer(model, standardize)
+            info = model.info
+            self._act_dim = 0 if info["state_only"] else int(info["act_dim"])
+            self._obs = None
+            self._actions = None
+
+        def reset(self):
+            obs = self.venv.reset()
+            self._obs = np.asarray(obs).reshape(self.num_envs, -1)
+            return obs
+
+        def step_async(self, actions) -> None:
+            self._actions = actions
+            self.venv.step_async(actions)
+
+        def step_wait(self):
+            if self._obs is None:
+                raise RuntimeError("LearnedRewardVecEnv: call reset() before step()")
+            obs, env_reward, dones, infos = self.venv.step_wait()
+            act = _act_values(self.action_space, self._actions, self._act_dim, self.num_envs)
+            # SB3 resets a finished sub-environment inside its step; the
+            # transition just taken started from the observation kept here.
+            reward = self.model.reward(self._obs, act).astype(np.float32)
+            if self.standardization is not None:
+                mean, std = self.standardization
+                reward = ((reward.astype(np.float64) - mean) / std).astype(np.float32)
+            for i, info in enumerate(infos):
+                info["env_reward"] = float(env_reward[i])
+            self._obs = np.asarray(obs).reshape(self.num_envs, -1)
+            return obs, reward, dones, infos
+
+    LearnedRewardVecEnv.__module__ = __name__
+    return LearnedRewardVecEnv
+
+
+def __getattr__(name: str) -> Any:
+    if name == "LearnedRewardVecEnv":
+        cls = _learned_reward_vec_env()
+        globals()[name] = cls
+        return cls
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -185,3 +185,55 @@ def test_sb3_relabel_unscales_actions(reacher_model):
     r4.sb3.relabel(buf, reacher_model, scaled_actions=False)
     want = reacher_model.reward(buf.observations[:10].reshape(20, 10), buf.actions[:10].reshape(20, 2))
     np.testing.assert_array_equal(buf.rewards[:10].reshape(20), want)
+
+
+def test_sb3_vec_env_wrapper_keeps_the_true_return_for_logging(reacher_model):
+    from stable_baselines3 import SAC
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    from r4.sb3 import LearnedRewardVecEnv
+
+    inner = make_vec_env("Reacher-v5", n_envs=2, seed=0, env_kwargs={"max_episode_steps": 7})
+    venv = LearnedRewardVecEnv(inner, reacher_model)
+    assert isinstance(venv, VecEnvWrapper)
+    obs = venv.reset()
+    rng = np.random.default_rng(3)
+    episodes = 0
+    for _ in range(20):
+        a = rng.uniform(-1, 1, size=(2, 2)).astype(np.float32)
+        want = reacher_model.reward(np.asarray(obs, np.float32), a)
+        obs, r, dones, infos = venv.step(a)
+        np.testing.assert_array_equal(r, want)
+        assert all(isinstance(i["env_reward"], float) for i in infos)
+        # Monitor sits inside (make_vec_env): its episode return is the true one.
+        for i in infos:
+            if "episode" in i:
+                episodes += 1
+                assert i["episode"]["r"] < 0  # Reacher's own reward is never positive
+    assert episodes >= 4
+    # SB3 trains on it.
+    SAC("MlpPolicy", venv, learning_starts=20, batch_size=16, seed=0, device="cpu").learn(60)
+    with pytest.raises(r4.ModelError, match="observation space"):
+        LearnedRewardVecEnv(make_vec_env("Pendulum-v1", n_envs=1), reacher_model)
+
+
+def test_learned_reward_in_subprocesses(reacher_model):
+    """SubprocVecEnv pickles each env's maker, the model with it."""
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    from r4.gym import LearnedReward
+
+    model = reacher_model
+    venv = make_vec_env(lambda: LearnedReward(gym.make("Reacher-v5"), model), n_envs=2, seed=1,
+                        vec_env_cls=SubprocVecEnv)
+    try:
+        obs = venv.reset()
+        a = np.zeros((2, 2), np.float32)
+        want = model.reward(np.asarray(obs, np.float32), a)
+        _, r, _, infos = venv.step(a)
+        np.testing.assert_allclose(r, want, rtol=0, atol=0)
+        assert all("env_reward" in i for i in infos)
+    finally:
+        venv.close()
