@@ -270,8 +270,12 @@ impl Model {
     /// The network's numbers, for other frameworks: `mean` and `inv_std`
     /// (inputs are `(x - mean) * inv_std`, `x` = `[s, a]` or `s`),
     /// `output_scale`, `output_shift`, and per member a list of layers
-    /// `(W [fan_in, fan_out], b [fan_out])`, float32, ReLU between layers:
-    /// `r = output_scale * mean_k(f_k(x)) + output_shift`.
+    /// `(W [fan_in, fan_out], b [fan_out])`, float32, the model's hidden
+    /// activation (`info["activation"]`: ReLU or leaky ReLU) between layers
+    /// and its output activation `τ` (`info["output_activation"]`: linear,
+    /// tanh or softplus) on the last:
+    /// `r = mean_k(output_scale * τ(f_k(x))) + output_shift`
+    /// (`r4.torch.RewardNet` builds exactly this).
     fn weights<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let m = self.inner.model();
         let spec = self.inner.spec();
