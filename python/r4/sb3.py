@@ -20,7 +20,7 @@ import numpy as np
 
 from . import _r4
 
-__all__ = ["LearnedRewardVecEnv", "relabel"]
+__all__ = ["LearnedRewardVecEnv", "RewardLogger", "relabel"]
 
 
 def _unscale(actions: np.ndarray, space: Any) -> np.ndarray:
@@ -130,9 +130,69 @@ def _learned_reward_vec_env() -> type:
     return LearnedRewardVecEnv
 
 
+def _reward_logger() -> type:
+    """Builds ``RewardLogger`` on SB3's ``BaseCallback`` when first asked for."""
+    try:
+        from stable_baselines3.common.callbacks import BaseCallback
+    except ImportError as e:  # pragma: no cover - exercised without SB3
+        raise ImportError("r4.sb3.RewardLogger needs stable-baselines3") from e
+
+    class RewardLogger(BaseCallback):
+        """Logs, at the end of every rollout, to SB3's logger (so TensorBoard,
+        CSV and W&B see them): ``r4/learned_return`` and ``r4/true_return``,
+        the mean returns of the episodes finished since the last record
+        (learned from the rewards the agent saw, true from
+        ``info["env_reward"]``, which r4's wrappers keep), and
+        ``r4/reward_std``, the mean ensemble disagreement per step when the
+        wrapper reports it (``LearnedReward(..., use_ensemble_std=True)``).
+
+        >>> agent.learn(50_000, callback=r4.sb3.RewardLogger())   # doctest: +SKIP
+        """
+
+        def __init__(self, verbose: int = 0) -> None:
+            super().__init__(verbose)
+            self._learned = self._true = None
+            self._done_learned: list = []
+            self._done_true: list = []
+            self._stds: list = []
+
+        def _on_step(self) -> bool:
+            rewards = np.asarray(self.locals.get("rewards"), dtype=np.float64).reshape(-1)
+            infos = self.locals.get("infos") or []
+            dones = np.asarray(self.locals.get("dones"), dtype=bool).reshape(-1)
+            if self._learned is None or len(self._learned) != len(rewards):
+                self._learned = np.zeros(len(rewards))
+                self._true = np.zeros(len(rewards))
+            self._learned += rewards
+            for i, info in enumerate(infos):
+                if "env_reward" in info:
+                    self._true[i] += float(info["env_reward"])
+                if "reward_std" in info:
+                    self._stds.append(float(info["reward_std"]))
+            for i in np.flatnonzero(dones):
+                self._done_learned.append(self._learned[i])
+                self._done_true.append(self._true[i])
+                self._learned[i] = self._true[i] = 0.0
+            return True
+
+        def _on_rollout_end(self) -> None:
+            if self._done_learned:
+                self.logger.record("r4/learned_return", float(np.mean(self._done_learned)))
+                self.logger.record("r4/true_return", float(np.mean(self._done_true)))
+                self._done_learned.clear()
+                self._done_true.clear()
+            if self._stds:
+                self.logger.record("r4/reward_std", float(np.mean(self._stds)))
+                self._stds.clear()
+
+    RewardLogger.__module__ = __name__
+    return RewardLogger
+
+
 def __getattr__(name: str) -> Any:
-    if name == "LearnedRewardVecEnv":
-        cls = _learned_reward_vec_env()
+    makers = {"LearnedRewardVecEnv": _learned_reward_vec_env, "RewardLogger": _reward_logger}
+    if name in makers:
+        cls = makers[name]()
         globals()[name] = cls
         return cls
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

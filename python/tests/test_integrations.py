@@ -237,3 +237,25 @@ def test_learned_reward_in_subprocesses(reacher_model):
         assert all("env_reward" in i for i in infos)
     finally:
         venv.close()
+
+
+def test_reward_logger_records_learned_and_true_returns(reacher_model, tmp_path):
+    from stable_baselines3 import SAC
+    from stable_baselines3.common.logger import configure
+
+    from r4.gym import LearnedReward
+    from r4.sb3 import RewardLogger
+
+    env = LearnedReward(gym.make("Reacher-v5", max_episode_steps=10), reacher_model, use_ensemble_std=True)
+    agent = SAC("MlpPolicy", env, learning_starts=20, batch_size=16, seed=0, device="cpu")
+    agent.set_logger(configure(str(tmp_path), ["csv"]))
+    logger = RewardLogger()
+    agent.learn(60, callback=logger, log_interval=1)
+    import csv
+    rows = list(csv.DictReader(open(tmp_path / "progress.csv")))
+    keys = rows[-1].keys()
+    assert {"r4/learned_return", "r4/true_return", "r4/reward_std"} <= set(keys)
+    true = [float(r["r4/true_return"]) for r in rows if r.get("r4/true_return")]
+    learned = [float(r["r4/learned_return"]) for r in rows if r.get("r4/learned_return")]
+    assert true and learned and all(t <= 0 for t in true)  # Reacher's own reward is never positive
+    assert learned != true
