@@ -819,3 +819,30 @@ fn frames_and_videos_are_served() {
         .to_string();
     assert!(err.contains("frames has 5 trajectories"), "{err}");
 }
+
+#[test]
+fn a_studio_that_loses_the_lock_writes_no_project_file() {
+    // The window of two studios started at once on a new folder: the first
+    // holds the lock, and project.json is not (yet) there.
+    let dir = tempfile::tempdir().unwrap();
+    let (p, _) = data(dir.path(), 12);
+    let proj = dir.path().join("proj");
+    let first = Studio::open(config(&p, &proj)).unwrap();
+    let meta = proj.join("project.json");
+    let kept = std::fs::read(&meta).unwrap();
+    std::fs::remove_file(&meta).unwrap();
+    // The second, on other data, is refused by the lock before it writes.
+    let other = dir.path().join("other");
+    std::fs::create_dir_all(&other).unwrap();
+    let (q, _) = data(&other, 15);
+    let err = Studio::open(config(&q, &proj)).err().unwrap().to_string();
+    assert!(err.contains("open in another r4 studio"), "{err}");
+    assert!(!meta.exists(), "the loser wrote project.json");
+    std::fs::write(&meta, &kept).unwrap();
+    drop(first);
+    // Reopened with the other data, the project refuses it: the first's
+    // fingerprint is the one kept.
+    let err = Studio::open(config(&q, &proj)).err().unwrap().to_string();
+    assert!(err.contains("rates other data"), "{err}");
+    assert!(Studio::open(config(&p, &proj)).is_ok());
+}

@@ -316,8 +316,7 @@ impl Studio {
             frames: frames.is_some(),
             videos: cfg.videos.is_some(),
         };
-        let project = Project::open_or_create(&cfg, &data)?;
-        let lock = project.lock()?;
+        let (project, lock) = Project::open_or_create(&cfg, &data)?;
         let journal_path = project.journal_path();
         let (journal, records, recovery) = Journal::open(&journal_path)?;
         let mut ratings = Ratings::new(data.len(), project.classes);

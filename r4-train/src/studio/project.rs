@@ -68,134 +68,170 @@ fn default_labels(n: u32) -> Vec<String> {
 
 impl Project {
     /// Opens the project in `cfg.project` (creating it when missing) and
-    /// checks that it rates `data` with the classes asked for.
-    pub(crate) fn open_or_create(cfg: &StudioConfig, data: &Dataset) -> Result<Self, StudioError> {
+    /// checks that it rates `data` with the classes asked for; returns it
+    /// with its lock held. The lock is taken before `project.json` is read or
+    /// written, so two studios started at once on a new folder cannot both
+    /// write it (the loser is refused and writes nothing).
+    pub(crate) fn open_or_create(
+        cfg: &StudioConfig,
+        data: &Dataset,
+    ) -> Result<(Self, std::fs::File), StudioError> {
         let dir = cfg.project.clone();
-        let bad = |m: String| StudioError::Project {
-            path: dir.clone(),
-            message: m,
-        };
         let meta_path = dir.join("project.json");
-        let id = data_id(data);
-        if meta_path.exists() {
-            let text = std::fs::read(&meta_path).map_err(|e| StudioError::io(&meta_path, e))?;
-            let meta: Meta = serde_json::from_slice(&text)
-                .map_err(|e| bad(format!("project.json is not a studio project: {e}")))?;
-            if meta.format != FORMAT {
-                return Err(bad(format!("unknown project format {:?}", meta.format)));
-            }
-            if meta.classes < 2
-                || meta.classes > MAX_CLASSES
-                || meta.labels.len() != meta.classes as usize
-            {
-                return Err(bad("project.json: classes and labels do not fit".into()));
-            }
-            if meta.data != id {
-                return Err(bad(format!(
-                    "it rates other data ({} trajectories, {} steps, fingerprint {}) than {} ({} trajectories, {} steps, fingerprint {}); give the project's own data or a new --project",
-                    meta.data.trajectories,
-                    meta.data.steps,
-                    meta.data.fingerprint,
-                    cfg.data.display(),
-                    id.trajectories,
-                    id.steps,
-                    id.fingerprint
-                )));
-            }
-            if let Some(c) = cfg.classes
-                && c != meta.classes
-            {
-                return Err(bad(format!(
-                    "it has {} classes, not {c} (leave out --classes to keep them)",
-                    meta.classes
-                )));
-            }
-            if let Some(l) = &cfg.labels
-                && *l != meta.labels
-            {
-                return Err(bad(format!(
-                    "its labels are {:?}, not {l:?} (leave out --labels to keep them)",
-                    meta.labels
-                )));
-            }
-            return Ok(Self {
-                dir,
-                classes: meta.classes,
-                labels: meta.labels,
-            });
-        }
-        let classes = cfg
-            .classes
-            .or(cfg.labels.as_ref().map(|l| l.len() as u32))
-            .unwrap_or(3);
-        if !(2..=MAX_CLASSES).contains(&classes) {
-            return Err(StudioError::Config(format!(
-                "--classes must be 2 to {MAX_CLASSES}, not {classes}"
-            )));
-        }
-        let labels = cfg
-            .labels
-            .clone()
-            .unwrap_or_else(|| default_labels(classes));
-        if labels.len() != classes as usize {
-            return Err(StudioError::Config(format!(
-                "{} labels for {classes} classes",
-                labels.len()
-            )));
-        }
-        if labels.iter().any(|l| l.is_empty() || l.len() > 32) {
-            return Err(StudioError::Config(
-                "each label must have 1 to 32 bytes".into(),
-            ));
-        }
+        // A new project's settings are checked before anything is created.
+        let fresh = if meta_path.exists() {
+            None
+        } else {
+            Some(new_settings(cfg)?)
+        };
         std::fs::create_dir_all(&dir).map_err(|e| StudioError::io(&dir, e))?;
+        let lock = lock(&dir)?;
+        if meta_path.exists() {
+            return Ok((Self::verify(cfg, data, &dir, &meta_path)?, lock));
+        }
+        let (classes, labels) = match fresh {
+            Some(s) => s,
+            None => new_settings(cfg)?,
+        };
         let meta = Meta {
             format: FORMAT.into(),
             classes,
             labels: labels.clone(),
-            data: id,
+            data: data_id(data),
         };
         let text = serde_json::to_vec_pretty(&meta).expect("meta serializes");
         r4_infer::write_atomic(&meta_path, |f| std::io::Write::write_all(f, &text))
             .map_err(|e| StudioError::io(&meta_path, e))?;
-        Ok(Self {
+        let project = Self {
             dir,
             classes,
             labels,
+        };
+        Ok((project, lock))
+    }
+
+    /// The project `meta_path` describes, checked against `data` and the
+    /// classes and labels asked for.
+    fn verify(
+        cfg: &StudioConfig,
+        data: &Dataset,
+        dir: &std::path::Path,
+        meta_path: &std::path::Path,
+    ) -> Result<Self, StudioError> {
+        let bad = |m: String| StudioError::Project {
+            path: dir.to_path_buf(),
+            message: m,
+        };
+        let id = data_id(data);
+        let text = std::fs::read(&meta_path).map_err(|e| StudioError::io(&meta_path, e))?;
+        let meta: Meta = serde_json::from_slice(&text)
+            .map_err(|e| bad(format!("project.json is not a studio project: {e}")))?;
+        if meta.format != FORMAT {
+            return Err(bad(format!("unknown project format {:?}", meta.format)));
+        }
+        if meta.classes < 2
+            || meta.classes > MAX_CLASSES
+            || meta.labels.len() != meta.classes as usize
+        {
+            return Err(bad("project.json: classes and labels do not fit".into()));
+        }
+        if meta.data != id {
+            return Err(bad(format!(
+                "it rates other data ({} trajectories, {} steps, fingerprint {}) than {} ({} trajectories, {} steps, fingerprint {}); give the project's own data or a new --project",
+                meta.data.trajectories,
+                meta.data.steps,
+                meta.data.fingerprint,
+                cfg.data.display(),
+                id.trajectories,
+                id.steps,
+                id.fingerprint
+            )));
+        }
+        if let Some(c) = cfg.classes
+            && c != meta.classes
+        {
+            return Err(bad(format!(
+                "it has {} classes, not {c} (leave out --classes to keep them)",
+                meta.classes
+            )));
+        }
+        if let Some(l) = &cfg.labels
+            && *l != meta.labels
+        {
+            return Err(bad(format!(
+                "its labels are {:?}, not {l:?} (leave out --labels to keep them)",
+                meta.labels
+            )));
+        }
+        Ok(Self {
+            dir: dir.to_path_buf(),
+            classes: meta.classes,
+            labels: meta.labels,
         })
     }
+}
 
-    /// Takes the project's lock (`project/lock`, an advisory lock the
-    /// operating system drops when the process ends, even by `kill -9`), so
-    /// that two studios never append to one journal.
-    pub(crate) fn lock(&self) -> Result<std::fs::File, StudioError> {
-        use std::io::{Read, Seek, Write};
-        let p = self.dir.join("lock");
-        let io = |e: std::io::Error| StudioError::io(&p, e);
-        let mut f = std::fs::OpenOptions::new()
-            .read(true)
-            .write(true)
-            .create(true)
-            .truncate(false)
-            .open(&p)
-            .map_err(io)?;
-        if !fs4::fs_std::FileExt::try_lock_exclusive(&f).map_err(io)? {
-            let mut holder = String::new();
-            f.read_to_string(&mut holder).ok();
-            return Err(StudioError::Project {
-                path: self.dir.clone(),
-                message: format!(
-                    "it is open in another r4 studio (process {}); stop that one first",
-                    holder.trim()
-                ),
-            });
-        }
-        f.set_len(0).map_err(io)?;
-        f.rewind().map_err(io)?;
-        write!(f, "{}", std::process::id()).map_err(io)?;
-        Ok(f)
+/// The classes and labels of a new project, as asked for.
+fn new_settings(cfg: &StudioConfig) -> Result<(u32, Vec<String>), StudioError> {
+    let classes = cfg
+        .classes
+        .or(cfg.labels.as_ref().map(|l| l.len() as u32))
+        .unwrap_or(3);
+    if !(2..=MAX_CLASSES).contains(&classes) {
+        return Err(StudioError::Config(format!(
+            "--classes must be 2 to {MAX_CLASSES}, not {classes}"
+        )));
     }
+    let labels = cfg
+        .labels
+        .clone()
+        .unwrap_or_else(|| default_labels(classes));
+    if labels.len() != classes as usize {
+        return Err(StudioError::Config(format!(
+            "{} labels for {classes} classes",
+            labels.len()
+        )));
+    }
+    if labels.iter().any(|l| l.is_empty() || l.len() > 32) {
+        return Err(StudioError::Config(
+            "each label must have 1 to 32 bytes".into(),
+        ));
+    }
+    Ok((classes, labels))
+}
 
+/// Takes the project folder's lock (`lock`, an advisory lock the operating
+/// system drops when the process ends, even by `kill -9`), so that two
+/// studios never write one project or append to one journal.
+fn lock(dir: &std::path::Path) -> Result<std::fs::File, StudioError> {
+    use std::io::{Read, Seek, Write};
+    let p = dir.join("lock");
+    let io = |e: std::io::Error| StudioError::io(&p, e);
+    let mut f = std::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .open(&p)
+        .map_err(io)?;
+    if !fs4::fs_std::FileExt::try_lock_exclusive(&f).map_err(io)? {
+        let mut holder = String::new();
+        f.read_to_string(&mut holder).ok();
+        return Err(StudioError::Project {
+            path: dir.to_path_buf(),
+            message: format!(
+                "it is open in another r4 studio (process {}); stop that one first",
+                holder.trim()
+            ),
+        });
+    }
+    f.set_len(0).map_err(io)?;
+    f.rewind().map_err(io)?;
+    write!(f, "{}", std::process::id()).map_err(io)?;
+    Ok(f)
+}
+
+impl Project {
     /// The ratings journal.
     pub fn journal_path(&self) -> PathBuf {
         self.dir.join("journal.r4j")
