@@ -123,7 +123,7 @@ impl Project {
             message: m,
         };
         let id = data_id(data);
-        let text = std::fs::read(&meta_path).map_err(|e| StudioError::io(&meta_path, e))?;
+        let text = std::fs::read(meta_path).map_err(|e| StudioError::io(meta_path, e))?;
         let meta: Meta = serde_json::from_slice(&text)
             .map_err(|e| bad(format!("project.json is not a studio project: {e}")))?;
         if meta.format != FORMAT {
