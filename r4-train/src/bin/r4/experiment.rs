@@ -74,7 +74,8 @@ pub struct ExperimentArgs {
     /// (`-tuned`, `-l2-tuned`, `-l2-pooled`) [default: --ensemble]: with
     /// `--ensemble 4 --search-members 1` the setting is chosen on single
     /// models, a quarter of the search's cost, then trains the 4 members.
-    #[arg(long)]
+    /// `--l2-members`, `r4 train`'s name, is the same option.
+    #[arg(long, visible_alias = "l2-members")]
     search_members: Option<usize>,
     /// How label noise is made (noise): swap the labels of pairs of
     /// trajectories in neighbouring classes, as the R4 paper's code does, or
@@ -102,10 +103,11 @@ pub struct ExperimentArgs {
     /// A fixed L2 penalty λ for every method (not a `-l2-tuned` one); the
     /// methods' names gain `-l2=λ`, so their rows stay apart from λ = 0 runs.
     #[arg(long, default_value_t = 0.0)]
-    l2: f32,
+    l2: f64,
     /// The L2 penalties a `-l2-tuned`, `-l2-pooled` or `-joint` method
     /// chooses from (`r4 train`'s default search: 0.01,0.1).
-    #[arg(long, value_delimiter = ',', default_values_t = L2_GRID)]
+    /// `--l2-choose`, `r4 train`'s name, is the same option.
+    #[arg(long, visible_alias = "l2-choose", value_delimiter = ',', default_values_t = L2_GRID)]
     l2_grid: Vec<f64>,
     /// The output activations a `-joint` method chooses from together with
     /// λ [default: linear,softplus, as `r4 train`]; of equals, the earlier
@@ -355,7 +357,7 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
         steps: a.steps,
         batch: a.batch,
         ensemble: a.ensemble,
-        l2: a.l2,
+        l2: a.l2 as f32,
         output_activation: a.output_activation,
         ..TrainConfig::paper()
     };
