@@ -128,10 +128,16 @@ fn reward_calls_allocate_nothing() {
         );
     }
     let after = mine();
-    assert!(
-        ALLOCS.load(Ordering::SeqCst) >= after,
-        "the global counter sees every thread"
+    // The count can see an allocation on this thread (else the zero below
+    // would prove nothing).
+    let probe = mine();
+    let v = std::hint::black_box(vec![1u8; 64]);
+    assert_eq!(
+        mine(),
+        probe + 1,
+        "the counting allocator missed an allocation"
     );
+    drop(v);
     assert_eq!(
         after - before,
         0,

@@ -117,6 +117,21 @@ def test_ensemble_and_returns(model, arrays):
     assert mean.shape == obs.shape[:2] and std.shape == obs.shape[:2]
     assert np.all(std >= 0) and np.any(std > 0)
     assert np.array_equal(mean, model.reward(obs, act))
+    # The std is the population std of the members' rewards (members
+    # recomputed in float64 from the model's weights: ReLU, linear output).
+    w = model.weights()
+    x = (np.concatenate([obs, act], axis=-1).astype(np.float64) - w["mean"]) * w["inv_std"]
+    per = []
+    for layers in w["members"]:
+        h = x
+        for i, (W, b) in enumerate(layers):
+            h = h @ W.astype(np.float64) + b
+            if i + 1 < len(layers):
+                h = np.maximum(h, 0.0)
+        per.append(w["output_scale"] * h[..., 0] + w["output_shift"])
+    per = np.stack(per, axis=-1)
+    np.testing.assert_allclose(per.mean(axis=-1), mean, rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(per.std(axis=-1), std, rtol=1e-4, atol=1e-5)
     m1, s1 = model.reward_ensemble(obs[0, 0], act[0, 0])
     assert m1 == mean[0, 0] and s1 == std[0, 0]
     g = model.returns(obs, act, lengths)

@@ -36,6 +36,7 @@ fn fixed_runtime_and_borrowed_paths_agree_bit_for_bit() {
             // Reference: r4-core directly over the original floats.
             let p = m.spec.params_per_member().unwrap();
             let mut sum = 0.0f32;
+            let mut ys = Vec::new();
             for k in 0..3 {
                 let view = r4_core::mlp::MlpView::new(
                     m.spec.shape().unwrap(),
@@ -51,13 +52,18 @@ fn fixed_runtime_and_borrowed_paths_agree_bit_for_bit() {
                     y.to_bits()
                 );
                 sum += y;
+                ys.push(y);
             }
             let want = sum / 3.0;
+            // The population std of the members' rewards, in member order.
+            let var = ys.iter().map(|v| (v - want) * (v - want)).sum::<f32>() / 3.0;
+            let want_std = var.sqrt();
+            assert!(want_std > 0.0, "members that differ");
             for model in [&copied, &borrowed, &hl] {
                 assert_eq!(model.reward(&obs, &act).unwrap().to_bits(), want.to_bits());
                 let (mean, std) = model.reward_ensemble(&obs, &act).unwrap();
                 assert_eq!(mean.to_bits(), want.to_bits());
-                assert!(std >= 0.0);
+                assert_eq!(std.to_bits(), want_std.to_bits(), "{std} vs {want_std}");
             }
         }
     }
