@@ -118,8 +118,12 @@ def test_ensemble_and_returns(model, arrays):
     assert np.all(std >= 0) and np.any(std > 0)
     assert np.array_equal(mean, model.reward(obs, act))
     # The std is the population std of the members' rewards (members
-    # recomputed in float64 from the model's weights: ReLU, linear output).
+    # recomputed in float64 from the model's weights and activations).
     w = model.weights()
+    assert model.info["activation"] == "relu"
+    out = {"linear": lambda z: z, "tanh": np.tanh,
+           "softplus": lambda z: np.where(z > 20, z, np.log1p(np.exp(np.minimum(z, 20))))}[
+        model.info["output_activation"]]
     x = (np.concatenate([obs, act], axis=-1).astype(np.float64) - w["mean"]) * w["inv_std"]
     per = []
     for layers in w["members"]:
@@ -128,7 +132,7 @@ def test_ensemble_and_returns(model, arrays):
             h = h @ W.astype(np.float64) + b
             if i + 1 < len(layers):
                 h = np.maximum(h, 0.0)
-        per.append(w["output_scale"] * h[..., 0] + w["output_shift"])
+        per.append(w["output_scale"] * out(h[..., 0]) + w["output_shift"])
     per = np.stack(per, axis=-1)
     np.testing.assert_allclose(per.mean(axis=-1), mean, rtol=1e-5, atol=1e-5)
     np.testing.assert_allclose(per.std(axis=-1), std, rtol=1e-4, atol=1e-5)
