@@ -240,21 +240,19 @@ impl Dataset {
             .as_slice()?
             .to_vec();
         let layout: Option<(Vec<usize>, Vec<usize>)> = item("layout")?.extract()?;
-        let ds = Inner::from_parts(
-            Path::new("<pickled r4.Dataset>"),
-            r4_train::data::DatasetParts {
-                obs_dim: item("obs_dim")?.extract()?,
-                act_dim: item("act_dim")?.extract()?,
-                obs,
-                act,
-                offsets: item("offsets")?.extract()?,
-                ratings: item("ratings")?.extract()?,
-                num_classes: item("num_classes")?.extract()?,
-                true_return: item("true_return")?.extract()?,
-                horizon: item("horizon")?.extract()?,
-                layout: layout.map(|(shape, rows)| r4_train::data::FlatLayout { shape, rows }),
-            },
-        )
+        let ds = Inner {
+            obs_dim: item("obs_dim")?.extract()?,
+            act_dim: item("act_dim")?.extract()?,
+            obs,
+            act,
+            offsets: item("offsets")?.extract()?,
+            ratings: item("ratings")?.extract()?,
+            num_classes: item("num_classes")?.extract()?,
+            true_return: item("true_return")?.extract()?,
+            horizon: item("horizon")?.extract()?,
+            layout: layout.map(|(shape, rows)| r4_train::data::FlatLayout { shape, rows }),
+        }
+        .checked(Path::new("<pickled r4.Dataset>"))
         .py()?;
         Ok(Self::wrap(ds))
     }

@@ -35,93 +35,56 @@ pub struct Dataset {
     pub layout: Option<FlatLayout>,
 }
 
-/// Every field of a [`Dataset`], for [`Dataset::from_parts`] (a pickled or
-/// otherwise serialised dataset coming back).
-#[derive(Debug, Clone, PartialEq)]
-pub struct DatasetParts {
-    /// See [`Dataset::obs_dim`].
-    pub obs_dim: usize,
-    /// See [`Dataset::act_dim`].
-    pub act_dim: usize,
-    /// See [`Dataset::obs`].
-    pub obs: Vec<f32>,
-    /// See [`Dataset::act`].
-    pub act: Vec<f32>,
-    /// See [`Dataset::offsets`].
-    pub offsets: Vec<usize>,
-    /// See [`Dataset::ratings`].
-    pub ratings: Vec<u32>,
-    /// See [`Dataset::num_classes`].
-    pub num_classes: usize,
-    /// See [`Dataset::true_return`].
-    pub true_return: Option<Vec<f64>>,
-    /// See [`Dataset::horizon`].
-    pub horizon: usize,
-    /// See [`Dataset::layout`].
-    pub layout: Option<FlatLayout>,
-}
-
 impl Dataset {
-    /// The dataset `p` describes, after every check a loaded file gets and
-    /// the structural ones a file's reader makes by construction (offsets
-    /// from 0, in order, matching the values; one true return per
-    /// trajectory; a layout row per step inside its shape; a horizon at
-    /// least the longest trajectory).
+    /// `self`, once every check a loaded file gets has passed, and the
+    /// structural ones a file's reader makes by construction (offsets from 0,
+    /// in order, matching the values; one true return per trajectory; a
+    /// layout row per step inside its shape; a horizon at least the longest
+    /// trajectory): for a dataset rebuilt from its fields (a pickle).
     ///
     /// ```
-    /// use r4_train::data::{Dataset, DatasetParts};
     /// let (ds, _) = r4_train::sim::arm::generate(8, 2, 0);
-    /// let parts = DatasetParts {
-    ///     obs_dim: ds.obs_dim, act_dim: ds.act_dim, obs: ds.obs.clone(), act: ds.act.clone(),
-    ///     offsets: ds.offsets.clone(), ratings: ds.ratings.clone(), num_classes: ds.num_classes,
-    ///     true_return: ds.true_return.clone(), horizon: ds.horizon, layout: ds.layout.clone(),
-    /// };
     /// let p = std::path::Path::new("x");
-    /// assert_eq!(Dataset::from_parts(p, parts.clone()).unwrap(), ds);
-    /// assert!(Dataset::from_parts(p, DatasetParts { offsets: vec![0, 99], ..parts }).is_err());
+    /// assert_eq!(ds.clone().checked(p).unwrap(), ds);
+    /// let bad = r4_train::data::Dataset { offsets: vec![0, 99], ..ds };
+    /// assert!(bad.checked(p).is_err());
     /// ```
-    pub fn from_parts(file: &Path, p: DatasetParts) -> Result<Self, DataError> {
+    pub fn checked(self, file: &Path) -> Result<Self, DataError> {
         let bad = |m: &str| Err(DataError::new(file, m.to_string()));
-        let steps = p.offsets.last().copied().unwrap_or(0);
-        if p.obs_dim == 0
-            || p.offsets.first() != Some(&0)
-            || p.offsets.windows(2).any(|w| w[1] < w[0])
-            || p.offsets.len() != p.ratings.len() + 1
-            || Some(p.obs.len()) != steps.checked_mul(p.obs_dim)
-            || Some(p.act.len()) != steps.checked_mul(p.act_dim)
+        let steps = self.offsets.last().copied().unwrap_or(0);
+        if self.obs_dim == 0
+            || self.offsets.first() != Some(&0)
+            || self.offsets.windows(2).any(|w| w[1] < w[0])
+            || self.offsets.len() != self.ratings.len() + 1
+            || Some(self.obs.len()) != steps.checked_mul(self.obs_dim)
+            || Some(self.act.len()) != steps.checked_mul(self.act_dim)
         {
             return bad("offsets, ratings and values do not describe the same trajectories");
         }
-        let longest = p.offsets.windows(2).map(|w| w[1] - w[0]).max().unwrap_or(0);
-        if p.horizon < longest {
+        let longest = self
+            .offsets
+            .windows(2)
+            .map(|w| w[1] - w[0])
+            .max()
+            .unwrap_or(0);
+        if self.horizon < longest {
             return bad("the horizon is shorter than the longest trajectory");
         }
-        if p.true_return
+        if self
+            .true_return
             .as_ref()
-            .is_some_and(|t| t.len() != p.ratings.len())
+            .is_some_and(|t| t.len() != self.ratings.len())
         {
             return bad("one true return per trajectory is needed");
         }
-        if let Some(l) = &p.layout {
+        if let Some(l) = &self.layout {
             let cells = l.shape.iter().try_fold(1usize, |a, &b| a.checked_mul(b));
             if l.rows.len() != steps || cells.is_none_or(|c| l.rows.iter().any(|&r| r >= c)) {
                 return bad("the step layout does not match the steps");
             }
         }
-        let ds = Self {
-            obs_dim: p.obs_dim,
-            act_dim: p.act_dim,
-            obs: p.obs,
-            act: p.act,
-            offsets: p.offsets,
-            ratings: p.ratings,
-            num_classes: p.num_classes,
-            true_return: p.true_return,
-            horizon: p.horizon,
-            layout: p.layout,
-        };
-        ds.validate(file)?;
-        Ok(ds)
+        self.validate(file)?;
+        Ok(self)
     }
 
     /// Number of trajectories.

@@ -70,7 +70,7 @@ mod ratings;
 mod write;
 
 pub use self::csv::{MAX_LINE_BYTES, load_csv, load_csv_with};
-pub use dataset::{Dataset, DatasetParts, RawTrajectory};
+pub use dataset::{Dataset, RawTrajectory};
 pub use error::DataError;
 pub use frames::{Frames, read_frames};
 pub use npy::MAX_HEADER_BYTES;
