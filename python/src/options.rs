@@ -123,7 +123,7 @@ fn apply_train(
         }
         "activation" => cfg.activation = named(key, v)?,
         "output_activation" => cfg.output_activation = output_named(key, v)?,
-        "l2" => cfg.l2 = get::<f64>(key, "a number", v)? as f32,
+        "l2" => cfg.l2 = get::<f64>(key, "a number", v)?,
         "soft_rank" => cfg.soft_rank = named(key, v)?,
         "eps" => {
             if !v.is_none() {

@@ -104,11 +104,38 @@ pub fn train(
     let data = Arc::clone(&dataset.get().inner);
     let test = test.map(|t| Arc::clone(&t.get().inner));
     let total = recipe.total_steps(&data);
-    let stop = AtomicBool::new(false);
     let observer = PyObserver::default();
+    let fitted = watched(py, progress, total, &observer, |stop| {
+        fit(&recipe, &data, test.as_deref(), &observer, stop)
+    })?
+    .py()?;
+    let report = fitted.report();
+    let text = serde_json::to_string(&report)
+        .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
+    let report = py.import("json")?.call_method1("loads", (text,))?.unbind();
+    let model = OwnedModel::from_bytes(fitted.bytes()).py()?;
+    Ok(TrainedModel {
+        model: Py::new(py, Model::new(model))?,
+        bytes: fitted.finished.bytes,
+        report,
+    })
+}
+
+/// Runs `work` on a worker thread without the GIL while the calling thread
+/// shows `observer`'s progress (out of `total` steps) to `progress` and
+/// looks at Ctrl-C every [`POLL`]; an error from the callback or a signal
+/// sets the stop flag `work` is given, waits for it to end, and is raised.
+fn watched<T: Send>(
+    py: Python<'_>,
+    progress: Option<&Bound<'_, PyAny>>,
+    total: usize,
+    observer: &PyObserver,
+    work: impl FnOnce(&AtomicBool) -> T + Send,
+) -> PyResult<T> {
+    let stop = AtomicBool::new(false);
     let (done, message, notes) = (&observer.done, &observer.message, &observer.notes);
-    let outcome: PyResult<_> = std::thread::scope(|s| {
-        let worker = s.spawn(|| fit(&recipe, &data, test.as_deref(), &observer, &stop));
+    std::thread::scope(|s| {
+        let worker = s.spawn(|| work(&stop));
         let mut shown = usize::MAX;
         let interrupted = loop {
             let finished = py.detach(|| {
@@ -121,21 +148,21 @@ pub fn train(
                 worker.is_finished()
             });
             if let Some(p) = progress {
-                let d = done.load(Ordering::Relaxed);
+                let d = done.load(Ordering::Relaxed).min(total);
                 let pending = notes
                     .lock()
                     .map(|mut n| std::mem::take(&mut *n))
                     .unwrap_or_default();
                 if let Some(e) = pending
                     .into_iter()
-                    .find_map(|note| p.call1((d.min(total), total, note)).err())
+                    .find_map(|note| p.call1((d, total, note)).err())
                 {
                     break Some(e);
                 }
                 if d != shown || finished {
                     shown = d;
                     let msg = message.lock().map(|m| m.clone()).unwrap_or_default();
-                    if let Err(e) = p.call1((d.min(total), total, msg)) {
+                    if let Err(e) = p.call1((d, total, msg)) {
                         break Some(e);
                     }
                 }
@@ -152,23 +179,9 @@ pub fn train(
             let _ = py.detach(|| worker.join());
             return Err(e);
         }
-        match py.detach(|| worker.join()) {
-            Ok(r) => Ok(r),
-            Err(_) => Err(pyo3::exceptions::PyRuntimeError::new_err(
-                "r4: the training thread panicked",
-            )),
-        }
-    });
-    let fitted = outcome?.py()?;
-    let report = fitted.report();
-    let text = serde_json::to_string(&report)
-        .map_err(|e| pyo3::exceptions::PyRuntimeError::new_err(e.to_string()))?;
-    let report = py.import("json")?.call_method1("loads", (text,))?.unbind();
-    let model = OwnedModel::from_bytes(fitted.bytes()).py()?;
-    Ok(TrainedModel {
-        model: Py::new(py, Model::new(model))?,
-        bytes: fitted.finished.bytes,
-        report,
+        py.detach(|| worker.join()).map_err(|_| {
+            pyo3::exceptions::PyRuntimeError::new_err("r4: the training thread panicked")
+        })
     })
 }
 

@@ -33,7 +33,7 @@ use r4_train::train::{Loss, TrainConfig, inputs, predict_returns, stratified_spl
 struct Args {
     train: String,
     loss: Loss,
-    l2: f32,
+    l2: f64,
     members: usize,
     seeds: u64,
     output: OutputActivation,

@@ -27,7 +27,7 @@
 //! recipe.validate()?;
 //! let fitted = fit(&recipe, &data, None, &(), &AtomicBool::new(false))?;
 //! let choice = fitted.choice.as_ref().unwrap();
-//! assert_eq!(fitted.train.l2, choice.l2 as f32);
+//! assert_eq!(fitted.train.l2, choice.l2);
 //! assert!(fitted.report()["l2_choice"]["chosen"].is_number());
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
@@ -164,7 +164,7 @@ impl Recipe {
         }
         train.output_activation = o.output_activation.unwrap_or(OutputActivation::Linear);
         if let Some(l2) = o.l2 {
-            train.l2 = l2 as f32;
+            train.l2 = l2;
             return Ok(Self::fixed(train));
         }
         train.l2 = 0.0;

@@ -245,10 +245,7 @@ fn l2_tuned_methods_choose_lambda_on_the_training_data_only() {
         assert_eq!(l2, want);
         // The run trained with the chosen λ: its TAC is that of a plain run
         // at that λ.
-        let fixed = TrainConfig {
-            l2: l2 as f32,
-            ..cfg
-        };
+        let fixed = TrainConfig { l2, ..cfg };
         let (tac, _) = experiment::run_one(&fixed, &tasks[0].train, &tasks[0].test).unwrap();
         assert_eq!(r.tac, tac);
     }
@@ -407,7 +404,7 @@ fn pooled_methods_choose_one_lambda_per_task_from_every_seeds_split() {
             "every seed trains with the task's one choice"
         );
         let fixed = TrainConfig {
-            l2: want as f32,
+            l2: want,
             ..run_cfg(&methods[0], r.seed)
         };
         let (tac, _) = experiment::run_one(&fixed, &tasks[0].train, &tasks[0].test).unwrap();
@@ -562,7 +559,7 @@ fn a_search_on_single_models_chooses_for_the_whole_ensemble() {
         // The chosen λ trains both members.
         let m = methods.iter().find(|m| m.name == x.method).unwrap();
         let fixed = TrainConfig {
-            l2: x.l2.unwrap() as f32,
+            l2: x.l2.unwrap(),
             ..run_cfg(m, x.seed)
         };
         assert_eq!(fixed.ensemble, 2);
@@ -690,7 +687,7 @@ fn output_search_is_each_outputs_own_search_then_the_best_pair() {
         serde_json::json!(["softplus", "linear"])
     );
     let trained = c.apply(&cfg);
-    assert_eq!((trained.output_activation, trained.l2), (o, l2 as f32));
+    assert_eq!((trained.output_activation, trained.l2), (o, l2));
     // Data too small for a split: the fallback λ with the first output.
     let (small, _) = r4_train::sim::arm::generate(6, 3, 0);
     let f = choose_l2(&cfg, &small, &joint, &|_, _, _| {}, &mut |_| {}, &never).unwrap();

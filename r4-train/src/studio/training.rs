@@ -21,7 +21,7 @@ use tokio::sync::watch;
 use super::project::Project;
 use super::{RequestError, Studio, StudioError};
 use crate::data::Dataset;
-use crate::fit::{Observer, Recipe, fit};
+use crate::fit::{Fitted, Observer, Recipe, fit};
 use crate::metrics::{Metrics, kendall_tau_b};
 use crate::train::{
     Choice, Scored, SearchError, TrainError, holds_two_classes, score_line, stratified_split,
@@ -113,17 +113,7 @@ pub(crate) fn start(studio: &Arc<Studio>, steps: Option<usize>) -> Result<(), Re
         recipe.train.eval_every = recipe.train.eval_every.min(s);
     }
     let (ds, idx) = studio.rated_dataset()?;
-    let counts = ds.class_counts();
-    if ds.num_classes < 2 {
-        return Err(RequestError::Bad(
-            "training needs ratings in at least two classes".into(),
-        ));
-    }
-    if counts.iter().any(|&c| c < 2) {
-        return Err(RequestError::Bad(format!(
-            "training needs at least two rated trajectories in every class used (rated per class: {counts:?})"
-        )));
-    }
+    trainable(&ds)?;
     // The held-out fifth: the search and the training never see it.
     let (train_idx, held_idx) = stratified_split(&ds, 0.2, studio.cfg.seed);
     let train_ds = ds.subset(&train_idx);
@@ -146,19 +136,16 @@ pub(crate) fn start(studio: &Arc<Studio>, steps: Option<usize>) -> Result<(), Re
         state: "running",
         step: 0,
         total,
-        message: if search_steps > 0 {
-            format!(
-                "choosing λ, then training on {} of {} rated trajectories",
-                train_ds.len(),
-                ds.len()
-            )
-        } else {
-            format!(
-                "training on {} of {} rated trajectories",
-                train_ds.len(),
-                ds.len()
-            )
-        },
+        message: format!(
+            "{}training on {} of {} rated trajectories",
+            if search_steps > 0 {
+                "choosing λ, then "
+            } else {
+                ""
+            },
+            train_ds.len(),
+            ds.len()
+        ),
         result: previous,
     });
     let studio = Arc::clone(studio);
@@ -173,30 +160,7 @@ pub(crate) fn start(studio: &Arc<Studio>, steps: Option<usize>) -> Result<(), Re
                 held: held.as_ref(),
             };
             let outcome = run(&studio, &recipe, &sets, total);
-            let previous = jobs.status.borrow().result.clone();
-            let status = match outcome {
-                Ok(result) => Status {
-                    state: "done",
-                    step: total,
-                    total,
-                    message: format!("saved {}", result["model"].as_str().unwrap_or("the model")),
-                    result: Some(result),
-                },
-                Err(e) => {
-                    let cancelled = matches!(
-                        &e,
-                        RunError::Train(TrainError::Cancelled { .. })
-                            | RunError::Search(SearchError::Train(TrainError::Cancelled { .. }))
-                    );
-                    Status {
-                        state: if cancelled { "cancelled" } else { "failed" },
-                        step: 0,
-                        total,
-                        message: e.to_string(),
-                        result: previous,
-                    }
-                }
-            };
+            let status = finished(jobs, outcome, total);
             jobs.running.store(false, Ordering::SeqCst);
             jobs.set(status);
         });
@@ -207,6 +171,51 @@ pub(crate) fn start(studio: &Arc<Studio>, steps: Option<usize>) -> Result<(), Re
         ))));
     }
     Ok(())
+}
+
+/// Refuses a rated set that cannot train: fewer than two classes, or a
+/// class with fewer than two rated trajectories.
+fn trainable(ds: &Dataset) -> Result<(), RequestError> {
+    let counts = ds.class_counts();
+    if ds.num_classes < 2 {
+        return Err(RequestError::Bad(
+            "training needs ratings in at least two classes".into(),
+        ));
+    }
+    if counts.iter().any(|&c| c < 2) {
+        return Err(RequestError::Bad(format!(
+            "training needs at least two rated trajectories in every class used (rated per class: {counts:?})"
+        )));
+    }
+    Ok(())
+}
+
+/// The status a run ends with: done with its result, or cancelled or failed
+/// with the previous result kept.
+fn finished(jobs: &Jobs, outcome: Result<Value, RunError>, total: usize) -> Status {
+    match outcome {
+        Ok(result) => Status {
+            state: "done",
+            step: total,
+            total,
+            message: format!("saved {}", result["model"].as_str().unwrap_or("the model")),
+            result: Some(result),
+        },
+        Err(e) => {
+            let cancelled = matches!(
+                &e,
+                RunError::Train(TrainError::Cancelled { .. })
+                    | RunError::Search(SearchError::Train(TrainError::Cancelled { .. }))
+            );
+            Status {
+                state: if cancelled { "cancelled" } else { "failed" },
+                step: 0,
+                total,
+                message: e.to_string(),
+                result: jobs.status.borrow().result.clone(),
+            }
+        }
+    }
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -274,24 +283,29 @@ impl Observer for PageObserver<'_> {
     }
 }
 
+/// One run: the fit, then [`publish`].
 fn run(studio: &Studio, recipe: &Recipe, sets: &Sets<'_>, total: usize) -> Result<Value, RunError> {
     let jobs = &studio.jobs;
-    let (ds, idx, train_ds, held) = (sets.rated, sets.idx, sets.train, sets.held);
     let observer = PageObserver {
         jobs,
         done: AtomicUsize::new(0),
         total,
     };
-    let fitted = fit(recipe, train_ds, held, &observer, &jobs.stop).map_err(|e| match e {
-        SearchError::Train(t) => RunError::Train(t),
-        e => RunError::Search(e),
-    })?;
+    let fitted =
+        fit(recipe, sets.train, sets.held, &observer, &jobs.stop).map_err(|e| match e {
+            SearchError::Train(t) => RunError::Train(t),
+            e => RunError::Search(e),
+        })?;
+    publish(studio, &fitted, sets)
+}
+
+/// A fitted model made the project's next version: the model file, its
+/// picture, the rewards of every trajectory (for the next queries), the
+/// certificate, and the result record written beside them.
+fn publish(studio: &Studio, fitted: &Fitted, sets: &Sets<'_>) -> Result<Value, RunError> {
+    let jobs = &studio.jobs;
+    let (ds, idx, train_ds, held) = (sets.rated, sets.idx, sets.train, sets.held);
     let (cfg, trained, fin) = (&fitted.train, &fitted.trained, &fitted.finished);
-    // λ as given or chosen (an f32 setting in its shortest decimal form).
-    let l2 = match &fitted.choice {
-        Some(c) => c.l2,
-        None => cfg.l2.to_string().parse().unwrap_or(f64::from(cfg.l2)),
-    };
     let choice = fitted.choice.as_ref().map(|c| c.report.clone());
     let search_seconds = fitted.search_seconds;
     let project = &studio.project;
@@ -337,7 +351,7 @@ fn run(studio: &Studio, recipe: &Recipe, sets: &Sets<'_>, total: usize) -> Resul
         "steps": cfg.steps,
         "members": cfg.ensemble,
         "loss": cfg.loss,
-        "l2": l2,
+        "l2": cfg.l2,
         "output_activation": cfg.output_activation.name(),
         "l2_choice": choice,
         "seconds": trained.seconds,

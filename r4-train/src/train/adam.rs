@@ -20,14 +20,15 @@ pub struct Adam {
 }
 
 impl Adam {
-    /// Fresh state for `n` parameters.
-    pub fn new(n: usize, lr: f32, l2: f32) -> Self {
+    /// Fresh state for `n` parameters; λ is narrowed here, once, to the f32
+    /// the weights are updated in.
+    pub fn new(n: usize, lr: f32, l2: f64) -> Self {
         Self {
             lr,
             beta1: 0.9,
             beta2: 0.999,
             eps: 1e-8,
-            l2,
+            l2: l2 as f32,
             m: vec![0.0; n],
             v: vec![0.0; n],
             t: 0,

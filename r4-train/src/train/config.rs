@@ -88,8 +88,10 @@ pub struct TrainConfig {
     pub activation: Activation,
     /// Output activation (linear; tanh is White et al.'s RbRL network).
     pub output_activation: OutputActivation,
-    /// L2 penalty λ on all parameters.
-    pub l2: f32,
+    /// L2 penalty λ on all parameters: an f64 from every front end to the
+    /// optimiser, which narrows it to the f32 of the weights
+    /// ([`Adam::new`](crate::train::adam::Adam::new)).
+    pub l2: f64,
     /// Soft-rank operator.
     pub soft_rank: SoftRankKind,
     /// Soft-rank strength ε.
@@ -435,7 +437,7 @@ impl TrainConfig {
         check(
             self.l2.is_finite() && self.l2 >= 0.0,
             "l2",
-            self.l2 as f64,
+            self.l2,
             "a non-negative number",
         )?;
         check(

@@ -149,7 +149,8 @@ pub(crate) fn model_spec(s: &SpecInputs<'_>, params: &[f32]) -> Result<ModelSpec
         steps: s.steps as u32,
         batch: cfg.batch as u32,
         lr: cfg.lr,
-        l2: cfg.l2,
+        // The file records λ as the optimiser used it.
+        l2: cfg.l2 as f32,
         seed: cfg.seed,
         trajectories: s.trajectories as u32,
     };

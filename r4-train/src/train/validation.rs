@@ -38,7 +38,7 @@ impl Knob {
         let mut c = cfg.clone();
         match self {
             Self::Eps => c.eps = value,
-            Self::L2 => c.l2 = value as f32,
+            Self::L2 => c.l2 = value,
         }
         c
     }

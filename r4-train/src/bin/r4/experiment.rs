@@ -357,7 +357,7 @@ pub fn run(a: ExperimentArgs) -> Result<()> {
         steps: a.steps,
         batch: a.batch,
         ensemble: a.ensemble,
-        l2: a.l2 as f32,
+        l2: a.l2,
         output_activation: a.output_activation,
         ..TrainConfig::paper()
     };

@@ -1,12 +1,13 @@
 //! `r4 train`: fit a reward model to rated trajectories.
 
 use std::num::NonZeroUsize;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use clap::Args;
 use r4_infer::{Activation, OutputActivation, SoftRankKind};
-use r4_train::fit::{Recipe, SearchOptions};
+use r4_train::data::Dataset;
+use r4_train::fit::{Fitted, Recipe, SearchOptions};
 use r4_train::train::{Loss, TrainConfig, WithinClass, default_eps};
 
 use crate::common::{
@@ -197,14 +198,38 @@ pub fn run(a: TrainArgs) -> Result<()> {
         .report
         .clone()
         .unwrap_or_else(|| with_ext(&a.out, ".report.json"));
+    let (data, test) = load(&a, &report_path)?;
+    let fitted = run_fit(&recipe, &data, test.as_ref(), a.quiet, "--data")?;
+    summary(&recipe, &fitted);
+    let mut report = fitted.report();
+    report["data"] = serde_json::json!(a.data);
+    report["test"] = serde_json::json!(a.test);
+    report["model"] = serde_json::json!(a.out);
+    // The report first, the model last: a model file on disk always has its
+    // report beside it.
+    write_text(&report_path, &serde_json::to_string_pretty(&report)?)?;
+    r4_infer::write_atomic(&a.out, |f| std::io::Write::write_all(f, fitted.bytes()))
+        .with_context(|| format!("cannot write {}", a.out.display()))?;
+    println!(
+        "wrote {} ({} bytes, output scale {:.4})",
+        a.out.display(),
+        fitted.finished.bytes.len(),
+        fitted.trained.spec.output_scale
+    );
+    if !a.quiet {
+        eprintln!("r4: report in {}", report_path.display());
+    }
+    Ok(())
+}
+
+/// The training data and the test data, once the paths are checked (inputs
+/// readable, outputs writable and distinct from them).
+fn load(a: &TrainArgs, report_path: &Path) -> Result<(Dataset, Option<Dataset>)> {
     let mut inputs = vec![("--data", a.data.as_path())];
     if let Some(t) = &a.test {
         inputs.push(("--test", t.as_path()));
     }
-    let outputs = [
-        ("--out", a.out.as_path()),
-        ("--report", report_path.as_path()),
-    ];
+    let outputs = [("--out", a.out.as_path()), ("--report", report_path)];
     check_io(&inputs, &outputs)?;
     let data = a.input.load(&a.data)?;
     let test = a
@@ -222,7 +247,13 @@ pub fn run(a: TrainArgs) -> Result<()> {
             a.data.display()
         );
     }
-    let fitted = run_fit(&recipe, &data, test.as_ref(), a.quiet, "--data")?;
+    Ok((data, test))
+}
+
+/// What a fit chose and measured, on stdout; the reward's warnings on
+/// stderr, whether or not `--quiet` (a policy trained on it may not do the
+/// task).
+fn summary(recipe: &Recipe, fitted: &Fitted) {
     if let (Some(c), Some(s)) = (&fitted.choice, &recipe.search)
         && c.skipped.is_none()
     {
@@ -252,32 +283,12 @@ pub fn run(a: TrainArgs) -> Result<()> {
         r.std,
         100.0 * r.fraction_positive
     );
-    // Said whether or not --quiet: a policy trained on it may not do the task.
     for w in r.warnings() {
         eprintln!("r4: warning: {w}");
     }
     if let Some(m) = &done.test {
         println!("test:  {}", fmt_metrics(m));
     }
-    let mut report = fitted.report();
-    report["data"] = serde_json::json!(a.data);
-    report["test"] = serde_json::json!(a.test);
-    report["model"] = serde_json::json!(a.out);
-    // The report first, the model last: a model file on disk always has its
-    // report beside it.
-    write_text(&report_path, &serde_json::to_string_pretty(&report)?)?;
-    r4_infer::write_atomic(&a.out, |f| std::io::Write::write_all(f, fitted.bytes()))
-        .with_context(|| format!("cannot write {}", a.out.display()))?;
-    println!(
-        "wrote {} ({} bytes, output scale {:.4})",
-        a.out.display(),
-        done.bytes.len(),
-        t.spec.output_scale
-    );
-    if !a.quiet {
-        eprintln!("r4: report in {}", report_path.display());
-    }
-    Ok(())
 }
 
 /// The λ and output options as given.
