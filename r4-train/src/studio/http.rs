@@ -28,6 +28,7 @@ use axum::routing::{get, post};
 use serde::Deserialize;
 use serde_json::{Value, json};
 
+use super::live_http;
 use super::media::{frame, model_file, video};
 use super::next::Strategy;
 use super::respond::{App, blocking, error, harden, traj_index};
@@ -210,7 +211,15 @@ fn router(app: App) -> Router {
         .route("/api/agreement", get(agreement))
         .route("/api/export", post(export))
         .route("/api/export/{file}", get(export_file))
+        .route("/api/live/ratings", get(live_http::ratings))
         .layer(DefaultBodyLimit::max(MAX_BODY_BYTES))
+        // A batch may hold frames: up to the data's own input limit.
+        .route(
+            "/api/live/submit",
+            post(live_http::submit).layer(DefaultBodyLimit::max(
+                usize::try_from(app.studio.cfg.load.max_input_bytes).unwrap_or(usize::MAX),
+            )),
+        )
         .layer(middleware::from_fn_with_state(app.clone(), guard))
         .with_state(app)
 }
@@ -257,15 +266,21 @@ async fn guard(State(app): State<App>, req: Request, next: Next) -> Response {
         return error(StatusCode::UNAUTHORIZED, why);
     }
     if req.method() == Method::POST {
-        let json_body = req
+        // A batch of trajectories is an .npz; everything else is JSON.
+        let want = if req.uri().path() == "/api/live/submit" {
+            "application/octet-stream"
+        } else {
+            "application/json"
+        };
+        let fits = req
             .headers()
             .get(header::CONTENT_TYPE)
             .and_then(|v| v.to_str().ok())
-            .is_some_and(|v| v.starts_with("application/json"));
-        if !json_body {
+            .is_some_and(|v| v.starts_with(want));
+        if !fits {
             return error(
                 StatusCode::UNSUPPORTED_MEDIA_TYPE,
-                "POST bodies must be application/json",
+                format!("this POST body must be {want}"),
             );
         }
     }
@@ -318,8 +333,10 @@ async fn asset(UrlPath(name): UrlPath<String>) -> Response {
 
 async fn state(State(app): State<App>) -> Response {
     let s = &app.studio;
-    let (counts, rated, raters, per_rater) = {
+    let data = s.data();
+    let (counts, rated, raters, per_rater, pace) = {
         let b = s.lock();
+        let pace = b.ratings.pace();
         let (counts, rated) = b.ratings.counts();
         let raters = b.ratings.raters().to_vec();
         let standing = b.ratings.standing();
@@ -327,26 +344,28 @@ async fn state(State(app): State<App>) -> Response {
             .iter()
             .map(|r| (r.clone(), standing.iter().filter(|x| x.1 == r).count()))
             .collect();
-        (counts, rated, raters, per)
+        (counts, rated, raters, per, pace)
     };
     Json(json!({
-        "data": s.cfg.data.file_name().map(|n| n.to_string_lossy().into_owned()),
+        "data": s.cfg.data.as_ref().and_then(|d| d.file_name()).map(|n| n.to_string_lossy().into_owned()),
+        "live": s.cfg.live,
         "project": s.project.dir.display().to_string(),
-        "trajectories": s.data.len(),
+        "trajectories": data.len(),
         "classes": s.project.classes,
         "labels": s.project.labels,
         "counts": counts,
         "rated": rated,
         "raters": raters,
         "per_rater": per_rater,
+        "pace": pace,
         "rater": s.cfg.rater,
         "recovery": s.recovery.as_ref().map(|r| r.to_string()),
         "warnings": s.warnings,
-        "view": s.view,
+        "view": s.view(),
         "training": *s.jobs.status.borrow(),
         "versions": s.project.versions(),
         "default_steps": s.cfg.recipe.train.steps,
-        "has_true_return": s.data.true_return.is_some(),
+        "has_true_return": data.true_return.is_some(),
     }))
     .into_response()
 }
@@ -356,7 +375,7 @@ async fn trajectory(State(app): State<App>, UrlPath(i): UrlPath<String>) -> Resp
         Ok(i) => i,
         Err(r) => return r,
     };
-    let ds = &app.studio.data;
+    let ds = app.studio.data();
     let (a, b) = (ds.offsets[i], ds.offsets[i + 1]);
     let chan = |v: &[f32], d: usize| -> Vec<Vec<f32>> {
         (0..d)
@@ -516,11 +535,12 @@ async fn agreement(State(app): State<App>) -> Response {
 }
 
 /// The files an export writes, and their types.
-const EXPORT_FILES: [(&str, &str); 4] = [
+const EXPORT_FILES: [(&str, &str); 5] = [
     ("ratings.npz", "application/octet-stream"),
     ("labels.csv", "text/csv; charset=utf-8"),
     ("ratings.csv", "text/csv; charset=utf-8"),
     ("raters.csv", "text/csv; charset=utf-8"),
+    ("pace.csv", "text/csv; charset=utf-8"),
 ];
 
 async fn export(State(app): State<App>, Body(_): Body<Value>) -> Response {

@@ -16,15 +16,16 @@ pub(super) async fn frame(
         Ok(i) => i,
         Err(r) => return r,
     };
-    let Some(f) = app.studio.frames.as_ref() else {
+    let pool = app.studio.pool();
+    if !pool.has_frames() {
         return error(StatusCode::NOT_FOUND, "the data has no frames");
-    };
-    let Some(rgb) = f.frame(i, t) else {
+    }
+    let Some((rgb, width, height)) = pool.frame(i, t) else {
         return error(StatusCode::NOT_FOUND, "no such frame");
     };
     let mut png = Vec::new();
     {
-        let mut enc = png::Encoder::new(&mut png, f.width as u32, f.height as u32);
+        let mut enc = png::Encoder::new(&mut png, width as u32, height as u32);
         enc.set_color(png::ColorType::Rgb);
         enc.set_depth(png::BitDepth::Eight);
         let res = enc.write_header().and_then(|mut w| w.write_image_data(rgb));

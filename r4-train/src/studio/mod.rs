@@ -39,6 +39,8 @@ pub mod agreement;
 mod export;
 mod http;
 pub mod journal;
+pub mod live;
+mod live_http;
 mod media;
 mod next;
 mod project;
@@ -48,9 +50,9 @@ mod training;
 
 use std::net::{IpAddr, Ipv4Addr};
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Mutex, RwLock};
 
-use crate::data::{DataError, Dataset, Frames, LoadOptions};
+use crate::data::{DataError, Dataset, LoadOptions};
 use crate::fit::Recipe;
 
 pub use http::{MAX_BODY_BYTES, Running, Server};
@@ -58,6 +60,7 @@ pub use next::Strategy;
 pub use project::Project;
 
 use journal::{Journal, Record, Recovery};
+use live::{Landed, LiveStore, Pool, SubmitError};
 use ratings::Ratings;
 
 /// Longest rater name, in bytes.
@@ -120,8 +123,9 @@ impl StudioError {
 /// Settings of a studio.
 #[derive(Debug, Clone)]
 pub struct StudioConfig {
-    /// The rollouts (`.npz` or `.csv`; ratings in it are not shown).
-    pub data: PathBuf,
+    /// The rollouts (`.npz` or `.csv`; ratings in it are not shown); `None`
+    /// for a live studio that starts with the trajectories its job sends.
+    pub data: Option<PathBuf>,
     /// The project folder (created when missing).
     pub project: PathBuf,
     /// Rating classes of a new project (default 3); an existing project keeps
@@ -149,13 +153,16 @@ pub struct StudioConfig {
     pub token: Option<String>,
     /// The rater name the page starts with.
     pub rater: String,
+    /// Accept trajectories from a running job while people rate
+    /// (`r4 studio --live`; see [`live`]).
+    pub live: bool,
 }
 
 impl StudioConfig {
     /// Defaults for `data` and `project`.
     pub fn new(data: impl Into<PathBuf>, project: impl Into<PathBuf>) -> Self {
         Self {
-            data: data.into(),
+            data: Some(data.into()),
             project: project.into(),
             classes: None,
             labels: None,
@@ -170,6 +177,17 @@ impl StudioConfig {
             seed: 0,
             token: None,
             rater: "rater".into(),
+            live: false,
+        }
+    }
+
+    /// A live studio ([`StudioConfig::live`]) on `project` with no data
+    /// file: it starts empty and shows what its job sends.
+    pub fn live(project: impl Into<PathBuf>) -> Self {
+        Self {
+            data: None,
+            live: true,
+            ..Self::new("", project)
         }
     }
 }
@@ -189,6 +207,9 @@ pub(crate) struct View {
 pub(crate) struct Book {
     journal: Journal,
     ratings: Ratings,
+    /// How many records are on disk (the next record's number), for those
+    /// waiting on new ratings.
+    seq: tokio::sync::watch::Sender<u64>,
 }
 
 impl Book {
@@ -198,16 +219,18 @@ impl Book {
         let bad = |e: ratings::RecordError| RequestError::Bad(e.to_string());
         self.ratings.check(rec).map_err(bad)?;
         self.journal.append(rec).map_err(RequestError::Failed)?;
-        self.ratings.apply(rec).map_err(bad)
+        self.ratings.apply(rec).map_err(bad)?;
+        self.seq.send_replace(rec.seq + 1);
+        Ok(())
     }
 }
 
 /// A studio: the data, the project and its ratings, ready to serve.
 pub struct Studio {
     pub(crate) cfg: StudioConfig,
-    pub(crate) data: Dataset,
-    pub(crate) frames: Option<Frames>,
-    pub(crate) view: View,
+    /// Every trajectory shown: the data file's, then each live batch's.
+    pub(crate) pool: RwLock<Pool>,
+    pub(crate) live: Mutex<LiveStore>,
     pub(crate) project: Project,
     pub(crate) book: Mutex<Book>,
     pub(crate) recovery: Option<Recovery>,
@@ -215,6 +238,59 @@ pub struct Studio {
     pub(crate) jobs: training::Jobs,
     /// Held while the studio exists.
     _lock: std::fs::File,
+}
+
+/// The data file, its frames and the loader's warnings.
+fn load_data(
+    path: &Path,
+    load: &LoadOptions,
+) -> Result<(Dataset, Option<crate::data::Frames>, Vec<String>), StudioError> {
+    let (data, warnings) = Dataset::load_with_warnings(path, load)?;
+    if data.is_empty() {
+        return Err(StudioError::Data(DataError::new(
+            path,
+            "holds no trajectories",
+        )));
+    }
+    let frames = if path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("npz"))
+    {
+        crate::data::read_frames(path, load.max_input_bytes)?
+    } else {
+        None
+    };
+    if let Some(f) = &frames
+        && (f.n != data.len() || f.horizon < data.horizon)
+    {
+        return Err(StudioError::Data(DataError::new(
+            path,
+            format!(
+                "frames has {} trajectories of {} frames, but the data has {} of up to {} steps",
+                f.n,
+                f.horizon,
+                data.len(),
+                data.horizon
+            ),
+        )));
+    }
+    Ok((data, frames, warnings))
+}
+
+/// No trajectories and no sizes yet: a live studio before its first batch.
+fn empty_data() -> Dataset {
+    Dataset {
+        obs_dim: 0,
+        act_dim: 0,
+        obs: Vec::new(),
+        act: Vec::new(),
+        offsets: vec![0],
+        ratings: Vec::new(),
+        num_classes: 1,
+        true_return: None,
+        horizon: 0,
+        layout: None,
+    }
 }
 
 fn is_reacher_layout(ds: &Dataset) -> bool {
@@ -250,36 +326,15 @@ impl Studio {
         cfg.recipe
             .validate()
             .map_err(|e| StudioError::Config(format!("training settings: {e}")))?;
-        let (data, warnings) = Dataset::load_with_warnings(&cfg.data, &cfg.load)?;
-        if data.is_empty() {
-            return Err(StudioError::Data(DataError::new(
-                &cfg.data,
-                "holds no trajectories",
-            )));
-        }
-        let frames = if cfg
-            .data
-            .extension()
-            .is_some_and(|e| e.eq_ignore_ascii_case("npz"))
-        {
-            crate::data::read_frames(&cfg.data, cfg.load.max_input_bytes)?
-        } else {
-            None
+        let (data, frames, warnings) = match &cfg.data {
+            Some(path) => load_data(path, &cfg.load)?,
+            None if cfg.live => (empty_data(), None, Vec::new()),
+            None => {
+                return Err(StudioError::Config(
+                    "a studio needs a data file, or --live to take trajectories from a job".into(),
+                ));
+            }
         };
-        if let Some(f) = &frames
-            && (f.n != data.len() || f.horizon < data.horizon)
-        {
-            return Err(StudioError::Data(DataError::new(
-                &cfg.data,
-                format!(
-                    "frames has {} trajectories of {} frames, but the data has {} of up to {} steps",
-                    f.n,
-                    f.horizon,
-                    data.len(),
-                    data.horizon
-                ),
-            )));
-        }
         if let Some(v) = &cfg.videos
             && !v.is_dir()
         {
@@ -288,7 +343,52 @@ impl Studio {
                 v.display()
             )));
         }
-        let arm = is_reacher_layout(&data);
+        let (project, lock) = Project::open_or_create(&cfg, &data)?;
+        let mut pool = Pool::new(data, frames);
+        let live = LiveStore::open(&project.dir, &mut pool, &cfg.load)?;
+        let journal_path = project.journal_path();
+        let (journal, records, recovery) = Journal::open(&journal_path)?;
+        let mut ratings = Ratings::new(pool.len(), project.classes);
+        for r in &records {
+            ratings.apply(r).map_err(|m| StudioError::Journal {
+                path: journal_path.clone(),
+                message: format!("record {}: {m}", r.seq),
+            })?;
+        }
+        let seq = records.last().map_or(0, |r| r.seq + 1);
+        let jobs = training::Jobs::new(&project);
+        Ok(Self {
+            cfg,
+            pool: RwLock::new(pool),
+            live: Mutex::new(live),
+            project,
+            book: Mutex::new(Book {
+                journal,
+                ratings,
+                seq: tokio::sync::watch::Sender::new(seq),
+            }),
+            recovery,
+            warnings,
+            jobs,
+            _lock: lock,
+        })
+    }
+
+    /// The trajectories as they stand (a live studio's grow).
+    pub(crate) fn data(&self) -> Arc<Dataset> {
+        Arc::clone(&self.pool().data)
+    }
+
+    pub(crate) fn pool(&self) -> std::sync::RwLockReadGuard<'_, Pool> {
+        // The pool is replaced whole under the write lock: never half-changed.
+        self.pool.read().unwrap_or_else(|p| p.into_inner())
+    }
+
+    /// How the page shows the trajectories as they stand.
+    pub(crate) fn view(&self) -> View {
+        let pool = self.pool();
+        let data = &pool.data;
+        let arm = is_reacher_layout(data);
         const REACHER: [&str; 10] = [
             "cos θ1",
             "cos θ2",
@@ -301,7 +401,7 @@ impl Studio {
             "tip − target x",
             "tip − target y",
         ];
-        let view = View {
+        View {
             obs_names: (0..data.obs_dim)
                 .map(|k| {
                     if arm {
@@ -313,32 +413,49 @@ impl Studio {
                 .collect(),
             act_names: (0..data.act_dim).map(|k| format!("act {k}")).collect(),
             arm,
-            frames: frames.is_some(),
-            videos: cfg.videos.is_some(),
-        };
-        let (project, lock) = Project::open_or_create(&cfg, &data)?;
-        let journal_path = project.journal_path();
-        let (journal, records, recovery) = Journal::open(&journal_path)?;
-        let mut ratings = Ratings::new(data.len(), project.classes);
-        for r in &records {
-            ratings.apply(r).map_err(|m| StudioError::Journal {
-                path: journal_path.clone(),
-                message: format!("record {}: {m}", r.seq),
-            })?;
+            frames: pool.has_frames(),
+            videos: self.cfg.videos.is_some(),
         }
-        let jobs = training::Jobs::new(&project);
-        Ok(Self {
-            cfg,
-            data,
-            frames,
-            view,
-            project,
-            book: Mutex::new(Book { journal, ratings }),
-            recovery,
-            warnings,
-            jobs,
-            _lock: lock,
-        })
+    }
+
+    /// Adds a batch of trajectories from a running job (a live studio only):
+    /// `bytes` an `.npz` in the data layout (with `frames` to show them),
+    /// `name` the job's name for it, `priority` one query priority per
+    /// trajectory or none. On disk before it returns; a name already taken
+    /// returns that batch and adds nothing.
+    pub fn submit(
+        &self,
+        name: &str,
+        bytes: &[u8],
+        priority: &[f64],
+    ) -> Result<Landed, RequestError> {
+        if !self.cfg.live {
+            return Err(RequestError::Bad(
+                "this studio takes no trajectories: start it with --live".into(),
+            ));
+        }
+        let mut live = self.live.lock().unwrap_or_else(|p| p.into_inner());
+        if let Some(l) = live.existing(name) {
+            return Ok(l);
+        }
+        // Built on a copy, so readers never wait on the file work.
+        let mut pool = self.pool().clone();
+        let landed = live
+            .submit(name, bytes, priority, &mut pool, &self.cfg.load)
+            .map_err(|e| match e {
+                SubmitError::Bad(m) => RequestError::Bad(m),
+                SubmitError::Io(e) => RequestError::Failed(e),
+            })?;
+        let n = pool.len();
+        // Room in the ratings before anyone can see the new trajectories.
+        self.lock().ratings.grow(n);
+        *self.pool.write().unwrap_or_else(|p| p.into_inner()) = pool;
+        Ok(landed)
+    }
+
+    /// The count of records on disk, to wait on.
+    pub(crate) fn seq_watch(&self) -> tokio::sync::watch::Receiver<u64> {
+        self.lock().seq.subscribe()
     }
 
     /// The damaged journal tail set aside when the project was opened.
@@ -425,7 +542,7 @@ impl Studio {
         if idx.is_empty() {
             return Err(RequestError::Bad("nothing is rated yet".into()));
         }
-        let mut ds = self.data.subset(&idx);
+        let mut ds = self.data().subset(&idx);
         ds.ratings = idx.iter().map(|&i| combined[i].unwrap_or(0)).collect();
         ds.num_classes = self.project.classes as usize;
         Ok((ds, idx))

@@ -22,6 +22,11 @@ pub enum Strategy {
     /// return nearest a class boundary (midpoints between the mean predicted
     /// returns of adjacent rated classes). Random before any model exists.
     Informative,
+    /// A live studio's queue: what nobody has rated before what others
+    /// have, then the highest query priority the job gave, then the
+    /// earliest to arrive; trajectories without a priority come last, in
+    /// order.
+    Queue,
 }
 
 impl Studio {
@@ -44,10 +49,36 @@ impl Studio {
                 order(start).find(|&i| open(i)).map(|i| (i, "in order"))
             }
             Strategy::Random => self.random_pick(&rated, skip),
+            Strategy::Queue => {
+                let nobody: Vec<bool> = {
+                    let b = self.lock();
+                    (0..n).map(|i| b.ratings.combined(i).is_none()).collect()
+                };
+                let pool = self.pool();
+                let key = |i: usize| {
+                    let p = pool.priority.get(i).copied().flatten();
+                    (nobody[i], p.is_some(), p.unwrap_or(0.0))
+                };
+                (0..n)
+                    .filter(|&i| open(i))
+                    .max_by(|&a, &b| {
+                        let (x, y) = (key(a), key(b));
+                        x.0.cmp(&y.0)
+                            .then(x.1.cmp(&y.1))
+                            .then(x.2.total_cmp(&y.2))
+                            .then(b.cmp(&a))
+                    })
+                    .map(|i| (i, "queue"))
+            }
             Strategy::Informative => match self.jobs.scores() {
+                // Trajectories that arrived after the model have no score:
+                // they come after every scored one.
                 Some((scores, why)) => (0..n)
                     .filter(|&i| open(i))
-                    .max_by(|&a, &b| scores[a].total_cmp(&scores[b]).then(b.cmp(&a)))
+                    .max_by(|&a, &b| {
+                        let s = |i: usize| scores.get(i).copied().unwrap_or(f64::NEG_INFINITY);
+                        s(a).total_cmp(&s(b)).then(b.cmp(&a))
+                    })
                     .map(|i| (i, why)),
                 None => self
                     .random_pick(&rated, skip)

@@ -141,7 +141,9 @@ impl Project {
                 meta.data.trajectories,
                 meta.data.steps,
                 meta.data.fingerprint,
-                cfg.data.display(),
+                cfg.data
+                    .as_ref()
+                    .map_or("the live data".into(), |d| d.display().to_string()),
                 id.trajectories,
                 id.steps,
                 id.fingerprint

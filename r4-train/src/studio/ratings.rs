@@ -62,6 +62,23 @@ pub enum RecordError {
     OtherRater(u64),
 }
 
+/// The longest gap between two ratings of one rater that still counts as
+/// rating time (5 minutes); longer ones are breaks.
+pub const BREAK_MS: u64 = 5 * 60 * 1000;
+
+/// One rater's pace ([`Ratings::pace`]).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Pace {
+    /// The rater.
+    pub rater: String,
+    /// Rating records they made (undone ones included: each took time).
+    pub ratings: usize,
+    /// Median seconds between two consecutive ratings, breaks left out.
+    pub median_seconds: Option<f64>,
+    /// Ratings per minute of rating time.
+    pub per_minute: Option<f64>,
+}
+
 /// Every rating record, and what stands.
 #[derive(Debug, Clone)]
 pub struct Ratings {
@@ -74,6 +91,9 @@ pub struct Ratings {
     /// (so one trajectory's ratings cost its own records, not the journal).
     by_traj: Vec<Vec<usize>>,
     raters: Vec<String>,
+    /// (record number, trajectory) of every record applied, in order: what
+    /// changed after a given record ([`Ratings::changed_after`]).
+    events: Vec<(u64, usize)>,
 }
 
 #[derive(Debug, Clone)]
@@ -96,7 +116,103 @@ impl Ratings {
             by_seq: BTreeMap::new(),
             by_traj: vec![Vec::new(); n],
             raters: Vec::new(),
+            events: Vec::new(),
         }
+    }
+
+    /// Makes room for `n` trajectories (more arrived in a live studio);
+    /// never fewer than there are.
+    pub fn grow(&mut self, n: usize) {
+        if n > self.n {
+            self.n = n;
+            self.by_traj.resize(n, Vec::new());
+        }
+    }
+
+    /// The trajectories whose ratings changed in records numbered `cursor`
+    /// or later (rated, or a rating undone), each once, in the order of
+    /// their latest change; and the cursor to ask with next (one past the
+    /// latest record, or `cursor` when there is none after it). Records are
+    /// numbered from 0, so cursor 0 asks for everything.
+    ///
+    /// ```
+    /// use r4_train::studio::journal::Record;
+    /// use r4_train::studio::ratings::Ratings;
+    /// let mut r = Ratings::new(3, 3);
+    /// r.apply(&Record::rate(0, 0, 2, "ann", 0)).unwrap();
+    /// r.apply(&Record::rate(1, 1, 0, "ann", 0)).unwrap();
+    /// r.apply(&Record::undo(2, 0, "ann", 0)).unwrap();
+    /// assert_eq!(r.changed_since(0), (vec![1, 0], 3));
+    /// assert_eq!(r.changed_since(2), (vec![0], 3));
+    /// assert_eq!(r.changed_since(3), (vec![], 3));
+    /// ```
+    pub fn changed_since(&self, cursor: u64) -> (Vec<usize>, u64) {
+        let start = self.events.partition_point(|&(s, _)| s < cursor);
+        let mut seen = vec![false; self.n];
+        let mut out = Vec::new();
+        for &(_, t) in self.events[start..].iter().rev() {
+            if !seen[t] {
+                seen[t] = true;
+                out.push(t);
+            }
+        }
+        out.reverse();
+        let next = self.events.last().map_or(cursor, |e| (e.0 + 1).max(cursor));
+        (out, next)
+    }
+
+    /// Each rater's pace: (name, ratings given, median seconds between
+    /// consecutive ratings, ratings per minute of rating time). Gaps longer
+    /// than [`BREAK_MS`] are breaks: they count in neither figure.
+    ///
+    /// ```
+    /// use r4_train::studio::journal::Record;
+    /// use r4_train::studio::ratings::Ratings;
+    /// let mut r = Ratings::new(4, 3);
+    /// for (k, ms) in [0u64, 2_000, 6_000, 3_600_000].into_iter().enumerate() {
+    ///     r.apply(&Record::rate(k as u64 + 1, k, 1, "ann", ms)).unwrap();
+    /// }
+    /// let p = &r.pace()[0];
+    /// assert_eq!((p.rater.as_str(), p.ratings), ("ann", 4));
+    /// assert_eq!(p.median_seconds, Some(3.0));
+    /// // Two gaps of rating time (2 s and 4 s): 2 ratings in 6 s.
+    /// assert_eq!(p.per_minute, Some(20.0));
+    /// ```
+    pub fn pace(&self) -> Vec<Pace> {
+        (0..self.raters.len())
+            .map(|id| {
+                let mut times: Vec<u64> = self
+                    .log
+                    .iter()
+                    .filter(|e| e.rater == id)
+                    .map(|e| e.time_ms)
+                    .collect();
+                times.sort_unstable();
+                let mut gaps: Vec<u64> = times
+                    .windows(2)
+                    .map(|w| w[1] - w[0])
+                    .filter(|&g| g <= BREAK_MS)
+                    .collect();
+                gaps.sort_unstable();
+                let median_seconds = (!gaps.is_empty()).then(|| {
+                    let m = gaps.len() / 2;
+                    let ms = if gaps.len() % 2 == 1 {
+                        gaps[m] as f64
+                    } else {
+                        (gaps[m - 1] + gaps[m]) as f64 / 2.0
+                    };
+                    ms / 1000.0
+                });
+                let busy: u64 = gaps.iter().sum();
+                let per_minute = (busy > 0).then(|| gaps.len() as f64 * 60_000.0 / busy as f64);
+                Pace {
+                    rater: self.raters[id].clone(),
+                    ratings: times.len(),
+                    median_seconds,
+                    per_minute,
+                }
+            })
+            .collect()
     }
 
     fn rater_id(&mut self, name: &str) -> usize {
@@ -161,6 +277,11 @@ impl Ratings {
                 self.log[k].undone = true;
             }
         }
+        let traj = match rec.op {
+            Op::Rate { traj, .. } => traj,
+            Op::Undo { undoes } => self.log[self.by_seq[&undoes]].traj,
+        };
+        self.events.push((rec.seq, traj));
         Ok(())
     }
 

@@ -64,16 +64,11 @@ pub(super) async fn blocking<T: Send + 'static>(
 
 /// Trajectory `i` of the data, or a 404.
 pub(super) fn traj_index(app: &App, i: &str) -> Result<usize, Response> {
-    i.parse::<usize>()
-        .ok()
-        .filter(|&i| i < app.studio.data.len())
-        .ok_or_else(|| {
-            error(
-                StatusCode::NOT_FOUND,
-                format!(
-                    "no trajectory {i:?} (the data holds {})",
-                    app.studio.data.len()
-                ),
-            )
-        })
+    let n = app.studio.pool().len();
+    i.parse::<usize>().ok().filter(|&i| i < n).ok_or_else(|| {
+        error(
+            StatusCode::NOT_FOUND,
+            format!("no trajectory {i:?} (the data holds {})", n),
+        )
+    })
 }

@@ -318,7 +318,7 @@ fn publish(studio: &Studio, fitted: &Fitted, sets: &Sets<'_>) -> Result<Value, R
     let owned =
         r4_infer::OwnedModel::from_bytes(&fin.bytes).map_err(|e| RunError::Other(e.to_string()))?;
     let model = owned.model();
-    let all = &studio.data;
+    let all = &*studio.data();
     let pred_all = crate::eval::returns(&model, all, cfg.threads)
         .map_err(|e| RunError::Other(e.to_string()))?;
     let tac_all = all

@@ -14,9 +14,19 @@ use r4_train::train::TrainConfig;
 #[derive(Args)]
 pub struct StudioArgs {
     /// Rollouts to rate (.npz or .csv; ratings in it are not shown). An NPZ
-    /// may hold `frames [N, H, h, w, 3]` uint8 for playback.
+    /// may hold `frames [N, H, h, w, 3]` uint8 for playback. Optional with
+    /// --live.
+    #[arg(long, required_unless_present = "live")]
+    data: Option<PathBuf>,
+    /// Take trajectories from a running job while people rate (see
+    /// docs/live.md): it posts batches to /api/live/submit and waits on
+    /// /api/live/ratings. The URL and token are written to
+    /// PROJECT/server.json for the job to find.
     #[arg(long)]
-    data: PathBuf,
+    live: bool,
+    /// The access token (at least 16 letters or digits; default: random).
+    #[arg(long)]
+    token: Option<String>,
     /// Project folder: project.json, the ratings journal, models/, export/
     /// (created when missing).
     #[arg(long)]
@@ -74,7 +84,12 @@ pub struct StudioArgs {
 
 /// `r4 studio`.
 pub fn run(a: StudioArgs) -> Result<()> {
-    let mut cfg = StudioConfig::new(&a.data, &a.project);
+    let mut cfg = match &a.data {
+        Some(d) => StudioConfig::new(d, &a.project),
+        None => StudioConfig::live(&a.project),
+    };
+    cfg.live = a.live;
+    cfg.token = a.token;
     cfg.classes = a.classes;
     cfg.labels = a.labels;
     cfg.port = a.port;
@@ -121,9 +136,39 @@ pub fn run(a: StudioArgs) -> Result<()> {
         project.classes,
         project.labels.join(", ")
     );
+    if !a.bind.is_loopback() {
+        eprintln!(
+            "warning: serving on {} lets other machines reach the studio; anyone with the URL (it holds the token) can rate and train",
+            a.bind
+        );
+    }
+    if a.live {
+        let path = project.dir.join("server.json");
+        let text = serde_json::to_string_pretty(&serde_json::json!({
+            "url": format!("http://{}", server.addr()),
+            "token": server.token(),
+            "pid": std::process::id(),
+        }))?;
+        write_private(&path, text.as_bytes())
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        println!("live: jobs find the studio in {}", path.display());
+    }
     println!("open {}", server.url());
     use std::io::Write;
     std::io::stdout().flush().ok();
     server.run()?;
     Ok(())
+}
+
+/// Writes `bytes` to `path` readable by its owner alone (where the system
+/// has permissions): the file holds the access token.
+fn write_private(path: &std::path::Path, bytes: &[u8]) -> std::io::Result<()> {
+    r4_infer::write_atomic(path, |f| {
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            f.set_permissions(std::fs::Permissions::from_mode(0o600))?;
+        }
+        std::io::Write::write_all(f, bytes)
+    })
 }

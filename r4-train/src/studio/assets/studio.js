@@ -176,7 +176,30 @@
   $("scrub").addEventListener("input", () => { stopPlay(); setStep(+$("scrub").value); });
 
   // ---- rating ----
+  let waitTimer = null;  // a live studio's retry while its queue is empty
+
+  // Nothing to rate (yet): no trajectory is shown, so no key rates one.
+  function showNothing(reason) {
+    cur = null;
+    stopPlay();
+    $("traj-index").textContent = "–";
+    $("traj-len").textContent = "–";
+    $("ratings-here").textContent = "";
+    $("player").hidden = true;
+    plots.forEach((p) => p.destroy());
+    plots = [];
+    $("plots").innerHTML = "";
+    $("reason").textContent = reason;
+  }
+
   async function goNext(after, extraSkip) {
+    if (waitTimer) { clearTimeout(waitTimer); waitTimer = null; }
+    if (S.live) {
+      // New trajectories arrive while people rate: refresh the count and view.
+      S = await api("/api/state");
+      $("traj-count").textContent = S.trajectories;
+      renderPace();
+    }
     const strategy = $("strategy").value;
     let url = "/api/next?strategy=" + strategy + "&rater=" + encodeURIComponent(rater());
     if (after !== undefined && after !== null) url += "&after=" + after;
@@ -186,6 +209,10 @@
     $("reason").textContent = n.traj === null ? n.reason : "(" + n.reason + ")";
     if (n.traj === null) {
       if (skipped.length) { skipped = []; return goNext(after); }
+      if (S.live) {
+        showNothing("waiting for the job's next trajectories…");
+        waitTimer = setTimeout(() => goNext(after).catch((e) => status(e.message, true)), 1000);
+      } else showNothing(n.reason);
       return;
     }
     await show(n.traj);
@@ -282,6 +309,16 @@
     es.onerror = () => { /* the browser reconnects by itself */ };
   }
 
+  // ---- raters' pace ----
+  function renderPace() {
+    const el = $("pace");
+    if (!el || !S.pace) return;
+    el.textContent = S.pace
+      .filter((p) => p.per_minute !== null)
+      .map((p) => p.rater + ": " + p.per_minute.toFixed(1) + " ratings/min (median " + p.median_seconds.toFixed(1) + " s)")
+      .join(" · ");
+  }
+
   // ---- raters ----
   async function loadAgreement() {
     const a = await api("/api/agreement");
@@ -333,6 +370,8 @@
     banner(notes.join("\n"));
     renderButtons();
     renderCounts(S.counts, S.rated);
+    renderPace();
+    if (S.live && !st) $("strategy").value = "queue";
     renderTraining(S.training);
     listen();
     await goNext();
