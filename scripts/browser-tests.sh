@@ -14,10 +14,7 @@ cd "$(dirname "$0")/.."
 target_dir="${CARGO_TARGET_DIR:-target}"
 case "$target_dir" in /*) ;; *) target_dir="$PWD/$target_dir" ;; esac
 
-if ! command -v chromium >/dev/null || ! command -v chromedriver >/dev/null; then
-  echo "browser-tests: installing chromium and chromium-driver"
-  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium chromium-driver && apt-get clean) >/dev/null
-fi
+bash scripts/need-chromium.sh
 
 cargo build -q --release -p r4-train
 

@@ -4,7 +4,9 @@
 # there from the package registry (every package pinned and installed with
 # --no-deps and no pip cache, to keep disk use down), builds the wheel with
 # maturin, installs it and runs pytest on python/tests plus the package's
-# doctests.
+# doctests; then the live loop (tests/browser/live_loop.py: SAC asking a live
+# studio, headless Chromium rating), with Chromium and selenium installed
+# for it.
 #
 #   R4_PY_VENV=dir  use (and keep) this virtual environment instead of a
 #                   fresh temporary one
@@ -36,3 +38,8 @@ export R4_BIN="$target_dir/release/r4" R4_LIB="$target_dir/release/libr4.so"
 # The examples in the installed package's docstrings (run outside the source
 # tree, so that `import r4` is the installed wheel).
 (cd "$tmp" && "$venv/bin/python" -m pytest -q -p no:cacheprovider --doctest-modules --pyargs r4)
+
+echo "python-tests: the live loop in headless Chromium"
+bash scripts/need-chromium.sh
+"$venv/bin/pip" install -q --disable-pip-version-check --no-cache-dir -r tests/browser/requirements.txt
+R4_STUDIO_SCREENSHOTS="${R4_STUDIO_SCREENSHOTS:-$tmp/screenshots}" "$venv/bin/python" tests/browser/live_loop.py

@@ -49,7 +49,12 @@ from common import (ONLINE_METHODS, evaluate, one_thread, parse_list, pending_jo
 def run_one(env_name: str, method: str, seed: int, steps: int, budget: int, per_round: int,
             gaps: list, window: int, bins: list, reward_steps: int, eval_every: int,
             eval_episodes: int, out: Path, learning_starts: int = 100, coarse_bins: Optional[list] = None,
-            switch_at: int = 0, final_episodes: Optional[int] = None) -> Path:
+            switch_at: int = 0, final_episodes: Optional[int] = None, studio: Optional[str] = None,
+            update_every: int = 1000) -> Path:
+    """One run. With ``studio`` (a live studio's project folder) people rate the
+    windows (``r4.online.StudioTeacher``): the loop never waits for them, adds
+    each rating as it arrives, and updates the reward once a round is answered
+    or ``update_every`` steps after the last update, whichever comes first."""
     path = run_csv(out, method, seed)
     if path.exists():
         return path
@@ -59,6 +64,8 @@ def run_one(env_name: str, method: str, seed: int, steps: int, budget: int, per_
     from stable_baselines3.common.logger import Logger
 
     import r4
+    import r4.online
+    import r4.studio
 
     t0 = time.time()
     env = gym.make(env_name)
@@ -81,8 +88,16 @@ def run_one(env_name: str, method: str, seed: int, steps: int, budget: int, per_
     trained = False
     labels = 0
     window_returns = []  # the true return of every rated window, for the re-binning
-    coarse = switch_at > 0 and coarse_bins is not None
-    scale = bins
+    if studio is None:
+        teacher = r4.online.ThresholdTeacher(bins)
+    else:
+        teacher = r4.online.StudioTeacher(r4.studio.StudioClient.from_project(studio), run=f"{method}-seed{seed}")
+    coarse = studio is None and switch_at > 0 and coarse_bins is not None
+    switched = False
+    asked = {}  # query id -> (obs, act) of the window
+    labelled = []  # query ids in the order the learner holds their labels
+    ratings_of = {}  # query id -> its class
+    fresh, last_update = 0, 0
     obs, _ = env.reset(seed=seed)
     ep = ([], [], [])
     for t in range(1, steps + 1):
@@ -117,14 +132,37 @@ def run_one(env_name: str, method: str, seed: int, steps: int, budget: int, per_
         if schedule is not None and len(episodes) >= min(per_round, episodes.maxlen):
             n = schedule.due(t)
             if n > 0:
-                if coarse and scale is bins and learner.labels >= switch_at:
-                    scale = coarse_bins
-                    learner.set_ratings([int(np.searchsorted(scale, g, side="right")) for g in window_returns])
+                if coarse and not switched and learner.labels >= switch_at:
+                    # The fine-to-coarse switch: every label so far re-binned.
+                    switched = True
+                    learner.set_ratings(teacher.rebin(coarse_bins))
+                    ratings_of.update(zip(labelled, learner_ratings(teacher, labelled)))
                 eps = list(episodes)
+                windows = []
                 for e, s, ln in learner.select_queries([(o, a) for o, a, _ in eps], n):
                     g = float(eps[e][2][s:s + ln].sum())
                     window_returns.append(g)
-                    learner.add(eps[e][0][s:s + ln], eps[e][1][s:s + ln], int(np.searchsorted(scale, g, side="right")))
+                    windows.append((eps[e][0][s:s + ln], eps[e][1][s:s + ln], g, None))
+                # Earlier windows first in the studio's queue.
+                for q, w in zip(teacher.ask(windows, priority=[-float(len(asked) + k) for k in range(len(windows))]),
+                                windows):
+                    asked[q] = w[:2]
+        if learner is not None:
+            # Ratings as they arrive: new ones join the learner, a changed one
+            # (a rater corrected it) replaces its label.
+            corrected = False
+            for q, c in teacher.answers():
+                if q in ratings_of:
+                    corrected |= ratings_of[q] != c
+                else:
+                    learner.add(asked[q][0], asked[q][1], c)
+                    labelled.append(q)
+                    fresh += 1
+                ratings_of[q] = c
+            if corrected:
+                learner.set_ratings([ratings_of[q] for q in labelled])
+            if fresh and (teacher.pending == 0 or t - last_update >= update_every):
+                fresh, last_update = 0, t
                 labels = learner.labels
                 learner.reset_optimizer()
                 loss = learner.train(max(1, reward_steps * labels // budget))
@@ -134,18 +172,34 @@ def run_one(env_name: str, method: str, seed: int, steps: int, budget: int, per_
                     acts = low + 0.5 * (buf.actions[:size, 0].astype(np.float64) + 1.0) * (high - low)
                     buf.rewards[:size, 0] = learner.relabel(buf.observations[:size, 0].astype(np.float32),
                                                             acts.astype(np.float32))
-                updates.append({"step": t, "labels": labels, "classes": learner.classes, "loss": loss,
-                                "bins": "coarse" if scale is not bins else "fine"})
+                update = {"step": t, "labels": labels, "classes": learner.classes, "loss": loss,
+                          "bins": "studio" if studio else ("coarse" if switched else "fine")}
+                if studio:
+                    update.update(teacher.stats())
+                    print(f"{method} seed {seed} step {t}: reward updated on {labels} labels; "
+                          f"{update['pending']} queries pending, median rating latency "
+                          f"{fmt_seconds(update['latency_median'])}", flush=True)
+                updates.append(update)
         if t % eval_every == 0 or t == steps:
             n_ep = (final_episodes or eval_episodes) if t == steps else eval_episodes
             g = evaluate(agent, env_name, n_ep, seed)
             rows.append((method, seed, t, g, n_ep, round(time.time() - t0, 1), labels))
             print(f"{method} seed {seed} step {t}: true return {g:.2f}, labels {labels}", flush=True)
+    teacher.close()
     write_csv(path, ["method", "seed", "step", "true_return", "episodes", "seconds", "labels"], rows)
     path.with_suffix(".json").write_text(json.dumps(
         {"method": method, "seed": seed, "env": env_name, "steps": steps, "r4_version": r4.__version__,
          "options": ONLINE_METHODS[method], "seconds": round(time.time() - t0, 1), "updates": updates}))
     return path
+
+
+def learner_ratings(teacher, labelled: list) -> list:
+    """The classes the simulated teacher now gives the labelled queries."""
+    return [teacher.rate(teacher.returns[q]) for q in labelled]
+
+
+def fmt_seconds(s) -> str:
+    return "–" if s is None else f"{s:.1f} s"
 
 
 def main() -> None:
@@ -173,13 +227,31 @@ def main() -> None:
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--run", nargs=2, metavar=("METHOD", "SEED"))
+    ap.add_argument("--teacher", choices=["simulated", "studio"], default="simulated",
+                    help="who rates: thresholds of the true return, or people in a live studio")
+    ap.add_argument("--studio", type=Path, help="with --teacher studio: the project folder of "
+                    "`r4 studio --live` (its server.json says where it serves)")
+    ap.add_argument("--update-every", type=int, default=1000,
+                    help="with --teacher studio: steps after which a reward update uses the "
+                         "ratings that have arrived, even while others are pending")
     a = ap.parse_args()
+    if (a.teacher == "studio") != (a.studio is not None):
+        raise SystemExit("--teacher studio and --studio PROJECT go together")
     gaps, bins = parse_list(a.gaps, int), parse_list(a.bins, float)
     coarse = parse_list(a.coarse_bins, float)
     if a.run:
         run_one(a.env, a.run[0], int(a.run[1]), a.steps, a.budget, a.per_round, gaps, a.window, bins,
                 a.reward_steps, a.eval_every, a.eval_episodes, a.out, coarse_bins=coarse,
-                switch_at=a.switch_at, final_episodes=a.final_episodes)
+                switch_at=a.switch_at, final_episodes=a.final_episodes,
+                studio=None if a.studio is None else str(a.studio), update_every=a.update_every)
+        return
+    if a.studio is not None:
+        # People rate one run at a time.
+        for m in parse_list(a.methods):
+            for sd in parse_list(a.seeds, int):
+                run_one(a.env, m, sd, a.steps, a.budget, a.per_round, gaps, a.window, bins, a.reward_steps,
+                        a.eval_every, a.eval_episodes, a.out, coarse_bins=coarse, switch_at=a.switch_at,
+                        final_episodes=a.final_episodes, studio=str(a.studio), update_every=a.update_every)
         return
     common = ["--env", a.env, "--steps", str(a.steps), "--budget", str(a.budget), "--per-round",
               str(a.per_round), "--gaps", a.gaps, "--window", str(a.window), "--bins=" + a.bins,

@@ -43,6 +43,7 @@ from ._r4 import (
     certify,
 )
 from . import metrics
+from .rollouts import Rollouts, collect
 
 __all__ = [
     "RewardWarning",
@@ -59,6 +60,8 @@ __all__ = [
     "TrainError",
     "__version__",
     "certify",
+    "collect",
+    "Rollouts",
     "from_trajectories",
     "metrics",
     "train",
