@@ -223,7 +223,7 @@ fn run_cfg(m: &Method, seed: u64) -> TrainConfig {
     TrainConfig {
         seed,
         threads: 1,
-        ..m.cfg.clone()
+        ..m.cfg().clone()
     }
 }
 
@@ -255,7 +255,7 @@ fn l2_tuned_methods_choose_lambda_on_the_training_data_only() {
         steps: 300,
         seed: 0,
         threads: 1,
-        ..methods[0].cfg.clone()
+        ..methods[0].cfg().clone()
     };
     let (v, _) = experiment::choose(&long, &tasks[0].train, Knob::L2, &[1e3, 0.0]).unwrap();
     assert_eq!(v, 0.0);
@@ -503,7 +503,7 @@ fn joint_methods_choose_the_output_and_lambda_that_r4_train_would() {
     assert!(line.ends_with(&format!(",{}\n", output.name())), "{line}");
     // A per-run search over outputs chooses what that seed's own split says.
     let mut per_run = Method::r4_bt(&tiny()).tuned_l2(&grid);
-    per_run.outputs = outputs.to_vec();
+    per_run.recipe.search.as_mut().unwrap().outputs = outputs.to_vec();
     let b = experiment::baselines(&tasks, &[per_run.clone()], &[1], 1, &|_| {}).unwrap();
     let one = Search {
         splits: std::num::NonZeroUsize::MIN,
@@ -517,17 +517,15 @@ fn joint_methods_choose_the_output_and_lambda_that_r4_train_would() {
     for (x, y) in a.iter().zip(&again) {
         assert_eq!((x.l2, x.output), (y.l2, y.output));
     }
-    // Outputs that cannot be searched are refused before any training.
+    // Outputs that cannot be searched are refused before any training (an
+    // output choice without a λ search cannot be written: outputs live in
+    // the recipe's search).
     let twice = Method::bt(&tiny()).joint(&grid, &[OutputActivation::Linear; 2]);
-    let mut untuned = Method::bt(&tiny());
-    untuned.outputs = outputs.to_vec();
-    for m in [twice, untuned] {
-        let e = experiment::baselines(&tasks, &[m], &[0], 1, &|_| {});
-        assert!(
-            matches!(e, Err(experiment::ExperimentError::Outputs { .. })),
-            "{e:?}"
-        );
-    }
+    let e = experiment::baselines(&tasks, &[twice], &[0], 1, &|_| {});
+    assert!(
+        matches!(e, Err(experiment::ExperimentError::Outputs { .. })),
+        "{e:?}"
+    );
 }
 
 #[test]

@@ -22,7 +22,7 @@ pub struct Row {
     /// Test TAC.
     pub tac: f64,
     /// The soft-rank strength ε the run trained with, when it was chosen on
-    /// a validation split ([`Method::tune`](super::Method::tune)); `None` when fixed.
+    /// a validation split ([`Method::chooses`](super::Method::chooses)); `None` when fixed.
     pub eps: Option<f64>,
     /// The L2 penalty λ the run trained with, when it was chosen on a
     /// validation split; `None` when fixed.

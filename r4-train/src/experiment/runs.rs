@@ -175,13 +175,12 @@ fn per_task_choices(
 ) -> Result<BTreeMap<(usize, u64, usize), Choice>, ExperimentError> {
     let pooled: Vec<(&Job, Knob, &[f64])> = jobs
         .iter()
-        .filter_map(|j| match &methods[j.method] {
-            Method {
-                tune: Some((knob, grid)),
-                per_task: true,
-                ..
-            } => Some((j, *knob, grid.as_slice())),
-            _ => None,
+        .filter_map(|j| {
+            let m = &methods[j.method];
+            match m.chooses() {
+                Some((knob, grid)) if m.per_task => Some((j, knob, grid)),
+                _ => None,
+            }
         })
         .collect();
     let total: usize = pooled
@@ -195,7 +194,7 @@ fn per_task_choices(
         let cfg = TrainConfig {
             seed: j.seed,
             threads: 1,
-            ..m.cfg.clone()
+            ..m.cfg().clone()
         };
         score_outputs(
             m,
@@ -241,7 +240,7 @@ fn per_task_choices(
     }
     sums.into_iter()
         .map(|((task, x, method), (sum, n))| {
-            let knob = methods[method].tune.as_ref().map_or(Knob::L2, |t| t.0);
+            let knob = methods[method].chooses().map_or(Knob::L2, |t| t.0);
             let mean: Vec<OutputScores> = sum
                 .into_iter()
                 .map(|(o, sc)| (o, sc.into_iter().map(|(v, a)| (v, a / n as f64)).collect()))
@@ -308,16 +307,16 @@ fn run_jobs(
         let mut cfg = TrainConfig {
             seed: j.seed,
             threads: 1,
-            ..m.cfg.clone()
+            ..m.cfg().clone()
         };
         let ds = data(j)?;
         let start = Instant::now();
         let cpu_start = thread_cpu_seconds();
-        let (chosen, output) = match &m.tune {
+        let (chosen, output) = match m.chooses() {
             Some((knob, _)) if m.per_task => {
                 let (v, output) = per_task[&pool_key(j)];
                 cfg = with_output(&knob.set(&cfg, v), output);
-                (Some((*knob, v)), output)
+                (Some((knob, v)), output)
             }
             Some((knob, grid)) => {
                 // A per-run search: its scores are reported too, counted
@@ -325,7 +324,7 @@ fn run_jobs(
                 let total = grid.len() * m.output_candidates().len();
                 let mut k = 0;
                 let rows =
-                    score_outputs(m, &cfg, &ds, *knob, grid, &mut |output, value, accuracy| {
+                    score_outputs(m, &cfg, &ds, knob, grid, &mut |output, value, accuracy| {
                         k += 1;
                         report(Event::Search {
                             done: k,
@@ -334,7 +333,7 @@ fn run_jobs(
                             method: &m.name,
                             x: j.x,
                             seed: j.seed,
-                            knob: *knob,
+                            knob,
                             value,
                             output,
                             accuracy,
@@ -343,7 +342,7 @@ fn run_jobs(
                 let (row, v, _) = best_pair(&rows).ok_or(ExperimentError::EmptyGrid)?;
                 let output = rows[row].0;
                 cfg = with_output(&knob.set(&cfg, v), output);
-                (Some((*knob, v)), output)
+                (Some((knob, v)), output)
             }
             None => (None, None),
         };

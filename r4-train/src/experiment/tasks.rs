@@ -6,8 +6,9 @@ use r4_infer::{OutputActivation, SoftRankKind};
 
 use super::ExperimentError;
 use crate::data::Dataset;
+use crate::fit::Recipe;
 use crate::train::{
-    Knob, Loss, SINKHORN_EPS, TrainConfig, VALIDATION_FRAC, WithinClass, output_candidates,
+    Knob, Loss, SINKHORN_EPS, Search, TrainConfig, VALIDATION_FRAC, WithinClass, output_candidates,
     search_cfg, valid_outputs,
 };
 
@@ -71,39 +72,98 @@ impl Task {
     }
 }
 
-/// A named training configuration.
+/// A named recipe, as the experiments run it: the [`Recipe`] `r4 train`
+/// would fit (its training settings, and for the `-l2-tuned`, `-l2-pooled`
+/// and `-joint` methods its λ search), plus the experiments' own choices:
+/// ε per run (`-tuned`) and one choice per task pooled over the seeds.
 #[derive(Debug, Clone)]
 pub struct Method {
     /// Name in the CSV and plots.
     pub name: String,
-    /// Its settings (seed and threads are set per run; every method built
-    /// from one base has the base's ensemble size, so ensembles are compared
-    /// with ensembles).
-    pub cfg: TrainConfig,
-    /// When set, each run chooses this setting from these values on a
-    /// validation split of its training data ([`super::choose`]) instead of
-    /// using `cfg`'s.
-    pub tune: Option<(Knob, Vec<f64>)>,
-    /// With `tune`: choose once per task (and swept value) instead of per
+    /// What each run fits. Its training settings (seed and threads are set
+    /// per run; every method built from one base has the base's ensemble
+    /// size, so ensembles are compared with ensembles) and its λ search: the
+    /// grid, the members of each validation training and the output
+    /// activations chosen with λ (the earlier output, then the earlier λ, of
+    /// equals). A run scores it on its own validation split (made by its
+    /// seed; the search's `splits` and `fallback` are not used), or with
+    /// [`Method::per_task`] on every seed's split pooled.
+    pub recipe: Recipe,
+    /// `-tuned`: ε chosen per run from this grid on the run's validation
+    /// split ([`super::choose`]).
+    pub eps_search: Option<EpsSearch>,
+    /// With a search: choose once per task (and swept value) instead of per
     /// run, from the validation accuracies averaged over every seed's split
     /// (each seed holds out its own class-stratified 20% and initialises its
     /// own candidates), so that every seed trains with the one setting. The
     /// average over the seeds' splits varies less than one split's choice.
     pub per_task: bool,
-    /// With `tune`: the ensemble members of each validation training (`None`:
-    /// `cfg.ensemble`, the members the method trains with). One member makes
-    /// the search of a 4-member method a quarter of the cost; the chosen
-    /// setting then trains the whole ensemble.
-    pub search_members: Option<usize>,
-    /// With `tune` choosing λ: the output activations chosen jointly with
-    /// it, as [`Search::outputs`](crate::train::Search::outputs) does for `r4 train` (each
-    /// output's λ grid scored on the same splits, the best (output, λ) pair
-    /// trained; the earlier output, then the earlier λ, of equals). Empty:
-    /// `cfg`'s output, not searched.
-    pub outputs: Vec<OutputActivation>,
+}
+
+/// An ε search of a `-tuned` method.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EpsSearch {
+    /// The candidates.
+    pub grid: Vec<f64>,
+    /// Members of each validation training (`None`: the method's own).
+    pub members: Option<usize>,
+}
+
+/// The λ search of an experiment method over `grid`: scored on each run's
+/// own split, with the training's members, no output choice.
+fn l2_search(grid: &[f64]) -> Search {
+    Search {
+        grid: grid.to_vec(),
+        splits: std::num::NonZeroUsize::MIN,
+        members: None,
+        fallback: None,
+        outputs: Vec::new(),
+    }
 }
 
 impl Method {
+    /// The method's training settings (`recipe.train`).
+    pub fn cfg(&self) -> &TrainConfig {
+        &self.recipe.train
+    }
+
+    /// The setting this method chooses on validation splits and its grid:
+    /// ε for `-tuned`, λ for a recipe with a search; `None` when fixed.
+    ///
+    /// ```
+    /// use r4_train::experiment::Method;
+    /// use r4_train::train::{Knob, TrainConfig};
+    /// let m = Method::bt(&TrainConfig::paper()).tuned_l2(&[0.0, 1e-3]);
+    /// assert_eq!(m.chooses(), Some((Knob::L2, &[0.0, 1e-3][..])));
+    /// assert_eq!(Method::bt(&TrainConfig::paper()).chooses(), None);
+    /// ```
+    pub fn chooses(&self) -> Option<(Knob, &[f64])> {
+        match (&self.eps_search, &self.recipe.search) {
+            (Some(e), _) => Some((Knob::Eps, e.grid.as_slice())),
+            (None, Some(s)) => Some((Knob::L2, s.grid.as_slice())),
+            (None, None) => None,
+        }
+    }
+
+    /// The output activations chosen jointly with λ (empty: the recipe's
+    /// own output, not searched).
+    pub fn outputs(&self) -> &[OutputActivation] {
+        self.recipe
+            .search
+            .as_ref()
+            .map_or(&[], |s| s.outputs.as_slice())
+    }
+
+    /// The ensemble members of each validation training (`None`: the
+    /// method's own).
+    pub fn search_members(&self) -> Option<usize> {
+        match (&self.eps_search, &self.recipe.search) {
+            (Some(e), _) => e.members,
+            (None, Some(s)) => s.members,
+            (None, None) => None,
+        }
+    }
+
     /// The same method with ε chosen per run from `grid` on a validation
     /// split of the training data; the name gains `-tuned`.
     ///
@@ -114,23 +174,24 @@ impl Method {
     /// ```
     pub fn tuned(mut self, grid: &[f64]) -> Self {
         self.name += "-tuned";
-        self.tune = Some((Knob::Eps, grid.to_vec()));
+        self.eps_search = Some(EpsSearch {
+            grid: grid.to_vec(),
+            members: None,
+        });
         self
     }
-
     /// The same method with its L2 penalty λ chosen per run from `grid` on a
     /// validation split of the training data; the name gains `-l2-tuned`.
     ///
     /// ```
     /// use r4_train::experiment::Method;
-    /// use r4_train::train::Knob;
     /// let m = Method::bt(&r4_train::train::TrainConfig::paper()).tuned_l2(&[0.0, 1e-3]);
     /// assert_eq!(m.name, "bt-l2-tuned");
-    /// assert_eq!(m.tune, Some((Knob::L2, vec![0.0, 1e-3])));
+    /// assert_eq!(m.recipe.search.unwrap().grid, [0.0, 1e-3]);
     /// ```
     pub fn tuned_l2(mut self, grid: &[f64]) -> Self {
         self.name += "-l2-tuned";
-        self.tune = Some((Knob::L2, grid.to_vec()));
+        self.recipe.search = Some(l2_search(grid));
         self
     }
 
@@ -140,14 +201,13 @@ impl Method {
     ///
     /// ```
     /// use r4_train::experiment::Method;
-    /// use r4_train::train::Knob;
     /// let m = Method::r4_pav(&r4_train::train::TrainConfig::paper()).pooled_l2(&[1e-2, 1e-1]);
     /// assert_eq!(m.name, "r4-pav-l2-pooled");
     /// assert!(m.per_task);
     /// ```
     pub fn pooled_l2(mut self, grid: &[f64]) -> Self {
         self.name += "-l2-pooled";
-        self.tune = Some((Knob::L2, grid.to_vec()));
+        self.recipe.search = Some(l2_search(grid));
         self.per_task = true;
         self
     }
@@ -155,22 +215,24 @@ impl Method {
     /// The same method with its output activation and L2 penalty chosen
     /// together once per task, from `outputs` × `grid`, on the validation
     /// accuracies averaged over the seeds' splits: the choice `r4 train`
-    /// makes by default ([`Search`](crate::train::Search) with `outputs`) when its splits
-    /// are the seeds' ones. The name gains `-joint`.
+    /// makes by default ([`Search`] with `outputs`) when its splits are the
+    /// seeds' ones. The name gains `-joint`.
     ///
     /// ```
     /// use r4_train::experiment::Method;
     /// use r4_train::train::{Knob, OUTPUT_CHOICES};
     /// let m = Method::r4_bt(&r4_train::train::TrainConfig::paper()).joint(&[1e-2, 1e-1], &OUTPUT_CHOICES);
     /// assert_eq!(m.name, "r4-bt-joint");
-    /// assert_eq!((m.tune, m.per_task), (Some((Knob::L2, vec![1e-2, 1e-1])), true));
-    /// assert_eq!(m.outputs, OUTPUT_CHOICES);
+    /// assert_eq!((m.chooses(), m.per_task), (Some((Knob::L2, &[1e-2, 1e-1][..])), true));
+    /// assert_eq!(m.outputs(), OUTPUT_CHOICES);
     /// ```
     pub fn joint(mut self, grid: &[f64], outputs: &[OutputActivation]) -> Self {
         self.name += "-joint";
-        self.tune = Some((Knob::L2, grid.to_vec()));
+        self.recipe.search = Some(Search {
+            outputs: outputs.to_vec(),
+            ..l2_search(grid)
+        });
         self.per_task = true;
-        self.outputs = outputs.to_vec();
         self
     }
 
@@ -178,39 +240,27 @@ impl Method {
     /// [`Method::outputs`], or `None` alone (`cfg`'s output) when it is
     /// empty.
     pub(crate) fn output_candidates(&self) -> Vec<Option<OutputActivation>> {
-        output_candidates(&self.outputs)
+        output_candidates(self.outputs())
     }
 
-    /// Refuses outputs that cannot be searched: listed twice, or without a
-    /// λ search to choose them with.
+    /// Refuses outputs that cannot be searched (one listed twice).
     pub(crate) fn check_outputs(&self) -> Result<(), ExperimentError> {
-        if self.outputs.is_empty() {
+        if valid_outputs(self.outputs()) {
             return Ok(());
         }
-        let why = if !valid_outputs(&self.outputs) {
-            "an output activation is listed twice"
-        } else if !matches!(self.tune, Some((Knob::L2, _))) {
-            "output activations are chosen only jointly with the L2 penalty"
-        } else {
-            return Ok(());
-        };
         Err(ExperimentError::Outputs {
             method: self.name.clone(),
-            why,
+            why: "an output activation is listed twice",
         })
     }
-}
 
-impl Method {
     /// A method with fixed settings.
     fn untuned(name: &str, cfg: TrainConfig) -> Self {
         Self {
             name: name.into(),
-            cfg,
-            tune: None,
+            recipe: Recipe::fixed(cfg),
+            eps_search: None,
             per_task: false,
-            search_members: None,
-            outputs: Vec::new(),
         }
     }
 
@@ -221,18 +271,23 @@ impl Method {
     /// use r4_train::experiment::Method;
     /// use r4_train::train::TrainConfig;
     /// let m = Method::bt(&TrainConfig::default()).pooled_l2(&[1e-2, 1e-1]);
-    /// assert_eq!(m.search_cfg(&m.cfg).ensemble, 4);
+    /// assert_eq!(m.search_cfg(m.cfg()).ensemble, 4);
     /// let m = m.searched_with(1);
-    /// assert_eq!((m.search_cfg(&m.cfg).ensemble, m.cfg.ensemble), (1, 4));
+    /// assert_eq!((m.search_cfg(m.cfg()).ensemble, m.cfg().ensemble), (1, 4));
     /// ```
     pub fn search_cfg(&self, cfg: &TrainConfig) -> TrainConfig {
-        search_cfg(cfg, self.search_members)
+        search_cfg(cfg, self.search_members())
     }
 
     /// The same method with `members` ensemble members in each validation
-    /// training ([`Method::search_members`]); the name is unchanged.
+    /// training of its search ([`Method::search_members`]); the name is
+    /// unchanged, and a method without a search is returned as it is.
     pub fn searched_with(mut self, members: usize) -> Self {
-        self.search_members = Some(members);
+        if let Some(e) = &mut self.eps_search {
+            e.members = Some(members);
+        } else if let Some(s) = &mut self.recipe.search {
+            s.members = Some(members);
+        }
         self
     }
 
@@ -310,7 +365,7 @@ impl Method {
     /// use r4_train::experiment::Method;
     /// use r4_train::train::{Loss, TrainConfig};
     /// let m = Method::r4_bt(&TrainConfig::paper());
-    /// assert_eq!((m.name.as_str(), m.cfg.loss), ("r4-bt", Loss::RmseBt));
+    /// assert_eq!((m.name.as_str(), m.cfg().loss), ("r4-bt", Loss::RmseBt));
     /// ```
     pub fn r4_bt(base: &TrainConfig) -> Self {
         Self::untuned(
@@ -381,7 +436,7 @@ impl Method {
     /// ```
     /// use r4_train::experiment::Method;
     /// let m = Method::rbrl_net(&r4_train::train::TrainConfig::paper());
-    /// assert_eq!((m.name.as_str(), m.cfg.ensemble), ("rbrl-net", 3));
+    /// assert_eq!((m.name.as_str(), m.cfg().ensemble), ("rbrl-net", 3));
     /// ```
     pub fn rbrl_net(base: &TrainConfig) -> Self {
         let own = TrainConfig::rbrl();

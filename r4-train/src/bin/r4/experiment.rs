@@ -198,10 +198,10 @@ fn pick(
                 );
             };
             let mut m = build(base);
-            if joint && m.cfg.output_activation != base.output_activation {
+            if joint && m.cfg().output_activation != base.output_activation {
                 bail!(
                     "{name:?}: {n} has its own output activation ({}), which -joint would replace: name {n} or {n}-l2-pooled",
-                    m.cfg.output_activation.name()
+                    m.cfg().output_activation.name()
                 );
             }
             if joint && base.output_activation != OutputActivation::Linear {
@@ -210,7 +210,7 @@ fn pick(
                 );
             }
             if base.output_activation != OutputActivation::Linear
-                && m.cfg.output_activation == base.output_activation
+                && m.cfg().output_activation == base.output_activation
             {
                 m.name = format!("{}-{}", m.name, base.output_activation.name());
             }
@@ -226,7 +226,7 @@ fn pick(
                 Some(Knob::L2) if joint => Ok(m.joint(l2_grid, outputs)),
                 Some(Knob::L2) if pooled => Ok(m.pooled_l2(l2_grid)),
                 Some(Knob::L2) => Ok(m.tuned_l2(l2_grid)),
-                Some(Knob::Eps) => match eps_grid(&m.cfg) {
+                Some(Knob::Eps) => match eps_grid(m.cfg()) {
                     Some(grid) => Ok(m.tuned(grid)),
                     None => bail!("{name:?}: {n} has no soft-rank ε to tune"),
                 },
@@ -247,7 +247,7 @@ fn with_search_members(methods: Vec<Method>, members: Option<usize>) -> Result<V
             r4_infer::MAX_MEMBERS
         );
     }
-    if !methods.iter().any(|m| m.tune.is_some()) {
+    if !methods.iter().any(|m| m.chooses().is_some()) {
         bail!(
             "--search-members sets the members of validation trainings, and none of the methods is tuned: name one with -tuned, -l2-tuned, -l2-pooled or -joint"
         );
@@ -255,7 +255,7 @@ fn with_search_members(methods: Vec<Method>, members: Option<usize>) -> Result<V
     Ok(methods
         .into_iter()
         .map(|m| {
-            if m.tune.is_some() {
+            if m.chooses().is_some() {
                 m.searched_with(k)
             } else {
                 m
@@ -271,8 +271,8 @@ fn announce_pooled(methods: &[Method], runs_per_method: usize, quiet: bool) {
         .iter()
         .filter(|m| m.per_task)
         .map(|m| {
-            let grid = m.tune.as_ref().map_or(0, |(_, grid)| grid.len());
-            grid * m.outputs.len().max(1) * runs_per_method
+            let grid = m.chooses().map_or(0, |(_, grid)| grid.len());
+            grid * m.outputs().len().max(1) * runs_per_method
         })
         .sum();
     if !quiet && trainings > 0 {
