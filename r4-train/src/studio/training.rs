@@ -86,6 +86,29 @@ impl Jobs {
         l.as_ref().map(|l| (l.scores.clone(), l.why))
     }
 
+    /// Marks a run of `total` steps as started with `message`, or refuses
+    /// when one is going; the last result stays on show until it ends.
+    fn begin(&self, total: usize, message: String) -> Result<(), RequestError> {
+        if self
+            .running
+            .compare_exchange(false, true, Ordering::SeqCst, Ordering::SeqCst)
+            .is_err()
+        {
+            return Err(RequestError::Busy("a training run is already going".into()));
+        }
+        self.stop.store(false, Ordering::SeqCst);
+        // (The borrow must end before the send.)
+        let previous = self.status.borrow().result.clone();
+        self.set(Status {
+            state: "running",
+            step: 0,
+            total,
+            message,
+            result: previous,
+        });
+        Ok(())
+    }
+
     pub(crate) fn cancel(&self) -> bool {
         let running = self.running.load(Ordering::SeqCst);
         if running {
@@ -122,32 +145,19 @@ pub(crate) fn start(studio: &Arc<Studio>, steps: Option<usize>) -> Result<(), Re
     let search_steps = recipe.search_steps(&train_ds);
     let total = recipe.total_steps(&train_ds);
     let jobs = &studio.jobs;
-    if jobs
-        .running
-        .compare_exchange(false, true, Ordering::SeqCst, Ordering::SeqCst)
-        .is_err()
-    {
-        return Err(RequestError::Busy("a training run is already going".into()));
-    }
-    jobs.stop.store(false, Ordering::SeqCst);
-    // (The borrow must end before the send.)
-    let previous = jobs.status.borrow().result.clone();
-    jobs.set(Status {
-        state: "running",
-        step: 0,
+    let search = if search_steps > 0 {
+        "choosing λ, then "
+    } else {
+        ""
+    };
+    jobs.begin(
         total,
-        message: format!(
-            "{}training on {} of {} rated trajectories",
-            if search_steps > 0 {
-                "choosing λ, then "
-            } else {
-                ""
-            },
+        format!(
+            "{search}training on {} of {} rated trajectories",
             train_ds.len(),
             ds.len()
         ),
-        result: previous,
-    });
+    )?;
     let studio = Arc::clone(studio);
     let spawned = std::thread::Builder::new()
         .name("r4-studio-train".into())
