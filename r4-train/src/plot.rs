@@ -191,13 +191,38 @@ pub fn write_eval(
     pred: &[f64],
     title: &str,
 ) -> Result<(), PlotError> {
+    write_eval_named(path, format, ds, pred, title, None)
+}
+
+/// [`write_eval`] with a name for each class on the axis and in the legend
+/// (the studio's labels), instead of the class index.
+///
+/// ```
+/// use r4_train::plot::{Format, write_eval_named};
+/// let (ds, _) = r4_train::sim::arm::generate(20, 3, 0);
+/// let pred: Vec<f64> = (0..20).map(|i| i as f64).collect();
+/// let dir = tempfile::tempdir()?;
+/// let p = dir.path().join("e.svg");
+/// let names = ["bad".to_string(), "ok".into(), "good".into()];
+/// write_eval_named(&p, Format::Svg, &ds, &pred, "t", Some(&names))?;
+/// assert!(std::fs::read_to_string(&p)?.contains("good"));
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+pub fn write_eval_named(
+    path: &Path,
+    format: Format,
+    ds: &Dataset,
+    pred: &[f64],
+    title: &str,
+    names: Option<&[String]>,
+) -> Result<(), PlotError> {
     let panels = if ds.true_return.is_some() { 2 } else { 1 };
     render(
         path,
         format,
         (560 * panels as u32, 440),
-        |root| draw_eval(root, ds, pred, title),
-        |root| draw_eval(root, ds, pred, title),
+        |root| draw_eval(root, ds, pred, title, names),
+        |root| draw_eval(root, ds, pred, title, names),
     )
 }
 
@@ -206,7 +231,13 @@ fn draw_eval<DB: DrawingBackend>(
     ds: &Dataset,
     pred: &[f64],
     title: &str,
+    names: Option<&[String]>,
 ) -> Result<(), PlotError> {
+    let name = |c: usize| -> String {
+        names
+            .and_then(|n| n.get(c).cloned())
+            .unwrap_or_else(|| c.to_string())
+    };
     let panels = if ds.true_return.is_some() { 2 } else { 1 };
     root.fill(&WHITE).map_err(fail)?;
     let root = root.titled(title, ("sans-serif", 16)).map_err(fail)?;
@@ -236,8 +267,8 @@ fn draw_eval<DB: DrawingBackend>(
             .x_labels(k.max(2))
             .x_label_formatter(&|x| {
                 let i = x.round();
-                if (x - i).abs() < 1e-6 && rated {
-                    format!("{i:.0}")
+                if (x - i).abs() < 1e-6 && rated && i >= 0.0 {
+                    name(i as usize)
                 } else {
                     String::new()
                 }
@@ -289,7 +320,10 @@ fn draw_eval<DB: DrawingBackend>(
                             .map(|((&x, &y), _)| Circle::new((x, y), 2, colour.mix(0.6).filled())),
                     )
                     .map_err(fail)?
-                    .label(format!("class {c} ({n})"))
+                    .label(match names {
+                        Some(_) => format!("{} ({n})", name(c as usize)),
+                        None => format!("class {c} ({n})"),
+                    })
                     .legend(move |(x, y)| Circle::new((x + 6, y), 4, colour.filled()));
             }
             chart

@@ -611,7 +611,8 @@ fn training_agreement_and_export() {
     assert!(r["search_seconds"].as_f64().unwrap() > 0.0, "{r}");
     assert!(r["held_out"].as_u64().unwrap() >= 3);
     assert!(r["held_out_pairwise_accuracy"].is_number());
-    assert!(r["tac_all"].is_number());
+    // TAC and true returns are the owner's evaluation view, not the raters'.
+    assert!(r["tac_all"].is_null() && r["held_out_tac"].is_null(), "{r}");
     assert!(r["certificate"]["verdict"].is_string(), "{r}");
     let (s, svg) = request(
         a,

@@ -222,27 +222,52 @@ def main():
         driver.execute_script("document.activeElement.blur()")
         wait(driver, lambda d: d.execute_script("return localStorage.getItem('r4-rater')") == "bob",
              "the rater name to be kept")
-        # Start bob from the first trajectory ann rated.
+        # Start bob from the first trajectory ann rated (each arrow press
+        # waits for the page to show the next trajectory).
         first = min(pressed)
         for _ in range(200):
             if shown(driver) == first:
                 break
+            before = shown(driver)
             press(driver, Keys.ARROW_RIGHT)
-            time.sleep(0.05)
-        bob = 0
-        while bob < 10:
+            wait(driver, lambda d: shown(d) == (before + 1) % 80, "→ to move")
+        bob_pressed = {}
+        while len(bob_pressed) < 10:
             i = shown(driver)
+            # Blind rating: the first rater's rating is not shown to bob before he rates.
+            here = text(driver, "ratings-here")
+            assert "rater →" not in here, here
+            if i in pressed:
+                assert "hidden until you rate" in here, here
             r = int(truth[i])
-            if bob % 3 == 0:
+            if len(bob_pressed) % 3 == 0:
                 r = (r + 1) % 3
             press(driver, str(r + 1))
             wait(driver, lambda d: shown(d) != i and "saved" in text(d, "saved"), "bob's rating")
-            bob += 1
+            bob_pressed[i] = r
+        assert text(driver, "mine-count") == "10", text(driver, "mine-count")
+        # Three keys typed at once make three ratings, none dropped.
+        queued = []
+        for key in "123":
+            queued.append(shown(driver))
+            press(driver, key)
+        wait(driver, lambda d: text(d, "mine-count") == "13" and "saved" in text(d, "saved"),
+             "three quick keys to make three ratings")
+        for i in range(80):
+            got = [g["rating"] for g in studio.api(f"/api/traj/{i}")["ratings"] if g["rater"] == "bob"]
+            want = [bob_pressed[i]] if i in bob_pressed else []
+            if i not in bob_pressed and got:
+                want = got  # one of the three quick keys
+            assert got == want, (i, got, want)
+        quick = sum(1 for i in range(80) for g in studio.api(f"/api/traj/{i}")["ratings"]
+                    if g["rater"] == "bob") - len(bob_pressed)
+        assert quick == 3, quick
         driver.find_element(By.ID, "tab-raters").click()
         wait(driver, lambda d: d.find_elements(By.ID, "alpha") and text(d, "alpha") not in ("", "–"),
              "Krippendorff's alpha")
         agreement = studio.api("/api/agreement")
-        assert agreement["pairs"] and agreement["pairs"][0]["common"] >= 1, agreement
+        both = len(set(bob_pressed) & set(pressed))
+        assert agreement["pairs"] and agreement["pairs"][0]["common"] >= both, (agreement, both)
         driver.save_screenshot(os.path.join(SHOTS, "raters.png"))
         log("two raters: alpha", text(driver, "alpha"))
 
@@ -259,7 +284,15 @@ def main():
         subprocess.run([R4, "train", "--data", data, "--ratings", os.path.join(out, "labels.csv"),
                         "--out", os.path.join(tmp, "labels.r4"), "--steps", "20", "--ensemble", "1",
                         "--quiet"], check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        log("exported files train with r4 train")
+        # The export holds exactly the ratings given.
+        import csv
+        with open(os.path.join(out, "raters.csv")) as f:
+            rows = list(csv.DictReader(f))
+        ann_rows = {int(r["trajectory"]): int(r["rating"]) for r in rows if r["rater"] != "bob"}
+        bob_rows = {int(r["trajectory"]): int(r["rating"]) for r in rows if r["rater"] == "bob"}
+        assert ann_rows == {i: int(v) for i, v in pressed.items()}, (ann_rows, pressed)
+        assert {i: bob_rows[i] for i in bob_pressed} == bob_pressed and len(bob_rows) == 13, bob_rows
+        log("exported files train with r4 train; raters.csv holds exactly the ratings pressed")
     finally:
         driver.quit()
         studio.proc.kill()

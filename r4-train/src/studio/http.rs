@@ -195,6 +195,7 @@ impl Running {
 fn router(app: App) -> Router {
     Router::new()
         .route("/", get(index))
+        .route("/favicon.ico", get(favicon))
         .route("/assets/{name}", get(asset))
         .route("/api/state", get(state))
         .route("/api/traj/{i}", get(trajectory))
@@ -238,6 +239,12 @@ fn request_token(req: &Request) -> Option<&str> {
         .find_map(|kv| kv.strip_prefix("token="))
 }
 
+/// The page has no icon: an empty answer, so the browser's own request for
+/// one is not an error in its console.
+async fn favicon() -> Response {
+    StatusCode::NO_CONTENT.into_response()
+}
+
 async fn guard(State(app): State<App>, req: Request, next: Next) -> Response {
     let host = req
         .headers()
@@ -255,6 +262,9 @@ async fn guard(State(app): State<App>, req: Request, next: Next) -> Response {
             StatusCode::FORBIDDEN,
             "this Host is not the address r4 studio serves on",
         );
+    }
+    if req.uri().path() == "/favicon.ico" && req.method() == Method::GET {
+        return next.run(req).await;
     }
     let ok = request_token(&req).is_some_and(|t| same(t.as_bytes(), app.token.as_bytes()));
     if !ok {
@@ -284,10 +294,35 @@ async fn guard(State(app): State<App>, req: Request, next: Next) -> Response {
             );
         }
     }
-    let mut resp = next.run(req).await;
+    // A body that never arrives (a declared length with no bytes behind it)
+    // must not hold the request open: POSTs end within their time.
+    let mut resp = if req.method() == Method::POST {
+        let limit = app.studio.cfg.post_timeout
+            * if req.uri().path() == "/api/live/submit" {
+                LIVE_FACTOR
+            } else {
+                1
+            };
+        match tokio::time::timeout(limit, next.run(req)).await {
+            Ok(r) => r,
+            Err(_) => error(
+                StatusCode::REQUEST_TIMEOUT,
+                format!(
+                    "the request did not complete within {} s",
+                    limit.as_secs_f64()
+                ),
+            ),
+        }
+    } else {
+        next.run(req).await
+    };
     harden(resp.headers_mut());
     resp
 }
+
+/// A live batch's POST may take this many times as long as another (its
+/// frames may be large).
+const LIVE_FACTOR: u32 = 5;
 
 /// A JSON body whose rejections (too large, malformed, wrong fields) are
 /// answered as JSON errors like every other error.
@@ -366,11 +401,24 @@ async fn state(State(app): State<App>) -> Response {
         "versions": s.project.versions(),
         "default_steps": s.cfg.recipe.train.steps,
         "has_true_return": data.true_return.is_some(),
+        "evaluation": s.cfg.evaluation,
     }))
     .into_response()
 }
 
-async fn trajectory(State(app): State<App>, UrlPath(i): UrlPath<String>) -> Response {
+#[derive(Deserialize)]
+struct TrajQuery {
+    /// The rater asking: others' ratings are shown only once they have
+    /// rated it themselves (unless the studio shows them: `--show-others`;
+    /// without a rater, all are shown).
+    rater: Option<String>,
+}
+
+async fn trajectory(
+    State(app): State<App>,
+    UrlPath(i): UrlPath<String>,
+    Query(q): Query<TrajQuery>,
+) -> Response {
     let i = match traj_index(&app, &i) {
         Ok(i) => i,
         Err(r) => return r,
@@ -382,11 +430,18 @@ async fn trajectory(State(app): State<App>, UrlPath(i): UrlPath<String>) -> Resp
             .map(|k| (a..b).map(|t| v[t * d + k]).collect())
             .collect()
     };
-    let ratings: Vec<Value> = app
-        .studio
-        .lock()
-        .ratings
-        .of(i)
+    let all = app.studio.lock().ratings.of(i);
+    // Blind rating: a rater does not see how others rated a trajectory
+    // before rating it.
+    let asker = q.rater.as_deref();
+    // A request that names no rater (a script of the project's owner) sees
+    // them all; the page always names its rater.
+    let seen =
+        app.studio.cfg.show_others || asker.is_none_or(|me| all.iter().any(|(r, _)| r == me));
+    let (shown, hidden): (Vec<_>, Vec<_>) = all
+        .into_iter()
+        .partition(|(r, _)| seen || Some(r.as_str()) == asker);
+    let ratings: Vec<Value> = shown
         .into_iter()
         .map(|(r, g)| json!({ "rater": r, "rating": g.rating, "time_ms": g.time_ms, "seq": g.seq }))
         .collect();
@@ -396,6 +451,7 @@ async fn trajectory(State(app): State<App>, UrlPath(i): UrlPath<String>) -> Resp
         "obs": chan(&ds.obs, ds.obs_dim),
         "act": chan(&ds.act, ds.act_dim),
         "ratings": ratings,
+        "hidden": hidden.len(),
     }))
     .into_response()
 }
@@ -443,8 +499,15 @@ async fn rate(State(app): State<App>, Body(body): Body<RateBody>) -> Response {
     let studio = Arc::clone(&app.studio);
     let r = blocking(move || {
         let seq = studio.rate(body.traj, body.rating, &body.rater)?;
-        let (counts, rated) = studio.lock().ratings.counts();
-        Ok(json!({ "saved": true, "seq": seq, "counts": counts, "rated": rated }))
+        let b = studio.lock();
+        let (counts, rated) = b.ratings.counts();
+        let mine = b
+            .ratings
+            .standing()
+            .iter()
+            .filter(|s| s.1 == body.rater)
+            .count();
+        Ok(json!({ "saved": true, "seq": seq, "counts": counts, "rated": rated, "mine": mine }))
     })
     .await;
     match r {
@@ -463,11 +526,19 @@ async fn undo(State(app): State<App>, Body(body): Body<UndoBody>) -> Response {
     let studio = Arc::clone(&app.studio);
     let r = blocking(move || {
         let undone = studio.undo(&body.rater)?;
-        let (counts, rated) = studio.lock().ratings.counts();
+        let b = studio.lock();
+        let (counts, rated) = b.ratings.counts();
+        let mine = b
+            .ratings
+            .standing()
+            .iter()
+            .filter(|s| s.1 == body.rater)
+            .count();
         Ok(json!({
             "undone": undone.map(|(t, r)| json!({ "traj": t, "rating": r })),
             "counts": counts,
             "rated": rated,
+            "mine": mine,
         }))
     })
     .await;

@@ -233,8 +233,16 @@ impl Journal {
         let mut recovery = None;
         if good_end < bytes.len() {
             let tail = &bytes[good_end..];
-            let saved_to = path.with_extension(format!("corrupt-{good_end}"));
-            let mut side = File::create(&saved_to).map_err(|e| StudioError::io(&saved_to, e))?;
+            // A second tear at the same offset gets a name of its own: an
+            // earlier set-aside tail is never overwritten.
+            let mut saved_to = path.with_extension(format!("corrupt-{good_end}"));
+            let mut k = 1;
+            while saved_to.exists() {
+                saved_to = path.with_extension(format!("corrupt-{good_end}-{k}"));
+                k += 1;
+            }
+            let mut side =
+                File::create_new(&saved_to).map_err(|e| StudioError::io(&saved_to, e))?;
             side.write_all(tail)
                 .and_then(|_| side.sync_all())
                 .map_err(|e| StudioError::io(&saved_to, e))?;

@@ -75,6 +75,12 @@ pub(super) async fn video(
     // Only `<index>.mp4` / `<index>.webm` inside the folder given.
     for (ext, kind) in [("mp4", "video/mp4"), ("webm", "video/webm")] {
         let p = dir.join(format!("{i}.{ext}"));
+        // A link (to anywhere) is not a video of the folder: only regular
+        // files are served.
+        match tokio::fs::symlink_metadata(&p).await {
+            Ok(m) if m.file_type().is_file() => {}
+            _ => continue,
+        }
         let Ok(file) = tokio::fs::File::open(&p).await else {
             continue;
         };

@@ -156,6 +156,17 @@ pub struct StudioConfig {
     /// Accept trajectories from a running job while people rate
     /// (`r4 studio --live`; see [`live`]).
     pub live: bool,
+    /// Show every rater's ratings of a trajectory before one has rated it
+    /// (default: hidden until then, so that nobody is anchored by others).
+    pub show_others: bool,
+    /// The project owner's evaluation view: TAC against the data's true
+    /// returns in the Train view, and the true-return panel of the model
+    /// picture (default: neither is shown to raters).
+    pub evaluation: bool,
+    /// How long a POST may take, its body included (default 120 s; a live
+    /// batch five times as long): a request whose body never arrives is
+    /// answered 408 instead of holding its connection.
+    pub post_timeout: std::time::Duration,
 }
 
 impl StudioConfig {
@@ -178,6 +189,9 @@ impl StudioConfig {
             token: None,
             rater: "rater".into(),
             live: false,
+            show_others: false,
+            evaluation: false,
+            post_timeout: std::time::Duration::from_secs(120),
         }
     }
 
@@ -311,9 +325,9 @@ impl Studio {
     /// journal; a damaged journal tail is set aside and reported
     /// ([`Studio::recovery`]).
     pub fn open(cfg: StudioConfig) -> Result<Self, StudioError> {
-        if cfg.rater.is_empty() || cfg.rater.len() > MAX_RATER_BYTES {
+        if !valid_rater(&cfg.rater) {
             return Err(StudioError::Config(format!(
-                "a rater name must have 1 to {MAX_RATER_BYTES} bytes"
+                "a rater name must have 1 to {MAX_RATER_BYTES} bytes, no surrounding spaces, and no control, zero-width or bidirectional-override characters"
             )));
         }
         if let Some(t) = &cfg.token
@@ -357,7 +371,7 @@ impl Studio {
         }
         let seq = records.last().map_or(0, |r| r.seq + 1);
         let jobs = training::Jobs::new(&project);
-        Ok(Self {
+        let studio = Self {
             cfg,
             pool: RwLock::new(pool),
             live: Mutex::new(live),
@@ -371,7 +385,9 @@ impl Studio {
             warnings,
             jobs,
             _lock: lock,
-        })
+        };
+        training::restore_scores(&studio);
+        Ok(studio)
     }
 
     /// The trajectories as they stand (a live studio's grow).
@@ -568,10 +584,29 @@ pub enum RequestError {
     Failed(StudioError),
 }
 
+/// Whether `r` can name a rater: 1 to [`MAX_RATER_BYTES`] bytes, something
+/// visible in it, no surrounding spaces, and no control, zero-width or
+/// bidirectional-override characters (with which one name could pass for
+/// another in the export and the agreement view).
+///
+/// ```
+/// use r4_train::studio::valid_rater;
+/// assert!(valid_rater("ann") && valid_rater("Ann B."));
+/// assert!(!valid_rater("") && !valid_rater("   ") && !valid_rater(" ann"));
+/// assert!(!valid_rater("an\u{200b}n") && !valid_rater("\u{202e}nna") && !valid_rater("a\nb"));
+/// ```
+pub fn valid_rater(r: &str) -> bool {
+    let invisible = |c: char| {
+        c.is_control()
+            || matches!(c, '\u{200b}'..='\u{200f}' | '\u{202a}'..='\u{202e}' | '\u{2060}'..='\u{2069}' | '\u{feff}' | '\u{00ad}')
+    };
+    !r.is_empty() && r.len() <= MAX_RATER_BYTES && r.trim() == r && !r.chars().any(invisible)
+}
+
 fn check_rater(r: &str) -> Result<(), RequestError> {
-    if r.is_empty() || r.len() > MAX_RATER_BYTES || r.chars().any(|c| c.is_control()) {
+    if !valid_rater(r) {
         return Err(RequestError::Bad(format!(
-            "a rater name must have 1 to {MAX_RATER_BYTES} bytes and no control characters"
+            "a rater name must have 1 to {MAX_RATER_BYTES} bytes, no surrounding spaces, and no control, zero-width or bidirectional-override characters"
         )));
     }
     Ok(())

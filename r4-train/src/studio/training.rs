@@ -336,13 +336,31 @@ fn publish(studio: &Studio, fitted: &Fitted, sets: &Sets<'_>) -> Result<Value, R
         .as_ref()
         .and_then(|t| kendall_tau_b(&pred_all, t));
     let pred_rated: Vec<f64> = idx.iter().map(|&i| pred_all[i]).collect();
-    let m_rated = Metrics::of(&pred_rated, ds);
+    // Raters see the ratings' side only: true returns (and TAC) are for the
+    // owner's evaluation view (`--evaluation`).
+    let shown = if studio.cfg.evaluation {
+        ds.clone()
+    } else {
+        Dataset {
+            true_return: None,
+            ..ds.clone()
+        }
+    };
+    let m_rated = Metrics::of(&pred_rated, &shown);
     // The picture of every rated trajectory by class.
     let svg_path = project.model_path(version, "svg");
     let title =
         crate::plot::eval_title(&format!("model {version:04}, rated trajectories"), &m_rated);
-    crate::plot::write_eval(&svg_path, crate::plot::Format::Svg, ds, &pred_rated, &title)
-        .map_err(|e| RunError::Other(e.to_string()))?;
+    let names = studio.project.labels.clone();
+    crate::plot::write_eval_named(
+        &svg_path,
+        crate::plot::Format::Svg,
+        &shown,
+        &pred_rated,
+        &title,
+        Some(&names),
+    )
+    .map_err(|e| RunError::Other(e.to_string()))?;
     let certificate = certificate(ds, cfg.state_only);
     let (scores, why) = query_scores(&model, all, &pred_all, &pred_rated, ds, cfg.state_only);
     *jobs.latest.lock().unwrap_or_else(|p| p.into_inner()) = Some(Arc::new(Latest { scores, why }));
@@ -353,9 +371,9 @@ fn publish(studio: &Studio, fitted: &Fitted, sets: &Sets<'_>) -> Result<Value, R
         "trained_on": train_ds.len(),
         "held_out": held.map_or(0, |h| h.len()),
         "held_out_pairwise_accuracy": fin.test.and_then(|m| m.pairwise_accuracy),
-        "held_out_tac": fin.test.and_then(|m| m.tau_b),
+        "held_out_tac": fin.test.and_then(|m| m.tau_b).filter(|_| studio.cfg.evaluation),
         "train_pairwise_accuracy": fin.train.pairwise_accuracy,
-        "tac_all": tac_all,
+        "tac_all": tac_all.filter(|_| studio.cfg.evaluation),
         "trajectories": all.len(),
         "certificate": certificate,
         "steps": cfg.steps,
@@ -373,6 +391,35 @@ fn publish(studio: &Studio, fitted: &Fitted, sets: &Sets<'_>) -> Result<Value, R
     r4_infer::write_atomic(&json_path, |f| std::io::Write::write_all(f, &text))
         .map_err(|e| StudioError::io(&json_path, e))?;
     Ok(result)
+}
+
+/// After a restart: the query scores of the latest saved model, so that
+/// "most informative" goes on from it (nothing when there is no model, or it
+/// does not fit the data).
+pub(crate) fn restore_scores(studio: &Studio) {
+    let project = &studio.project;
+    let Some(&v) = project.versions().last() else {
+        return;
+    };
+    let Ok(bytes) = std::fs::read(project.model_path(v, "r4")) else {
+        return;
+    };
+    let Ok(owned) = r4_infer::OwnedModel::from_bytes(&bytes) else {
+        return;
+    };
+    let model = owned.model();
+    let all = studio.data();
+    let Ok(pred_all) = crate::eval::returns(&model, &all, studio.cfg.recipe.train.threads) else {
+        return;
+    };
+    let Ok((rated, idx)) = studio.rated_dataset() else {
+        return;
+    };
+    let pred_rated: Vec<f64> = idx.iter().map(|&i| pred_all[i]).collect();
+    let state_only = !model.spec().uses_action;
+    let (scores, why) = query_scores(&model, &all, &pred_all, &pred_rated, &rated, state_only);
+    *studio.jobs.latest.lock().unwrap_or_else(|p| p.into_inner()) =
+        Some(Arc::new(Latest { scores, why }));
 }
 
 /// The certificate's verdict for a linear reward `w·[s, a]` on the rated

@@ -27,6 +27,15 @@ pub struct StudioArgs {
     /// The access token (at least 16 letters or digits; default: random).
     #[arg(long)]
     token: Option<String>,
+    /// Show every rater's ratings of a trajectory before one rates it
+    /// (default: hidden until one has, so nobody is anchored by others).
+    #[arg(long)]
+    show_others: bool,
+    /// The project owner's evaluation view: TAC against the data's true
+    /// returns, and the true-return panel of model pictures (never shown to
+    /// raters otherwise).
+    #[arg(long)]
+    evaluation: bool,
     /// Project folder: project.json, the ratings journal, models/, export/
     /// (created when missing).
     #[arg(long)]
@@ -90,6 +99,8 @@ pub fn run(a: StudioArgs) -> Result<()> {
     };
     cfg.live = a.live;
     cfg.token = a.token;
+    cfg.show_others = a.show_others;
+    cfg.evaluation = a.evaluation;
     cfg.classes = a.classes;
     cfg.labels = a.labels;
     cfg.port = a.port;
@@ -138,7 +149,7 @@ pub fn run(a: StudioArgs) -> Result<()> {
     );
     if !a.bind.is_loopback() {
         eprintln!(
-            "warning: serving on {} lets other machines reach the studio; anyone with the URL (it holds the token) can rate and train",
+            "warning: serving on {} lets other machines reach the studio over plain HTTP: the token in the URL travels in clear. Put TLS in front (docs/studio.md, \"Serving to other machines\") or use an SSH tunnel",
             a.bind
         );
     }
@@ -153,7 +164,22 @@ pub fn run(a: StudioArgs) -> Result<()> {
             .with_context(|| format!("cannot write {}", path.display()))?;
         println!("live: jobs find the studio in {}", path.display());
     }
-    println!("open {}", server.url());
+    if a.bind.is_unspecified() {
+        // 0.0.0.0 is not an address a browser can open: this machine's
+        // loopback, and the port on its other addresses.
+        println!(
+            "other machines: http://<this machine's address>:{}/?token={}",
+            server.addr().port(),
+            server.token()
+        );
+        println!(
+            "open http://127.0.0.1:{}/?token={}",
+            server.addr().port(),
+            server.token()
+        );
+    } else {
+        println!("open {}", server.url());
+    }
     use std::io::Write;
     std::io::stdout().flush().ok();
     server.run()?;

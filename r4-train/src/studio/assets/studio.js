@@ -53,8 +53,14 @@
     b.addEventListener("click", () => showView(b.dataset.view)));
 
   // ---- counts ----
-  function renderCounts(counts, rated) {
+  // `mine`: the current rater's own count (the state's per-rater list when
+  // not given).
+  function renderCounts(counts, rated, mine) {
     S.counts = counts; S.rated = rated;
+    if (mine === undefined) {
+      const me = (S.per_rater || []).find((p) => p[0] === rater());
+      mine = me ? me[1] : 0;
+    }
     const el = $("counts");
     el.innerHTML = "";
     const max = Math.max(1, ...counts);
@@ -70,7 +76,8 @@
       el.appendChild(span);
     });
     const total = document.createElement("span");
-    total.innerHTML = 'rated <b id="rated-count">' + rated + "</b> of " + S.trajectories;
+    total.innerHTML = 'rated <b id="rated-count">' + rated + "</b> of " + S.trajectories +
+      ' (you: <b id="mine-count">' + mine + "</b>)";
     el.appendChild(total);
   }
 
@@ -89,14 +96,16 @@
   // ---- one trajectory ----
   async function show(i) {
     stopPlay();
-    cur = await api("/api/traj/" + i);
+    cur = await api("/api/traj/" + i + "?rater=" + encodeURIComponent(rater()));
     $("traj-index").textContent = cur.traj;
     $("traj-len").textContent = cur.len;
     const mine = cur.ratings.find((r) => r.rater === rater());
     S.labels.forEach((_, k) => $("rate-" + k).classList.toggle("current", !!mine && mine.rating === k));
     const here = $("ratings-here");
-    here.textContent = cur.ratings.length
-      ? "rated here: " + cur.ratings.map((r) => r.rater + " → " + S.labels[r.rating]).join(", ")
+    const hidden = cur.hidden ? (cur.ratings.length ? "; " : "") + "rated by " + cur.hidden +
+      " other rater" + (cur.hidden > 1 ? "s" : "") + " (hidden until you rate it)" : "";
+    here.textContent = cur.ratings.length || cur.hidden
+      ? (cur.ratings.length ? "rated here: " + cur.ratings.map((r) => r.rater + " → " + S.labels[r.rating]).join(", ") : "") + hidden
       : "not rated yet";
     renderPlots();
     renderPlayer();
@@ -218,19 +227,30 @@
     await show(n.traj);
   }
 
+  let queued = [];  // keys pressed while a rating was being saved, in order
+
   async function rate(k) {
-    if (busy || !cur) return;
+    if (!cur) return;
+    if (busy) {
+      // Not dropped: applied, in order, to the trajectories that come next.
+      queued.push(k);
+      status("saving… (" + queued.length + " more queued)");
+      return;
+    }
     busy = true;
     status("saving…");
     try {
       const r = await api("/api/rate", { traj: cur.traj, rating: k, rater: rater() });
-      status("saved ✓ (" + r.rated + " rated)");
-      renderCounts(r.counts, r.rated);
+      status("saved ✓ (" + r.mine + " rated by you)");
+      renderCounts(r.counts, r.rated, r.mine);
       skipped = skipped.filter((x) => x !== cur.traj);
       await goNext(cur.traj);
     } catch (e) {
+      queued = [];
       status("NOT saved: " + e.message, true);
     } finally { busy = false; }
+    if (queued.length && cur) rate(queued.shift());
+    else queued = [];
   }
 
   async function undo() {
@@ -238,7 +258,7 @@
     busy = true;
     try {
       const r = await api("/api/undo", { rater: rater() });
-      renderCounts(r.counts, r.rated);
+      renderCounts(r.counts, r.rated, r.mine);
       if (r.undone) {
         status("undone: " + S.labels[r.undone.rating] + " of trajectory " + r.undone.traj);
         await show(r.undone.traj);
@@ -253,7 +273,11 @@
     if (ev.target && (ev.target.tagName === "INPUT" || ev.target.tagName === "SELECT")) return;
     if (ev.ctrlKey || ev.metaKey || ev.altKey) return;
     const n = S.classes;
-    if (/^[1-9]$/.test(ev.key) && +ev.key <= n) { ev.preventDefault(); rate(+ev.key - 1); }
+    // 1..9, 0 for 10, and Shift with a digit for 11..20 (by key position,
+    // whatever the keyboard layout prints for it).
+    const digit = /^Digit[0-9]$/.test(ev.code) ? +ev.code.slice(5) : (/^[0-9]$/.test(ev.key) ? +ev.key : null);
+    const cls = digit === null ? null : (ev.shiftKey ? 10 : 0) + (digit === 0 ? 10 : digit);
+    if (cls !== null && cls <= n) { ev.preventDefault(); rate(cls - 1); }
     else if (ev.key === "ArrowLeft") { ev.preventDefault(); show((cur.traj - 1 + S.trajectories) % S.trajectories); }
     else if (ev.key === "ArrowRight") { ev.preventDefault(); show((cur.traj + 1) % S.trajectories); }
     else if (ev.key === "u") { ev.preventDefault(); undo(); }
@@ -287,7 +311,7 @@
       (r.output_activation === undefined ? "" : '<tr><th>output</th><td id="train-output">' + r.output_activation + (r.l2_choice && r.l2_choice.outputs ? (r.l2_choice.skipped ? " (not chosen: the first of " + r.l2_choice.outputs.join(", ") + ")" : " (chosen with λ from " + r.l2_choice.outputs.join(", ") + ")") : "") + "</td></tr>") +
       '<tr><th>held-out pairwise accuracy</th><td id="heldout-acc">' + fmt(r.held_out_pairwise_accuracy) + "</td></tr>" +
       "<tr><th>training pairwise accuracy</th><td>" + fmt(r.train_pairwise_accuracy) + "</td></tr>" +
-      (S.has_true_return ? "<tr><th>TAC held out / all " + r.trajectories + "</th><td>" + fmt(r.held_out_tac) + " / " + fmt(r.tac_all) + "</td></tr>" : "") +
+      (S.evaluation && S.has_true_return ? "<tr><th>TAC held out / all " + r.trajectories + "</th><td>" + fmt(r.held_out_tac) + " / " + fmt(r.tac_all) + "</td></tr>" : "") +
       "<tr><th>linear-reward certificate</th><td>" + (c.error ? "not run: " + c.error : c.verdict + (c.feasible ? " (margin " + Number(c.margin).toExponential(2) + ")" : " (" + c.conflicts + " conflicting trajectories)")) + "</td></tr>" +
       "</table>";
     const img = $("train-picture");
