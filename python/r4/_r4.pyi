@@ -88,8 +88,10 @@ class Dataset:
         ratings: _Ints,
         lengths: Optional[_Ints] = None,
         true_return: Optional[_Floats] = None,
+        rating_base: int = 0,
     ) -> None:
-        """obs [N, H, D], act [N, H, A] or None, ratings [N] (classes 0..K-1, higher is
+        """obs [N, H, D], act [N, H, A] or None (floats, integers or booleans), ratings [N]
+        (classes rating_base..rating_base+K-1, higher is
         better), lengths [N] (default H), true_return [N] (evaluation only)."""
     @staticmethod
     def load(

@@ -1,5 +1,6 @@
-//! numpy inputs: float32 or float64, any memory layout, borrowed when they
-//! already are C-contiguous float32 and copied (once) otherwise.
+//! numpy inputs: float32 or float64 (integers and booleans are read as
+//! float64, as the file loaders read them), any memory layout, borrowed when
+//! they already are C-contiguous float32 and copied (once) otherwise.
 
 use std::borrow::Cow;
 
@@ -48,8 +49,20 @@ fn dtype_name(a: &Bound<'_, PyUntypedArray>) -> String {
 }
 
 impl<'py> Input<'py> {
-    /// Reads `obj` as a float32 or float64 array.
+    /// Reads `obj` as a float32 or float64 array (integers are refused: a
+    /// reward's inputs are measurements, and an integer array there is
+    /// usually a mistake).
     pub fn extract(obj: &Bound<'py, PyAny>, what: &'static str) -> PyResult<Self> {
+        Self::read(obj, what, false)
+    }
+
+    /// Reads `obj` as numbers: float32 or float64, or integers and booleans
+    /// read as float64 as the file loaders read them (a dataset's arrays).
+    pub fn extract_numbers(obj: &Bound<'py, PyAny>, what: &'static str) -> PyResult<Self> {
+        Self::read(obj, what, true)
+    }
+
+    fn read(obj: &Bound<'py, PyAny>, what: &'static str, ints: bool) -> PyResult<Self> {
         let a = as_array(obj, what)?;
         let shape = a.shape().to_vec();
         let arr = if let Ok(x) = a.cast::<PyArrayDyn<f32>>() {
@@ -62,10 +75,26 @@ impl<'py> Input<'py> {
                 x.try_readonly()
                     .map_err(|e| data(format!("`{what}`: {e}")))?,
             )
+        } else if ints && matches!(a.dtype().kind(), b'i' | b'u' | b'b') {
+            // Integers and booleans, as the file loaders read them: as
+            // float64 first, then float32 like any float64 input.
+            let f = a
+                .call_method1("astype", ("float64",))
+                .and_then(|f| Ok(f.cast_into::<PyArrayDyn<f64>>()?))
+                .map_err(|e| data(format!("`{what}`: {e}")))?;
+            Floats::F64(
+                f.try_readonly()
+                    .map_err(|e| data(format!("`{what}`: {e}")))?,
+            )
         } else {
             return Err(data(format!(
-                "`{what}` has dtype {}; expected float32 or float64 (convert with .astype(numpy.float32))",
-                dtype_name(&a)
+                "`{what}` has dtype {}; expected {} (convert with .astype(numpy.float32))",
+                dtype_name(&a),
+                if ints {
+                    "numbers"
+                } else {
+                    "float32 or float64"
+                }
             )));
         };
         Ok(Self { arr, shape })

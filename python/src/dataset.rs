@@ -32,10 +32,14 @@ impl Dataset {
 impl Dataset {
     /// Trajectories from padded arrays: `obs` `[N, H, D]`, `act`
     /// `[N, H, A]` (or None), integer `ratings` `[N]` (classes `0..K-1`,
-    /// higher is better), `lengths` `[N]` (default all `H`; steps past a
-    /// length are ignored) and `true_return` `[N]` (evaluation only).
+    /// higher is better; `rating_base` is the scale's lowest level, e.g. 1
+    /// for ratings 1..K, as `Dataset.load` takes it), `lengths` `[N]`
+    /// (default all `H`; steps past a length are ignored) and `true_return`
+    /// `[N]` (evaluation only). `obs` and `act` may be floats, integers or
+    /// booleans, as the file loaders read them.
     #[new]
-    #[pyo3(signature = (obs, act, ratings, lengths=None, true_return=None))]
+    #[pyo3(signature = (obs, act, ratings, lengths=None, true_return=None, rating_base=0))]
+    #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
         obs: &Bound<'_, PyAny>,
@@ -43,8 +47,9 @@ impl Dataset {
         ratings: &Bound<'_, PyAny>,
         lengths: Option<&Bound<'_, PyAny>>,
         true_return: Option<&Bound<'_, PyAny>>,
+        rating_base: i64,
     ) -> PyResult<Self> {
-        let obs = Input::extract(obs, "obs")?;
+        let obs = Input::extract_numbers(obs, "obs")?;
         if obs.ndim() != 3 {
             return Err(data(format!(
                 "`obs` has shape {}; expected [N, H, D] (pad shorter trajectories and give `lengths`)",
@@ -54,7 +59,7 @@ impl Dataset {
         let (n, h, od) = (obs.shape[0], obs.shape[1], obs.shape[2]);
         let act = act
             .filter(|a| !a.is_none())
-            .map(|a| Input::extract(a, "act"))
+            .map(|a| Input::extract_numbers(a, "act"))
             .transpose()?;
         let ad = match &act {
             None => 0,
@@ -80,11 +85,19 @@ impl Dataset {
             .iter()
             .enumerate()
             .map(|(i, &x)| {
-                u32::try_from(x).map_err(|_| {
-                    data(format!(
-                        "ratings[{i}] is {x}; ratings are class indices 0..K-1"
-                    ))
-                })
+                x.checked_sub(rating_base)
+                    .and_then(|k| u32::try_from(k).ok())
+                    .ok_or_else(|| {
+                        if rating_base == 0 {
+                            data(format!(
+                                "ratings[{i}] is {x}; ratings are class indices 0..K-1 (give rating_base= for a scale that starts elsewhere)"
+                            ))
+                        } else {
+                            data(format!(
+                                "ratings[{i}] is {x}, below rating_base={rating_base}, the scale's lowest level"
+                            ))
+                        }
+                    })
             })
             .collect::<PyResult<Vec<u32>>>()?;
         let lens: Vec<usize> = match lengths.filter(|l| !l.is_none()) {

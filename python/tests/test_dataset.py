@@ -47,6 +47,31 @@ def test_dtypes_and_layouts_accepted():
         np.testing.assert_array_equal(got["act"], base["act"])
 
 
+def test_integer_observations_and_rating_scales_as_the_loaders_take_them(tmp_path):
+    obs, act, ratings, lengths, _ = synthetic(seed=2)
+    grid = np.round(obs * 10).astype(np.int64)
+    ds = r4.Dataset(grid, act > 0, ratings, lengths)
+    a = ds.to_arrays()
+    np.testing.assert_array_equal(a["obs"], grid.astype(np.float32))
+    np.testing.assert_array_equal(a["act"], (act > 0).astype(np.float32))
+    # The file loader reads the same integers the same way.
+    p = tmp_path / "ints.npz"
+    np.savez(p, obs=grid, act=(act > 0).astype(np.uint8), rating=ratings + 1, len=lengths)
+    back = r4.Dataset.load(p, rating_base=1)
+    np.testing.assert_array_equal(back.to_arrays()["obs"], a["obs"])
+    # A scale that starts at 1, as Dataset.load(rating_base=1) takes it.
+    one_based = r4.Dataset(obs, act, ratings + 1, lengths, rating_base=1)
+    assert list(one_based.ratings) == list(ratings)
+    assert list(back.ratings) == list(ratings)
+    with pytest.raises(r4.DataError, match="rating_base"):
+        r4.Dataset(obs, act, ratings, lengths, rating_base=1)
+    with pytest.raises(r4.DataError, match="rating_base"):
+        r4.Dataset(obs, act, ratings - 1, lengths)
+    # Strings are still refused.
+    with pytest.raises(r4.DataError, match="dtype"):
+        r4.Dataset(obs.astype(str), act, ratings, lengths)
+
+
 def test_from_trajectories():
     rng = np.random.default_rng(0)
     obs = [rng.normal(size=(t, 3)) for t in (4, 7, 5)]
