@@ -25,6 +25,7 @@ except ImportError as e:  # pragma: no cover - exercised without gymnasium
     raise ImportError("r4.gym needs gymnasium: pip install gymnasium") from e
 
 from . import _r4
+from . import normalize as _normalize
 
 __all__ = ["LearnedReward", "LearnedRewardVec", "step_reward_stats"]
 
@@ -133,14 +134,22 @@ class LearnedReward(gymnasium.Wrapper):
     ``(reward - mean) / std``, with the mean and std of the model's reward
     over the dataset's steps (``step_reward_stats``); ``info["reward_std"]``
     is scaled alike.
+
+    ``normalize``: True keeps a running mean and variance of the rewards
+    given and returns them normalised (``r4.normalize.RunningNorm``, as
+    imitation's ``NormalizedRewardNet``); a ``RunningNorm`` uses that one (one
+    loaded frozen for evaluation, say). ``self.norm`` holds it:
+    ``self.norm.save(r4.normalize.stats_path("reward.r4"))`` keeps it beside
+    the model. Not with ``standardize``.
     """
 
     def __init__(self, env: gymnasium.Env, model: "_r4.Model", *, use_ensemble_std: bool = False,
-                 standardize: Any = None):
+                 standardize: Any = None, normalize: Any = None):
         super().__init__(env)
         _check_spaces(model, env.observation_space, env.action_space, "LearnedReward")
         self.model = model
         self.standardization = _standardizer(model, standardize)
+        self.norm = _normalize.make(normalize, self.standardization)
         info = model.info
         self._act_dim = 0 if info["state_only"] else int(info["act_dim"])
         self._std = use_ensemble_std
@@ -168,6 +177,10 @@ class LearnedReward(gymnasium.Wrapper):
             reward = (reward - mean) / std
             if self._std:
                 info["reward_std"] /= std
+        if self.norm is not None:
+            reward = self.norm(reward)
+            if self._std:
+                info["reward_std"] /= self.norm.std
         self._obs = np.asarray(obs).reshape(-1)
         return obs, reward, terminated, truncated, info
 
@@ -180,14 +193,17 @@ class LearnedRewardVec(gymnasium.vector.VectorWrapper):
     finished sub-environment has no transition; its reward is 0, as the
     environment's own is.
 
-    ``standardize``: as for ``LearnedReward``.
+    ``standardize`` and ``normalize``: as for ``LearnedReward`` (the running
+    statistics are updated with the rewards of real transitions only).
     """
 
-    def __init__(self, env: gymnasium.vector.VectorEnv, model: "_r4.Model", *, standardize: Any = None):
+    def __init__(self, env: gymnasium.vector.VectorEnv, model: "_r4.Model", *, standardize: Any = None,
+                 normalize: Any = None):
         super().__init__(env)
         _check_spaces(model, env.single_observation_space, env.single_action_space, "LearnedRewardVec")
         self.model = model
         self.standardization = _standardizer(model, standardize)
+        self.norm = _normalize.make(normalize, self.standardization)
         info = model.info
         self._act_dim = 0 if info["state_only"] else int(info["act_dim"])
         self._obs: Optional[np.ndarray] = None
@@ -210,6 +226,11 @@ class LearnedRewardVec(gymnasium.vector.VectorWrapper):
         if self.standardization is not None:
             mean, std = self.standardization
             reward = (reward - mean) / std
+        if self.norm is not None:
+            real = ~self._resetting if self._next_step else np.ones(self.num_envs, dtype=bool)
+            if self.norm.update_stats:
+                self.norm.update(reward[real])
+            reward = (reward - self.norm.mean) / self.norm.std
         if self._next_step:
             reward[self._resetting] = 0.0
             self._resetting = np.logical_or(terminated, truncated)

@@ -71,6 +71,7 @@ def _learned_reward_vec_env() -> type:
         from stable_baselines3.common.vec_env import VecEnvWrapper
     except ImportError as e:  # pragma: no cover - exercised without SB3
         raise ImportError("r4.sb3.LearnedRewardVecEnv needs stable-baselines3") from e
+    from . import normalize as _normalize
     from .gym import _act_values, _check_spaces, _standardizer
 
     class LearnedRewardVecEnv(VecEnvWrapper):
@@ -78,8 +79,10 @@ def _learned_reward_vec_env() -> type:
         for every sub-environment in one batch call per step, the
         environment's own reward kept in ``info["env_reward"]`` (as
         imitation's ``RewardVecEnvWrapper`` does for its reward nets).
-        ``standardize`` is as for ``r4.gym.LearnedReward``; the model is
-        checked against the spaces when the wrapper is built.
+        ``standardize`` and ``normalize`` are as for ``r4.gym.LearnedReward``
+        (``normalize=True``: a running normalisation, as imitation's
+        ``NormalizedRewardNet``, in ``self.norm``); the model is checked
+        against the spaces when the wrapper is built.
 
         Logging: SB3's ``ep_rew_mean`` comes from a ``Monitor`` (or
         ``VecMonitor``). Put ``Monitor`` *inside*, around each environment
@@ -91,11 +94,13 @@ def _learned_reward_vec_env() -> type:
         >>> venv = LearnedRewardVecEnv(make_vec_env("Reacher-v5", n_envs=4), model)  # doctest: +SKIP
         """
 
-        def __init__(self, venv: Any, model: "_r4.Model", *, standardize: Any = None) -> None:
+        def __init__(self, venv: Any, model: "_r4.Model", *, standardize: Any = None,
+                     normalize: Any = None) -> None:
             super().__init__(venv)
             _check_spaces(model, venv.observation_space, venv.action_space, "LearnedRewardVecEnv")
             self.model = model
             self.standardization = _standardizer(model, standardize)
+            self.norm = _normalize.make(normalize, self.standardization)
             info = model.info
             self._act_dim = 0 if info["state_only"] else int(info["act_dim"])
             self._obs = None
@@ -121,6 +126,8 @@ def _learned_reward_vec_env() -> type:
             if self.standardization is not None:
                 mean, std = self.standardization
                 reward = ((reward.astype(np.float64) - mean) / std).astype(np.float32)
+            if self.norm is not None:
+                reward = np.asarray(self.norm(reward), dtype=np.float32)
             for i, info in enumerate(infos):
                 info["env_reward"] = float(env_reward[i])
             self._obs = np.asarray(obs).reshape(self.num_envs, -1)

@@ -180,6 +180,8 @@ pub fn train_config(options: Option<&Bound<'_, PyDict>>) -> PyResult<Recipe> {
                     o.l2_choose = Some(get(&key, want, &v)?);
                 }
                 "l2_splits" => o.l2_splits = Some(get(&key, "a positive integer", &v)?),
+                "l2_budget" => o.l2_budget = Some(get(&key, "a share of the steps in (0, 1]", &v)?),
+                "l2_margin" => o.l2_margin = Some(get(&key, "a number of standard errors >= 0", &v)?),
                 "l2_members" => {
                     o.l2_members = Some(get(
                         &key,
@@ -205,7 +207,14 @@ pub fn train_config(options: Option<&Bound<'_, PyDict>>) -> PyResult<Recipe> {
                             &key,
                             &[
                                 TRAIN_KEYS,
-                                &["l2_choose", "l2_splits", "l2_members", "output_choose"],
+                                &[
+                                    "l2_choose",
+                                    "l2_splits",
+                                    "l2_members",
+                                    "l2_budget",
+                                    "l2_margin",
+                                    "output_choose",
+                                ],
                             ],
                         ));
                     }

@@ -94,6 +94,11 @@ pub struct SearchOptions {
     pub l2_splits: Option<usize>,
     /// Ensemble members of each validation training.
     pub l2_members: Option<usize>,
+    /// Each validation training's share of the steps ([`Search::budget`]).
+    pub l2_budget: Option<f64>,
+    /// The margin, in standard errors, for leaving the first candidate
+    /// ([`Search::margin`]).
+    pub l2_margin: Option<f64>,
     /// A fixed output activation.
     pub output_activation: Option<OutputActivation>,
     /// Output activations to choose from jointly with λ.
@@ -136,6 +141,8 @@ impl Recipe {
                 (o.l2_choose.is_some(), "l2_choose"),
                 (o.l2_splits.is_some(), "l2_splits"),
                 (o.l2_members.is_some(), "l2_members"),
+                (o.l2_budget.is_some(), "l2_budget"),
+                (o.l2_margin.is_some(), "l2_margin"),
                 (o.output_choose.is_some(), "output_choose"),
             ] {
                 if given {
@@ -190,6 +197,8 @@ impl Recipe {
                 Some(list) => list.clone(),
                 None => Search::default_for(&train, o.output_activation.is_some()).outputs,
             },
+            budget: o.l2_budget.unwrap_or(d.budget),
+            margin: o.l2_margin.unwrap_or(d.margin),
         };
         Ok(Self {
             train,
@@ -217,6 +226,20 @@ impl Recipe {
             return Err(ConfigError::Search {
                 field: "l2_choose",
                 why: "must list finite penalties >= 0, at least one",
+            });
+        }
+        if !(s.budget > 0.0 && s.budget <= 1.0) {
+            return Err(ConfigError::OutOfRange {
+                field: "l2_budget",
+                value: s.budget,
+                expected: "a share of the steps in (0, 1]",
+            });
+        }
+        if !(s.margin.is_finite() && s.margin >= 0.0) {
+            return Err(ConfigError::OutOfRange {
+                field: "l2_margin",
+                value: s.margin,
+                expected: "a finite number of standard errors >= 0",
             });
         }
         if !valid_outputs(&s.outputs) {

@@ -471,6 +471,8 @@ fn joint_methods_choose_the_output_and_lambda_that_r4_train_would() {
         members: None,
         fallback: None,
         outputs: outputs.to_vec(),
+        budget: 1.0,
+        margin: 0.0,
     };
     // `r4 train`'s choice for `m` with `seed` under `search`.
     let train_choice = |m: &Method, seed: u64, search: &Search| {

@@ -118,6 +118,8 @@ fn l2_search(grid: &[f64]) -> Search {
         members: None,
         fallback: None,
         outputs: Vec::new(),
+        budget: 1.0,
+        margin: 0.0,
     }
 }
 

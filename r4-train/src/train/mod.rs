@@ -58,8 +58,8 @@ pub(crate) use member::MemberState;
 pub use member::Progress;
 pub use report::{Finished, finish, report_json};
 pub use search::{
-    Choice, DEFAULT_L2_GRID, DEFAULT_L2_MEMBERS, DEFAULT_L2_SPLITS, OUTPUT_CHOICES, Scored, Search,
-    score_line, valid_outputs,
+    Choice, DEFAULT_BUDGET, DEFAULT_L2_GRID, DEFAULT_L2_MEMBERS, DEFAULT_L2_SPLITS, DEFAULT_MARGIN,
+    OUTPUT_CHOICES, Scored, Search, paired_margin, score_line, valid_outputs,
 };
 pub(crate) use search::{OutputScores, best_pair, output_candidates, with_output};
 pub use split::{bootstrap, stratified_split};

@@ -25,6 +25,33 @@ pub const DEFAULT_L2_SPLITS: usize = 5;
 /// The default ensemble members of each validation training.
 pub const DEFAULT_L2_MEMBERS: usize = 1;
 
+/// The default share of the training's steps each validation training takes.
+pub const DEFAULT_BUDGET: f64 = 1.0;
+
+/// The default margin, in standard errors, by which a candidate must beat
+/// the first before a search leaves it.
+pub const DEFAULT_MARGIN: f64 = 0.0;
+
+/// The mean paired advantage of `a` over `b` across splits and its standard
+/// error, or `None` with fewer than two splits.
+///
+/// ```
+/// use r4_train::train::paired_margin;
+/// assert_eq!(paired_margin(&[0.9], &[0.8]), None);
+/// let (adv, se) = paired_margin(&[0.9, 0.8, 0.7], &[0.8, 0.8, 0.8]).unwrap();
+/// assert!((adv - 0.0).abs() < 1e-12 && (se - 0.1 / 3f64.sqrt()).abs() < 1e-12);
+/// ```
+pub fn paired_margin(a: &[f64], b: &[f64]) -> Option<(f64, f64)> {
+    let k = a.len().min(b.len());
+    if k < 2 {
+        return None;
+    }
+    let d: Vec<f64> = a.iter().zip(b).map(|(x, y)| x - y).collect();
+    let mean = d.iter().sum::<f64>() / k as f64;
+    let var = d.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (k - 1) as f64;
+    Some((mean, (var / k as f64).sqrt()))
+}
+
 /// The output activations a search may choose from jointly with λ, in the
 /// order ties are broken (`--output-choose linear,softplus`): the linear
 /// output, and softplus, whose per-step rewards are all positive.
@@ -73,6 +100,15 @@ pub struct Search {
     /// preferred on ties (the first is also the one a fallback trains
     /// with); empty: the training's own, not searched.
     pub outputs: Vec<OutputActivation>,
+    /// Each validation training's share of the training's steps, in (0, 1]
+    /// (at least one step): a short search ranks candidates at a fraction
+    /// of the cost.
+    pub budget: f64,
+    /// How sure a search must be before it leaves the first candidate (the
+    /// first output with the first λ): another is chosen only when its mean
+    /// paired advantage over the splits exceeds `margin` standard errors of
+    /// that advantage. 0 takes the best mean, as does a search of one split.
+    pub margin: f64,
 }
 
 impl Search {
@@ -150,10 +186,13 @@ impl Search {
             let why = SingleCandidate { l2: search.grid[0] }.to_string();
             return Ok(skipped(search, members, candidates[0], search.grid[0], why));
         }
-        // Each output's (λ, mean accuracy) over the grid.
+        // Each output's (λ, mean accuracy) over the grid, and each
+        // candidate's accuracy on every split (row, λ index, split).
         let mut rows: Vec<OutputScores> = Vec::new();
-        for &o in &candidates {
-            let scfg = search_cfg(&with(o), search.members);
+        let (k, g) = (search.splits.get(), search.grid.len());
+        let mut by_split = vec![0.0f64; candidates.len() * g * k];
+        for (row, &o) in candidates.iter().enumerate() {
+            let scfg = search.validation_cfg(&with(o));
             let scores = validation_scores(
                 &scfg,
                 data,
@@ -162,6 +201,9 @@ impl Search {
                 search.splits,
                 progress,
                 &mut |split, l2, accuracy| {
+                    if let Some(j) = search.grid.iter().position(|&x| x == l2) {
+                        by_split[(row * g + j) * k + split] = accuracy;
+                    }
                     each(&Scored {
                         split,
                         output: o,
@@ -179,9 +221,44 @@ impl Search {
                 Err(e) => return Err(e),
             }
         }
-        let (row, l2, acc) = best_pair(&rows).ok_or(SearchError::EmptyGrid)?;
+        let (best_row, best_l2, best_acc) = best_pair(&rows).ok_or(SearchError::EmptyGrid)?;
+        let best_j = search.grid.iter().position(|&x| x == best_l2).unwrap_or(0);
+        let split_scores = |row: usize, j: usize| &by_split[(row * g + j) * k..(row * g + j + 1) * k];
+        let margin = paired_margin(split_scores(best_row, best_j), split_scores(0, 0));
+        // The first candidate stands unless the best beats it by more than
+        // the margin.
+        let keep_first = (best_row, best_j) != (0, 0)
+            && search.margin > 0.0
+            && margin.is_some_and(|(adv, se)| adv <= search.margin * se);
+        let (row, l2, acc) = if keep_first {
+            (0, search.grid[0], rows[0].1[0].1)
+        } else {
+            (best_row, best_l2, best_acc)
+        };
         let (output, scores) = &rows[row];
         let mut report = choice_json(scores, search.splits, members);
+        // `chosen` is what trains, which the margin may have kept first.
+        report["chosen"] = serde_json::json!(l2);
+        report["validation_steps"] = serde_json::json!(search.validation_steps(cfg.steps));
+        report["best_mean"] = serde_json::json!({
+            "l2": best_l2,
+            "output": rows[best_row].0.map(|o| o.name()),
+            "accuracy": best_acc,
+        });
+        // Every candidate's accuracy on every split: [output][λ][split].
+        report["validation_accuracy_by_split"] = serde_json::json!(
+            (0..candidates.len())
+                .map(|r| (0..g).map(|j| split_scores(r, j).to_vec()).collect::<Vec<_>>())
+                .collect::<Vec<_>>()
+        );
+        if let Some((adv, se)) = margin {
+            report["margin"] = serde_json::json!({
+                "z": search.margin,
+                "advantage": adv,
+                "standard_error": se,
+                "kept_first": keep_first,
+            });
+        }
         if let Some(o) = output {
             output_json(&mut report, search, *o);
             let by: serde_json::Map<String, serde_json::Value> = rows
@@ -204,6 +281,27 @@ impl Search {
             report,
             skipped: None,
         })
+    }
+
+    /// The steps of each validation training of a training of `steps`
+    /// steps: [`Search::budget`] of them, at least one.
+    ///
+    /// ```
+    /// use r4_train::train::Search;
+    /// let short = Search { budget: 0.25, ..Search::default() };
+    /// assert_eq!((short.validation_steps(1500), short.validation_steps(2)), (375, 1));
+    /// ```
+    pub fn validation_steps(&self, steps: usize) -> usize {
+        ((steps as f64 * self.budget).round() as usize).clamp(1, steps.max(1))
+    }
+
+    /// `cfg` as the search's validation trainings train it: its members
+    /// and its share of the steps.
+    pub fn validation_cfg(&self, cfg: &TrainConfig) -> TrainConfig {
+        let mut c = search_cfg(cfg, self.members);
+        c.steps = self.validation_steps(cfg.steps);
+        c.eval_every = c.eval_every.min(c.steps).max(1);
+        c
     }
 
     /// Whether there is one candidate alone (one λ, at most one output):
@@ -267,7 +365,7 @@ impl Search {
     /// assert_eq!(Search::default().steps(&cfg, &data), 20 * 100);
     /// ```
     pub fn steps(&self, cfg: &TrainConfig, data: &Dataset) -> usize {
-        self.trainings(data) * self.members_of(cfg) * cfg.steps
+        self.trainings(data) * self.members_of(cfg) * self.validation_steps(cfg.steps)
     }
 }
 
@@ -279,6 +377,8 @@ impl Default for Search {
             members: Some(DEFAULT_L2_MEMBERS),
             fallback: Some(DEFAULT_L2_GRID[0]),
             outputs: OUTPUT_CHOICES.to_vec(),
+            budget: DEFAULT_BUDGET,
+            margin: DEFAULT_MARGIN,
         }
     }
 }

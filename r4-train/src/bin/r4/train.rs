@@ -98,6 +98,16 @@ pub struct TrainArgs {
     /// --ensemble members train with it.
     #[arg(long, conflicts_with = "l2")]
     l2_members: Option<usize>,
+    /// Each validation training's share of --steps, in (0, 1] [default:
+    /// see `r4 train --help`'s search line]: a short search ranks the
+    /// candidates at that fraction of the cost.
+    #[arg(long, conflicts_with = "l2")]
+    l2_budget: Option<f64>,
+    /// Leave the first candidate (the first output with the first λ) only
+    /// when another's mean paired advantage over the splits exceeds this
+    /// many standard errors; 0 takes the best mean.
+    #[arg(long, conflicts_with = "l2")]
+    l2_margin: Option<f64>,
     /// Soft-rank operator.
     #[arg(long, value_parser = named::<SoftRankKind>(), default_value_t = defaults().soft_rank)]
     soft_rank: SoftRankKind,
@@ -298,6 +308,8 @@ fn search_options(a: &TrainArgs) -> SearchOptions {
         l2_choose: a.l2_choose.clone(),
         l2_splits: a.l2_splits.map(NonZeroUsize::get),
         l2_members: a.l2_members,
+        l2_budget: a.l2_budget,
+        l2_margin: a.l2_margin,
         output_activation: a.output_activation,
         output_choose: a.output_choose.clone(),
     }
