@@ -181,7 +181,9 @@ pub fn train_config(options: Option<&Bound<'_, PyDict>>) -> PyResult<Recipe> {
                 }
                 "l2_splits" => o.l2_splits = Some(get(&key, "a positive integer", &v)?),
                 "l2_budget" => o.l2_budget = Some(get(&key, "a share of the steps in (0, 1]", &v)?),
-                "l2_margin" => o.l2_margin = Some(get(&key, "a number of standard errors >= 0", &v)?),
+                "l2_margin" => {
+                    o.l2_margin = Some(get(&key, "a number of standard errors >= 0", &v)?)
+                }
                 "l2_members" => {
                     o.l2_members = Some(get(
                         &key,

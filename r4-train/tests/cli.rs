@@ -212,11 +212,23 @@ fn certify_text_json_and_model_membership() {
         m["w"].as_array().unwrap().len(),
         j["w"].as_array().unwrap().len()
     );
-    // Text output names the verdict.
+    // Text output names the verdict the JSON gives, and the exit status
+    // follows it.
     let (code, out, err) = r4_code(&["certify", &s("arm.npz"), "--state-only", "--constant"]);
-    assert!(matches!(code, Some(0 | 1)), "{out}{err}");
+    let (_, json_out, _) = r4_code(&[
+        "certify",
+        &s("arm.npz"),
+        "--state-only",
+        "--constant",
+        "--json",
+    ]);
+    let feasible = serde_json::from_str::<serde_json::Value>(&json_out).unwrap()["feasible"]
+        .as_bool()
+        .unwrap();
+    assert_eq!(code, Some(if feasible { 0 } else { 1 }), "{out}{err}");
+    let verdict = if feasible { "FEASIBLE" } else { "INFEASIBLE" };
     assert!(
-        out.contains("FEASIBLE") || out.contains("INFEASIBLE"),
+        out.contains(verdict) && (feasible != out.contains("INFEASIBLE")),
         "{out}"
     );
     assert!(out.contains("const"), "{out}");

@@ -9,12 +9,14 @@ use std::process::Command;
 #[path = "common/cli.rs"]
 mod cli_util;
 mod common;
-use cli_util::{r4, r4_argv};
+use cli_util::{r4, r4_argv, r4_code};
 
 /// Asserts a refusal: non-zero exit and a short message holding `needle`.
 fn refused(args: &[&str], needle: &str) {
-    let (ok, _, err) = r4(args);
-    assert!(!ok, "{args:?} succeeded");
+    let (code, _, err) = r4_code(args);
+    // A refusal is the error exit (2), never a crash, a panic (101) or a
+    // signal (no code).
+    assert_eq!(code, Some(2), "{args:?}: {err}");
     assert!(err.contains(needle), "{args:?}: {err}");
     assert!(err.len() < 600, "{args:?}: message of {} bytes", err.len());
 }
@@ -371,8 +373,9 @@ fn hostile_inputs_are_refused_with_bounded_memory() {
         let o = Command::new("sh").args(["-c", &cmd]).output().unwrap();
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(
-            !o.status.success() && err.contains("of memory, but"),
-            "{err}"
+            o.status.code() == Some(2) && err.contains("of memory, but"),
+            "{:?}: {err}",
+            o.status
         );
     }
     for f in ["b.r4", "r.r4", "g.npz", "t.r4", "e.r4"] {

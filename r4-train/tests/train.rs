@@ -372,14 +372,34 @@ fn bad_configurations_are_refused() {
             ..TrainConfig::default()
         },
     ];
-    for cfg in bad {
-        assert!(train(&cfg, &ds, None, &|_, _, _| {}).is_err(), "{cfg:?}");
+    // Each refusal names what is wrong, in the field's own words.
+    let names = [
+        "steps",
+        "batch",
+        "lr",
+        "eps",
+        "gamma",
+        "hidden",
+        "hidden",
+        "ensemble",
+        "per class",
+        "val_frac",
+    ];
+    assert_eq!(bad.len(), names.len());
+    for (cfg, name) in bad.iter().zip(names) {
+        let e = train(cfg, &ds, None, &|_, _, _| {})
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(name), "{name}: {e}");
     }
     let other = synthetic(20, 4, 3, false).subset(&[0, 1, 2, 3]);
     let mut wrong = other.clone();
     wrong.obs_dim = 4;
     wrong.obs.truncate(wrong.total_steps() * 4);
-    assert!(train(&tiny(1, 0), &ds, Some(&wrong), &|_, _, _| {}).is_err());
+    let e = train(&tiny(1, 0), &ds, Some(&wrong), &|_, _, _| {})
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("observation") || e.contains("obs"), "{e}");
 }
 
 #[test]

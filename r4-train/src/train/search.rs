@@ -223,7 +223,8 @@ impl Search {
         }
         let (best_row, best_l2, best_acc) = best_pair(&rows).ok_or(SearchError::EmptyGrid)?;
         let best_j = search.grid.iter().position(|&x| x == best_l2).unwrap_or(0);
-        let split_scores = |row: usize, j: usize| &by_split[(row * g + j) * k..(row * g + j + 1) * k];
+        let split_scores =
+            |row: usize, j: usize| &by_split[(row * g + j) * k..(row * g + j + 1) * k];
         let margin = paired_margin(split_scores(best_row, best_j), split_scores(0, 0));
         // The first candidate stands unless the best beats it by more than
         // the margin.
@@ -248,7 +249,9 @@ impl Search {
         // Every candidate's accuracy on every split: [output][λ][split].
         report["validation_accuracy_by_split"] = serde_json::json!(
             (0..candidates.len())
-                .map(|r| (0..g).map(|j| split_scores(r, j).to_vec()).collect::<Vec<_>>())
+                .map(|r| (0..g)
+                    .map(|j| split_scores(r, j).to_vec())
+                    .collect::<Vec<_>>())
                 .collect::<Vec<_>>()
         );
         if let Some((adv, se)) = margin {
