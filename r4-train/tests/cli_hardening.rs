@@ -428,3 +428,50 @@ fn c_and_fortran_order_give_identical_results_in_every_command() {
     }
     assert!(outputs[0] == outputs[1], "C and Fortran order differ");
 }
+
+#[test]
+fn data_that_cannot_fit_the_model_is_refused_from_its_headers() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (data, model) = setup(d);
+    // Steps of 11 observation values, or without actions, for a model of
+    // 10 observation and 2 action values.
+    let (mut wide, th) = r4_train::sim::arm::generate(6, 3, 1);
+    wide.obs = wide
+        .obs
+        .chunks(10)
+        .flat_map(|o| o.iter().copied().chain([0.0]))
+        .collect();
+    wide.obs_dim = 11;
+    let wide_path = d.join("wide.npz");
+    r4_train::data::write_dataset_npz(&wide_path, &wide, &th).unwrap();
+    let (mut no_act, _) = r4_train::sim::arm::generate(6, 3, 1);
+    no_act.act.clear();
+    no_act.act_dim = 0;
+    let no_act_path = d.join("no_act.npz");
+    r4_train::data::write_dataset_npz(&no_act_path, &no_act, &th).unwrap();
+    let out = d.join("r.npy");
+    let (wide_s, no_act_s, out_s) = (
+        wide_path.to_str().unwrap(),
+        no_act_path.to_str().unwrap(),
+        out.to_str().unwrap(),
+    );
+    for cmd in ["relabel", "eval"] {
+        let mut args = vec![cmd, "--model", &model, "--data", wide_s];
+        if cmd == "relabel" {
+            args.extend(["--out", out_s]);
+        }
+        refused(&args, "11 observation values; the model takes 10");
+        let mut args = vec![cmd, "--model", &model, "--data", no_act_s];
+        if cmd == "relabel" {
+            args.extend(["--out", out_s]);
+        }
+        refused(&args, "0 action values; the model takes 2");
+    }
+    assert!(!out.exists());
+    // The data the model was trained on still fits.
+    let (ok, _, err) = r4(&[
+        "relabel", "--model", &model, "--data", &data, "--out", out_s,
+    ]);
+    assert!(ok, "{err}");
+}

@@ -74,7 +74,7 @@ pub use dataset::{Dataset, RawTrajectory};
 pub use error::DataError;
 pub use frames::{Frames, read_frames};
 pub use npy::MAX_HEADER_BYTES;
-pub use npz::{load_npz, load_npz_with};
+pub use npz::{load_npz, load_npz_with, npz_step_dims};
 pub use write::{encode_npy_f32, encode_npy_f64, write_dataset_npz, write_npy_f32};
 
 /// The default [`LoadOptions::max_input_bytes`]: 4 GiB.

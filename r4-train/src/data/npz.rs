@@ -185,6 +185,37 @@ fn rows_into(
     Ok(out)
 }
 
+/// The observation and action values per step that the `.npz` at `path`
+/// declares (the last dimension of its `obs` and `act` arrays; 0 actions
+/// without an `act` array), read from the array headers alone: nothing is
+/// decompressed, so a command can refuse data that cannot fit its model
+/// before reading it. `None` when the archive has no `obs` array (the full
+/// load then says what is missing).
+///
+/// ```
+/// let (ds, th) = r4_train::sim::arm::generate(4, 2, 0);
+/// let dir = tempfile::tempdir()?;
+/// let p = dir.path().join("d.npz");
+/// r4_train::data::write_dataset_npz(&p, &ds, &th)?;
+/// assert_eq!(r4_train::data::npz_step_dims(&p)?, Some((10, 2)));
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+pub fn npz_step_dims(path: &Path) -> Result<Option<(usize, usize)>, DataError> {
+    let file = std::fs::File::open(path).map_err(|e| DataError::new(path, e.to_string()))?;
+    let mut zip = zip::ZipArchive::new(file)
+        .map_err(|e| DataError::new(path, format!("not an .npz (zip) archive: {e}")))?;
+    // [.., D]; a one-dimensional array is one value a step.
+    let last = |a: &Array| match a.h.shape.as_slice() {
+        [.., d] if a.h.shape.len() >= 2 => *d as usize,
+        _ => 1,
+    };
+    let Some(obs) = array(&mut zip, path, OBS)? else {
+        return Ok(None);
+    };
+    let act = array(&mut zip, path, ACT)?;
+    Ok(Some((last(&obs), act.as_ref().map_or(0, last))))
+}
+
 /// Loads an `.npz` file (see [the data module](super)) with the default
 /// [`LoadOptions`].
 pub fn load_npz(path: &Path) -> Result<Dataset, DataError> {

@@ -35,6 +35,36 @@ pub fn load_model(p: &Path) -> Result<OwnedModel> {
     Ok(r4_infer::load(p)?)
 }
 
+/// Refuses an `.npz` whose declared step sizes cannot fit `model` from its
+/// array headers alone, before anything is decompressed (a mismatch found
+/// after reading gigabytes helps nobody).
+pub fn check_fits(model: &OwnedModel, data: &Path) -> Result<()> {
+    if !data
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("npz"))
+    {
+        return Ok(());
+    }
+    let Some((obs, act)) = r4_train::data::npz_step_dims(data)? else {
+        return Ok(());
+    };
+    let s = model.model().spec().clone();
+    let (want_obs, want_act) = (s.obs_dim as usize, s.act_dim as usize);
+    if obs != want_obs {
+        anyhow::bail!(
+            "{}: its steps have {obs} observation values; the model takes {want_obs}",
+            data.display()
+        );
+    }
+    if s.uses_action && act != want_act {
+        anyhow::bail!(
+            "{}: its steps have {act} action values; the model takes {want_act}",
+            data.display()
+        );
+    }
+    Ok(())
+}
+
 /// Library messages name settings in backticks (`` `val_frac` ``); the
 /// command line calls them `--val-frac`.
 pub fn flags_in(msg: &str) -> String {

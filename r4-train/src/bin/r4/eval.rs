@@ -6,7 +6,7 @@ use anyhow::Result;
 use clap::Args;
 use r4_train::{eval, plot};
 
-use crate::common::{InputArgs, check_io, fmt_metrics, load_model, with_ext};
+use crate::common::{InputArgs, check_fits, check_io, fmt_metrics, load_model, with_ext};
 
 /// Picture formats.
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -71,6 +71,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
         &outputs,
     )?;
     let model = load_model(&a.model)?;
+    check_fits(&model, &a.data)?;
     let data = a.input.load_maybe_unrated(&a.data)?;
     let (metrics, pred) = eval::evaluate(&model.model(), &data, a.threads)?;
     // The metrics first: a picture that cannot be written loses nothing else.

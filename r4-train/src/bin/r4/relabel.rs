@@ -8,7 +8,7 @@ use clap::Args;
 use r4_train::data::write_npy_f32;
 use r4_train::eval;
 
-use crate::common::{InputArgs, check_io, load_model};
+use crate::common::{InputArgs, check_fits, check_io, load_model};
 
 /// Write per-step rewards of every trajectory as float32 .npy: [N, H] for
 /// trajectories, or the input's step shape ([T] or [T, envs]) for flat step
@@ -42,6 +42,7 @@ pub fn run(a: RelabelArgs) -> Result<()> {
     check_io(&[("--model", model), ("--data", data)], &[("--out", out)])?;
     let t0 = Instant::now();
     let model = load_model(model)?;
+    check_fits(&model, data)?;
     let ds = a.input.load_maybe_unrated(data)?;
     let t1 = Instant::now();
     let (shape, r) = eval::relabel_as_input_with(&model.model(), &ds, threads, a.fast)?;
