@@ -48,7 +48,7 @@ pub fn check_fits(model: &OwnedModel, data: &Path) -> Result<()> {
     let Some((obs, act)) = r4_train::data::npz_step_dims(data)? else {
         return Ok(());
     };
-    let s = model.model().spec().clone();
+    let s = *model.model().spec();
     let (want_obs, want_act) = (s.obs_dim as usize, s.act_dim as usize);
     if obs != want_obs {
         anyhow::bail!(
