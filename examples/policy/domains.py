@@ -15,7 +15,9 @@ are cut into `--classes` classes at its quantiles. Then, disjointly:
   the rest split evenly over the others (the paper's code defaults to 0.95,
   which leaves 6 or 7 trajectories per upper class at 400; 0.85 leaves 20).
   Its test file is a copy of `NAME_test.npz`, so that `r4 experiment --dir`
-  finds the pair.
+  finds the pair; with `--own-tests` it is drawn on its own, disjoint from
+  every other set, so that the two tasks are judged on different
+  trajectories (what docs/confirmation-protocol.md asks of fresh data).
 
     python examples/policy/domains.py --out examples/policy/results/domains
 
@@ -40,6 +42,7 @@ TASKS = [
     ("reacher", "Reacher-v5", 15000, None),
     ("idp", "InvertedDoublePendulum-v5", 10000, 250),
     ("halfcheetah", "HalfCheetah-v5", 15000, 100),
+    ("hopper", "Hopper-v5", 15000, 200),
 ]
 
 
@@ -68,6 +71,8 @@ def main() -> None:
     ap.add_argument("--noise", default="0,0.2,0.5,1.0", help="action noise std, as fractions of the half range")
     ap.add_argument("--episodes", type=int, default=80, help="per snapshot and noise level")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--own-tests", action="store_true",
+                    help="draw the imbalanced task's test set on its own (disjoint) instead of copying")
     a = ap.parse_args()
     one_thread()
     want = a.tasks.split(",")
@@ -102,7 +107,19 @@ def main() -> None:
         save_npz(files[0], pool, train, ratings, thresholds)
         save_npz(files[1], pool, test, ratings, thresholds)
         save_npz(files[2], pool, imb, ratings, thresholds)
-        shutil.copyfile(files[1], files[3])
+        if a.own_tests:
+            # From what neither test set nor either training set took.
+            rest = np.setdiff1d(left, np.union1d(train, imb))
+            own = []
+            for c in range(k):
+                idx = rest[ratings[rest] == c]
+                if len(idx) < a.test_per_class:
+                    raise SystemExit(f"{name}: class {c} has {len(idx)} trajectories left for the "
+                                     f"imbalanced test set, {a.test_per_class} needed (raise --episodes)")
+                own += list(rng.choice(idx, a.test_per_class, replace=False))
+            save_npz(files[3], pool, np.array(sorted(own)), ratings, thresholds)
+        else:
+            shutil.copyfile(files[1], files[3])
         print(f"{name} ({env}): pool {len(pool)}, thresholds {np.round(thresholds, 2).tolist()}, "
               f"train {np.bincount(ratings[train], minlength=k).tolist()}, "
               f"imbalanced {np.bincount(ratings[imb], minlength=k).tolist()}, "

@@ -195,3 +195,10 @@ def test_pooled_joint_method_collects_its_runs_at_the_chosen_pair(tmp_path):
     p = subprocess.run(script[:2] + ["bt-joint", "bt-l2-pooled"] + script[3:] + ["--name", "x"],
                        capture_output=True, text=True)
     assert p.returncode != 0 and "-joint method alone" in p.stderr
+
+
+def test_confirmation_holm_adjustment():
+    confirm = _load("confirm")
+    # Sorted: 0.01 x 3, 0.03 x 2, 0.04 x 1 (raised to the running maximum).
+    assert confirm.holm([0.01, 0.04, 0.03]) == [0.03, 0.06, 0.06]
+    assert confirm.holm([0.9, 0.8]) == [1.0, 1.0]

@@ -1,0 +1,159 @@
+#!/usr/bin/env python3
+"""The confirmation of docs/confirmation-protocol.md: the default learner
+against Bradley–Terry and the paper's rMSE given the same search, and the
+paper's recipe, on fresh rated data nobody tuned on.
+
+    python3 docs/confirm.py run --r4 target/release/r4 --data DIR --out docs/img/confirm
+    python3 docs/confirm.py report --out docs/img/confirm
+
+`run` trains every (task, method, seed) with `r4 train` and keeps each test
+trajectory's predicted return (`r4 relabel`, summed over its steps) in
+`predictions/TASK/METHOD_seedS.csv`; a run whose file exists is kept, so it
+resumes. `report` writes `confirm_summary.csv` and `confirm_tests.csv`:
+per task, each method's mean test tau-b over the seeds, and for each
+comparison the mean paired (by seed) difference, a 95% interval from a
+bootstrap over test trajectories (the seeds' predictions resampled together),
+and Holm-adjusted p-values across tasks.
+"""
+
+import argparse
+import csv
+import json
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+GRID = "0,0.001,0.01,0.1"
+#: method -> r4 train options (each with --ensemble 4 and the run's --seed).
+METHODS = {
+    "default": [],
+    "bt": ["--loss", "bt", "--l2-choose", GRID],
+    "rmse": ["--loss", "rmse", "--l2-choose", GRID],
+    "recipe": ["--loss", "rmse", "--l2", "0"],
+}
+# The default with the same λ grid as the others, so that the comparison
+# is of losses, not of grids.
+METHODS["default-grid"] = ["--l2-choose", GRID]
+COMPARISONS = [("default", "bt"), ("default", "rmse"), ("default", "recipe"), ("default-grid", "bt"),
+               ("rmse", "bt")]
+SEEDS = range(10)
+
+
+def tasks(data: Path) -> list:
+    return sorted(p.name[: -len("_train.npz")] for p in data.glob("*_train.npz")
+                  if (data / p.name.replace("_train.npz", "_test.npz")).exists())
+
+
+def run(a) -> None:
+    tmp = Path(tempfile.mkdtemp())
+    for task in tasks(a.data):
+        train, test = a.data / f"{task}_train.npz", a.data / f"{task}_test.npz"
+        lens = np.load(test)["len"]
+        for seed in SEEDS:
+            for method, opts in METHODS.items():
+                out = a.out / "predictions" / task / f"{method}_seed{seed}.csv"
+                if out.exists():
+                    continue
+                out.parent.mkdir(parents=True, exist_ok=True)
+                model, rew = tmp / "m.r4", tmp / "r.npy"
+                subprocess.run([a.r4, "train", "--data", str(train), "--out", str(model), "--seed", str(seed),
+                                "--ensemble", "4", "--threads", str(a.threads), "--quiet", *opts],
+                               check=True, stdout=subprocess.DEVNULL)
+                report = json.loads(model.with_suffix(".report.json").read_text())
+                subprocess.run([a.r4, "relabel", "--model", str(model), "--data", str(test), "--out", str(rew)],
+                               check=True, stdout=subprocess.DEVNULL)
+                r = np.load(rew)
+                pred = [float(r[i, :lens[i]].astype(np.float64).sum()) for i in range(len(lens))]
+                choice = report.get("l2_choice") or {}
+                tmp_out = out.with_suffix(".tmp")
+                with open(tmp_out, "w", newline="") as f:
+                    w = csv.writer(f)
+                    w.writerow(["trajectory", "predicted_return", "l2", "output"])
+                    for i, p in enumerate(pred):
+                        w.writerow([i, repr(p), choice.get("chosen", ""),
+                                    choice.get("chosen_output", "")])
+                tmp_out.replace(out)
+                print(f"{task} {method} seed {seed}: done", flush=True)
+
+
+def tau_b(x: np.ndarray, y: np.ndarray) -> float:
+    from scipy.stats import kendalltau
+    return float(kendalltau(x, y).statistic)
+
+
+def holm(p: list) -> list:
+    order = np.argsort(p)
+    m, out, run_max = len(p), [0.0] * len(p), 0.0
+    for rank, i in enumerate(order):
+        run_max = max(run_max, min(1.0, (m - rank) * p[i]))
+        out[i] = run_max
+    return out
+
+
+def report(a) -> None:
+    rng = np.random.default_rng(0)
+    summary, tests = [], []
+    for task_dir in sorted((a.out / "predictions").iterdir()):
+        task = task_dir.name
+        truth = np.load(a.data / f"{task}_test.npz")["true_return"] if a.data else None
+        preds = {}
+        for method in METHODS:
+            runs = []
+            for seed in SEEDS:
+                f = task_dir / f"{method}_seed{seed}.csv"
+                if f.exists():
+                    with open(f) as fh:
+                        runs.append([float(r["predicted_return"]) for r in csv.DictReader(fh)])
+            if len(runs) == len(SEEDS):
+                preds[method] = np.array(runs)
+        for method, p in preds.items():
+            taus = [tau_b(p[s], truth) for s in range(len(p))]
+            summary.append({"task": task, "method": method, "seeds": len(p),
+                            "tau_b_mean": round(float(np.mean(taus)), 4),
+                            "tau_b_std": round(float(np.std(taus, ddof=1)), 4)})
+        n = len(truth)
+        boot = [rng.integers(0, n, n) for _ in range(a.bootstrap)]
+        for x, y in COMPARISONS:
+            if x not in preds or y not in preds:
+                continue
+            diff = [tau_b(preds[x][s], truth) - tau_b(preds[y][s], truth) for s in range(len(SEEDS))]
+            bd = []
+            for idx in boot:
+                bd.append(np.mean([tau_b(preds[x][s][idx], truth[idx]) - tau_b(preds[y][s][idx], truth[idx])
+                                   for s in range(len(SEEDS))]))
+            bd = np.array(bd)
+            p = 2 * min((bd <= 0).mean(), (bd >= 0).mean())
+            tests.append({"task": task, "comparison": f"{x} - {y}", "mean_paired_diff": round(float(np.mean(diff)), 4),
+                          "ci_low": round(float(np.quantile(bd, 0.025)), 4),
+                          "ci_high": round(float(np.quantile(bd, 0.975)), 4), "p": float(max(p, 1 / a.bootstrap))})
+    for comp in {t["comparison"] for t in tests}:
+        rows = [t for t in tests if t["comparison"] == comp]
+        for t, adj in zip(rows, holm([t["p"] for t in rows])):
+            t["p_holm"] = round(adj, 4)
+    for name, rows in [("confirm_summary.csv", summary), ("confirm_tests.csv", tests)]:
+        if rows:
+            with open(a.out / name, "w", newline="") as f:
+                w = csv.DictWriter(f, fieldnames=list(rows[0]))
+                w.writeheader()
+                w.writerows(rows)
+    print(json.dumps({"summary": summary, "tests": tests}, indent=1))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("what", choices=["run", "report"])
+    ap.add_argument("--r4", default="target/release/r4")
+    ap.add_argument("--data", type=Path, required=True)
+    ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--bootstrap", type=int, default=2000)
+    a = ap.parse_args()
+    a.out.mkdir(parents=True, exist_ok=True)
+    (run if a.what == "run" else report)(a)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
