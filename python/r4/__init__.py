@@ -118,8 +118,12 @@ def train(
     ``report["l2_choice"]`` holds the scores; on data too small for a
     validation split the default list trains with 0.01 and says so in
     ``report["l2_choice"]["skipped"]``, a given list raises ``DataError``),
-    ``l2_splits`` (5, as ``--l2-splits``: each penalty is scored on this
+    ``l2_splits`` (2, as ``--l2-splits``: each penalty is scored on this
     many splits, split i by seed ``seed + i``, and chosen on the mean),
+    ``l2_budget`` (0.5, as ``--l2-budget``: each validation training's
+    share of ``steps``), ``l2_margin`` (0, as ``--l2-margin``: leave the
+    first candidate only when another's mean paired advantage over the
+    splits exceeds this many standard errors; 0 takes the best mean),
     ``l2_members`` (1, as ``--l2-members``: the members of each validation
     training, so λ is chosen on single models and the ensemble trains with
     the choice), ``output_choose`` (["linear", "softplus"], as

@@ -196,8 +196,9 @@ def test_l2_choose_is_r4_train_l2_choose(arm_npz, r4_bin, tmp_path):
     assert choice["grid"] == [0, 0.01, 1] and len(choice["validation_accuracy"]) == 3
     assert choice["chosen"] in choice["grid"]
     assert trained.report["train"]["config"]["l2"] == pytest.approx(choice["chosen"])
-    # Progress counts the search's trainings too.
-    assert seen[-1][0] == seen[-1][1] == 20 * 4
+    # Progress counts the search's trainings too (three of half the 20
+    # steps each), then the model's.
+    assert seen[-1][0] == seen[-1][1] == 3 * 10 + 20
     # Every candidate's result reaches the callback exactly once, in grid
     # order, however fast the search runs between two polls.
     results = [m for _, _, m in seen if "validation pairwise accuracy" in m]
@@ -209,17 +210,17 @@ def test_l2_splits_is_r4_train_l2_splits(arm_npz, r4_bin, tmp_path):
                                      l2_splits=2)
     data = r4.Dataset.load(arm_npz)
     assert choice["splits"] == 2
-    assert seen[-1][0] == seen[-1][1] == 20 * (1 + 3 * 2)
+    assert seen[-1][0] == seen[-1][1] == 3 * 2 * 10 + 20
     results = [m for _, _, m in seen if "validation pairwise accuracy" in m]
     assert [m.split(":")[0] for m in results] == [
         f"split {k}/2, λ = {l2}" for k in (1, 2) for l2 in ("0", "0.01", "1")]
-    # Five splits are the plain l2_choose search.
-    five = r4.train(data, steps=20, hidden=[8], ensemble=1, l2_choose=[0, 0.01, 1],
-                    l2_splits=5, output_activation="linear", progress=False)
+    # Two splits are the plain l2_choose search.
+    two = r4.train(data, steps=20, hidden=[8], ensemble=1, l2_choose=[0, 0.01, 1],
+                   l2_splits=2, output_activation="linear", progress=False)
     plain = r4.train(data, steps=20, hidden=[8], ensemble=1, l2_choose=[0, 0.01, 1],
                      output_activation="linear", progress=False)
-    assert five.report["l2_choice"] == plain.report["l2_choice"]
-    assert plain.report["l2_choice"]["splits"] == 5
+    assert two.report["l2_choice"] == plain.report["l2_choice"]
+    assert plain.report["l2_choice"]["splits"] == 2
 
 
 def test_l2_members_is_r4_train_l2_members(arm_npz, r4_bin, tmp_path):
@@ -227,9 +228,9 @@ def test_l2_members_is_r4_train_l2_members(arm_npz, r4_bin, tmp_path):
                                      ensemble=2, l2_members=1)
     data = r4.Dataset.load(arm_npz)
     assert choice["members"] == 1
-    # Three single-member trainings on each of five splits, then the two
-    # members of the model.
-    assert seen[-1][0] == seen[-1][1] == 20 * (3 * 5 + 2)
+    # Three single-member trainings (half the steps) on each of two splits,
+    # then the two members of the model.
+    assert seen[-1][0] == seen[-1][1] == 3 * 2 * 10 + 2 * 20
     # The single-model search is the one a 1-member model makes.
     single = r4.train(data, steps=20, hidden=[8], ensemble=1, l2_choose=[0, 0.01, 1],
                       output_activation="linear", progress=False)
@@ -305,23 +306,25 @@ def test_tqdm_bar(capsys):
 
 def test_default_chooses_l2_for_r4_plus_bt(arm_npz):
     """Without `l2`, `r4.train` trains R4 plus Bradley–Terry with λ chosen
-    from {0.01, 0.1} and the output from linear and softplus on five
-    single-member validation splits: the search the same keywords spell out,
+    from {0.01, 0.1} and the output from linear and softplus on two
+    single-member validation splits of half the steps: the search the
+    same keywords spell out,
     and the model that pair trains by hand."""
     data = r4.Dataset.load(arm_npz)
     seen = []
     t = r4.train(data, steps=20, hidden=[8], ensemble=2,
                  progress=lambda done, total, msg: seen.append((done, total, msg)))
     c = t.report["l2_choice"]
-    assert c["grid"] == [0.01, 0.1] and (c["splits"], c["members"]) == (5, 1)
+    assert c["grid"] == [0.01, 0.1] and (c["splits"], c["members"]) == (2, 1)
+    assert c["validation_steps"] == 10
     assert len(c["validation_accuracy"]) == 2 and "skipped" not in c
     assert c["outputs"] == ["linear", "softplus"]
     assert t.report["train"]["config"]["loss"] == "rmse-bt"
     assert t.report["train"]["config"]["output_activation"] == c["chosen_output"]
-    # Twenty single-member trainings, then the two members.
-    assert seen[-1][0] == seen[-1][1] == 20 * (20 + 2)
+    # Eight single-member trainings of 10 steps, then the two members.
+    assert seen[-1][0] == seen[-1][1] == 8 * 10 + 2 * 20
     spelled = r4.train(data, steps=20, hidden=[8], ensemble=2, loss="rmse-bt",
-                       l2_choose=[0.01, 0.1], l2_splits=5, l2_members=1,
+                       l2_choose=[0.01, 0.1], l2_splits=2, l2_members=1, l2_budget=0.5, l2_margin=0,
                        output_choose=["linear", "softplus"], progress=False)
     by_hand = r4.train(data, steps=20, hidden=[8], ensemble=2, loss="rmse-bt",
                        l2=c["chosen"], output_activation=c["chosen_output"], progress=False)
@@ -363,8 +366,8 @@ def test_output_choose_is_r4_train_output_choose(arm_npz, r4_bin, tmp_path):
     assert set(c["validation_accuracy_by_output"]) == {"linear", "softplus"}
     assert t.report["train"]["config"]["output_activation"] == c["chosen_output"]
     assert t.model.info["output_activation"] == c["chosen_output"]
-    # 2 outputs × 2 λ × 2 splits, then the model.
-    assert seen[-1][0] == seen[-1][1] == 20 * (8 + 1)
+    # 2 outputs × 2 λ × 2 splits of 10 steps, then the model.
+    assert seen[-1][0] == seen[-1][1] == 8 * 10 + 20
     results = [m.split(":")[0] for _, _, m in seen if "validation pairwise accuracy" in m]
     assert results == [f"split {k}/2, {o} output, λ = {l2}"
                        for o in ("linear", "softplus") for k in (1, 2) for l2 in ("0.01", "0.1")]

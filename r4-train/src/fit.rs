@@ -268,8 +268,9 @@ impl Recipe {
     /// use r4_train::fit::Recipe;
     /// let data = r4_train::sim::arm::generate(60, 3, 0).0;
     /// let r = Recipe::default();
-    /// // 2 outputs × 2 λ × 5 splits of one member, then 4 members.
-    /// assert_eq!(r.total_steps(&data), (20 + 4) * 1500);
+    /// // 2 outputs × 2 λ × 2 splits of one member and 750 steps, then 4
+    /// // members of 1500.
+    /// assert_eq!(r.total_steps(&data), 8 * 750 + 4 * 1500);
     /// ```
     pub fn total_steps(&self, data: &Dataset) -> usize {
         self.search_steps(data) + self.train.steps * self.train.ensemble

@@ -617,17 +617,18 @@ fn progress_off_a_terminal_is_plain_lines() {
         "{err}"
     );
     assert!(lines.iter().all(|l| l.contains("elapsed, ETA")), "{err}");
-    // The default search before it (λ and the output): one count of its 20
-    // single-member trainings' steps, beside its scores.
+    // The default search before it (λ and the output): one count of its 8
+    // single-member trainings' steps (half of --steps each), beside its
+    // scores.
     let search: Vec<&str> = err
         .lines()
         .filter(|l| l.starts_with("r4: choosing λ ") && l.contains("% ("))
         .collect();
     assert_eq!(search.len(), 20, "{err}");
-    assert!(search[19].contains("100% (800/800 steps)"), "{err}");
+    assert!(search[19].contains("100% (160/160 steps)"), "{err}");
     assert_eq!(
         err.matches("validation pairwise accuracy").count(),
-        20,
+        8,
         "{err}"
     );
     assert!(!err.contains('\r') && !err.contains('\x1b'), "{err:?}");
@@ -827,7 +828,7 @@ fn train_chooses_l2_on_a_validation_split() {
         std::fs::read(s("by_hand_m2.r4")).unwrap()
     );
     // Without --l2-members or --l2-splits the search trains single members
-    // on five splits; --l2-members 2 trains as many members as the model.
+    // on two splits; --l2-members 2 trains as many members as the model.
     let (ok, out, err) = train_members("2", &["--l2-choose", "0,0.5,2"], "m2one.r4");
     assert!(ok, "{out}{err}");
     let report: serde_json::Value =
@@ -835,7 +836,7 @@ fn train_chooses_l2_on_a_validation_split() {
     let c5 = &report["l2_choice"];
     assert_eq!(
         (c5["members"].as_u64(), c5["splits"].as_u64()),
-        (Some(1), Some(5))
+        (Some(1), Some(2))
     );
     let (ok, out, err) = train_members("2", &one_split("2"), "m2all.r4");
     assert!(ok, "{out}{err}");
@@ -905,10 +906,8 @@ fn train_chooses_l2_on_a_validation_split() {
             .unwrap()
             .contains("too few ratings")
     );
-    assert_eq!(
-        report["train"]["config"]["l2"].as_f64(),
-        Some(0.01f32 as f64)
-    );
+    // λ is one f64 from the flag to the report (the optimiser narrows it).
+    assert_eq!(report["train"]["config"]["l2"].as_f64(), Some(0.01));
 }
 
 #[test]
@@ -928,7 +927,7 @@ fn train_defaults_to_r4_plus_bt_with_a_chosen_l2() {
     assert_eq!(c["grid"], serde_json::json!([0.01, 0.1]), "{c}");
     assert_eq!(
         (c["splits"].as_u64(), c["members"].as_u64()),
-        (Some(5), Some(1))
+        (Some(2), Some(1))
     );
     assert_eq!(c["validation_accuracy"].as_array().unwrap().len(), 2);
     assert_eq!(

@@ -602,8 +602,8 @@ fn l2_search_refuses_the_final_training_first() {
         "{r:?}"
     );
     assert_eq!(steps.load(Ordering::Relaxed), 0);
-    // A usable one: 2 outputs × 2 λ × 5 splits, single-member trainings,
-    // each scored once.
+    // A usable one: 2 outputs × 2 λ × 2 splits, single-member trainings of
+    // half the steps, each scored once.
     let mut scored = Vec::new();
     let c = choose_l2(
         &TrainConfig {
@@ -619,13 +619,16 @@ fn l2_search_refuses_the_final_training_first() {
         &never,
     )
     .unwrap();
-    assert_eq!(scored.len(), 20);
+    assert_eq!(scored.len(), 8);
     assert!(scored.iter().all(|s| s.2.is_some()));
-    assert_eq!(steps.load(Ordering::Relaxed), 20 * tiny().steps);
+    assert_eq!(
+        steps.load(Ordering::Relaxed),
+        8 * search.validation_steps(tiny().steps)
+    );
     assert_eq!(c.report["members"], 1);
     assert!(c.skipped.is_none() && c.accuracy.is_some());
     assert_eq!(c.report["chosen_output"], c.output.unwrap().name());
-    assert_eq!(search.trainings(&ds), 20);
+    assert_eq!(search.trainings(&ds), 8);
 }
 
 /// A search over outputs scores each output's λ grid exactly as a λ search
@@ -652,7 +655,7 @@ fn output_search_is_each_outputs_own_search_then_the_best_pair() {
         &never,
     )
     .unwrap();
-    assert_eq!((seen.len(), joint.trainings(&ds)), (20, 20));
+    assert_eq!((seen.len(), joint.trainings(&ds)), (8, 8));
     let mut best: Option<(OutputActivation, f64, f64)> = None;
     for o in &joint.outputs {
         let alone = choose_l2(
@@ -670,7 +673,7 @@ fn output_search_is_each_outputs_own_search_then_the_best_pair() {
         let row = &c.report["validation_accuracy_by_output"][o.name()];
         assert_eq!(row, &alone.report["validation_accuracy"], "{o:?}");
         // Every score reported was of one of the outputs searched.
-        assert_eq!(seen.iter().filter(|s| s.output == Some(*o)).count(), 10);
+        assert_eq!(seen.iter().filter(|s| s.output == Some(*o)).count(), 4);
         let grid = alone.report["grid"].as_array().unwrap();
         for (l2, acc) in grid.iter().zip(row.as_array().unwrap()) {
             let (l2, acc) = (l2.as_f64().unwrap(), acc.as_f64().unwrap());

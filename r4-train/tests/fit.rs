@@ -46,7 +46,7 @@ fn the_command_and_the_library_fit_the_same_recipe_to_the_same_bytes() {
         ..Recipe::default().train
     };
     let cases: [(&[&str], SearchOptions); 3] = [
-        // The default search: λ and the output chosen on five splits.
+        // The default search: λ and the output chosen on two short splits.
         (&[], SearchOptions::default()),
         // A fixed λ: no search, a linear output.
         (

@@ -501,8 +501,8 @@ fn the_train_button_can_choose_the_output_with_l2() {
         ..Default::default()
     });
     let (live, done) = rate_and_train(cfg, &ds);
-    // 2 outputs × 2 λ on one split, then the 2 members.
-    assert_eq!(done["total"], 4 * 40 + 2 * 40, "{done}");
+    // 2 outputs × 2 λ on one split (half the steps each), then the 2 members.
+    assert_eq!(done["total"], 4 * 20 + 2 * 40, "{done}");
     let r = &done["result"];
     let c = &r["l2_choice"];
     assert_eq!(c["outputs"], json!(["linear", "softplus"]), "{r}");
@@ -597,14 +597,15 @@ fn training_agreement_and_export() {
     let r = &done["result"];
     assert_eq!(r["version"], 1);
     assert_eq!(r["model"], "models/model-0001.r4");
-    // λ and the output chosen first, as `r4 train` does by default: its 20
-    // single-member trainings count in the progress before the 2 members.
-    assert_eq!(done["total"], 20 * 40 + 2 * 40, "{done}");
+    // λ and the output chosen first, as `r4 train` does by default: its 8
+    // single-member trainings of half the steps count in the progress
+    // before the 2 members.
+    assert_eq!(done["total"], 8 * 20 + 2 * 40, "{done}");
     assert_eq!(
         r["output_activation"], r["l2_choice"]["chosen_output"],
         "{r}"
     );
-    assert_eq!(r["l2_choice"]["splits"], 5, "{r}");
+    assert_eq!(r["l2_choice"]["splits"], 2, "{r}");
     assert!(r["l2_choice"]["skipped"].is_null(), "{r}");
     assert_eq!(r["l2"], r["l2_choice"]["chosen"], "{r}");
     assert!(r["l2"] == 0.01 || r["l2"] == 0.1, "{r}");

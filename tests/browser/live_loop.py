@@ -89,7 +89,7 @@ def main():
     t_job = time.time()
     job = subprocess.Popen(
         [sys.executable, str(ROOT / "examples/policy/online.py"), "--env", "Reacher-v5", "--teacher", "studio",
-         "--studio", str(project), "--methods", "r4", "--seeds", "0", "--steps", "3000",
+         "--studio", str(project), "--methods", "r4", "--seeds", "0", "--steps", "4000",
          "--budget", str(BUDGET), "--per-round", "5", "--gaps", "300", "--window", "50",
          "--reward-steps", "300", "--update-every", "200", "--eval-every", "1500", "--eval-episodes", "2",
          "--final-episodes", "2", "--out", str(out)],

@@ -19,14 +19,19 @@ use crate::data::Dataset;
 /// `docs/experiments.md` chose most often (from {0, 1e-3, 1e-2, 1e-1}).
 pub const DEFAULT_L2_GRID: [f64; 2] = [0.01, 0.1];
 
-/// The default number of validation splits that score each candidate.
-pub const DEFAULT_L2_SPLITS: usize = 5;
+/// The default number of validation splits that score each candidate: two
+/// (five until the shorter search measured in `bench/results/search_cost/`:
+/// on nine training sets its choices scored within 0.015 of the five-split,
+/// full-budget search's own five-split scores, at a fifth of its cost).
+pub const DEFAULT_L2_SPLITS: usize = 2;
 
 /// The default ensemble members of each validation training.
 pub const DEFAULT_L2_MEMBERS: usize = 1;
 
-/// The default share of the training's steps each validation training takes.
-pub const DEFAULT_BUDGET: f64 = 1.0;
+/// The default share of the training's steps each validation training takes:
+/// a half (the whole training's until the shorter search; see
+/// [`DEFAULT_L2_SPLITS`]; a quarter chose worse on a small imbalanced set).
+pub const DEFAULT_BUDGET: f64 = 0.5;
 
 /// The default margin, in standard errors, by which a candidate must beat
 /// the first before a search leaves it.
@@ -70,7 +75,8 @@ pub const OUTPUT_CHOICES: [OutputActivation; 2] =
 /// own output activation and chooses λ alone.
 ///
 /// `Default` is the search `r4 train` and `r4.train` run unless λ is given:
-/// {0.01, 0.1}, five splits, single-member validation trainings, λ = 0.01
+/// {0.01, 0.1}, two splits, single-member validation trainings of half
+/// the training's steps, the best mean taken, λ = 0.01
 /// (the grid's first) when the data are too small for a validation split,
 /// and the output activation chosen from [`OUTPUT_CHOICES`] with it (the
 /// joint choice of `r4-bt-joint` in `docs/experiments.md`, "A positive
@@ -80,7 +86,8 @@ pub const OUTPUT_CHOICES: [OutputActivation; 2] =
 /// ```
 /// use r4_train::train::{Search, OUTPUT_CHOICES};
 /// let s = Search::default();
-/// assert_eq!((s.grid.as_slice(), s.splits.get(), s.members), (&[0.01, 0.1][..], 5, Some(1)));
+/// assert_eq!((s.grid.as_slice(), s.splits.get(), s.members), (&[0.01, 0.1][..], 2, Some(1)));
+/// assert_eq!((s.budget, s.margin), (0.5, 0.0));
 /// assert_eq!(s.fallback, Some(0.01));
 /// assert_eq!(s.outputs, OUTPUT_CHOICES);
 /// ```
@@ -149,14 +156,16 @@ impl Search {
     /// let never = AtomicBool::new(false);
     /// let (ds, _) = r4_train::sim::arm::generate(60, 3, 0);
     /// // λ alone, on 5 splits.
-    /// let l2_only = Search { outputs: vec![], ..Search::default() };
+    /// let l2_only = Search { outputs: vec![], splits: std::num::NonZeroUsize::new(5).unwrap(), ..Search::default() };
     /// let c = l2_only.run(&cfg, &ds, &|_, _, _| {}, &mut |_| {}, &never).unwrap();
     /// assert!(c.l2 == 0.01 || c.l2 == 0.1);
     /// assert_eq!((c.report["splits"].as_u64(), c.output), (Some(5), None));
-    /// // The default: the output chosen with λ, 2 × 2 candidates on 5 splits.
+    /// // The default: the output chosen with λ, 2 × 2 candidates on 2 splits,
+    /// // each training half the steps.
     /// let mut n = 0;
     /// let c = Search::default().run(&cfg, &ds, &|_, _, _| {}, &mut |_| n += 1, &never).unwrap();
-    /// assert_eq!((n, OUTPUT_CHOICES.contains(&c.output.unwrap())), (20, true));
+    /// assert_eq!((n, OUTPUT_CHOICES.contains(&c.output.unwrap())), (8, true));
+    /// assert_eq!(c.report["validation_steps"].as_u64(), Some(10));
     /// assert_eq!(c.apply(&cfg).output_activation, c.output.unwrap());
     /// // Two trajectories a class leave none for a validation split: the fallback.
     /// let (tiny, _) = r4_train::sim::arm::generate(6, 3, 0);
@@ -338,13 +347,13 @@ impl Search {
     ///
     /// ```
     /// use r4_train::train::Search;
-    /// // 2 outputs × 2 λ × 5 splits.
+    /// // 2 outputs × 2 λ × 2 splits.
     /// let s = Search::default();
-    /// assert_eq!(s.trainings(&r4_train::sim::arm::generate(60, 3, 0).0), 20);
+    /// assert_eq!(s.trainings(&r4_train::sim::arm::generate(60, 3, 0).0), 8);
     /// assert_eq!(s.trainings(&r4_train::sim::arm::generate(6, 3, 0).0), 0);
     /// // λ alone: half as many.
     /// let l2_only = Search { outputs: vec![], ..Search::default() };
-    /// assert_eq!(l2_only.trainings(&r4_train::sim::arm::generate(60, 3, 0).0), 10);
+    /// assert_eq!(l2_only.trainings(&r4_train::sim::arm::generate(60, 3, 0).0), 4);
     /// ```
     pub fn trainings(&self, data: &Dataset) -> usize {
         let (_, val) = stratified_split(data, VALIDATION_FRAC, 0);
@@ -365,7 +374,8 @@ impl Search {
     /// use r4_train::train::TrainConfig;
     /// let cfg = TrainConfig { steps: 100, ..TrainConfig::recommended() };
     /// let data = r4_train::sim::arm::generate(60, 3, 0).0;
-    /// assert_eq!(Search::default().steps(&cfg, &data), 20 * 100);
+    /// // 8 single-member trainings of half the 100 steps.
+    /// assert_eq!(Search::default().steps(&cfg, &data), 8 * 50);
     /// ```
     pub fn steps(&self, cfg: &TrainConfig, data: &Dataset) -> usize {
         self.trainings(data) * self.members_of(cfg) * self.validation_steps(cfg.steps)

@@ -70,9 +70,10 @@ pub struct StudioArgs {
     hidden: Vec<usize>,
     /// A fixed L2 penalty λ for the Train button. Without it, each training
     /// chooses λ from 0.01 and 0.1, and the output from linear and softplus,
-    /// on five validation splits of the trajectories it trains on, as `r4
-    /// train` does by default (about 6 times the training's time); `--l2
-    /// 0.01` trains at once, with a linear output.
+    /// on two validation splits of the trajectories it trains on, each
+    /// training half as long, as `r4 train` does by default (about twice
+    /// the training's time); `--l2 0.01` trains at once, with a linear
+    /// output.
     #[arg(long)]
     l2: Option<f64>,
     /// Choose the output activation jointly with λ from these [default:

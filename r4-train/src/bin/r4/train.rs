@@ -90,7 +90,7 @@ pub struct TrainArgs {
     /// Score each λ on this many different splits (split i by seed --seed +
     /// i, trained with that seed) and choose on the mean accuracy, so that one
     /// lucky split weighs less; costs this many times the trainings of one
-    /// split [default: 5].
+    /// split [default: 2].
     #[arg(long, conflicts_with = "l2")]
     l2_splits: Option<NonZeroUsize>,
     /// Ensemble members of each validation training [default: 1]: λ is
@@ -99,13 +99,15 @@ pub struct TrainArgs {
     #[arg(long, conflicts_with = "l2")]
     l2_members: Option<usize>,
     /// Each validation training's share of --steps, in (0, 1] [default:
-    /// see `r4 train --help`'s search line]: a short search ranks the
-    /// candidates at that fraction of the cost.
+    /// 0.5]: a short search ranks the candidates at that fraction of the
+    /// cost (1 is the full-length search of earlier versions, with
+    /// --l2-splits 5).
     #[arg(long, conflicts_with = "l2")]
     l2_budget: Option<f64>,
     /// Leave the first candidate (the first output with the first λ) only
     /// when another's mean paired advantage over the splits exceeds this
-    /// many standard errors; 0 takes the best mean.
+    /// many standard errors [default: 0, the best mean; 1 chose worse on a
+    /// small Reacher set in bench/results/search_cost].
     #[arg(long, conflicts_with = "l2")]
     l2_margin: Option<f64>,
     /// Soft-rank operator.
