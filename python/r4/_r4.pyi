@@ -72,8 +72,10 @@ class Model:
 
     def weights(self) -> Dict[str, Any]:
         """mean, inv_std, output_scale, output_shift and members: per member a list of
-        (W [fan_in, fan_out], b [fan_out]) float32 layers, ReLU between them;
-        r = output_scale * mean_k(f_k((x - mean) * inv_std)) + output_shift."""
+        (W [fan_in, fan_out], b [fan_out]) float32 layers, the hidden activation
+        (info["activation"]: ReLU or leaky ReLU) between them and the output activation
+        tau (info["output_activation"]: linear, tanh or softplus) on the last;
+        r = mean_k(output_scale * tau(f_k((x - mean) * inv_std))) + output_shift."""
 
 def _reward_loop(model: Model, obs: _Floats, act: Optional[_Floats], n: int) -> float:
     """Benchmark helper: seconds for n single-step rewards in a Rust loop."""
