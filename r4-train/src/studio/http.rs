@@ -379,12 +379,7 @@ async fn rate(State(app): State<App>, Body(body): Body<RateBody>) -> Response {
         let seq = studio.rate(body.traj, body.rating, &body.rater)?;
         let b = studio.lock();
         let (counts, rated) = b.ratings.counts();
-        let mine = b
-            .ratings
-            .standing()
-            .iter()
-            .filter(|s| s.1 == body.rater)
-            .count();
+        let mine = b.ratings.standing_count(&body.rater);
         Ok(json!({ "saved": true, "seq": seq, "counts": counts, "rated": rated, "mine": mine }))
     })
     .await;
@@ -406,12 +401,7 @@ async fn undo(State(app): State<App>, Body(body): Body<UndoBody>) -> Response {
         let undone = studio.undo(&body.rater)?;
         let b = studio.lock();
         let (counts, rated) = b.ratings.counts();
-        let mine = b
-            .ratings
-            .standing()
-            .iter()
-            .filter(|s| s.1 == body.rater)
-            .count();
+        let mine = b.ratings.standing_count(&body.rater);
         Ok(json!({
             "undone": undone.map(|(t, r)| json!({ "traj": t, "rating": r })),
             "counts": counts,

@@ -404,6 +404,19 @@ impl Ratings {
         out.sort_by_key(|x| x.2.seq);
         out
     }
+
+    /// How many of `rater`'s ratings stand (one per trajectory they rated,
+    /// undone ones left out), without building [`Ratings::standing`].
+    pub fn standing_count(&self, rater: &str) -> usize {
+        let Some(id) = self.raters.iter().position(|r| r == rater) else {
+            return 0;
+        };
+        let mut seen = vec![false; self.n];
+        for e in self.log.iter().filter(|e| e.rater == id && !e.undone) {
+            seen[e.traj] = true;
+        }
+        seen.iter().filter(|&&x| x).count()
+    }
 }
 
 fn lower_median(mut v: Vec<u32>) -> Option<u32> {
