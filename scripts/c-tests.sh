@@ -36,6 +36,17 @@ for exe in c_static c_shared cpp_static cpp_shared; do
   # every variant prints the same rewards
   cmp "$tmp/c_static.out" "$tmp/$exe.out"
 done
+# ... and they are the golden file's recorded rewards (r4-infer/tests/golden.rs,
+# which also checks them against an f64 evaluation of the definition) at its
+# three inputs, the first lines of inputs.txt.
+want=$(sed -n 's/^const EXPECTED: \[u32; 3\] = \[\(.*\)\];$/\1/p' r4-infer/tests/golden.rs | tr -d ' ' | sed 's/0x//g' | tr ',' '\n')
+got=$(head -n 3 "$tmp/c_static.out" | cut -d' ' -f1)
+if [ "$(printf '%s\n' "$want" | wc -l)" -ne 3 ] || [ "$want" != "$got" ]; then
+  echo "c-tests: rewards differ from the golden bits:" >&2
+  paste <(printf '%s\n' "$want") <(printf '%s\n' "$got") >&2
+  exit 1
+fi
+echo "golden rewards: ok ($(printf '%s\n' "$got" | tr '\n' ' '))"
 passed=4
 echo "C/C++ tests under valgrind: ok"
 

@@ -114,7 +114,9 @@ fn check_c_and_cpp(cfg: &TrainConfig) {
     let mut inputs = String::new();
     for r in 0..rows {
         let (o, a) = (&obs[r * 10..(r + 1) * 10], &act[r * 2..(r + 1) * 2]);
-        expected += &format!("{:08x}\n", model.reward(o, a).unwrap().to_bits());
+        let (mean, std) = model.reward_ensemble(o, a).unwrap();
+        assert_eq!(mean.to_bits(), model.reward(o, a).unwrap().to_bits());
+        expected += &format!("{:08x} std {:08x}\n", mean.to_bits(), std.to_bits());
         let line: Vec<String> = o.iter().chain(a).map(|v| format!("{v:e}")).collect();
         inputs += &(line.join(" ") + "\n");
     }

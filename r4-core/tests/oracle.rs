@@ -1,7 +1,8 @@
 //! Soft ranks and VJPs against the reference implementations' own numbers
 //! (fast-soft-sort for PAV, ott-jax for Sinkhorn, IRLL/R4 `rMSE_ot.py` for the
-//! z-scored Sinkhorn): see `tests/data/README.md`.
+//! z-scored Sinkhorn and the rMSE loss itself): see `tests/data/README.md`.
 
+use r4_core::loss::{rmse, rmse_scratch_len};
 use r4_core::softrank::{Pav, Regularization, Sinkhorn, SinkhornConfig, SoftRanker};
 
 use serde_json::Value;
@@ -140,4 +141,60 @@ fn zscored_sinkhorn_matches_the_r4_authors_ot_code() {
         assert!(er <= 1e-6, "eps {} n {n}: rank error {er}", c.eps);
         assert!(ev <= 1e-5, "eps {} n {n}: vjp error {ev}", c.eps);
     }
+}
+
+/// The loss value and its gradient against the R4 authors' own loss functions
+/// (`rMSE_ot.ranking_mse_ot` and `ranking_mse.ranking_mse`, run by
+/// `make_rmse_loss_cases.py`).
+#[test]
+fn rmse_matches_the_r4_authors_loss_functions() {
+    let path = format!("{}/tests/data/rmse_loss_cases.json", env!("CARGO_MANIFEST_DIR"));
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(path).expect("read")).expect("parse");
+    let nums = |c: &Value, k: &str| -> Vec<f64> {
+        c[k].as_array()
+            .unwrap_or_else(|| panic!("field {k}"))
+            .iter()
+            .map(|x| x.as_f64().expect("number"))
+            .collect()
+    };
+    let (mut ot, mut pav) = (0, 0);
+    for c in v["cases"].as_array().expect("cases") {
+        let (op, eps) = (c["op"].as_str().expect("op"), c["eps"].as_f64().expect("eps"));
+        let (x, targets, want_grad) = (nums(c, "x"), nums(c, "targets"), nums(c, "grad"));
+        let want = c["loss"].as_f64().expect("loss");
+        let n = x.len();
+        let mut scratch = vec![0.0; rmse_scratch_len(n)];
+        let mut grad = vec![0.0; n];
+        let (loss, tol) = match op {
+            "rmse_ot" => {
+                ot += 1;
+                let mut work = vec![0.0; Sinkhorn::work_len(n)];
+                let cfg = SinkhornConfig {
+                    tol: 1e-12,
+                    max_iter: 100_000,
+                    ..SinkhornConfig::zscored(eps)
+                };
+                let mut r = Sinkhorn::new(cfg, &mut work).unwrap();
+                let l = rmse(&mut r, &x, &targets, false, &mut scratch, &mut grad).unwrap();
+                (l, 1e-6)
+            }
+            "rmse_pav" => {
+                pav += 1;
+                let mut r = Pav::<64>::new(eps, Regularization::L2).unwrap();
+                let l = rmse(&mut r, &x, &targets, false, &mut scratch, &mut grad).unwrap();
+                (l, 1e-9)
+            }
+            other => panic!("unknown op {other}"),
+        };
+        let scale = want.abs().max(1.0);
+        assert!(
+            (loss - want).abs() <= tol * scale,
+            "{op} eps {eps} n {n}: loss {loss} against their {want}"
+        );
+        assert!(
+            err(&grad, &want_grad) <= 10.0 * tol,
+            "{op} eps {eps} n {n}: gradient {grad:?} against their {want_grad:?}"
+        );
+    }
+    assert!(ot >= 50 && pav >= 50, "only {ot} OT and {pav} PAV loss cases");
 }

@@ -69,6 +69,13 @@ fn every_build_every_remainder_every_width_is_bit_identical() {
     ];
     let builds: Vec<Isa> = ALL.into_iter().filter(|i| i.available()).collect();
     eprintln!("builds on this CPU: {builds:?}");
+    // A build the CPU has but `available` skips would go untested: compare
+    // with the CPU's own feature list, read independently of the library.
+    let cpu = cpu_builds();
+    assert!(
+        cpu.iter().all(|i| builds.contains(i)),
+        "the CPU has {cpu:?} but only {builds:?} are exercised"
+    );
     let cases = shapes.iter().flat_map(|s| [(s, false), (s, true)]);
     for (si, (&(od, ad, hidden, members), rbrl)) in cases.enumerate() {
         let bytes = model_with(od, ad, hidden, members, 11 + si as u32, rbrl);
@@ -110,6 +117,36 @@ fn every_build_every_remainder_every_width_is_bit_identical() {
             assert_eq!(out.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), want);
         }
     }
+}
+
+/// The builds this CPU supports, from the kernel's flag list
+/// (`/proc/cpuinfo`) where there is one, else from `std`'s detection.
+fn cpu_builds() -> Vec<Isa> {
+    let flags: Option<Vec<String>> = std::fs::read_to_string("/proc/cpuinfo").ok().and_then(|t| {
+        t.lines()
+            .find(|l| l.starts_with("flags"))
+            .map(|l| l.split_whitespace().map(str::to_string).collect())
+    });
+    let has = |f: &str| match &flags {
+        Some(v) => v.iter().any(|x| x == f),
+        #[cfg(target_arch = "x86_64")]
+        None => match f {
+            "avx2" => std::arch::is_x86_feature_detected!("avx2"),
+            _ => std::arch::is_x86_feature_detected!("avx512f"),
+        },
+        #[cfg(not(target_arch = "x86_64"))]
+        None => false,
+    };
+    let mut out = vec![Isa::Baseline];
+    if cfg!(target_arch = "x86_64") {
+        if has("avx2") {
+            out.push(Isa::Avx2);
+        }
+        if has("avx512f") {
+            out.push(Isa::Avx512);
+        }
+    }
+    out
 }
 
 #[test]

@@ -49,6 +49,10 @@ fn golden_file_is_stable() {
     for ((o, a), want) in INPUTS.iter().zip(EXPECTED) {
         let got = m.reward(o, a).unwrap();
         assert_eq!(got.to_bits(), want, "reward at {o:?} {a:?}: {got}");
+        // The recorded bits are the definition's value, not only the
+        // implementation's: the f64 reference agrees.
+        let exact = reference(&model, &[o[0], o[1], a[0]]);
+        assert!((got as f64 - exact).abs() < 1e-5, "{got} vs {exact}");
         // The fixed-size path agrees: mean of the two members.
         let r = decode(&golden).unwrap();
         let m0: Fixed = r.to_fixed(0).unwrap();

@@ -142,11 +142,11 @@ int main(int argc, char **argv) {
 
   for (i = 0; i < rows; i++) {
     CHECK(r4_reward(model, obs + i * info.obs_dim, info.obs_dim, act + i * info.act_dim, info.act_dim, &r) == R4_OK);
-    printf("%08x\n", bits(r));
     CHECK(r4_reward_ensemble(model, obs + i * info.obs_dim, info.obs_dim, act + i * info.act_dim, info.act_dim,
                              &mean, &sd) == R4_OK);
     CHECK(bits(mean) == bits(r));
-    CHECK(sd >= 0.0f);
+    /* the caller compares the std's bits with the library's own */
+    printf("%08x std %08x\n", bits(r), bits(sd));
   }
   CHECK(r4_reward_batch(model, obs, act, rows, out) == R4_OK);
   for (i = 0; i < rows; i++) printf("batch %08x\n", bits(out[i]));

@@ -50,11 +50,11 @@ int main(int argc, char** argv) {
   for (std::size_t i = 0; i < rows; i++) {
     const float r = model.reward(r4::FloatSpan(obs.data() + i * info.obs_dim, info.obs_dim),
                                  r4::FloatSpan(act.data() + i * info.act_dim, info.act_dim));
-    std::printf("%08x\n", bits(r));
     auto [mean, sd] = model.reward_ensemble(r4::FloatSpan(obs.data() + i * info.obs_dim, info.obs_dim),
                                             r4::FloatSpan(act.data() + i * info.act_dim, info.act_dim));
     CHECK(bits(mean) == bits(r));
-    CHECK(sd >= 0.0f);
+    // the caller compares the std's bits with the library's own
+    std::printf("%08x std %08x\n", bits(r), bits(sd));
   }
   const std::vector<float> batch = model.reward_batch(obs, act);
   for (float b : batch) std::printf("batch %08x\n", bits(b));
