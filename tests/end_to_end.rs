@@ -63,7 +63,7 @@ fn c_and_cpp_rewards_equal_the_rust_ones_bit_for_bit() {
 
 #[test]
 fn c_and_cpp_rewards_equal_the_rust_ones_with_leaky_relu_and_tanh() {
-    // White et al.'s activations: a format version 2 file.
+    // White et al.'s activations (leaky ReLU, tanh output).
     let cfg = TrainConfig {
         steps: 40,
         batch: 8,
@@ -79,7 +79,7 @@ fn c_and_cpp_rewards_equal_the_rust_ones_with_leaky_relu_and_tanh() {
 
 #[test]
 fn c_and_cpp_rewards_equal_the_rust_ones_with_a_softplus_output() {
-    // A format version 3 file.
+    // A softplus output.
     let cfg = TrainConfig {
         steps: 40,
         batch: 8,

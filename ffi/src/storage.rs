@@ -269,7 +269,7 @@ pub enum r4_output_activation {
     /// `tanh` of it: rewards in `±output_scale`.
     R4_OUTPUT_TANH = 1,
     /// `softplus`, `ln(1 + e^x)`, of it: rewards of the sign of
-    /// `output_scale` (a format version 3 file).
+    /// `output_scale` (format version 3 and later).
     R4_OUTPUT_SOFTPLUS = 2,
 }
 

@@ -47,7 +47,9 @@ class Model:
     def info(self) -> Dict[str, Any]:
         """obs_dim, act_dim, state_only, hidden, activation, output_activation, members, classes, gamma,
         output_scale, output_shift, soft_rank, eps, zscore, steps, batch, lr, l2, seed,
-        trajectories."""
+        trajectories; loss (the loss's name) and reward_stats (mean, std, fraction_positive,
+        return_length_corr of the per-step reward on the training data), None in files older
+        than format version 4."""
     def reward(
         self,
         obs: _Floats,

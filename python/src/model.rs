@@ -239,7 +239,12 @@ impl Model {
         py.detach(|| r4_infer::save(&path, &parts)).py()
     }
 
-    /// What the model is: sizes, network, ensemble, training settings.
+    /// What the model is: sizes, network, ensemble, training settings, the
+    /// loss that trained it (`loss`) and its per-step reward on the training
+    /// data (`reward_stats`: `mean`, `std`, `fraction_positive`,
+    /// `return_length_corr`); both are `None` in files written before
+    /// format version 4, and `reward_stats` in models trained without a fit
+    /// (the online learner's).
     #[getter]
     fn info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let s = self.inner.spec();
@@ -264,6 +269,19 @@ impl Model {
         d.set_item("l2", s.train.l2)?;
         d.set_item("seed", s.train.seed)?;
         d.set_item("trajectories", s.train.trajectories)?;
+        d.set_item("loss", s.notes.loss())?;
+        let stats = match s.notes.reward {
+            None => None,
+            Some(r) => {
+                let st = PyDict::new(py);
+                st.set_item("mean", r.mean)?;
+                st.set_item("std", r.std)?;
+                st.set_item("fraction_positive", r.fraction_positive)?;
+                st.set_item("return_length_corr", r.return_length_corr)?;
+                Some(st)
+            }
+        };
+        d.set_item("reward_stats", stats)?;
         Ok(d)
     }
 

@@ -78,8 +78,13 @@ def test_same_model_as_r4_train(opts, flags, arm_npz, r4_bin, tmp_path):
     if "l2" in opts or "output_activation" in opts or opts.get("linear"):
         assert "chosen_output" not in rep.get("l2_choice", {})
     assert inspect["output_activation"] == out_act
-    want_version = 3 if out_act == "softplus" else 2 if out_act != "linear" or "activation" in opts else 1
-    assert inspect["format_version"] == want_version
+    # Every trained model records its loss and reward statistics: version 4.
+    assert inspect["format_version"] == 4
+    assert inspect["loss"] == cfg["loss"] == trained.model.info["loss"]
+    stats, rep_stats = trained.model.info["reward_stats"], rep["reward_stats"]
+    for k in ["mean", "std", "fraction_positive"]:
+        assert stats[k] == pytest.approx(rep_stats[k], rel=1e-6, abs=1e-7)
+        assert inspect["reward_stats"][k] == pytest.approx(stats[k], rel=1e-6)
     assert trained.model.info["activation"] == inspect["activation"]
     assert inspect["soft_rank"]["kind"] == cfg["soft_rank"]
 

@@ -148,8 +148,12 @@ fn zscored_sinkhorn_matches_the_r4_authors_ot_code() {
 /// `make_rmse_loss_cases.py`).
 #[test]
 fn rmse_matches_the_r4_authors_loss_functions() {
-    let path = format!("{}/tests/data/rmse_loss_cases.json", env!("CARGO_MANIFEST_DIR"));
-    let v: Value = serde_json::from_str(&std::fs::read_to_string(path).expect("read")).expect("parse");
+    let path = format!(
+        "{}/tests/data/rmse_loss_cases.json",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let v: Value =
+        serde_json::from_str(&std::fs::read_to_string(path).expect("read")).expect("parse");
     let nums = |c: &Value, k: &str| -> Vec<f64> {
         c[k].as_array()
             .unwrap_or_else(|| panic!("field {k}"))
@@ -159,7 +163,10 @@ fn rmse_matches_the_r4_authors_loss_functions() {
     };
     let (mut ot, mut pav) = (0, 0);
     for c in v["cases"].as_array().expect("cases") {
-        let (op, eps) = (c["op"].as_str().expect("op"), c["eps"].as_f64().expect("eps"));
+        let (op, eps) = (
+            c["op"].as_str().expect("op"),
+            c["eps"].as_f64().expect("eps"),
+        );
         let (x, targets, want_grad) = (nums(c, "x"), nums(c, "targets"), nums(c, "grad"));
         let want = c["loss"].as_f64().expect("loss");
         let n = x.len();
@@ -196,5 +203,8 @@ fn rmse_matches_the_r4_authors_loss_functions() {
             "{op} eps {eps} n {n}: gradient {grad:?} against their {want_grad:?}"
         );
     }
-    assert!(ot >= 50 && pav >= 50, "only {ot} OT and {pav} PAV loss cases");
+    assert!(
+        ot >= 50 && pav >= 50,
+        "only {ot} OT and {pav} PAV loss cases"
+    );
 }

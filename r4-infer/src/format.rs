@@ -6,12 +6,13 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{InferError, ShapeDesc};
 use crate::model::Model;
+use crate::notes::TrainNotes;
 use crate::spec::{Activation, ModelSpec, OutputActivation, SoftRankSpec, TrainInfo};
 
 /// The first four bytes of every model file.
 pub const MAGIC: [u8; 4] = *b"R4RM";
 /// The newest format version this library writes and reads.
-pub const FORMAT_VERSION: u16 = 3;
+pub const FORMAT_VERSION: u16 = 4;
 /// The oldest format version this library reads (and writes, for models
 /// that version holds: see [`ModelSpec::format_version`]).
 pub const MIN_FORMAT_VERSION: u16 = 1;
@@ -74,6 +75,7 @@ impl From<SpecV1> for ModelSpec {
             members: s.members,
             soft_rank: s.soft_rank,
             train: s.train,
+            notes: TrainNotes::default(),
         }
     }
 }
@@ -201,6 +203,17 @@ fn check_parts(parts: &ModelParts<'_>) -> Result<usize, InferError> {
     Ok(2 * d + p)
 }
 
+/// Bytes of the training notes after the floats (none before version 4).
+fn notes_len(spec: &ModelSpec) -> Result<usize, InferError> {
+    if spec.format_version() < 4 {
+        return Ok(0);
+    }
+    let mut buf = [0u8; 64];
+    Ok(postcard::to_slice(&spec.notes, &mut buf)
+        .map_err(|_| InferError::InvalidSpec("training notes do not serialise"))?
+        .len())
+}
+
 /// (spec bytes, pad length, payload length)
 fn layout(parts: &ModelParts<'_>, floats: usize) -> Result<(usize, usize, usize), InferError> {
     let mut buf = [0u8; 256];
@@ -213,7 +226,7 @@ fn layout(parts: &ModelParts<'_>, floats: usize) -> Result<(usize, usize, usize)
     Ok((
         spec_len,
         pad,
-        spec_len + 1 + pad + varint_len(fbytes) + fbytes,
+        spec_len + 1 + pad + varint_len(fbytes) + fbytes + notes_len(&parts.spec)?,
     ))
 }
 
@@ -249,9 +262,15 @@ pub fn encode_into(parts: &ModelParts<'_>, out: &mut [u8]) -> Result<usize, Infe
         pad: Bytes(&zeros[..pad]),
         floats: FloatBytes([parts.input_mean, parts.input_inv_std, parts.params]),
     };
-    let written = postcard::to_slice(&payload, &mut out[HEADER_LEN..HEADER_LEN + payload_len])
+    let mut written = postcard::to_slice(&payload, &mut out[HEADER_LEN..HEADER_LEN + payload_len])
         .map_err(|_| InferError::Malformed("payload does not serialise"))?
         .len();
+    if parts.spec.format_version() >= 4 {
+        let at = HEADER_LEN + written;
+        written += postcard::to_slice(&parts.spec.notes, &mut out[at..HEADER_LEN + payload_len])
+            .map_err(|_| InferError::Malformed("training notes do not serialise"))?
+            .len();
+    }
     if written != payload_len {
         return Err(InferError::Malformed(
             "payload length changed while encoding",
@@ -328,7 +347,7 @@ pub fn decode(bytes: &[u8]) -> Result<ModelRef<'_>, InferError> {
         return Err(InferError::ChecksumMismatch { stored, computed });
     }
     let body = &bytes[HEADER_LEN..body_end];
-    let (spec, floats, rest) = if version == 1 {
+    let (mut spec, floats, mut rest) = if version == 1 {
         let (p, rest): (PayloadIn<'_, SpecV1>, &[u8]) = postcard::take_from_bytes(body)
             .map_err(|_| InferError::Malformed("payload does not parse"))?;
         (ModelSpec::from(p.spec), p.floats, rest)
@@ -337,6 +356,17 @@ pub fn decode(bytes: &[u8]) -> Result<ModelRef<'_>, InferError> {
             .map_err(|_| InferError::Malformed("payload does not parse"))?;
         (p.spec, p.floats, rest)
     };
+    if version >= 4 {
+        let (notes, after): (TrainNotes, &[u8]) = postcard::take_from_bytes(rest)
+            .map_err(|_| InferError::Malformed("training notes do not parse"))?;
+        if notes.is_empty() {
+            return Err(InferError::Malformed(
+                "a version 4 file without training notes",
+            ));
+        }
+        spec.notes = notes;
+        rest = after;
+    }
     if !rest.is_empty() {
         return Err(InferError::Malformed("bytes left after the payload"));
     }
@@ -386,7 +416,7 @@ impl<'a> ModelRef<'a> {
         &self.shape
     }
 
-    /// The file's format version (1, 2 or 3).
+    /// The file's format version (1 to 4).
     pub const fn format_version(&self) -> u16 {
         self.version
     }

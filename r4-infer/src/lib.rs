@@ -18,12 +18,12 @@
 //! `reward_batch_fast` is the opt-in fused multiply-add path for host-side
 //! relabelling. Without `std` the portable build runs.
 //!
-//! ## Byte layout, format versions 1, 2 and 3
+//! ## Byte layout, format versions 1 to 4
 //!
 //! | offset | size | content |
 //! |---|---|---|
 //! | 0 | 4 | magic `R4RM` |
-//! | 4 | 2 | format version, `u16` little-endian (1, 2 or 3) |
+//! | 4 | 2 | format version, `u16` little-endian (1 to 4) |
 //! | 6 | 4 | payload length `N`, `u32` little-endian |
 //! | 10 | N | postcard payload (below) |
 //! | 10 + N | 4 | CRC-32/ISO-HDLC of bytes `0 .. 10 + N`, `u32` little-endian |
@@ -46,7 +46,12 @@
 //! 3. the floats: a byte string (varint length, then raw bytes) of
 //!    little-endian `f32`: the input mean (`d` values, `d` = `obs_dim` +
 //!    `act_dim` if actions are inputs), the input inverse std (`d`), then each
-//!    member's parameters in r4-core's flat order ([`r4_core::mlp`]).
+//!    member's parameters in r4-core's flat order ([`r4_core::mlp`]);
+//! 4. in version 4 only, the training notes ([`TrainNotes`]): the loss's
+//!    name (24 bytes, NUL-padded ASCII) and an option (byte 0 = none, 1 =
+//!    some) of the learned per-step reward's statistics on the training data
+//!    (`mean`, `std`, `fraction_positive` `f32`, then an option of the
+//!    return-length correlation `f32`).
 //!
 //! The encoder writes the oldest version that holds the model
 //! ([`ModelSpec::format_version`]): a ReLU model with a linear output is
@@ -54,9 +59,11 @@
 //! readers of version 1 keep reading it; a leaky-ReLU or tanh model is
 //! version 2, which such readers refuse as an unsupported version rather
 //! than misread; a softplus model is version 3 (the layout of version 2),
-//! which readers of version 2 refuse the same way. Bytes after the CRC are
+//! which readers of version 2 refuse the same way; a model with training
+//! notes (every model `r4-train` writes) is version 4, the layout of version
+//! 2 with the notes after the floats. Bytes after the CRC are
 //! ignored. Committed golden files (`tests/data/golden.r4`, version 1,
-//! `tests/data/golden_v2.r4` and `tests/data/golden_v3.r4`) and their tests
+//! `tests/data/golden_v2.r4`, `golden_v3.r4` and `golden_v4.r4`) and their tests
 //! keep this layout from drifting: any change to it must bump
 //! [`FORMAT_VERSION`].
 //!
@@ -95,6 +102,7 @@ pub mod file;
 pub mod format;
 pub mod model;
 pub mod names;
+pub mod notes;
 #[cfg(feature = "std")]
 pub mod rows;
 pub mod spec;
@@ -111,6 +119,7 @@ pub use format::{
 };
 pub use model::Model;
 pub use names::{Named, UnknownName};
+pub use notes::{StepRewardStats, TrainNotes};
 pub use r4_core;
 pub use spec::{
     Activation, MAX_MEMBERS, ModelSpec, OutputActivation, SoftRankKind, SoftRankSpec, TrainInfo,

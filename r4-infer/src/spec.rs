@@ -6,6 +6,7 @@ use r4_core::mlp::{HiddenAct, MAX_HIDDEN_LAYERS, OutputAct};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{InferError, ShapeDesc};
+use crate::notes::TrainNotes;
 
 /// Most ensemble members a file may hold.
 pub const MAX_MEMBERS: u32 = 256;
@@ -174,6 +175,10 @@ pub struct ModelSpec {
     pub soft_rank: SoftRankSpec,
     /// Other training settings.
     pub train: TrainInfo,
+    /// What training recorded beyond its settings: the loss, the reward's
+    /// statistics (stored after the floats, format version 4).
+    #[serde(skip)]
+    pub notes: TrainNotes,
 }
 
 impl ModelSpec {
@@ -205,6 +210,7 @@ impl ModelSpec {
             members: 1,
             soft_rank: SoftRankSpec::default(),
             train: TrainInfo::default(),
+            notes: TrainNotes::default(),
         };
         spec.validate()?;
         Ok(spec)
@@ -237,11 +243,15 @@ impl ModelSpec {
             .with_activations(self.activation.kernel(), self.output_activation.kernel()))
     }
 
-    /// The oldest format version that holds this spec: 1 for ReLU with a
-    /// linear output (so readers of version 1 keep reading such files), 3
-    /// for a softplus output (so readers of version 2 refuse it by its
-    /// version rather than as a malformed payload), 2 otherwise.
+    /// The oldest format version that holds this spec: 4 when it carries
+    /// training notes ([`TrainNotes`]), else 1 for ReLU with a linear output
+    /// (so readers of version 1 keep reading such files), 3 for a softplus
+    /// output (so readers of version 2 refuse it by its version rather than
+    /// as a malformed payload), 2 otherwise.
     pub fn format_version(&self) -> u16 {
+        if !self.notes.is_empty() {
+            return 4;
+        }
         match (self.activation, self.output_activation) {
             (_, OutputActivation::Softplus) => 3,
             (Activation::Relu, OutputActivation::Linear) => 1,
@@ -296,7 +306,7 @@ impl ModelSpec {
                 "soft-rank strength must be positive",
             ));
         }
-        Ok(())
+        self.notes.validate()
     }
 }
 

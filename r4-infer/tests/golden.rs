@@ -4,15 +4,21 @@
 //! r4-infer --test golden` and bumps `FORMAT_VERSION`. `golden.r4` is a
 //! version 1 file (ReLU, linear output), which the encoder must keep writing
 //! byte for byte; `golden_v2.r4` is a version 2 file (leaky ReLU, tanh);
-//! `golden_v3.r4` a version 3 file (ReLU, softplus output).
+//! `golden_v3.r4` a version 3 file (ReLU, softplus output); `golden_v4.r4`
+//! the version 1 model with training notes (the loss, the reward's
+//! statistics), a version 4 file.
 
 mod common;
 
-use r4_infer::{Activation, FORMAT_VERSION, InferError, OutputActivation, decode, encode, r4_core};
+use r4_infer::{
+    Activation, FORMAT_VERSION, InferError, OutputActivation, StepRewardStats, TrainNotes, decode,
+    encode, r4_core,
+};
 
 const GOLDEN: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/golden.r4");
 const GOLDEN_V2: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/golden_v2.r4");
 const GOLDEN_V3: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/golden_v3.r4");
+const GOLDEN_V4: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/golden_v4.r4");
 
 /// Rewards of the golden model at the inputs below, recorded when the file was
 /// made (bit patterns of f32).
@@ -189,9 +195,7 @@ const EXPECTED_V3: [u32; 3] = [0x3edb7b5c, 0x3f072352, 0x3f0924ca];
 
 #[test]
 fn golden_v3_file_is_stable_and_computes_a_softplus_output() {
-    assert_eq!(FORMAT_VERSION, 3);
-    let Some(golden) = check_golden(&golden_v3_model(), GOLDEN_V3, FORMAT_VERSION, EXPECTED_V3)
-    else {
+    let Some(golden) = check_golden(&golden_v3_model(), GOLDEN_V3, 3, EXPECTED_V3) else {
         return;
     };
     // A positive output scale makes every reward positive.
@@ -230,9 +234,75 @@ fn a_version_1_file_with_a_version_2_activation_is_refused() {
         decode(&with_version(bytes.clone(), 1)),
         Err(InferError::Malformed(_))
     ));
-    // Version 4 is not read.
+    // A version past this library's is not read.
+    let next = FORMAT_VERSION + 1;
     assert!(matches!(
-        decode(&with_version(bytes, 4)),
-        Err(InferError::UnsupportedVersion { found: 4, .. })
+        decode(&with_version(bytes, next)),
+        Err(InferError::UnsupportedVersion { found, .. }) if found == next
+    ));
+}
+
+/// The version 4 golden model: the version 1 one with training notes.
+fn golden_v4_model() -> common::Owned {
+    let mut m = common::golden_model();
+    m.spec.notes = TrainNotes::with_loss("rmse-bt").unwrap();
+    m.spec.notes.reward = Some(StepRewardStats {
+        mean: -0.125,
+        std: 0.5,
+        fraction_positive: 0.25,
+        return_length_corr: Some(-0.75),
+    });
+    m
+}
+
+#[test]
+fn golden_v4_file_is_stable_and_records_the_loss_and_reward_statistics() {
+    assert_eq!(FORMAT_VERSION, 4);
+    let model = golden_v4_model();
+    // The notes change nothing the reward is computed from.
+    let Some(golden) = check_golden(&model, GOLDEN_V4, FORMAT_VERSION, EXPECTED) else {
+        return;
+    };
+    let r = decode(&golden).unwrap();
+    assert_eq!(r.spec().notes, model.spec.notes);
+    assert_eq!(r.spec().notes.loss(), Some("rmse-bt"));
+    // Without notes the same model is the version 1 file, byte for byte.
+    let mut plain = golden_v4_model();
+    plain.spec.notes = TrainNotes::default();
+    assert_eq!(
+        encode(&plain.parts()).unwrap(),
+        std::fs::read(GOLDEN).unwrap()
+    );
+    // Patched to say version 3, the notes are bytes left over: refused.
+    assert!(matches!(
+        decode(&with_version(golden.clone(), 3)),
+        Err(InferError::Malformed(_))
+    ));
+    // A version 4 file whose notes are cut off, or whose name is not a
+    // name, is refused with a typed error.
+    let mut cut = golden.clone();
+    let end = cut.len() - 4;
+    cut.remove(end - 1);
+    let len = u32::from_le_bytes(cut[6..10].try_into().unwrap()) - 1;
+    cut[6..10].copy_from_slice(&len.to_le_bytes());
+    assert!(matches!(
+        decode(&with_version(cut, 4)),
+        Err(InferError::Malformed(_))
+    ));
+    let mut bad = golden_v4_model();
+    bad.spec.notes.loss[0] = b'X';
+    assert!(matches!(
+        encode(&bad.parts()),
+        Err(InferError::InvalidSpec(_))
+    ));
+    let at = golden
+        .windows(7)
+        .position(|w| w == b"rmse-bt")
+        .expect("the name is in the file");
+    let mut renamed = golden.clone();
+    renamed[at] = b'X';
+    assert!(matches!(
+        decode(&with_version(renamed, 4)),
+        Err(InferError::InvalidSpec(_))
     ));
 }

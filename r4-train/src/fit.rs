@@ -389,10 +389,13 @@ pub fn fit(
         }
     };
     observer.training_started(&train);
-    let trained = train_with_stop(&train, data, test, &progress, stop)?;
-    let finished = finish(&trained, data, test)?;
+    let mut trained = train_with_stop(&train, data, test, &progress, stop)?;
+    let mut finished = finish(&trained, data, test)?;
     let model = r4_infer::OwnedModel::from_bytes(&finished.bytes).map_err(TrainError::from)?;
     let reward = RewardStats::on(&model.model(), data, train.threads).map_err(TrainError::from)?;
+    // The model file records them too (`r4 inspect`, `Model.info`).
+    trained.spec.notes.reward = reward.record();
+    finished.bytes = r4_infer::encode(&trained.parts()).map_err(TrainError::from)?;
     Ok(Fitted {
         trained,
         finished,

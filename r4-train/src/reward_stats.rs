@@ -66,6 +66,21 @@ impl RewardStats {
         }
     }
 
+    /// The statistics as the model file records them (`f32`, the
+    /// correlation clamped to `[-1, 1]` against rounding); `None` when they
+    /// do not fit an `f32`.
+    pub fn record(&self) -> Option<r4_infer::StepRewardStats> {
+        let s = r4_infer::StepRewardStats {
+            mean: self.mean as f32,
+            std: self.std as f32,
+            fraction_positive: self.fraction_positive.clamp(0.0, 1.0) as f32,
+            return_length_corr: self.return_length_corr.map(|c| c.clamp(-1.0, 1.0) as f32),
+        };
+        let finite = s.mean.is_finite() && s.std.is_finite();
+        let corr = s.return_length_corr.is_none_or(f32::is_finite);
+        (finite && corr).then_some(s)
+    }
+
     /// The statistics of `model`'s reward on every step of `ds`.
     pub fn on(
         model: &r4_infer::Model<'_>,

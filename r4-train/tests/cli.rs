@@ -79,8 +79,8 @@ fn gen_train_inspect_eval_relabel() {
         &[&s("data.npz"), &s("x.r4")],
     );
     assert!(!ok && err.contains("gamma"), "{err}");
-    // White et al.'s activations: a version 2 file that inspect, eval and
-    // relabel read like any other.
+    // White et al.'s activations in a file with training notes (a version 4
+    // file) that inspect, eval and relabel read like any other.
     let (ok, out, err) = r4_argv(
         "train --data {} --out {} --steps 10 --hidden 8 --activation leaky-relu --output-activation tanh --loss rbrl --ensemble 1 --quiet",
         &[&s("data.npz"), &s("leaky.r4")],
@@ -88,12 +88,15 @@ fn gen_train_inspect_eval_relabel() {
     assert!(ok, "{out}{err}");
     let (ok, out, _) = r4(&["inspect", &s("leaky.r4")]);
     assert!(
-        ok && out.contains("format version 2") && out.contains("(leaky-relu, tanh output)"),
+        ok && out.contains("format version 4")
+            && out.contains("(leaky-relu, tanh output)")
+            && out.contains("loss        rbrl"),
         "{out}"
     );
     let (ok, out, err) = r4(&["eval", "--model", &s("leaky.r4"), "--data", &s("data.npz")]);
     assert!(ok && out.contains("tau"), "{out}{err}");
-    // A softplus output: a version 3 file, read the same way.
+    // A softplus output, read the same way, with the reward's statistics
+    // on the training data (every step of a softplus reward is positive).
     let (ok, out, err) = r4_argv(
         "train --data {} --out {} --steps 10 --hidden 8 --output-activation softplus --ensemble 1 --l2 0 --quiet",
         &[&s("data.npz"), &s("soft.r4")],
@@ -101,7 +104,10 @@ fn gen_train_inspect_eval_relabel() {
     assert!(ok, "{out}{err}");
     let (ok, out, _) = r4(&["inspect", &s("soft.r4")]);
     assert!(
-        ok && out.contains("format version 3") && out.contains("(relu, softplus output)"),
+        ok && out.contains("format version 4")
+            && out.contains("(relu, softplus output)")
+            && out.contains("loss        rmse-bt")
+            && out.contains("100.0% positive"),
         "{out}"
     );
     let (ok, out, err) = r4(&["eval", "--model", &s("soft.r4"), "--data", &s("data.npz")]);

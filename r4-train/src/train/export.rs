@@ -154,5 +154,6 @@ pub(crate) fn model_spec(s: &SpecInputs<'_>, params: &[f32]) -> Result<ModelSpec
         seed: cfg.seed,
         trajectories: s.trajectories as u32,
     };
+    spec.notes = r4_infer::TrainNotes::with_loss(cfg.loss.name())?;
     Ok(spec)
 }

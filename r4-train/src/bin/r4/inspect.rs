@@ -24,6 +24,7 @@ pub fn run(path: &Path, json: bool) -> Result<()> {
             "output_scale": s.output_scale, "output_shift": s.output_shift,
             "soft_rank": { "kind": s.soft_rank.kind, "eps": s.soft_rank.eps, "zscore": s.soft_rank.zscore },
             "train": { "steps": s.train.steps, "batch": s.train.batch, "lr": s.train.lr, "l2": s.train.l2, "seed": s.train.seed, "trajectories": s.train.trajectories },
+            "loss": s.notes.loss(), "reward_stats": s.notes.reward,
         });
         println!("{}", serde_json::to_string_pretty(&j)?);
         return Ok(());
@@ -67,5 +68,22 @@ pub fn run(path: &Path, json: bool) -> Result<()> {
         "  training    {} steps, batch {}, lr {}, l2 {}, seed {}, {} trajectories",
         s.train.steps, s.train.batch, s.train.lr, s.train.l2, s.train.seed, s.train.trajectories
     );
+    println!(
+        "  loss        {}",
+        s.notes
+            .loss()
+            .unwrap_or("not recorded (a file older than format version 4)")
+    );
+    if let Some(st) = s.notes.reward {
+        let corr = st
+            .return_length_corr
+            .map_or("none (equal lengths)".to_string(), |c| format!("{c:.3}"));
+        println!(
+            "  reward      per step on the training data: mean {:.4}, std {:.4}, {:.1}% positive; return-length correlation {corr}",
+            st.mean,
+            st.std,
+            100.0 * st.fraction_positive
+        );
+    }
     Ok(())
 }
