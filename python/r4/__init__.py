@@ -17,7 +17,10 @@ The numbers come from the Rust crates unchanged: a reward here has the bits
 Errors: :class:`DataError` (bad arrays or files), :class:`ModelError` (bad
 model bytes), :class:`ConfigError` (bad settings) and :class:`CertifyError`
 are ``ValueError`` subclasses; :class:`TrainError` (divergence, memory) is a
-``RuntimeError``; all derive from :class:`Error`.
+``RuntimeError``; a file that cannot be opened or written raises
+:class:`FileError` (an ``OSError``), as :class:`MissingFileError` (also a
+``FileNotFoundError``) or :class:`FilePermissionError` (also a
+``PermissionError``) where that is why; all derive from :class:`Error`.
 """
 
 from __future__ import annotations
@@ -34,6 +37,9 @@ from ._r4 import (
     Dataset,
     Error,
     FeedbackSchedule,
+    FileError,
+    FilePermissionError,
+    MissingFileError,
     Model,
     ModelError,
     OnlineLearner,
@@ -53,6 +59,9 @@ __all__ = [
     "Dataset",
     "Error",
     "FeedbackSchedule",
+    "FileError",
+    "FilePermissionError",
+    "MissingFileError",
     "Model",
     "ModelError",
     "OnlineLearner",

@@ -30,6 +30,15 @@ class CertifyError(Error, ValueError):
 class TrainError(Error, RuntimeError):
     """Training failed on valid input (divergence, memory)."""
 
+class FileError(Error, OSError):
+    """A file could not be read or written (an OSError: errno and message as the OS gave them)."""
+
+class MissingFileError(FileError, FileNotFoundError):
+    """A file that does not exist (also a FileNotFoundError)."""
+
+class FilePermissionError(FileError, PermissionError):
+    """A file r4 may not read or write (also a PermissionError)."""
+
 class Model:
     """A reward model (a .r4 file), immutable and safe to share between threads."""
 

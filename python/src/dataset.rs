@@ -10,7 +10,7 @@ use pyo3::types::PyDict;
 use r4_train::data::{Dataset as Inner, LoadOptions};
 
 use crate::arrays::{Input, fmt_shape, ints};
-use crate::errors::{IntoPy, data, os_error};
+use crate::errors::{IntoPy, data, file_error, os_error};
 
 /// The name under which arrays given from Python appear in messages.
 const ARRAYS: &str = "<arrays>";
@@ -183,6 +183,12 @@ impl Dataset {
         };
         if let Some(m) = max_input_bytes {
             opts.max_input_bytes = m;
+        }
+        // A file that cannot be opened is a file error, as for `Model.load`.
+        for p in std::iter::once(&path).chain(opts.ratings.as_ref()) {
+            if let Err(e) = std::fs::metadata(p) {
+                return Err(file_error(&e, format!("cannot read {}: {e}", p.display())));
+            }
         }
         let (ds, warnings) = py.detach(|| Inner::load_with_warnings(&path, &opts)).py()?;
         for w in warnings {

@@ -2,7 +2,9 @@
 //! subclasses; the messages are the library's, as the `r4` command prints
 //! them (settings are named by their keyword, as the library names them).
 
-use pyo3::exceptions::{PyException, PyRuntimeError, PyValueError};
+use pyo3::exceptions::{
+    PyException, PyFileNotFoundError, PyOSError, PyPermissionError, PyRuntimeError, PyValueError,
+};
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::PyType;
@@ -22,6 +24,9 @@ struct Classes {
     config: Py<PyType>,
     certify: Py<PyType>,
     train: Py<PyType>,
+    file: Py<PyType>,
+    missing: Py<PyType>,
+    denied: Py<PyType>,
 }
 
 static CLASSES: PyOnceLock<Classes> = PyOnceLock::new();
@@ -48,7 +53,28 @@ fn classes(py: Python<'_>) -> PyResult<&'static Classes> {
         let runtime = py.get_type::<PyRuntimeError>();
         let base = new_class(py, "Error", "Base class of every error r4 raises.", &[&exc])?;
         let b = base.bind(py).clone();
+        let os = py.get_type::<PyOSError>();
+        let file = new_class(
+            py,
+            "FileError",
+            "A file could not be read or written (an OSError: errno and message as the OS gave them).",
+            &[&b, &os],
+        )?;
+        let f = file.bind(py).clone();
         Ok(Classes {
+            missing: new_class(
+                py,
+                "MissingFileError",
+                "A file that does not exist (also a FileNotFoundError).",
+                &[&f, &py.get_type::<PyFileNotFoundError>()],
+            )?,
+            denied: new_class(
+                py,
+                "FilePermissionError",
+                "A file r4 may not read or write (also a PermissionError).",
+                &[&f, &py.get_type::<PyPermissionError>()],
+            )?,
+            file,
             data: new_class(
                 py,
                 "DataError",
@@ -93,6 +119,9 @@ pub fn register(py: Python<'_>, m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("ConfigError", c.config.bind(py))?;
     m.add("CertifyError", c.certify.bind(py))?;
     m.add("TrainError", c.train.bind(py))?;
+    m.add("FileError", c.file.bind(py))?;
+    m.add("MissingFileError", c.missing.bind(py))?;
+    m.add("FilePermissionError", c.denied.bind(py))?;
     Ok(())
 }
 
@@ -175,13 +204,29 @@ impl<T> IntoPy<T> for Result<T, InferError> {
     }
 }
 
+/// An r4 file error (`r4.MissingFileError`, `r4.FilePermissionError` or
+/// `r4.FileError`, each also the `OSError` subclass Python would raise)
+/// for `io`, with `msg` (which names the file).
+pub fn file_error(io: &std::io::Error, msg: impl std::fmt::Display) -> PyErr {
+    use std::io::ErrorKind;
+    let (errno, msg) = (io.raw_os_error(), msg.to_string());
+    Python::attach(|py| match classes(py) {
+        Ok(c) => {
+            let (t, fallback) = match io.kind() {
+                ErrorKind::NotFound => (&c.missing, 2),
+                ErrorKind::PermissionDenied => (&c.denied, 13),
+                _ => (&c.file, 5),
+            };
+            PyErr::from_type(t.bind(py).clone(), (errno.unwrap_or(fallback), msg))
+        }
+        Err(e) => e,
+    })
+}
+
 impl<T> IntoPy<T> for Result<T, LoadError> {
     fn py(self) -> PyResult<T> {
         self.map_err(|e| match &e {
-            LoadError::Io(_, io) => {
-                let io = std::io::Error::new(io.kind(), e.to_string());
-                PyErr::from(io)
-            }
+            LoadError::Io(_, io) => file_error(io, &e),
             _ => err(Kind::Model, e),
         })
     }
@@ -190,7 +235,7 @@ impl<T> IntoPy<T> for Result<T, LoadError> {
 impl<T> IntoPy<T> for Result<T, SaveError> {
     fn py(self) -> PyResult<T> {
         self.map_err(|e| match &e {
-            SaveError::Io(_, io) => PyErr::from(std::io::Error::new(io.kind(), e.to_string())),
+            SaveError::Io(_, io) => file_error(io, &e),
             _ => err(Kind::Model, e),
         })
     }
@@ -233,10 +278,7 @@ impl<T> IntoPy<T> for Result<T, OnlineError> {
     }
 }
 
-/// An `OSError` for a failed write.
+/// An r4 file error ([`file_error`]) for a failed write.
 pub fn os_error(path: &std::path::Path, e: std::io::Error) -> PyErr {
-    PyErr::from(std::io::Error::new(
-        e.kind(),
-        format!("cannot write {}: {e}", path.display()),
-    ))
+    file_error(&e, format!("cannot write {}: {e}", path.display()))
 }

@@ -139,8 +139,12 @@ def test_padding_is_not_read():
 
 
 def test_load_errors(tmp_path):
-    with pytest.raises(r4.DataError):
-        r4.Dataset.load(tmp_path / "missing.npz")
+    # A missing file: an r4 error that is also Python's own.
+    for missing in [tmp_path / "missing.npz"]:
+        with pytest.raises(r4.MissingFileError) as e:
+            r4.Dataset.load(missing)
+        assert isinstance(e.value, FileNotFoundError) and isinstance(e.value, r4.Error)
+        assert e.value.errno == 2 and "missing.npz" in str(e.value)
     bad = tmp_path / "bad.npz"
     bad.write_bytes(b"PK\x03\x04 garbage")
     with pytest.raises(r4.DataError):

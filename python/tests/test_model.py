@@ -250,8 +250,11 @@ def test_bad_model_bytes(arm_model, tmp_path):
         r4.Model.from_bytes(bytes(b))
     with pytest.raises(r4.ModelError):
         r4.Model.from_bytes(b"R4RM")
-    with pytest.raises(FileNotFoundError):
+    with pytest.raises(r4.MissingFileError) as e:
         r4.Model.load(tmp_path / "missing.r4")
+    # ... which is also Python's FileNotFoundError, and an r4.Error.
+    assert isinstance(e.value, FileNotFoundError) and isinstance(e.value, r4.Error)
+    assert e.value.errno == 2 and "missing.r4" in str(e.value)
     bad = tmp_path / "bad.r4"
     bad.write_bytes(b"not a model")
     with pytest.raises(r4.ModelError):
@@ -262,8 +265,9 @@ def test_save_roundtrip(model, tmp_path):
     p = tmp_path / "m.r4"
     model.save(p)
     assert r4.Model.load(p).to_bytes() == model.to_bytes()
-    with pytest.raises(OSError):
+    with pytest.raises(r4.FileError) as e:
         model.save(tmp_path / "no" / "such" / "dir" / "m.r4")
+    assert isinstance(e.value, OSError) and isinstance(e.value, r4.Error)
 
 
 def test_pickle_copy_and_equality(model, arrays, arm_model):
