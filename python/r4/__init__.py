@@ -111,7 +111,8 @@ def train(
     Every ``r4 train`` option is a keyword with the same default: ``loss``
     ("rmse-bt", the default: R4 plus Bradley–Terry; "rmse", the paper's;
     "rmse-logistic", "rmse-scaled", "rbrl", "rbrl-fixed" or "bt"),
-    ``steps`` (1500), ``batch`` (64), ``lr`` (3e-4), ``lr_decay`` (False: a
+    ``pair_weight`` (1: the weight of the pairwise term of "rmse-bt" and
+    "rmse-logistic"), ``steps`` (1500), ``batch`` (64), ``lr`` (3e-4), ``lr_decay`` (False: a
     constant rate; True: a half cosine to 0), ``hidden`` ([100, 100]),
     ``linear`` (False: ``hidden=[]``), ``activation`` ("relu" or
     "leaky-relu"), ``output_activation`` ("linear", "tanh" or "softplus", a

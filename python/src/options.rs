@@ -17,6 +17,7 @@ use crate::errors::{Kind, err};
 /// Every training keyword.
 pub const TRAIN_KEYS: &[&str] = &[
     "loss",
+    "pair_weight",
     "steps",
     "batch",
     "lr",
@@ -106,6 +107,7 @@ fn apply_train(
 ) -> PyResult<bool> {
     match key {
         "loss" => cfg.loss = named(key, v)?,
+        "pair_weight" => cfg.pair_weight = get::<f64>(key, "a number at least 0", v)?,
         "steps" => cfg.steps = get(key, "a positive integer", v)?,
         "batch" => cfg.batch = get(key, "a positive integer", v)?,
         "lr" => cfg.lr = get::<f64>(key, "a positive number", v)? as f32,

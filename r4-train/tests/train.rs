@@ -260,9 +260,10 @@ fn rmse_bt_step_is_the_rank_loss_plus_bradley_terry() {
     let mut picks = Vec::new();
     sampler.sample(&mut rng, 5, &mut picks);
     let params = r4_train::train::net::init_params(&shape, &mut rng);
-    let step = |loss| {
+    let step = |loss, pair_weight| {
         let cfg = TrainConfig {
             loss,
+            pair_weight,
             hidden: vec![6, 5],
             ..TrainConfig::default()
         };
@@ -270,19 +271,31 @@ fn rmse_bt_step_is_the_rank_loss_plus_bradley_terry() {
         let (l, g) = engine.loss_grad(&params, &picks);
         (l, g.to_vec())
     };
-    let (both, g_both) = step(Loss::RmseBt);
-    let (rank, g_rank) = step(Loss::Rmse);
-    let (bt, g_bt) = step(Loss::BradleyTerry);
+    let (rank, g_rank) = step(Loss::Rmse, 1.0);
+    let (bt, g_bt) = step(Loss::BradleyTerry, 1.0);
     assert!(rank > 0.0 && bt > 0.0);
-    assert!(
-        (both - (rank + bt)).abs() <= 1e-9 * both,
-        "{both} vs {rank} + {bt}"
-    );
-    for ((a, r), b) in g_both.iter().zip(&g_rank).zip(&g_bt) {
+    // `pair_weight` w: rMSE + w · Bradley–Terry, and at 0 rMSE bit for bit.
+    for w in [1.0, 0.25, 3.0, 0.0] {
+        let (both, g_both) = step(Loss::RmseBt, w);
         assert!(
-            (a - (r + b)).abs() <= 1e-5 * (1.0 + a.abs()),
-            "{a} vs {r} + {b}"
+            (both - (rank + w * bt)).abs() <= 1e-9 * both,
+            "w {w}: {both} vs {rank} + {w} × {bt}"
         );
+        for ((a, r), b) in g_both.iter().zip(&g_rank).zip(&g_bt) {
+            assert!(
+                (a - (r + w as f32 * b)).abs() <= 1e-5 * (1.0 + a.abs()),
+                "w {w}: {a} vs {r} + {w} × {b}"
+            );
+        }
+        if w == 0.0 {
+            assert_eq!(both.to_bits(), rank.to_bits());
+            assert!(
+                g_both
+                    .iter()
+                    .zip(&g_rank)
+                    .all(|(a, b)| a.to_bits() == b.to_bits())
+            );
+        }
     }
 }
 
@@ -371,6 +384,17 @@ fn bad_configurations_are_refused() {
             val_frac: 1.0,
             ..TrainConfig::default()
         },
+        TrainConfig {
+            loss: Loss::RmseBt,
+            pair_weight: -1.0,
+            ..TrainConfig::default()
+        },
+        // A pairwise weight for a loss without a pairwise term.
+        TrainConfig {
+            loss: Loss::Rmse,
+            pair_weight: 2.0,
+            ..TrainConfig::default()
+        },
     ];
     // Each refusal names what is wrong, in the field's own words.
     let names = [
@@ -384,6 +408,8 @@ fn bad_configurations_are_refused() {
         "ensemble",
         "per class",
         "val_frac",
+        "pair_weight",
+        "pair_weight` has no effect without a loss with a pairwise term",
     ];
     assert_eq!(bad.len(), names.len());
     for (cfg, name) in bad.iter().zip(names) {

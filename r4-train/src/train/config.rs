@@ -92,6 +92,9 @@ pub struct TrainConfig {
     /// optimiser, which narrows it to the f32 of the weights
     /// ([`Adam::new`](crate::train::adam::Adam::new)).
     pub l2: f64,
+    /// Weight of the pairwise term of [`Loss::RmseBt`] and
+    /// [`Loss::RmseLogistic`] (1 by default; 0 leaves rMSE alone).
+    pub pair_weight: f64,
     /// Soft-rank operator.
     pub soft_rank: SoftRankKind,
     /// Soft-rank strength ε.
@@ -141,6 +144,7 @@ impl Default for TrainConfig {
             activation: Activation::Relu,
             output_activation: OutputActivation::Linear,
             l2: 0.0,
+            pair_weight: 1.0,
             soft_rank: SoftRankKind::PavL2,
             eps: 1.0,
             zscore: false,
@@ -366,10 +370,10 @@ impl TrainConfig {
     /// The settings `r4 train` and Python's `r4.train` start from: the
     /// defaults with R4's rMSE plus Bradley–Terry ([`Loss::RmseBt`]). Those
     /// two then choose λ with
-    /// [`Search::default`](crate::train::Search) unless it is given,
-    /// which makes the learner `r4-bt-l2-pooled` of `docs/experiments.md`:
-    /// ahead of the paper's recipe and of Bradley–Terry on all 8 of its tasks,
-    /// with one member and with four.
+    /// [`Search::default`](crate::train::Search) unless it is given: R4
+    /// with a Bradley–Terry term, not the paper's R4; against Bradley–Terry
+    /// given the same search its measured lead in `docs/experiments.md` is
+    /// small (test tau-b −0.0024 to +0.0069 with four members).
     ///
     /// ```
     /// use r4_train::train::{Loss, TrainConfig};
@@ -507,6 +511,18 @@ impl TrainConfig {
                     needs: "a validation split (`val_frac` > 0)",
                 });
             }
+        }
+        check(
+            self.pair_weight.is_finite() && self.pair_weight >= 0.0 && f32_ok(self.pair_weight),
+            "pair_weight",
+            self.pair_weight,
+            "finite and at least 0",
+        )?;
+        if self.pair_weight != 1.0 && !matches!(self.loss, Loss::RmseBt | Loss::RmseLogistic) {
+            return Err(ConfigError::Requires {
+                field: "pair_weight",
+                needs: "a loss with a pairwise term (rmse-bt or rmse-logistic)",
+            });
         }
         if self.within_class == WithinClass::Predicted {
             if self.per_class < 2 {

@@ -82,6 +82,8 @@ pub struct StepEngine<'a> {
     /// each group's own targets and an index buffer for sorting.
     per_class: usize,
     within: WithinClass,
+    /// Weight of the pairwise term (rmse-bt, rmse-logistic).
+    pair_weight: f64,
     group_targets: Vec<f64>,
     order: Vec<usize>,
     ranker: Ranker,
@@ -139,6 +141,7 @@ impl<'a> StepEngine<'a> {
             targets,
             per_class: cfg.per_class.max(1),
             within: cfg.within_class,
+            pair_weight: cfg.pair_weight,
             order: Vec::with_capacity(cfg.per_class),
             ranker: Ranker::new(cfg.soft_rank, cfg.eps, n)?,
             scratch: vec![0.0; rmse_scratch_len(n)],
@@ -348,9 +351,10 @@ impl<'a> StepEngine<'a> {
                     _ => None,
                 };
                 if let Some(f) = pairwise {
-                    l += f(&self.xr, &cls, &mut self.glog);
+                    let w = self.pair_weight;
+                    l += w * f(&self.xr, &cls, &mut self.glog);
                     for (a, b) in self.gbuf.iter_mut().zip(&self.glog) {
-                        *a += b;
+                        *a += w * b;
                     }
                 }
                 l

@@ -23,6 +23,9 @@ pub enum Knob {
     /// The L2 penalty on the parameters ([`TrainConfig::l2`]: `2λp` added to
     /// each gradient, PyTorch's `weight_decay` up to the factor 2).
     L2,
+    /// The weight of the pairwise term of `rmse-bt` and `rmse-logistic`
+    /// ([`TrainConfig::pair_weight`]).
+    PairWeight,
 }
 
 impl Knob {
@@ -39,6 +42,7 @@ impl Knob {
         match self {
             Self::Eps => c.eps = value,
             Self::L2 => c.l2 = value,
+            Self::PairWeight => c.pair_weight = value,
         }
         c
     }
@@ -52,11 +56,12 @@ impl Knob {
         match self {
             Self::Eps => "ε",
             Self::L2 => "λ",
+            Self::PairWeight => "w",
         }
     }
 
-    /// The setting's name as a CSV column: `eps` or `l2`, the runs CSV's
-    /// columns for a chosen ε or λ.
+    /// The setting's name as a CSV column: `eps`, `l2` or `pair_weight` (the
+    /// runs CSV's columns for a chosen ε or λ are the first two).
     ///
     /// ```
     /// assert_eq!(r4_train::train::Knob::Eps.name(), "eps");
@@ -65,6 +70,7 @@ impl Knob {
         match self {
             Self::Eps => "eps",
             Self::L2 => "l2",
+            Self::PairWeight => "pair_weight",
         }
     }
 }

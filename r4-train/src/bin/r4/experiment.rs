@@ -230,6 +230,9 @@ fn pick(
                     Some(grid) => Ok(m.tuned(grid)),
                     None => bail!("{name:?}: {n} has no soft-rank ε to tune"),
                 },
+                Some(Knob::PairWeight) => {
+                    bail!("{name:?}: no experiment method searches the pairwise weight")
+                }
             }
         })
         .collect()

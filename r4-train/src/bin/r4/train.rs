@@ -39,6 +39,10 @@ pub struct TrainArgs {
     /// same search), the paper's rMSE alone (`rmse`), or a baseline.
     #[arg(long, value_parser = named::<Loss>(), default_value_t = defaults().loss)]
     loss: Loss,
+    /// Weight of the pairwise term of `rmse-bt` (Bradley–Terry) and
+    /// `rmse-logistic` (0: rMSE alone).
+    #[arg(long, default_value_t = defaults().pair_weight)]
+    pair_weight: f64,
     /// Optimiser steps (per ensemble member).
     #[arg(long, default_value_t = defaults().steps)]
     steps: usize,
@@ -171,6 +175,7 @@ pub struct TrainArgs {
 fn config(a: &TrainArgs) -> TrainConfig {
     TrainConfig {
         loss: a.loss,
+        pair_weight: a.pair_weight,
         steps: a.steps,
         batch: a.batch,
         lr: a.lr,
