@@ -81,6 +81,15 @@ def main() -> None:
     worst = int(a.train * a.imbalanced_factor)
     rest = a.train - worst
     imbalanced = [worst] + [rest // (k - 1) + (1 if c >= k - 1 - rest % (k - 1) else 0) for c in range(k - 1)]
+    noises = [float(x) for x in a.noise.split(",")]
+    # Each class holds about a k-th of the pool (its quantiles): refuse before
+    # any SAC run when the largest need of a class cannot fit.
+    per_class = a.snapshots * len(noises) * a.episodes // k
+    need = max(a.test_per_class * (2 if a.own_tests else 1) + equal[c] + imbalanced[c] for c in range(k))
+    if per_class < need:
+        enough = -(-need * k // (a.snapshots * len(noises)))
+        raise SystemExit(f"a pool of {a.snapshots * len(noises) * a.episodes} rollouts holds about {per_class} "
+                         f"per class, {need} needed: raise --episodes to at least {enough}")
     for name, env, sac_steps, horizon in TASKS:
         if name not in want:
             continue
@@ -91,7 +100,6 @@ def main() -> None:
             continue
         t0 = time.time()
         rng = np.random.default_rng(a.seed)
-        noises = [float(x) for x in a.noise.split(",")]
         pool = sac_pool(env, sac_steps, a.snapshots, noises, a.episodes, horizon, a.seed, rng)
         returns = np.array([g for _, _, g in pool])
         thresholds = np.quantile(returns, np.arange(1, k) / k)
@@ -104,9 +112,7 @@ def main() -> None:
             idx = left[ratings[left] == c]
             imb += list(rng.choice(idx, imbalanced[c], replace=False))
         imb = np.array(sorted(imb))
-        save_npz(files[0], pool, train, ratings, thresholds)
-        save_npz(files[1], pool, test, ratings, thresholds)
-        save_npz(files[2], pool, imb, ratings, thresholds)
+        own = None
         if a.own_tests:
             # From what neither test set nor either training set took.
             rest = np.setdiff1d(left, np.union1d(train, imb))
@@ -117,6 +123,11 @@ def main() -> None:
                     raise SystemExit(f"{name}: class {c} has {len(idx)} trajectories left for the "
                                      f"imbalanced test set, {a.test_per_class} needed (raise --episodes)")
                 own += list(rng.choice(idx, a.test_per_class, replace=False))
+        # Every set drawn: only now write, so that a refusal leaves no files.
+        save_npz(files[0], pool, train, ratings, thresholds)
+        save_npz(files[1], pool, test, ratings, thresholds)
+        save_npz(files[2], pool, imb, ratings, thresholds)
+        if own is not None:
             save_npz(files[3], pool, np.array(sorted(own)), ratings, thresholds)
         else:
             shutil.copyfile(files[1], files[3])
