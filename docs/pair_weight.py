@@ -29,8 +29,8 @@ import tempfile
 import time
 from pathlib import Path
 
-WEIGHTS = [0.0, 0.25, 0.5, 1.0, 2.0, 4.0]
-SEEDS = [0, 1]
+WEIGHTS = [0.0, 0.25, 1.0, 4.0]
+SEEDS = [0]
 SEARCH = ["--l2-choose", "0.01,0.1", "--output-activation", "linear", "--ensemble", "1", "--threads", "1"]
 
 

@@ -3,7 +3,7 @@
 //! concurrent raters, and journal recovery after a truncated write.
 #![cfg(feature = "studio")]
 
-use std::io::{BufRead, BufReader, Read, Write};
+use std::io::{BufRead, BufReader, Write};
 use std::net::{SocketAddr, TcpStream};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -13,7 +13,10 @@ use r4_train::studio::{Running, Studio, StudioConfig};
 use r4_train::train::TrainConfig;
 use serde_json::{Value, json};
 
-const TOKEN: &str = "0123456789abcdef0123456789abcdef";
+#[path = "common/studio.rs"]
+mod studio_util;
+
+use studio_util::{TOKEN, raw};
 
 struct Live {
     addr: SocketAddr,
@@ -35,8 +38,6 @@ fn data(dir: &Path, n: usize) -> (PathBuf, Dataset) {
 
 fn config(data: &Path, project: &Path) -> StudioConfig {
     let mut cfg = StudioConfig::new(data, project);
-    cfg.port = 0;
-    cfg.token = Some(TOKEN.into());
     cfg.recipe.train = TrainConfig {
         steps: 40,
         hidden: vec![8],
@@ -49,32 +50,11 @@ fn config(data: &Path, project: &Path) -> StudioConfig {
 }
 
 fn start(cfg: StudioConfig) -> Live {
-    let server = Studio::open(cfg).unwrap().bind().unwrap();
-    let addr = server.addr();
+    let (addr, running) = studio_util::start(cfg);
     Live {
         addr,
-        running: Some(server.spawn().unwrap()),
+        running: Some(running),
     }
-}
-
-/// One HTTP/1.1 request; returns the status and the body.
-fn raw(addr: SocketAddr, request: &[u8]) -> (u16, Vec<u8>) {
-    let mut s = TcpStream::connect(addr).unwrap();
-    s.set_read_timeout(Some(Duration::from_secs(60))).unwrap();
-    s.write_all(request).unwrap();
-    let mut out = Vec::new();
-    s.read_to_end(&mut out).unwrap();
-    let text = String::from_utf8_lossy(&out);
-    let status: u16 = text
-        .split_whitespace()
-        .nth(1)
-        .and_then(|c| c.parse().ok())
-        .unwrap_or_else(|| panic!("no status in {text:?}"));
-    let at = out
-        .windows(4)
-        .position(|w| w == b"\r\n\r\n")
-        .map_or(out.len(), |k| k + 4);
-    (status, out[at..].to_vec())
 }
 
 fn request(

@@ -3,28 +3,22 @@
 //! restarted job loses a rating or asks anything twice.
 #![cfg(feature = "studio")]
 
-use std::io::{Read, Write};
-use std::net::{SocketAddr, TcpStream};
+use std::io::Write;
+use std::net::SocketAddr;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
 use r4_train::data::write_dataset_npz;
-use r4_train::studio::{Running, Studio, StudioConfig};
+use r4_train::studio::{Studio, StudioConfig};
 use serde_json::Value;
 
-const TOKEN: &str = "0123456789abcdef0123456789abcdef";
+#[path = "common/studio.rs"]
+mod studio_util;
+
+use studio_util::{send as http, start};
 
 fn config(project: &Path) -> StudioConfig {
-    let mut cfg = StudioConfig::live(project);
-    cfg.port = 0;
-    cfg.token = Some(TOKEN.into());
-    cfg
-}
-
-fn start(cfg: StudioConfig) -> (SocketAddr, Running) {
-    let server = Studio::open(cfg).unwrap().bind().unwrap();
-    let addr = server.addr();
-    (addr, server.spawn().unwrap())
+    StudioConfig::live(project)
 }
 
 /// A batch of `n` arm rollouts (seed `seed`) as the bytes of an `.npz`.
@@ -33,26 +27,6 @@ fn batch(dir: &Path, n: usize, seed: u64) -> Vec<u8> {
     let p = dir.join(format!("batch-{seed}.npz"));
     write_dataset_npz(&p, &ds, &th).unwrap();
     std::fs::read(p).unwrap()
-}
-
-fn http(addr: SocketAddr, method: &str, path: &str, kind: &str, body: &[u8]) -> (u16, Value) {
-    let mut s = TcpStream::connect(addr).unwrap();
-    s.set_read_timeout(Some(Duration::from_secs(60))).unwrap();
-    let head = format!(
-        "{method} {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\nX-R4-Token: {TOKEN}\r\nContent-Type: {kind}\r\nContent-Length: {}\r\n\r\n",
-        body.len()
-    );
-    s.write_all(head.as_bytes()).unwrap();
-    s.write_all(body).unwrap();
-    let mut out = Vec::new();
-    s.read_to_end(&mut out).unwrap();
-    let text = String::from_utf8_lossy(&out);
-    let status = text.split_whitespace().nth(1).unwrap().parse().unwrap();
-    let at = text.find("\r\n\r\n").unwrap() + 4;
-    (
-        status,
-        serde_json::from_str(&text[at..]).unwrap_or(Value::Null),
-    )
 }
 
 fn submit(addr: SocketAddr, name: &str, bytes: &[u8], priority: &str) -> (u16, Value) {
@@ -231,10 +205,7 @@ fn a_studio_without_live_takes_no_batches() {
     let (ds, th) = r4_train::sim::arm::generate(4, 3, 0);
     let data = dir.path().join("d.npz");
     write_dataset_npz(&data, &ds, &th).unwrap();
-    let mut cfg = StudioConfig::new(&data, dir.path().join("p"));
-    cfg.port = 0;
-    cfg.token = Some(TOKEN.into());
-    let (addr, running) = start(cfg);
+    let (addr, running) = start(StudioConfig::new(&data, dir.path().join("p")));
     let (s, v) = submit(addr, "x", &batch(dir.path(), 2, 1), "");
     assert!(
         s == 400 && v["error"].as_str().unwrap().contains("--live"),

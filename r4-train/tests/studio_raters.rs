@@ -4,18 +4,20 @@
 //! informative order after a restart, and what the model picture shows.
 #![cfg(feature = "studio")]
 
-use std::io::{Read, Write};
-use std::net::{SocketAddr, TcpStream};
+use std::net::SocketAddr;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
 use r4_train::data::write_dataset_npz;
 use r4_train::fit::Recipe;
-use r4_train::studio::{Running, Studio, StudioConfig};
+use r4_train::studio::{Studio, StudioConfig};
 use r4_train::train::TrainConfig;
 use serde_json::{Value, json};
 
-const TOKEN: &str = "0123456789abcdef0123456789abcdef";
+#[path = "common/studio.rs"]
+mod studio_util;
+
+use studio_util::{TOKEN, json as http, raw as raw_bytes, start};
 
 fn config(dir: &Path, n: usize) -> StudioConfig {
     let (ds, th) = r4_train::sim::arm::generate(n, 3, 7);
@@ -24,8 +26,6 @@ fn config(dir: &Path, n: usize) -> StudioConfig {
         write_dataset_npz(&p, &ds, &th).unwrap();
     }
     let mut cfg = StudioConfig::new(&p, dir.join("proj"));
-    cfg.port = 0;
-    cfg.token = Some(TOKEN.into());
     cfg.recipe = Recipe::fixed(TrainConfig {
         steps: 40,
         hidden: vec![8],
@@ -37,32 +37,10 @@ fn config(dir: &Path, n: usize) -> StudioConfig {
     cfg
 }
 
-fn start(cfg: StudioConfig) -> (SocketAddr, Running) {
-    let server = Studio::open(cfg).unwrap().bind().unwrap();
-    let addr = server.addr();
-    (addr, server.spawn().unwrap())
-}
-
+/// [`raw_bytes`] with the body as text.
 fn raw(addr: SocketAddr, bytes: &[u8]) -> (u16, String) {
-    let mut s = TcpStream::connect(addr).unwrap();
-    s.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
-    s.write_all(bytes).unwrap();
-    let mut out = Vec::new();
-    s.read_to_end(&mut out).unwrap();
-    let text = String::from_utf8_lossy(&out).into_owned();
-    let status = text.split_whitespace().nth(1).unwrap().parse().unwrap();
-    let body = text.split_once("\r\n\r\n").map_or("", |x| x.1).to_string();
-    (status, body)
-}
-
-fn http(addr: SocketAddr, method: &str, path: &str, body: Option<Value>) -> (u16, Value) {
-    let b = body.map(|b| b.to_string()).unwrap_or_default();
-    let req = format!(
-        "{method} {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\nX-R4-Token: {TOKEN}\r\nContent-Type: application/json\r\nContent-Length: {}\r\n\r\n{b}",
-        b.len()
-    );
-    let (s, text) = raw(addr, req.as_bytes());
-    (s, serde_json::from_str(&text).unwrap_or(Value::Null))
+    let (s, b) = raw_bytes(addr, bytes);
+    (s, String::from_utf8_lossy(&b).into_owned())
 }
 
 fn rate(addr: SocketAddr, traj: usize, rating: u32, rater: &str) -> (u16, Value) {

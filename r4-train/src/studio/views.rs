@@ -21,10 +21,9 @@ pub(super) async fn state(State(app): State<App>) -> Response {
         let pace = b.ratings.pace();
         let (counts, rated) = b.ratings.counts();
         let raters = b.ratings.raters().to_vec();
-        let standing = b.ratings.standing();
         let per: Vec<(String, usize)> = raters
             .iter()
-            .map(|r| (r.clone(), standing.iter().filter(|x| x.1 == r).count()))
+            .map(|r| (r.clone(), b.ratings.standing_count(r)))
             .collect();
         (counts, rated, raters, per, pace)
     };
