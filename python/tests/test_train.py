@@ -31,6 +31,9 @@ SETTINGS = [
       "--ensemble", "1"]),
     ({"steps": 20, "hidden": [8], "loss": "rmse-bt", "ensemble": 1, "l2": 1e-2},
      ["--steps", "20", "--hidden", "8", "--loss", "rmse-bt", "--ensemble", "1", "--l2", "0.01"]),
+    ({"steps": 20, "hidden": [8], "loss": "rmse-bt", "pair_weight": 0.25, "ensemble": 1, "l2": 1e-2},
+     ["--steps", "20", "--hidden", "8", "--loss", "rmse-bt", "--pair-weight", "0.25", "--ensemble", "1",
+      "--l2", "0.01"]),
     ({"steps": 25, "hidden": [8], "loss": "rbrl", "ensemble": 2, "gamma": 0.99, "bootstrap": True},
      ["--steps", "25", "--hidden", "8", "--loss", "rbrl", "--ensemble", "2", "--gamma", "0.99",
       "--bootstrap"]),
@@ -269,6 +272,8 @@ def test_l2_members_is_r4_train_l2_members(arm_npz, r4_bin, tmp_path):
     ({"steps": True}, r4.ConfigError),
     ({"steps": "many"}, r4.ConfigError),
     ({"patience": 3}, r4.ConfigError),
+    ({"pair_weight": -1.0}, r4.ConfigError),
+    ({"loss": "rmse", "pair_weight": 2.0}, r4.ConfigError),
     ({"stepz": 10}, TypeError),
 ])
 def test_bad_options(opts, kind):

@@ -24,6 +24,7 @@ ap.add_argument("--fss", required=True, help="google-research/fast-soft-sort che
 ap.add_argument("cases", help="the committed softrank_cases.json (inputs, and numbers to compare)")
 ap.add_argument("--write", help="write the recomputed cases here")
 ap.add_argument("--threshold", type=float, default=1e-12, help="ott-jax Sinkhorn threshold")
+ap.add_argument("--only", help="recompute only these cases, e.g. pav_l2,sinkhorn:0.1 (op, or op:eps)")
 args = ap.parse_args()
 sys.path.insert(0, args.fss)
 warnings.filterwarnings("ignore", message="Numba could not be imported")
@@ -36,7 +37,17 @@ from ott.tools import soft_sort  # noqa: E402
 
 data = json.load(open(args.cases))
 worst, failed, out = {}, [], []
+only = [tuple(o.split(":")) for o in args.only.split(",")] if args.only else None
+
+
+def chosen(c):
+    return only is None or any(o[0] == c["op"] and (len(o) == 1 or float(o[1]) == c["eps"]) for o in only)
+
+
 for c in data["cases"]:
+    if not chosen(c):
+        out.append(c)
+        continue
     x, g = np.array(c["x"]), np.array(c["g"])
     if c["op"] in ("pav_l2", "pav_kl"):
         op = numpy_ops.SoftRank(x, direction="ASCENDING", regularization_strength=c["eps"],
