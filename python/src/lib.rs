@@ -17,6 +17,7 @@ mod arrays;
 mod certify;
 mod dataset;
 mod errors;
+mod info;
 mod metrics;
 mod model;
 mod online;

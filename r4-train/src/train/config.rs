@@ -92,8 +92,7 @@ pub struct TrainConfig {
     /// optimiser, which narrows it to the f32 of the weights
     /// ([`Adam::new`](crate::train::adam::Adam::new)).
     pub l2: f64,
-    /// Weight of the pairwise term of [`Loss::RmseBt`] and
-    /// [`Loss::RmseLogistic`] (1 by default; 0 leaves rMSE alone).
+    /// Weight of the pairwise term of `rmse-bt` and `rmse-logistic` (0: rMSE).
     pub pair_weight: f64,
     /// Soft-rank operator.
     pub soft_rank: SoftRankKind,
@@ -370,10 +369,8 @@ impl TrainConfig {
     /// The settings `r4 train` and Python's `r4.train` start from: the
     /// defaults with R4's rMSE plus Bradley–Terry ([`Loss::RmseBt`]). Those
     /// two then choose λ with
-    /// [`Search::default`](crate::train::Search) unless it is given: R4
-    /// with a Bradley–Terry term, not the paper's R4; against Bradley–Terry
-    /// given the same search its measured lead in `docs/experiments.md` is
-    /// small (test tau-b −0.0024 to +0.0069 with four members).
+    /// [`Search::default`](crate::train::Search) unless it is given: R4 with
+    /// a Bradley–Terry term, not the paper's R4 (docs/experiments.md).
     ///
     /// ```
     /// use r4_train::train::{Loss, TrainConfig};
