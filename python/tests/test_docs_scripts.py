@@ -1,9 +1,11 @@
 """The analysis scripts under docs/ that experiments.md quotes: the exact
-permutation test (compare.py) and the summary of per-task searches (search.py)."""
+permutation test (compare.py), the summary of per-task searches (search.py), the
+confirmation's Holm step (confirm.py) and the pairwise-weight table (pair_weight.py)."""
 
 from __future__ import annotations
 
 import importlib.util
+import json
 import math
 import subprocess
 import sys
@@ -202,3 +204,26 @@ def test_confirmation_holm_adjustment():
     # Sorted: 0.01 x 3, 0.03 x 2, 0.04 x 1 (raised to the running maximum).
     assert confirm.holm([0.01, 0.04, 0.03]) == [0.03, 0.06, 0.06]
     assert confirm.holm([0.9, 0.8]) == [1.0, 1.0]
+
+
+def test_pair_weight_report_scores_each_weight_against_bradley_terry(tmp_path):
+    pw = _load("pair_weight")
+    runs = tmp_path / "runs"
+    runs.mkdir()
+    scores = {"rmse-bt-w0": 0.90, "rmse-bt-w0.25": 0.95, "rmse-bt-w1": 0.92, "rmse-bt-w4": 0.91, "bt": 0.93}
+    assert [m for m, _ in pw.methods()] == list(scores)
+    for name, score in scores.items():
+        for seed in pw.SEEDS:
+            rec = {"task": "arm", "method": name, "seed": seed, "score": score + 0.01 * seed, "seconds": 1.0}
+            (runs / f"arm__{name}__seed{seed}.json").write_text(json.dumps(rec))
+    # A task without every method is left out, not reported half.
+    (runs / "other__bt__seed0.json").write_text(
+        json.dumps({"task": "other", "method": "bt", "seed": 0, "score": 0.5, "seconds": 1.0}))
+    p = subprocess.run([sys.executable, str(DOCS / "pair_weight.py"), "report", "--out", str(tmp_path)],
+                       capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    row = [l for l in p.stdout.splitlines() if l.startswith("| arm ")][0].split(" | ")
+    assert row[-3:] == ["0.25", "+0.0200", f"{len(pw.SEEDS)} |"]
+    assert "| other " not in p.stdout
+    summary = (tmp_path / "summary.csv").read_text().splitlines()
+    assert summary[0].startswith("task,") and summary[1].startswith("arm,")
