@@ -183,7 +183,40 @@ fn certify_text_json_and_model_membership() {
         assert!(j.get(key).is_some(), "missing {key}: {out}");
     }
     let feasible = j["feasible"].as_bool().unwrap();
-    assert_eq!(code, Some(if feasible { 0 } else { 1 }), "{err}");
+    assert!(
+        !feasible,
+        "the arm's ratings are not linear in [s, a]: {out}"
+    );
+    assert_eq!(code, Some(1), "{err}");
+    // Ratings that a linear reward gives (the class, plus a little, on
+    // obs_0 at every step) are certified FEASIBLE, exit 0, with a margin.
+    let mut csv = String::from("trajectory,rating,obs_0,obs_1,act_0\n");
+    for i in 0..12 {
+        for t in 0..3 {
+            let (c, u) = (i % 3, ((i * 7 + t * 3) % 10) as f64 / 100.0);
+            csv += &format!(
+                "t{i},{c},{},{},{}\n",
+                c as f64 + u,
+                0.3 * t as f64,
+                u - 0.05
+            );
+        }
+    }
+    std::fs::write(d.join("linear.csv"), csv).unwrap();
+    let (lc, lout, lerr) = r4_code(&["certify", &s("linear.csv"), "--json"]);
+    let lj: serde_json::Value =
+        serde_json::from_str(&lout).unwrap_or_else(|_| panic!("{lout}{lerr}"));
+    assert_eq!(
+        (lc, lj["feasible"].as_bool()),
+        (Some(0), Some(true)),
+        "{lout}{lerr}"
+    );
+    assert!(lj["margin"].as_f64().unwrap() > 0.0, "{lout}");
+    let (lc, lout, _) = r4_code(&["certify", &s("linear.csv")]);
+    assert!(
+        lc == Some(0) && lout.contains("FEASIBLE") && !lout.contains("INFEASIBLE"),
+        "{lout}"
+    );
     let (code2, out2, _) = r4_code(&["certify", &s("arm.npz"), "--json"]);
     assert_eq!(code2, code);
     let j2: serde_json::Value = serde_json::from_str(&out2).unwrap();
@@ -232,11 +265,8 @@ fn certify_text_json_and_model_membership() {
         .as_bool()
         .unwrap();
     assert_eq!(code, Some(if feasible { 0 } else { 1 }), "{out}{err}");
-    let verdict = if feasible { "FEASIBLE" } else { "INFEASIBLE" };
-    assert!(
-        out.contains(verdict) && (feasible != out.contains("INFEASIBLE")),
-        "{out}"
-    );
+    assert!(!feasible, "{json_out}");
+    assert!(out.contains("INFEASIBLE"), "{out}");
     assert!(out.contains("const"), "{out}");
     // An MLP model is refused with a clear message.
     let (ok, _, err) = r4_argv(
