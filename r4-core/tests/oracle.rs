@@ -16,6 +16,15 @@ struct Case {
     vjp: Vec<f64>,
 }
 
+/// The numbers of field `k` of case `c`.
+fn nums(c: &Value, k: &str) -> Vec<f64> {
+    c[k].as_array()
+        .unwrap_or_else(|| panic!("field {k}"))
+        .iter()
+        .map(|x| x.as_f64().expect("number"))
+        .collect()
+}
+
 fn cases() -> Vec<Case> {
     cases_in("softrank_cases.json")
 }
@@ -24,13 +33,6 @@ fn cases_in(file: &str) -> Vec<Case> {
     let path = format!("{}/tests/data/{file}", env!("CARGO_MANIFEST_DIR"));
     let text = std::fs::read_to_string(path).expect("read oracle file");
     let v: Value = serde_json::from_str(&text).expect("parse oracle file");
-    let nums = |c: &Value, k: &str| -> Vec<f64> {
-        c[k].as_array()
-            .unwrap_or_else(|| panic!("field {k}"))
-            .iter()
-            .map(|x| x.as_f64().expect("number"))
-            .collect()
-    };
     v["cases"]
         .as_array()
         .expect("cases")
@@ -154,13 +156,6 @@ fn rmse_matches_the_r4_authors_loss_functions() {
     );
     let v: Value =
         serde_json::from_str(&std::fs::read_to_string(path).expect("read")).expect("parse");
-    let nums = |c: &Value, k: &str| -> Vec<f64> {
-        c[k].as_array()
-            .unwrap_or_else(|| panic!("field {k}"))
-            .iter()
-            .map(|x| x.as_f64().expect("number"))
-            .collect()
-    };
     let (mut ot, mut pav) = (0, 0);
     for c in v["cases"].as_array().expect("cases") {
         let (op, eps) = (

@@ -224,18 +224,15 @@ fn certify_text_json_and_model_membership() {
     assert_eq!(r4_code(&["certify", "--data", "/no/such.npz"]).0, Some(2));
     let (code, _, _) = r4_code(&["certify", "--data", &s("arm.npz"), &s("arm.npz")]);
     assert_eq!(code, Some(2), "both forms at once is a usage error");
-    if !feasible {
-        assert_eq!(j["margin"].as_f64().unwrap(), 0.0);
-        let c = j["conflicts"].as_array().unwrap();
-        assert!(!c.is_empty());
-        for k in c {
-            assert!(k["trajectory"].as_u64().unwrap() < 60);
-            assert!(k["class"].is_u64() && k["weight"].is_f64());
-        }
-        assert!(j["soft"]["rest_feasible"].as_bool().unwrap());
-    } else {
-        assert!(j["margin"].as_f64().unwrap() > 0.0);
+    // INFEASIBLE: no margin, and the conflicting ratings named.
+    assert_eq!(j["margin"].as_f64().unwrap(), 0.0);
+    let c = j["conflicts"].as_array().unwrap();
+    assert!(!c.is_empty());
+    for k in c {
+        assert!(k["trajectory"].as_u64().unwrap() < 60);
+        assert!(k["class"].is_u64() && k["weight"].is_f64());
     }
+    assert!(j["soft"]["rest_feasible"].as_bool().unwrap());
     // A linear model trained on the same data, checked for membership.
     let (ok, out, err) = r4_argv(
         "train --data {} --out {} --linear --steps 30 --batch 8 --ensemble 1 --quiet",
