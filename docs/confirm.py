@@ -22,6 +22,7 @@ import json
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -42,14 +43,25 @@ COMPARISONS = [("default", "bt"), ("default", "rmse"), ("default", "recipe"), ("
 SEEDS = range(10)
 
 
-def tasks(data: Path) -> list:
-    return sorted(p.name[: -len("_train.npz")] for p in data.glob("*_train.npz")
-                  if (data / p.name.replace("_train.npz", "_test.npz")).exists())
+def tasks(data: Path, only: str = "") -> list:
+    """The tasks under `data` (a `NAME_train.npz` with its `NAME_test.npz`),
+    smallest training file first so that the quick tasks finish first, or
+    those named in `only` (comma-separated) in that order."""
+    found = sorted((p.stat().st_size, p.name[: -len("_train.npz")]) for p in data.glob("*_train.npz")
+                   if (data / p.name.replace("_train.npz", "_test.npz")).exists())
+    names = [n for _, n in found]
+    if not only:
+        return names
+    wanted = [t for t in only.split(",") if t]
+    missing = [t for t in wanted if t not in names]
+    if missing:
+        sys.exit(f"confirm.py: no task {', '.join(missing)} under {data} (found: {', '.join(names)})")
+    return wanted
 
 
 def run(a) -> None:
     tmp = Path(tempfile.mkdtemp())
-    for task in tasks(a.data):
+    for task in tasks(a.data, a.tasks):
         train, test = a.data / f"{task}_train.npz", a.data / f"{task}_test.npz"
         lens = np.load(test)["len"]
         for seed in SEEDS:
@@ -59,6 +71,7 @@ def run(a) -> None:
                     continue
                 out.parent.mkdir(parents=True, exist_ok=True)
                 model, rew = tmp / "m.r4", tmp / "r.npy"
+                start = time.monotonic()
                 subprocess.run([a.r4, "train", "--data", str(train), "--out", str(model), "--seed", str(seed),
                                 "--ensemble", "4", "--threads", str(a.threads), "--quiet", *opts],
                                check=True, stdout=subprocess.DEVNULL)
@@ -76,6 +89,8 @@ def run(a) -> None:
                         w.writerow([i, repr(p), choice.get("chosen", ""),
                                     choice.get("chosen_output", "")])
                 tmp_out.replace(out)
+                with open(a.out / "run_seconds.csv", "a", newline="") as f:
+                    csv.writer(f).writerow([task, method, seed, round(time.monotonic() - start, 1)])
                 print(f"{task} {method} seed {seed}: done", flush=True)
 
 
@@ -150,6 +165,7 @@ def main() -> None:
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--bootstrap", type=int, default=2000)
+    ap.add_argument("--tasks", default="", help="run only these tasks (comma-separated), in this order")
     a = ap.parse_args()
     a.out.mkdir(parents=True, exist_ok=True)
     (run if a.what == "run" else report)(a)

@@ -227,3 +227,20 @@ def test_pair_weight_report_scores_each_weight_against_bradley_terry(tmp_path):
     assert "| other " not in p.stdout
     summary = (tmp_path / "summary.csv").read_text().splitlines()
     assert summary[0].startswith("task,") and summary[1].startswith("arm,")
+
+
+def test_confirmation_runs_the_smallest_tasks_first(tmp_path):
+    confirm = _load("confirm")
+    for name, size in [("big", 300), ("small", 10), ("mid", 100)]:
+        (tmp_path / f"{name}_train.npz").write_bytes(b"x" * size)
+        (tmp_path / f"{name}_test.npz").write_bytes(b"x")
+    # A training file without its test file is not a task.
+    (tmp_path / "orphan_train.npz").write_bytes(b"x")
+    assert confirm.tasks(tmp_path) == ["small", "mid", "big"]
+    assert confirm.tasks(tmp_path, "big,small") == ["big", "small"]
+    try:
+        confirm.tasks(tmp_path, "small,orphan")
+    except SystemExit as e:
+        assert "no task orphan" in str(e)
+    else:
+        raise AssertionError("an unknown task was accepted")
