@@ -67,6 +67,9 @@ def main():
     ap.add_argument("--csv-name", default="choices.csv")
     ap.add_argument("--timing-only", action="store_true", help="only the timing, on the first data set")
     ap.add_argument("--timing-threads", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--timing-variants", nargs="+", default=["default", "reference search"],
+                    choices=["default", "reference search"], help="the r4 trainings timed beside the recipe")
+    ap.add_argument("--timing-file", default="timing.json", help="file name of the timing under --out")
     ap.add_argument("--small-only", action="store_true",
                     help="run on a --small subset of every data set instead of the sets themselves")
     a = ap.parse_args()
@@ -138,12 +141,15 @@ def main():
                              env=env)
         pytorch = {"wall_seconds": round(time.time() - t0, 2), **json.loads(out.stdout.strip().splitlines()[-1])}
         timing[f"pytorch recipe, {threads} thread(s)"] = pytorch
-        for name, opts in [("default", []), ("reference search", VARIANTS["reference"])]:
+        timed = {"default": [], "reference search": VARIANTS["reference"]}
+        for name in a.timing_variants:
+            opts = timed[name]
             rep, secs = train(a.r4, d, tmp / "timing.r4", opts, threads=threads, ensemble="4")
             timing[f"r4 train ({name}), {threads} thread(s)"] = {
                 "wall_seconds": round(secs, 2), "search_seconds": rep.get("search_seconds"),
-                "ratio_to_pytorch_recipe": round(secs / pytorch["seconds_total"], 2)}
-    (a.out / "timing.json").write_text(json.dumps(timing, indent=2))
+                "ratio_to_pytorch_recipe": round(secs / pytorch["seconds_total"], 2),
+                "ratio_to_pytorch_recipe_wall": round(secs / pytorch["wall_seconds"], 2)}
+    (a.out / a.timing_file).write_text(json.dumps(timing, indent=2))
     print(json.dumps(timing, indent=2))
 
 

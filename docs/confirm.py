@@ -41,6 +41,10 @@ METHODS["default-grid"] = ["--l2-choose", GRID]
 COMPARISONS = [("default", "bt"), ("default", "rmse"), ("default", "recipe"), ("default-grid", "bt"),
                ("rmse", "bt")]
 SEEDS = range(10)
+#: runs.csv: one row per training, with the learned reward's per-step
+#: statistics on the training data (the report's `reward_stats`).
+RUN_FIELDS = ["task", "method", "seed", "seconds", "search_seconds", "l2", "output",
+              "mean", "std", "fraction_positive", "return_length_corr"]
 
 
 def tasks(data: Path, only: str = "") -> list:
@@ -70,12 +74,13 @@ def run(a) -> None:
                 if out.exists():
                     continue
                 out.parent.mkdir(parents=True, exist_ok=True)
-                model, rew = tmp / "m.r4", tmp / "r.npy"
+                model, rew, rep = tmp / "m.r4", tmp / "r.npy", tmp / "m.report.json"
                 start = time.monotonic()
-                subprocess.run([a.r4, "train", "--data", str(train), "--out", str(model), "--seed", str(seed),
+                subprocess.run([a.r4, "train", "--data", str(train), "--out", str(model), "--report", str(rep),
+                                "--seed", str(seed),
                                 "--ensemble", "4", "--threads", str(a.threads), "--quiet", *opts],
                                check=True, stdout=subprocess.DEVNULL)
-                report = json.loads(model.with_suffix(".report.json").read_text())
+                report = json.loads(rep.read_text())
                 subprocess.run([a.r4, "relabel", "--model", str(model), "--data", str(test), "--out", str(rew)],
                                check=True, stdout=subprocess.DEVNULL)
                 r = np.load(rew)
@@ -89,8 +94,17 @@ def run(a) -> None:
                         w.writerow([i, repr(p), choice.get("chosen", ""),
                                     choice.get("chosen_output", "")])
                 tmp_out.replace(out)
-                with open(a.out / "run_seconds.csv", "a", newline="") as f:
-                    csv.writer(f).writerow([task, method, seed, round(time.monotonic() - start, 1)])
+                stats = report.get("reward_stats") or {}
+                runs = a.out / "runs.csv"
+                fresh = not runs.exists()
+                with open(runs, "a", newline="") as f:
+                    w = csv.writer(f)
+                    if fresh:
+                        w.writerow(RUN_FIELDS)
+                    w.writerow([task, method, seed, round(time.monotonic() - start, 1),
+                                round(report.get("search_seconds") or 0.0, 1), choice.get("chosen", ""),
+                                choice.get("chosen_output", ""),
+                                *(stats.get(k, "") for k in RUN_FIELDS[7:])])
                 print(f"{task} {method} seed {seed}: done", flush=True)
 
 

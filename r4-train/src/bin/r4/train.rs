@@ -31,7 +31,7 @@ pub struct TrainArgs {
     /// Output model file.
     #[arg(long)]
     out: PathBuf,
-    /// JSON report of the run [default: OUT with extension .report.json].
+    /// JSON report of the run [default: OUT with .report.json appended].
     #[arg(long)]
     report: Option<PathBuf>,
     /// Loss: R4 with a Bradley–Terry term (the default; see
