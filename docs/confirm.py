@@ -19,6 +19,7 @@ and Holm-adjusted p-values across tasks.
 import argparse
 import csv
 import json
+import resource
 import subprocess
 import sys
 import tempfile
@@ -43,7 +44,7 @@ COMPARISONS = [("default", "bt"), ("default", "rmse"), ("default", "recipe"), ("
 SEEDS = range(10)
 #: runs.csv: one row per training, with the learned reward's per-step
 #: statistics on the training data (the report's `reward_stats`).
-RUN_FIELDS = ["task", "method", "seed", "seconds", "search_seconds", "l2", "output",
+RUN_FIELDS = ["task", "method", "seed", "seconds", "cpu_seconds", "search_seconds", "l2", "output",
               "mean", "std", "fraction_positive", "return_length_corr"]
 
 
@@ -75,7 +76,7 @@ def run(a) -> None:
                     continue
                 out.parent.mkdir(parents=True, exist_ok=True)
                 model, rew, rep = tmp / "m.r4", tmp / "r.npy", tmp / "m.report.json"
-                start = time.monotonic()
+                start, cpu = time.monotonic(), resource.getrusage(resource.RUSAGE_CHILDREN)
                 subprocess.run([a.r4, "train", "--data", str(train), "--out", str(model), "--report", str(rep),
                                 "--seed", str(seed),
                                 "--ensemble", "4", "--threads", str(a.threads), "--quiet", *opts],
@@ -101,10 +102,12 @@ def run(a) -> None:
                     w = csv.writer(f)
                     if fresh:
                         w.writerow(RUN_FIELDS)
-                    w.writerow([task, method, seed, round(time.monotonic() - start, 1),
+                    used = resource.getrusage(resource.RUSAGE_CHILDREN)
+                    cpu_s = used.ru_utime + used.ru_stime - cpu.ru_utime - cpu.ru_stime
+                    w.writerow([task, method, seed, round(time.monotonic() - start, 1), round(cpu_s, 1),
                                 round(report.get("search_seconds") or 0.0, 1), choice.get("chosen", ""),
                                 choice.get("chosen_output", ""),
-                                *(stats.get(k, "") for k in RUN_FIELDS[7:])])
+                                *(stats.get(k, "") for k in RUN_FIELDS[8:])])
                 print(f"{task} {method} seed {seed}: done", flush=True)
 
 
