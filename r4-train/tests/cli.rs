@@ -994,6 +994,18 @@ fn train_defaults_to_r4_plus_bt_with_a_chosen_l2() {
             "{extra}"
         );
     }
+    // The summary says how decisive the search was, how long it took, and
+    // the flags that train the same model without it.
+    let lead = c["runner_up"]["lead"].as_f64().unwrap();
+    assert!(lead >= 0.0, "{c}");
+    assert!(out.contains(&format!("{lead:.4} ahead of ")), "{out}");
+    assert!(report["search_seconds"].as_f64().unwrap() > 0.0);
+    let flags = out
+        .split("without it: ")
+        .nth(1)
+        .and_then(|t| t.split(')').next())
+        .unwrap_or_else(|| panic!("no flags in {out}"));
+    assert_eq!(flags, format!("--l2 {chosen} --output-activation {output}"));
     // --l2-splits and --l2-members alone change the default search only.
     let (ok, out, err) = r4_argv(
         &format!("train --data {{}} --out {{}} {base} --l2-splits 1 --l2-members 2"),

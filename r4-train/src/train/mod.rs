@@ -29,6 +29,7 @@
 //! for bit.
 
 pub mod adam;
+mod compare;
 mod config;
 mod engine;
 mod ensemble;
@@ -43,6 +44,8 @@ mod split;
 mod validation;
 mod workers;
 
+pub use compare::paired_margin;
+pub(crate) use compare::{OutputScores, best_pair};
 pub(crate) use config::check;
 pub use config::{
     ConfigError, Loss, MAX_GROUP, MAX_THREADS, SINKHORN_EPS, SINKHORN_ZSCORE_EPS, TrainConfig,
@@ -59,9 +62,9 @@ pub use member::Progress;
 pub use report::{Finished, finish, report_json};
 pub use search::{
     Choice, DEFAULT_BUDGET, DEFAULT_L2_GRID, DEFAULT_L2_MEMBERS, DEFAULT_L2_SPLITS, DEFAULT_MARGIN,
-    OUTPUT_CHOICES, Scored, Search, paired_margin, score_line, valid_outputs,
+    OUTPUT_CHOICES, Scored, Search, score_line, valid_outputs,
 };
-pub(crate) use search::{OutputScores, best_pair, output_candidates, with_output};
+pub(crate) use search::{output_candidates, with_output};
 pub use split::{bootstrap, stratified_split};
 pub(crate) use validation::ensemble_returns;
 #[cfg(feature = "studio")]

@@ -8,9 +8,10 @@ use std::sync::atomic::AtomicBool;
 
 use r4_infer::OutputActivation;
 
+use super::compare::{OutputScores, best_pair, paired_margin, runner_up};
 use super::error::SearchError;
 use super::validation::{
-    Knob, VALIDATION_FRAC, best_of, choice_json, holds_two_classes, search_cfg, validation_scores,
+    Knob, VALIDATION_FRAC, choice_json, holds_two_classes, search_cfg, validation_scores,
 };
 use super::{Progress, TrainConfig, check_training, stratified_split};
 use crate::data::Dataset;
@@ -36,26 +37,6 @@ pub const DEFAULT_BUDGET: f64 = 0.5;
 /// The default margin, in standard errors, by which a candidate must beat
 /// the first before a search leaves it.
 pub const DEFAULT_MARGIN: f64 = 0.0;
-
-/// The mean paired advantage of `a` over `b` across splits and its standard
-/// error, or `None` with fewer than two splits.
-///
-/// ```
-/// use r4_train::train::paired_margin;
-/// assert_eq!(paired_margin(&[0.9], &[0.8]), None);
-/// let (adv, se) = paired_margin(&[0.9, 0.8, 0.7], &[0.8, 0.8, 0.8]).unwrap();
-/// assert!((adv - 0.0).abs() < 1e-12 && (se - 0.1 / 3f64.sqrt()).abs() < 1e-12);
-/// ```
-pub fn paired_margin(a: &[f64], b: &[f64]) -> Option<(f64, f64)> {
-    let k = a.len().min(b.len());
-    if k < 2 {
-        return None;
-    }
-    let d: Vec<f64> = a.iter().zip(b).map(|(x, y)| x - y).collect();
-    let mean = d.iter().sum::<f64>() / k as f64;
-    let var = d.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (k - 1) as f64;
-    Some((mean, (var / k as f64).sqrt()))
-}
 
 /// The output activations a search may choose from jointly with λ, in the
 /// order ties are broken (`--output-choose linear,softplus`): the linear
@@ -166,6 +147,10 @@ impl Search {
     /// let c = Search::default().run(&cfg, &ds, &|_, _, _| {}, &mut |_| n += 1, &never).unwrap();
     /// assert_eq!((n, OUTPUT_CHOICES.contains(&c.output.unwrap())), (8, true));
     /// assert_eq!(c.report["validation_steps"].as_u64(), Some(10));
+    /// // How decisive it was: the chosen candidate's lead over the next best.
+    /// let next = &c.report["runner_up"];
+    /// let lead = c.accuracy.unwrap() - next["accuracy"].as_f64().unwrap();
+    /// assert!(lead >= 0.0 && (next["lead"].as_f64().unwrap() - lead).abs() < 1e-12);
     /// assert_eq!(c.apply(&cfg).output_activation, c.output.unwrap());
     /// // Two trajectories a class leave none for a validation split: the fallback.
     /// let (tiny, _) = r4_train::sim::arm::generate(6, 3, 0);
@@ -263,6 +248,14 @@ impl Search {
                     .collect::<Vec<_>>())
                 .collect::<Vec<_>>()
         );
+        if let Some((r, l2_next, acc_next)) = runner_up(&rows, row, l2) {
+            report["runner_up"] = serde_json::json!({
+                "l2": l2_next,
+                "output": rows[r].0.map(|o| o.name()),
+                "accuracy": acc_next,
+                "lead": acc - acc_next,
+            });
+        }
         if let Some((adv, se)) = margin {
             report["margin"] = serde_json::json!({
                 "z": search.margin,
@@ -517,25 +510,6 @@ pub(crate) fn with_output(cfg: &TrainConfig, output: Option<OutputActivation>) -
         c.output_activation = o;
     }
     c
-}
-
-/// One candidate output and its (λ, mean validation accuracy) over the grid.
-pub(crate) type OutputScores = (Option<OutputActivation>, Vec<(f64, f64)>);
-
-/// The best (output, λ) of `rows`: (row, λ, accuracy), the earlier output,
-/// then the earlier λ, of equals; `None` when no row scored a candidate.
-/// `r4 train`'s search and the experiments' `-joint` methods both choose
-/// with it.
-pub(crate) fn best_pair(rows: &[OutputScores]) -> Option<(usize, f64, f64)> {
-    let mut best: Option<(usize, f64, f64)> = None;
-    for (row, (_, scores)) in rows.iter().enumerate() {
-        if let Some((l2, acc)) = best_of(scores)
-            && best.is_none_or(|(_, _, b)| acc > b)
-        {
-            best = Some((row, l2, acc));
-        }
-    }
-    best
 }
 
 /// The choice when the data are too small for a validation split: the

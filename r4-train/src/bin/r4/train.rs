@@ -275,11 +275,27 @@ fn summary(recipe: &Recipe, fitted: &Fitted) {
         && c.skipped.is_none()
     {
         let mean = if s.splits.get() == 1 { "" } else { "mean " };
+        let next = &c.report["runner_up"];
+        let lead = match (next["lead"].as_f64(), next["l2"].as_f64()) {
+            (Some(lead), Some(l2)) => {
+                let o = next["output"]
+                    .as_str()
+                    .map_or(String::new(), |o| format!("{o}, "));
+                format!(", {lead:.4} ahead of {o}λ = {l2}")
+            }
+            _ => String::new(),
+        };
+        let secs = fitted.search_seconds.unwrap_or(0.0);
+        let output = c.output.map_or(String::new(), |o| {
+            format!(" --output-activation {}", o.name())
+        });
         println!(
-            "chose λ = {}{} ({mean}validation pairwise accuracy {:.4})",
+            "chose λ = {}{} ({mean}validation pairwise accuracy {:.4}{lead}; search {secs:.1} s; \
+             without it: --l2 {}{output})",
             c.l2,
             output_words(c),
-            c.accuracy.unwrap_or(f64::NAN)
+            c.accuracy.unwrap_or(f64::NAN),
+            c.l2,
         );
     }
     let (t, done) = (&fitted.trained, &fitted.finished);
