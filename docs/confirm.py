@@ -116,6 +116,36 @@ def tau_b(x: np.ndarray, y: np.ndarray) -> float:
     return float(kendalltau(x, y).statistic)
 
 
+def runs_summary(path: Path) -> list:
+    """Per task and method, over the trainings in `runs.csv` (the last row
+    of a (task, method, seed) counts): how many, their mean CPU seconds, how
+    often the search chose softplus, and the learned per-step reward's mean
+    offset in units of its spread and its return-length correlation."""
+    if not path.exists():
+        return []
+    last = {}
+    with open(path) as f:
+        for r in csv.DictReader(f):
+            last[(r["task"], r["method"], r["seed"])] = r
+    groups = {}
+    for (task, method, _), r in sorted(last.items()):
+        groups.setdefault((task, method), []).append(r)
+
+    def mean(rows, key):
+        vals = [float(r[key]) for r in rows if r[key] not in ("", None)]
+        return round(float(np.mean(vals)), 4) if vals else ""
+
+    out = []
+    for (task, method), rows in groups.items():
+        offsets = [float(r["mean"]) / float(r["std"]) for r in rows if r["mean"] and r["std"] and float(r["std"]) > 0]
+        out.append({"task": task, "method": method, "trainings": len(rows),
+                    "cpu_seconds_mean": mean(rows, "cpu_seconds"),
+                    "softplus_share": round(sum(r["output"] == "softplus" for r in rows) / len(rows), 2),
+                    "mean_over_std_median": round(float(np.median(offsets)), 2) if offsets else "",
+                    "return_length_corr_mean": mean(rows, "return_length_corr")})
+    return out
+
+
 def holm(p: list) -> list:
     order = np.argsort(p)
     m, out, run_max = len(p), [0.0] * len(p), 0.0
@@ -165,13 +195,15 @@ def report(a) -> None:
         rows = [t for t in tests if t["comparison"] == comp]
         for t, adj in zip(rows, holm([t["p"] for t in rows])):
             t["p_holm"] = round(adj, 4)
-    for name, rows in [("confirm_summary.csv", summary), ("confirm_tests.csv", tests)]:
+    runs = runs_summary(a.out / "runs.csv")
+    for name, rows in [("confirm_summary.csv", summary), ("confirm_tests.csv", tests),
+                       ("confirm_runs.csv", runs)]:
         if rows:
             with open(a.out / name, "w", newline="") as f:
                 w = csv.DictWriter(f, fieldnames=list(rows[0]))
                 w.writeheader()
                 w.writerows(rows)
-    print(json.dumps({"summary": summary, "tests": tests}, indent=1))
+    print(json.dumps({"summary": summary, "tests": tests, "runs": runs}, indent=1))
 
 
 def main() -> None:

@@ -244,3 +244,23 @@ def test_confirmation_runs_the_smallest_tasks_first(tmp_path):
         assert "no task orphan" in str(e)
     else:
         raise AssertionError("an unknown task was accepted")
+
+
+def test_confirmation_summarises_each_method_s_trainings(tmp_path):
+    confirm = _load("confirm")
+    runs = tmp_path / "runs.csv"
+    head = ",".join(confirm.RUN_FIELDS)
+    _csv(runs, head, [
+        "t,default,0,9.0,8.0,5.0,0.01,softplus,100.0,2.0,1.0,0.9",
+        "t,default,1,9.0,6.0,5.0,0.1,linear,-3.0,1.0,0.0,0.5",
+        # A rerun of seed 1 replaces its first row.
+        "t,default,1,9.0,4.0,5.0,0.1,linear,-5.0,1.0,0.0,0.7",
+        "t,recipe,0,3.0,2.0,0.0,,,,,,",
+    ])
+    rows = {r["method"]: r for r in confirm.runs_summary(runs)}
+    d = rows["default"]
+    assert (d["trainings"], d["cpu_seconds_mean"], d["softplus_share"]) == (2, 6.0, 0.5)
+    # Medians of mean/std: 50 and -5.
+    assert d["mean_over_std_median"] == 22.5 and d["return_length_corr_mean"] == 0.8
+    assert rows["recipe"]["mean_over_std_median"] == "" and rows["recipe"]["softplus_share"] == 0.0
+    assert confirm.runs_summary(tmp_path / "none.csv") == []
