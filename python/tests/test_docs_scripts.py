@@ -264,3 +264,16 @@ def test_confirmation_summarises_each_method_s_trainings(tmp_path):
     assert d["mean_over_std_median"] == 22.5 and d["return_length_corr_mean"] == 0.8
     assert rows["recipe"]["mean_over_std_median"] == "" and rows["recipe"]["softplus_share"] == 0.0
     assert confirm.runs_summary(tmp_path / "none.csv") == []
+
+
+def test_confirmation_markdown_gives_each_comparison_its_verdict():
+    confirm = _load("confirm")
+    summary = [{"task": "t", "method": "default", "seeds": 10, "tau_b_mean": 0.9, "tau_b_std": 0.01}]
+    tests = [{"task": "t", "comparison": "default - bt", "mean_paired_diff": -0.01, "ci_low": -0.02,
+              "ci_high": -0.001, "p": 0.01, "p_holm": 0.02},
+             {"task": "t", "comparison": "default - rmse", "mean_paired_diff": 0.01, "ci_low": -0.01,
+              "ci_high": 0.02, "p": 0.04, "p_holm": 0.08}]
+    md = confirm.markdown(summary, tests, [])
+    assert "1 of the protocol's 8 so far" in md
+    assert "| t | default - bt | -0.0100 | [-0.0200, -0.0010] | 0.0100 | 0.0200 | behind |" in md
+    assert "| t | default - rmse | +0.0100 | [-0.0100, +0.0200] | 0.0400 | 0.0800 | level at this power |" in md
