@@ -69,7 +69,7 @@ def run(a) -> None:
     for task in tasks(a.data, a.tasks):
         train, test = a.data / f"{task}_train.npz", a.data / f"{task}_test.npz"
         lens = np.load(test)["len"]
-        for seed in SEEDS:
+        for seed in range(a.seeds):
             for method, opts in METHODS.items():
                 out = a.out / "predictions" / task / f"{method}_seed{seed}.csv"
                 if out.exists():
@@ -79,7 +79,8 @@ def run(a) -> None:
                 start, cpu = time.monotonic(), resource.getrusage(resource.RUSAGE_CHILDREN)
                 subprocess.run([a.r4, "train", "--data", str(train), "--out", str(model), "--report", str(rep),
                                 "--seed", str(seed),
-                                "--ensemble", "4", "--threads", str(a.threads), "--quiet", *opts],
+                                "--ensemble", "4", "--threads", str(a.threads), "--quiet", *opts,
+                                *a.train_args.split()],
                                check=True, stdout=subprocess.DEVNULL)
                 report = json.loads(rep.read_text())
                 subprocess.run([a.r4, "relabel", "--model", str(model), "--data", str(test), "--out", str(rew)],
@@ -164,12 +165,12 @@ def report(a) -> None:
         preds = {}
         for method in METHODS:
             runs = []
-            for seed in SEEDS:
+            for seed in range(a.seeds):
                 f = task_dir / f"{method}_seed{seed}.csv"
                 if f.exists():
                     with open(f) as fh:
                         runs.append([float(r["predicted_return"]) for r in csv.DictReader(fh)])
-            if len(runs) == len(SEEDS):
+            if len(runs) == a.seeds:
                 preds[method] = np.array(runs)
         for method, p in preds.items():
             taus = [tau_b(p[s], truth) for s in range(len(p))]
@@ -181,11 +182,11 @@ def report(a) -> None:
         for x, y in COMPARISONS:
             if x not in preds or y not in preds:
                 continue
-            diff = [tau_b(preds[x][s], truth) - tau_b(preds[y][s], truth) for s in range(len(SEEDS))]
+            diff = [tau_b(preds[x][s], truth) - tau_b(preds[y][s], truth) for s in range(a.seeds)]
             bd = []
             for idx in boot:
                 bd.append(np.mean([tau_b(preds[x][s][idx], truth[idx]) - tau_b(preds[y][s][idx], truth[idx])
-                                   for s in range(len(SEEDS))]))
+                                   for s in range(a.seeds)]))
             bd = np.array(bd)
             p = 2 * min((bd <= 0).mean(), (bd >= 0).mean())
             tests.append({"task": task, "comparison": f"{x} - {y}", "mean_paired_diff": round(float(np.mean(diff)), 4),
@@ -243,6 +244,8 @@ def main() -> None:
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--bootstrap", type=int, default=2000)
+    ap.add_argument("--seeds", type=int, default=len(SEEDS), help="seeds 0 .. N-1 (the protocol's: 10)")
+    ap.add_argument("--train-args", default="", help="extra r4 train options for every training (tests only)")
     ap.add_argument("--tasks", default="", help="run only these tasks (comma-separated), in this order")
     a = ap.parse_args()
     a.out.mkdir(parents=True, exist_ok=True)

@@ -4,6 +4,7 @@ confirmation's Holm step (confirm.py) and the pairwise-weight table (pair_weight
 
 from __future__ import annotations
 
+import csv
 import importlib.util
 import json
 import math
@@ -277,3 +278,36 @@ def test_confirmation_markdown_gives_each_comparison_its_verdict():
     assert "1 of the protocol's 8 so far" in md
     assert "| t | default - bt | -0.0100 | [-0.0200, -0.0010] | 0.0100 | 0.0200 | behind |" in md
     assert "| t | default - rmse | +0.0100 | [-0.0100, +0.0200] | 0.0400 | 0.0800 | level at this power |" in md
+
+
+def test_confirmation_runs_and_reports_end_to_end(tmp_path, r4_bin):
+    # Two tiny tasks of the built-in arm, short trainings, two seeds: every
+    # method trains, predicts each test trajectory and is summarised.
+    data, out = tmp_path / "data", tmp_path / "out"
+    data.mkdir()
+    for name, n in [("a", 24), ("b", 32)]:
+        for part, seed in [("train", 0), ("test", 1)]:
+            subprocess.run([str(r4_bin), "gen", "--out", str(data / f"{name}_{part}.npz"), "--n", str(n),
+                            "--seed", str(seed)], check=True, capture_output=True)
+    script = [sys.executable, str(DOCS / "confirm.py")]
+    common = ["--data", str(data), "--out", str(out), "--seeds", "2"]
+    p = subprocess.run(script + ["run", "--r4", str(r4_bin), *common, "--train-args",
+                                 "--steps 6 --batch 4 --hidden 4"], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    confirm = _load("confirm")
+    for task in ["a", "b"]:
+        for method in confirm.METHODS:
+            for seed in range(2):
+                f = out / "predictions" / task / f"{method}_seed{seed}.csv"
+                assert len(f.read_text().splitlines()) == 1 + (24 if task == "a" else 32), f
+    with open(out / "runs.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 2 * 2 * len(confirm.METHODS)
+    assert all(float(r["cpu_seconds"]) >= 0 and r["std"] for r in rows)
+    # A second run finds every file and trains nothing.
+    p = subprocess.run(script + ["run", "--r4", str(r4_bin), *common], capture_output=True, text=True)
+    assert p.returncode == 0 and "done" not in p.stdout
+    p = subprocess.run(script + ["report", *common, "--bootstrap", "50"], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    md = (out / "summary.md").read_text()
+    assert "2 of the protocol's 8 so far" in md and "| b | default - bt |" in md
