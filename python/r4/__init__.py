@@ -125,7 +125,9 @@ def train(
     ``l2_choose`` ([0.01, 0.1], as ``--l2-choose``: each penalty trains on
     a class-stratified 80% of ``dataset`` and is scored by pairwise accuracy
     on the other 20%, the best trains the model on all of it, and
-    ``report["l2_choice"]`` holds the scores; on data too small for a
+    ``report["l2_choice"]`` holds the scores, with ``["runner_up"]`` the
+    next best candidate and the chosen one's ``lead`` over it, and
+    ``report["search_seconds"]`` its time; on data too small for a
     validation split the default list trains with 0.01 and says so in
     ``report["l2_choice"]["skipped"]``, a given list raises ``DataError``),
     ``l2_splits`` (2, as ``--l2-splits``: each penalty is scored on this

@@ -71,6 +71,12 @@ def test_same_model_as_r4_train(opts, flags, arm_npz, r4_bin, tmp_path):
     assert ("l2_choice" in rep) == ("l2" not in opts)
     assert rep.get("l2_choice") == cli_report.get("l2_choice")
     assert ("search_seconds" in rep) == ("l2" not in opts) == ("search_seconds" in cli_report)
+    if "l2_choice" in rep and "skipped" not in rep["l2_choice"]:
+        # How decisive the search was: the next best candidate, and the lead.
+        c = rep["l2_choice"]
+        chosen_acc = c["validation_accuracy"][c["grid"].index(c["chosen"])]
+        assert c["runner_up"]["lead"] >= 0
+        assert abs(c["runner_up"]["accuracy"] + c["runner_up"]["lead"] - chosen_acc) < 1e-12
     assert cfg["soft_rank"] == opts.get("soft_rank", "pav-l2")
     assert cfg["hidden"] == ([] if opts.get("linear") else opts.get("hidden", [100, 100]))
     inspect = json.loads(run([r4_bin, "inspect", out, "--json"]).stdout)
