@@ -33,16 +33,30 @@ from pathlib import Path
 import numpy as np
 
 VARIANTS = {
-    # name: r4 train options
-    "reference": ["--l2-splits", "5", "--l2-budget", "1", "--l2-margin", "0"],
-    "5 splits, full, margin 1": ["--l2-splits", "5", "--l2-budget", "1", "--l2-margin", "1"],
-    "2 splits, 1/2, margin 1": ["--l2-splits", "2", "--l2-budget", "0.5", "--l2-margin", "1"],
-    "2 splits, 1/4, margin 1": ["--l2-splits", "2", "--l2-budget", "0.25", "--l2-margin", "1"],
-    "2 splits, 1/4, best": ["--l2-splits", "2", "--l2-budget", "0.25", "--l2-margin", "0"],
-    "3 splits, 1/4, best": ["--l2-splits", "3", "--l2-budget", "0.25", "--l2-margin", "0"],
-    "2 splits, 1/2, best": ["--l2-splits", "2", "--l2-budget", "0.5", "--l2-margin", "0"],
-    "1 split, 1/4": ["--l2-splits", "1", "--l2-budget", "0.25", "--l2-margin", "0"],
+    # name: r4 train options (every search but the halving one trains all its
+    # candidates to its budget: --l2-keep 0)
+    "reference": ["--l2-splits", "5", "--l2-budget", "1", "--l2-margin", "0", "--l2-keep", "0"],
+    "5 splits, full, margin 1": ["--l2-splits", "5", "--l2-budget", "1", "--l2-margin", "1", "--l2-keep", "0"],
+    "2 splits, 1/2, margin 1": ["--l2-splits", "2", "--l2-budget", "0.5", "--l2-margin", "1", "--l2-keep", "0"],
+    "2 splits, 1/4, margin 1": ["--l2-splits", "2", "--l2-budget", "0.25", "--l2-margin", "1", "--l2-keep", "0"],
+    "2 splits, 1/4, best": ["--l2-splits", "2", "--l2-budget", "0.25", "--l2-margin", "0", "--l2-keep", "0"],
+    "3 splits, 1/4, best": ["--l2-splits", "3", "--l2-budget", "0.25", "--l2-margin", "0", "--l2-keep", "0"],
+    "2 splits, 1/2, best": ["--l2-splits", "2", "--l2-budget", "0.5", "--l2-margin", "0", "--l2-keep", "0"],
+    "1 split, 1/4": ["--l2-splits", "1", "--l2-budget", "0.25", "--l2-margin", "0", "--l2-keep", "0"],
+    # Successive halving: all four candidates to 1/4, the best two on to 1/2.
+    "2 splits, 1/2, halving 2": ["--l2-splits", "2", "--l2-budget", "0.5", "--l2-margin", "0", "--l2-keep", "2"],
 }
+
+
+def search_steps(choice):
+    """The single-member steps a search took in all: every training to its
+    first rung, the kept ones on to the validation steps."""
+    n = len(choice["grid"]) * len(choice.get("outputs", [1])) * choice["splits"]
+    h = choice.get("halving")
+    if not h:
+        return n * (choice.get("validation_steps") or 0)
+    first, full = h["rung_steps"]
+    return n * first + len(h["kept"]) * choice["splits"] * (full - first)
 
 
 def train(r4, data, out, extra, threads=1, ensemble="1"):
@@ -68,7 +82,7 @@ def main():
     ap.add_argument("--timing-only", action="store_true", help="only the timing, on the first data set")
     ap.add_argument("--timing-threads", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--timing-variants", nargs="+", default=["default", "reference search"],
-                    choices=["default", "reference search"], help="the r4 trainings timed beside the recipe")
+                    choices=["default", "reference search", "default without halving"], help="the r4 trainings timed beside the recipe")
     ap.add_argument("--timing-file", default="timing.json", help="file name of the timing under --out")
     ap.add_argument("--small-only", action="store_true",
                     help="run on a --small subset of every data set instead of the sets themselves")
@@ -94,7 +108,7 @@ def main():
         ref, _ = train(a.r4, d, tmp / f"{d.stem}_ref.r4", VARIANTS["reference"])
         c = ref["l2_choice"]
         outputs, grid = c["outputs"], c["grid"]
-        by = np.array(c["validation_accuracy_by_split"])  # [output][λ][split]
+        by = np.array(c["validation_accuracy_by_split"], dtype=float)  # [output][λ][split]
         means = by.mean(axis=2)
         ref_o, ref_l = outputs.index(c["chosen_output"]), grid.index(c["chosen"])
         for name, opts in VARIANTS.items():
@@ -117,6 +131,7 @@ def main():
                 "search_seconds": round(rep.get("search_seconds") or 0.0, 2),
                 "validation_trainings": len(v["grid"]) * len(v.get("outputs", [1])) * v["splits"],
                 "validation_steps": v.get("validation_steps"),
+                "search_steps": search_steps(v),
             })
             print(json.dumps(rows[-1]), flush=True)
     if rows:
@@ -141,7 +156,8 @@ def main():
                              env=env)
         pytorch = {"wall_seconds": round(time.time() - t0, 2), **json.loads(out.stdout.strip().splitlines()[-1])}
         timing[f"pytorch recipe, {threads} thread(s)"] = pytorch
-        timed = {"default": [], "reference search": VARIANTS["reference"]}
+        timed = {"default": [], "reference search": VARIANTS["reference"],
+                 "default without halving": ["--l2-keep", "0"]}
         for name in a.timing_variants:
             opts = timed[name]
             rep, secs = train(a.r4, d, tmp / "timing.r4", opts, threads=threads, ensemble="4")

@@ -136,6 +136,10 @@ def train(
     share of ``steps``), ``l2_margin`` (0, as ``--l2-margin``: leave the
     first candidate only when another's mean paired advantage over the
     splits exceeds this many standard errors; 0 takes the best mean),
+    ``l2_keep`` (2, as ``--l2-keep``: successive halving, every candidate
+    trains half of its validation steps and this many of the best train on
+    to all of them; ``report["l2_choice"]["halving"]`` holds the first
+    rung's scores; 0 trains every candidate all its steps),
     ``l2_members`` (1, as ``--l2-members``: the members of each validation
     training, so λ is chosen on single models and the ensemble trains with
     the choice), ``output_choose`` (["linear", "softplus"], as
@@ -161,7 +165,7 @@ def train(
     nothing; a callable is called as ``progress(done, total, message)``.
     Calls are made every few milliseconds while steps complete; each result
     of an ``l2_choose`` search (``"λ = 0.01: validation pairwise accuracy
-    0.9120"``, or why the search did not run) is passed in a call of its
+    0.9120 after 750 steps"``, or why the search did not run) is passed in a call of its
     own, so none is skipped.
     Ctrl-C stops training within a few milliseconds and raises
     ``KeyboardInterrupt``.

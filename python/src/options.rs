@@ -183,6 +183,7 @@ pub fn train_config(options: Option<&Bound<'_, PyDict>>) -> PyResult<Recipe> {
                 }
                 "l2_splits" => o.l2_splits = Some(get(&key, "a positive integer", &v)?),
                 "l2_budget" => o.l2_budget = Some(get(&key, "a share of the steps in (0, 1]", &v)?),
+                "l2_keep" => o.l2_keep = Some(get(&key, "an integer >= 0", &v)?),
                 "l2_margin" => {
                     o.l2_margin = Some(get(&key, "a number of standard errors >= 0", &v)?)
                 }
@@ -217,6 +218,7 @@ pub fn train_config(options: Option<&Bound<'_, PyDict>>) -> PyResult<Recipe> {
                                     "l2_members",
                                     "l2_budget",
                                     "l2_margin",
+                                    "l2_keep",
                                     "output_choose",
                                 ],
                             ],

@@ -210,13 +210,18 @@ def test_l2_choose_is_r4_train_l2_choose(arm_npz, r4_bin, tmp_path):
     assert choice["grid"] == [0, 0.01, 1] and len(choice["validation_accuracy"]) == 3
     assert choice["chosen"] in choice["grid"]
     assert trained.report["train"]["config"]["l2"] == pytest.approx(choice["chosen"])
-    # Progress counts the search's trainings too (three of half the 20
-    # steps each), then the model's.
-    assert seen[-1][0] == seen[-1][1] == 3 * 10 + 20
-    # Every candidate's result reaches the callback exactly once, in grid
-    # order, however fast the search runs between two polls.
+    # Progress counts the search's trainings too (three of a quarter of the
+    # 20 steps, the best two on to half of them), then the model's.
+    assert seen[-1][0] == seen[-1][1] == 3 * 5 + 2 * 5 + 20
+    # Every candidate's result reaches the callback exactly once a rung, in
+    # grid order, however fast the search runs between two polls.
     results = [m for _, _, m in seen if "validation pairwise accuracy" in m]
-    assert [m.split(":")[0] for m in results] == ["λ = 0", "λ = 0.01", "λ = 1"]
+    assert [m.split(":")[0] for m in results[:3]] == ["λ = 0", "λ = 0.01", "λ = 1"]
+    assert all(m.endswith("after 5 steps") for m in results[:3])
+    kept = [m.split(":")[0] for m in results[3:]]
+    assert len(kept) == 2 and kept == sorted(kept, key=["λ = 0", "λ = 0.01", "λ = 1"].index)
+    assert all(m.endswith("after 10 steps") for m in results[3:])
+    assert [f"λ = {k['l2']:g}" for k in choice["halving"]["kept"]] == kept
 
 
 def test_l2_splits_is_r4_train_l2_splits(arm_npz, r4_bin, tmp_path):
@@ -224,10 +229,11 @@ def test_l2_splits_is_r4_train_l2_splits(arm_npz, r4_bin, tmp_path):
                                      l2_splits=2)
     data = r4.Dataset.load(arm_npz)
     assert choice["splits"] == 2
-    assert seen[-1][0] == seen[-1][1] == 3 * 2 * 10 + 20
+    assert seen[-1][0] == seen[-1][1] == 3 * 2 * 5 + 2 * 2 * 5 + 20
     results = [m for _, _, m in seen if "validation pairwise accuracy" in m]
-    assert [m.split(":")[0] for m in results] == [
+    assert [m.split(":")[0] for m in results[:6]] == [
         f"split {k}/2, λ = {l2}" for k in (1, 2) for l2 in ("0", "0.01", "1")]
+    assert len(results) == 6 + 4
     # Two splits are the plain l2_choose search.
     two = r4.train(data, steps=20, hidden=[8], ensemble=1, l2_choose=[0, 0.01, 1],
                    l2_splits=2, output_activation="linear", progress=False)
@@ -242,9 +248,9 @@ def test_l2_members_is_r4_train_l2_members(arm_npz, r4_bin, tmp_path):
                                      ensemble=2, l2_members=1)
     data = r4.Dataset.load(arm_npz)
     assert choice["members"] == 1
-    # Three single-member trainings (half the steps) on each of two splits,
-    # then the two members of the model.
-    assert seen[-1][0] == seen[-1][1] == 3 * 2 * 10 + 2 * 20
+    # Three single-member trainings (a quarter of the steps, the best two on
+    # to half) on each of two splits, then the two members of the model.
+    assert seen[-1][0] == seen[-1][1] == 3 * 2 * 5 + 2 * 2 * 5 + 2 * 20
     # The single-model search is the one a 1-member model makes.
     single = r4.train(data, steps=20, hidden=[8], ensemble=1, l2_choose=[0, 0.01, 1],
                       output_activation="linear", progress=False)
@@ -337,11 +343,13 @@ def test_default_chooses_l2_for_r4_plus_bt(arm_npz):
     assert c["outputs"] == ["linear", "softplus"]
     assert t.report["train"]["config"]["loss"] == "rmse-bt"
     assert t.report["train"]["config"]["output_activation"] == c["chosen_output"]
-    # Eight single-member trainings of 10 steps, then the two members.
-    assert seen[-1][0] == seen[-1][1] == 8 * 10 + 2 * 20
+    # Eight single-member trainings of 5 steps, the best two candidates' four
+    # on to 10, then the two members.
+    assert seen[-1][0] == seen[-1][1] == 8 * 5 + 4 * 5 + 2 * 20
+    assert c["halving"]["rung_steps"] == [5, 10] and len(c["halving"]["kept"]) == 2
     spelled = r4.train(data, steps=20, hidden=[8], ensemble=2, loss="rmse-bt",
                        l2_choose=[0.01, 0.1], l2_splits=2, l2_members=1, l2_budget=0.5, l2_margin=0,
-                       output_choose=["linear", "softplus"], progress=False)
+                       l2_keep=2, output_choose=["linear", "softplus"], progress=False)
     by_hand = r4.train(data, steps=20, hidden=[8], ensemble=2, loss="rmse-bt",
                        l2=c["chosen"], output_activation=c["chosen_output"], progress=False)
     assert t.to_bytes() == spelled.to_bytes() == by_hand.to_bytes()
@@ -382,11 +390,13 @@ def test_output_choose_is_r4_train_output_choose(arm_npz, r4_bin, tmp_path):
     assert set(c["validation_accuracy_by_output"]) == {"linear", "softplus"}
     assert t.report["train"]["config"]["output_activation"] == c["chosen_output"]
     assert t.model.info["output_activation"] == c["chosen_output"]
-    # 2 outputs × 2 λ × 2 splits of 10 steps, then the model.
-    assert seen[-1][0] == seen[-1][1] == 8 * 10 + 20
+    # 2 outputs × 2 λ × 2 splits of 5 steps, the best 2 on to 10, then the
+    # model.
+    assert seen[-1][0] == seen[-1][1] == 8 * 5 + 4 * 5 + 20
     results = [m.split(":")[0] for _, _, m in seen if "validation pairwise accuracy" in m]
-    assert results == [f"split {k}/2, {o} output, λ = {l2}"
-                       for o in ("linear", "softplus") for k in (1, 2) for l2 in ("0.01", "0.1")]
+    assert results[:8] == [f"split {k}/2, {o} output, λ = {l2}"
+                           for o in ("linear", "softplus") for k in (1, 2) for l2 in ("0.01", "0.1")]
+    assert len(results) == 8 + 4
     by_hand = r4.train(data, steps=20, hidden=[8], ensemble=1, l2=c["chosen"],
                        output_activation=c["chosen_output"], progress=False)
     assert by_hand.to_bytes() == t.to_bytes()

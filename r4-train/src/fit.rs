@@ -99,6 +99,9 @@ pub struct SearchOptions {
     /// The margin, in standard errors, for leaving the first candidate
     /// ([`Search::margin`]).
     pub l2_margin: Option<f64>,
+    /// How many candidates successive halving keeps ([`Search::keep`]; 0:
+    /// no halving).
+    pub l2_keep: Option<usize>,
     /// A fixed output activation.
     pub output_activation: Option<OutputActivation>,
     /// Output activations to choose from jointly with λ.
@@ -143,6 +146,7 @@ impl Recipe {
                 (o.l2_members.is_some(), "l2_members"),
                 (o.l2_budget.is_some(), "l2_budget"),
                 (o.l2_margin.is_some(), "l2_margin"),
+                (o.l2_keep.is_some(), "l2_keep"),
                 (o.output_choose.is_some(), "output_choose"),
             ] {
                 if given {
@@ -199,6 +203,7 @@ impl Recipe {
             },
             budget: o.l2_budget.unwrap_or(d.budget),
             margin: o.l2_margin.unwrap_or(d.margin),
+            keep: o.l2_keep.unwrap_or(d.keep),
         };
         Ok(Self {
             train,
@@ -268,9 +273,9 @@ impl Recipe {
     /// use r4_train::fit::Recipe;
     /// let data = r4_train::sim::arm::generate(60, 3, 0).0;
     /// let r = Recipe::default();
-    /// // 2 outputs × 2 λ × 2 splits of one member and 750 steps, then 4
-    /// // members of 1500.
-    /// assert_eq!(r.total_steps(&data), 8 * 750 + 4 * 1500);
+    /// // 2 outputs × 2 λ × 2 splits of one member and 375 steps, the best 2
+    /// // candidates' 4 on to 750, then 4 members of 1500.
+    /// assert_eq!(r.total_steps(&data), 8 * 375 + 4 * 375 + 4 * 1500);
     /// ```
     pub fn total_steps(&self, data: &Dataset) -> usize {
         self.search_steps(data) + self.train.steps * self.train.ensemble

@@ -651,17 +651,17 @@ fn progress_off_a_terminal_is_plain_lines() {
     );
     assert!(lines.iter().all(|l| l.contains("elapsed, ETA")), "{err}");
     // The default search before it (λ and the output): one count of its 8
-    // single-member trainings' steps (half of --steps each), beside its
-    // scores.
+    // single-member trainings' steps (a quarter of --steps each, then the
+    // best 2 candidates' 4 on to half), beside its scores (8, then 4).
     let search: Vec<&str> = err
         .lines()
         .filter(|l| l.starts_with("r4: choosing λ ") && l.contains("% ("))
         .collect();
     assert_eq!(search.len(), 20, "{err}");
-    assert!(search[19].contains("100% (160/160 steps)"), "{err}");
+    assert!(search[19].contains("100% (120/120 steps)"), "{err}");
     assert_eq!(
         err.matches("validation pairwise accuracy").count(),
-        8,
+        12,
         "{err}"
     );
     assert!(!err.contains('\r') && !err.contains('\x1b'), "{err:?}");
@@ -770,6 +770,11 @@ fn train_chooses_l2_on_a_validation_split() {
         .collect::<Vec<_>>();
         args.extend(["--out".into(), s(model)]);
         args.extend(extra.iter().map(|a| a.to_string()));
+        // Every candidate scored at the full validation budget (no halving;
+        // tests/halving.rs checks what halving keeps).
+        if !extra.contains(&"--l2") {
+            args.extend(["--l2-keep".into(), "0".into()]);
+        }
         r4(&args.iter().map(String::as_str).collect::<Vec<_>>())
     };
     let train = |extra: &[&str], model: &str| train_members("1", extra, model);
@@ -1092,16 +1097,19 @@ fn train_chooses_the_output_with_l2_when_asked() {
                 .as_array()
                 .unwrap()
                 .iter()
-                .map(|v| v.as_f64().unwrap())
+                // null: dropped by the search's first rung (halving).
+                .map(|v| v.as_f64().unwrap_or(f64::NAN))
                 .collect()
         })
         .collect();
     assert!(rows.iter().all(|r| r.len() == 2), "{c}");
+    let scored = rows.iter().flatten().filter(|a| !a.is_nan()).count();
+    assert_eq!(scored, 2, "the two candidates halving keeps: {c}");
     // The best pair, linear first and then the smaller λ of equals.
     let mut best = (0, 0, f64::MIN);
     for (o, row) in rows.iter().enumerate() {
         for (l, &a) in row.iter().enumerate() {
-            if a > best.2 {
+            if !a.is_nan() && a > best.2 {
                 best = (o, l, a);
             }
         }

@@ -473,6 +473,7 @@ fn joint_methods_choose_the_output_and_lambda_that_r4_train_would() {
         outputs: outputs.to_vec(),
         budget: 1.0,
         margin: 0.0,
+        keep: 0,
     };
     // `r4 train`'s choice for `m` with `seed` under `search`.
     let train_choice = |m: &Method, seed: u64, search: &Search| {
@@ -603,7 +604,8 @@ fn l2_search_refuses_the_final_training_first() {
     );
     assert_eq!(steps.load(Ordering::Relaxed), 0);
     // A usable one: 2 outputs × 2 λ × 2 splits, single-member trainings of
-    // half the steps, each scored once.
+    // a quarter of the steps, each scored once, then the best 2 candidates'
+    // 4 on to half the steps, scored again.
     let mut scored = Vec::new();
     let c = choose_l2(
         &TrainConfig {
@@ -619,12 +621,21 @@ fn l2_search_refuses_the_final_training_first() {
         &never,
     )
     .unwrap();
-    assert_eq!(scored.len(), 8);
+    assert_eq!(scored.len(), 8 + 4);
     assert!(scored.iter().all(|s| s.2.is_some()));
+    let [first, full] = search.rung_steps(tiny().steps)[..] else {
+        panic!("the default search halves")
+    };
+    assert_eq!(
+        (first, full),
+        (1, 3),
+        "half of 3 validation steps, at least 1"
+    );
     assert_eq!(
         steps.load(Ordering::Relaxed),
-        8 * search.validation_steps(tiny().steps)
+        8 * first + 4 * (full - first)
     );
+    assert_eq!(steps.load(Ordering::Relaxed), search.steps(&tiny(), &ds));
     assert_eq!(c.report["members"], 1);
     assert!(c.skipped.is_none() && c.accuracy.is_some());
     assert_eq!(c.report["chosen_output"], c.output.unwrap().name());
@@ -641,9 +652,15 @@ fn output_search_is_each_outputs_own_search_then_the_best_pair() {
     let (ds, _) = r4_train::sim::arm::generate(60, 3, 0);
     let never = AtomicBool::new(false);
     let cfg = tiny();
+    // Without halving, which scores only the candidates it keeps at the
+    // full budget (tests/halving.rs).
+    let unhalved = Search {
+        keep: 0,
+        ..Search::default()
+    };
     let joint = Search {
         outputs: vec![OutputActivation::Softplus, OutputActivation::Linear],
-        ..Search::default()
+        ..unhalved.clone()
     };
     let mut seen = Vec::new();
     let c = choose_l2(
@@ -664,7 +681,7 @@ fn output_search_is_each_outputs_own_search_then_the_best_pair() {
                 ..cfg.clone()
             },
             &ds,
-            &Search::default(),
+            &unhalved,
             &|_, _, _| {},
             &mut |_| {},
             &never,

@@ -481,8 +481,9 @@ fn the_train_button_can_choose_the_output_with_l2() {
         ..Default::default()
     });
     let (live, done) = rate_and_train(cfg, &ds);
-    // 2 outputs × 2 λ on one split (half the steps each), then the 2 members.
-    assert_eq!(done["total"], 4 * 20 + 2 * 40, "{done}");
+    // 2 outputs × 2 λ on one split (a quarter of the steps each, the best 2
+    // on to half), then the 2 members.
+    assert_eq!(done["total"], 4 * 10 + 2 * 10 + 2 * 40, "{done}");
     let r = &done["result"];
     let c = &r["l2_choice"];
     assert_eq!(c["outputs"], json!(["linear", "softplus"]), "{r}");
@@ -578,9 +579,9 @@ fn training_agreement_and_export() {
     assert_eq!(r["version"], 1);
     assert_eq!(r["model"], "models/model-0001.r4");
     // λ and the output chosen first, as `r4 train` does by default: its 8
-    // single-member trainings of half the steps count in the progress
-    // before the 2 members.
-    assert_eq!(done["total"], 8 * 20 + 2 * 40, "{done}");
+    // single-member trainings of a quarter of the steps, and the best 2
+    // candidates' 4 on to half, count in the progress before the 2 members.
+    assert_eq!(done["total"], 8 * 10 + 4 * 10 + 2 * 40, "{done}");
     assert_eq!(
         r["output_activation"], r["l2_choice"]["chosen_output"],
         "{r}"

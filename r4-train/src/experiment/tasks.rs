@@ -110,7 +110,7 @@ pub struct EpsSearch {
 }
 
 /// The λ search of an experiment method over `grid`: scored on each run's
-/// own split, with the training's members, no output choice.
+/// own split, with the training's members, no output choice, no halving.
 fn l2_search(grid: &[f64]) -> Search {
     Search {
         grid: grid.to_vec(),
@@ -120,6 +120,7 @@ fn l2_search(grid: &[f64]) -> Search {
         outputs: Vec::new(),
         budget: 1.0,
         margin: 0.0,
+        keep: 0,
     }
 }
 

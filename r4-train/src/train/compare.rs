@@ -46,13 +46,13 @@ pub(crate) fn best_pair(rows: &[OutputScores]) -> Option<(usize, f64, f64)> {
 }
 
 /// The best candidate of `rows` other than the chosen (`row`, `l2`):
-/// (row, λ, mean accuracy), the earlier of equals; `None` with one
-/// candidate. The chosen one's lead over it is how decisive the search was.
+/// (row, λ, mean accuracy), the earlier of equals, never an unscored (NaN)
+/// one; `None` with one candidate. The chosen one's lead over it is how decisive the search was.
 pub(crate) fn runner_up(rows: &[OutputScores], row: usize, l2: f64) -> Option<(usize, f64, f64)> {
     let mut next: Option<(usize, f64, f64)> = None;
     for (r, (_, scores)) in rows.iter().enumerate() {
         for &(x, acc) in scores {
-            if (r, x) != (row, l2) && next.is_none_or(|(_, _, b)| acc > b) {
+            if (r, x) != (row, l2) && !acc.is_nan() && next.is_none_or(|(_, _, b)| acc > b) {
                 next = Some((r, x, acc));
             }
         }

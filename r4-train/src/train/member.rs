@@ -83,109 +83,151 @@ impl MemberState {
     }
 }
 
-/// Trains member `member` on the trajectories `indices` of the shared
-/// training set with `threads` threads.
-pub(crate) fn train_member(
-    sh: &Shared<'_>,
+/// One member's training, stepped in stages: [`MemberRun::advance`] to a
+/// step, then on from there; advancing to `cfg.steps` in one call or in
+/// several gives the same member bit for bit (the learning-rate schedule
+/// follows `cfg.steps`, and everything a step carries is kept here).
+pub(crate) struct MemberRun {
     member: usize,
-    indices: &[usize],
-    threads: usize,
-    progress: Progress<'_>,
-) -> Result<MemberOut, TrainError> {
-    let cfg = sh.cfg;
-    let mut state = MemberState::new(cfg, &sh.shape, member);
-    let ratings: Vec<u32> = indices.iter().map(|&i| sh.train.ratings[i]).collect();
-    let sampler = Sampler::new(&ratings, sh.train.num_classes, cfg.per_class);
-    let mut engine = StepEngine::new(
-        sh.shape,
-        sh.train,
-        sh.x_train,
-        cfg,
-        sampler.targets(),
-        threads,
-    )?;
-    let gamma = cfg.gamma;
-    let mut picks = Vec::new();
-    let mut history = Vec::new();
-    let mut best = (f64::NEG_INFINITY, 0usize, state.params.clone());
-    let mut since_best = 0usize;
-    let mut loss_acc = (0.0f64, 0usize);
-    let mut steps_taken = 0;
-    for step in 1..=cfg.steps {
-        if sh.stop.load(std::sync::atomic::Ordering::Relaxed) {
-            return Err(TrainError::Cancelled { member, step });
-        }
-        if cfg.lr_decay {
-            state.adam.lr = decayed_lr(cfg.lr, step, cfg.steps);
-        }
-        let loss = state.step(
-            cfg,
-            &sampler,
-            Some(indices),
-            indices.len(),
-            &mut engine,
-            &mut picks,
-        );
-        if !loss.is_finite() || state.params.iter().any(|p| !p.is_finite()) {
-            return Err(TrainError::Diverged {
-                member,
-                step,
-                what: if loss.is_finite() { "weights" } else { "loss" },
-            });
-        }
-        loss_acc.0 += loss;
-        loss_acc.1 += 1;
-        steps_taken = step;
+    state: MemberState,
+    best: (f64, usize, Vec<f32>),
+    since_best: usize,
+    loss_acc: (f64, usize),
+    history: Vec<EvalPoint>,
+    steps_taken: usize,
+    stopped_early: bool,
+}
 
-        if step % cfg.eval_every.max(1) == 0 || step == cfg.steps {
-            let params = &state.params;
-            let eval = |set: Option<(&Dataset, &[f32])>| {
-                set.map(|(ds, x)| {
-                    Metrics::of(&predict_returns(&sh.shape, params, ds, x, gamma), ds)
-                })
-            };
-            let val = eval(sh.val);
-            let test = eval(sh.test);
-            let mean_loss = if loss_acc.1 > 0 {
-                loss_acc.0 / loss_acc.1 as f64
-            } else {
-                f64::NAN
-            };
-            loss_acc = (0.0, 0);
-            progress(member, step, &progress_message(mean_loss, val, test));
-            history.push(EvalPoint {
-                member,
-                step,
-                loss: mean_loss,
-                val,
-                test,
-            });
-            if let Some(score) = val.and_then(|m| m.pairwise_accuracy) {
-                if score > best.0 {
-                    best = (score, step, state.params.clone());
-                    since_best = 0;
-                } else {
-                    since_best += 1;
-                    if cfg.patience.is_some_and(|p| since_best >= p) {
-                        break;
-                    }
-                }
-            }
-        } else {
-            progress(member, step, "");
+impl MemberRun {
+    /// Member `member` of the training `sh.cfg`, before its first step.
+    pub fn new(sh: &Shared<'_>, member: usize) -> Self {
+        let state = MemberState::new(sh.cfg, &sh.shape, member);
+        Self {
+            member,
+            best: (f64::NEG_INFINITY, 0, state.params.clone()),
+            state,
+            since_best: 0,
+            loss_acc: (0.0, 0),
+            history: Vec::new(),
+            steps_taken: 0,
+            stopped_early: false,
         }
     }
-    let (params, best_step) = if sh.val.is_some() && best.0.is_finite() {
-        (best.2, best.1)
-    } else {
-        (state.params, steps_taken)
-    };
-    Ok(MemberOut {
-        params,
-        best_step,
-        history,
-        steps_taken,
-    })
+
+    /// Steps on the trajectories `indices` of the shared training set with
+    /// `threads` threads until step `to` (at most `cfg.steps`), early
+    /// stopping or an error.
+    pub fn advance(
+        &mut self,
+        sh: &Shared<'_>,
+        indices: &[usize],
+        threads: usize,
+        to: usize,
+        progress: Progress<'_>,
+    ) -> Result<(), TrainError> {
+        let cfg = sh.cfg;
+        let to = to.min(cfg.steps);
+        if self.stopped_early || self.steps_taken >= to {
+            return Ok(());
+        }
+        let member = self.member;
+        let ratings: Vec<u32> = indices.iter().map(|&i| sh.train.ratings[i]).collect();
+        let sampler = Sampler::new(&ratings, sh.train.num_classes, cfg.per_class);
+        let mut engine = StepEngine::new(
+            sh.shape,
+            sh.train,
+            sh.x_train,
+            cfg,
+            sampler.targets(),
+            threads,
+        )?;
+        let gamma = cfg.gamma;
+        let mut picks = Vec::new();
+        let state = &mut self.state;
+        for step in self.steps_taken + 1..=to {
+            if sh.stop.load(std::sync::atomic::Ordering::Relaxed) {
+                return Err(TrainError::Cancelled { member, step });
+            }
+            if cfg.lr_decay {
+                state.adam.lr = decayed_lr(cfg.lr, step, cfg.steps);
+            }
+            let loss = state.step(
+                cfg,
+                &sampler,
+                Some(indices),
+                indices.len(),
+                &mut engine,
+                &mut picks,
+            );
+            if !loss.is_finite() || state.params.iter().any(|p| !p.is_finite()) {
+                return Err(TrainError::Diverged {
+                    member,
+                    step,
+                    what: if loss.is_finite() { "weights" } else { "loss" },
+                });
+            }
+            self.loss_acc.0 += loss;
+            self.loss_acc.1 += 1;
+            self.steps_taken = step;
+
+            if step % cfg.eval_every.max(1) == 0 || step == cfg.steps {
+                let params = &state.params;
+                let eval = |set: Option<(&Dataset, &[f32])>| {
+                    set.map(|(ds, x)| {
+                        Metrics::of(&predict_returns(&sh.shape, params, ds, x, gamma), ds)
+                    })
+                };
+                let val = eval(sh.val);
+                let test = eval(sh.test);
+                let mean_loss = if self.loss_acc.1 > 0 {
+                    self.loss_acc.0 / self.loss_acc.1 as f64
+                } else {
+                    f64::NAN
+                };
+                self.loss_acc = (0.0, 0);
+                progress(member, step, &progress_message(mean_loss, val, test));
+                self.history.push(EvalPoint {
+                    member,
+                    step,
+                    loss: mean_loss,
+                    val,
+                    test,
+                });
+                if let Some(score) = val.and_then(|m| m.pairwise_accuracy) {
+                    if score > self.best.0 {
+                        self.best = (score, step, state.params.clone());
+                        self.since_best = 0;
+                    } else {
+                        self.since_best += 1;
+                        if cfg.patience.is_some_and(|p| self.since_best >= p) {
+                            self.stopped_early = true;
+                            break;
+                        }
+                    }
+                }
+            } else {
+                progress(member, step, "");
+            }
+        }
+        Ok(())
+    }
+
+    /// What the member has produced so far: its best checkpoint on the
+    /// held-out split when `sh` has one (and it was evaluated), else its
+    /// current parameters.
+    pub fn out(&self, sh: &Shared<'_>) -> MemberOut {
+        let (params, best_step) = if sh.val.is_some() && self.best.0.is_finite() {
+            (self.best.2.clone(), self.best.1)
+        } else {
+            (self.state.params.clone(), self.steps_taken)
+        };
+        MemberOut {
+            params,
+            best_step,
+            history: self.history.clone(),
+            steps_taken: self.steps_taken,
+        }
+    }
 }
 
 fn progress_message(loss: f64, val: Option<Metrics>, test: Option<Metrics>) -> String {

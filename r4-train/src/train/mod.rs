@@ -11,6 +11,7 @@
 //!   └─ export.rs    Trained: spec (output scale), parameters, history ─> r4_infer::save
 //!
 //! Search ─run─> Choice (search.rs: λ and the output on validation splits)
+//!   ├─ halving.rs     two rungs: all candidates to half their steps, the best few on (Staged)
 //!   └─ validation.rs  the one scorer: candidates trained on 80%, pairwise accuracy on 20%
 //! ```
 //!
@@ -29,12 +30,14 @@
 //! for bit.
 
 pub mod adam;
+mod choice;
 mod compare;
 mod config;
 mod engine;
 mod ensemble;
 mod error;
 mod export;
+mod halving;
 mod inputs;
 mod member;
 pub mod net;
@@ -44,6 +47,8 @@ mod split;
 mod validation;
 mod workers;
 
+pub use choice::{Choice, Scored, score_line};
+pub(crate) use choice::{output_candidates, with_output};
 pub use compare::paired_margin;
 pub(crate) use compare::{OutputScores, best_pair};
 pub(crate) use config::check;
@@ -61,10 +66,9 @@ pub(crate) use member::MemberState;
 pub use member::Progress;
 pub use report::{Finished, finish, report_json};
 pub use search::{
-    Choice, DEFAULT_BUDGET, DEFAULT_L2_GRID, DEFAULT_L2_MEMBERS, DEFAULT_L2_SPLITS, DEFAULT_MARGIN,
-    OUTPUT_CHOICES, Scored, Search, score_line, valid_outputs,
+    DEFAULT_BUDGET, DEFAULT_KEEP, DEFAULT_L2_GRID, DEFAULT_L2_MEMBERS, DEFAULT_L2_SPLITS,
+    DEFAULT_MARGIN, OUTPUT_CHOICES, Search, valid_outputs,
 };
-pub(crate) use search::{output_candidates, with_output};
 pub use split::{bootstrap, stratified_split};
 pub(crate) use validation::ensemble_returns;
 #[cfg(feature = "studio")]

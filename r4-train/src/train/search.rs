@@ -1,17 +1,23 @@
 //! The search that `r4 train`, the studio and Python's `r4.train` run
 //! before a training: candidates (λ, and optionally the output activation)
 //! scored on validation splits of the training data
-//! ([`validation_scores`]), the best then trained on all of it.
+//! ([`validation_scores`](super::validation_scores)), halved over two rungs
+//! (`halving.rs`), the best then trained on all of it.
 
 use std::num::NonZeroUsize;
 use std::sync::atomic::AtomicBool;
 
 use r4_infer::OutputActivation;
 
+use super::choice::{
+    Choice, Scored, SingleCandidate, fall_back, output_candidates, output_json, skipped,
+    with_output,
+};
 use super::compare::{OutputScores, best_pair, paired_margin, runner_up};
 use super::error::SearchError;
+use super::halving::{first_rung, halving_scores, mean};
 use super::validation::{
-    Knob, VALIDATION_FRAC, choice_json, holds_two_classes, search_cfg, validation_scores,
+    Knob, VALIDATION_FRAC, choice_json, holds_two_classes, search_cfg, search_workers,
 };
 use super::{Progress, TrainConfig, check_training, stratified_split};
 use crate::data::Dataset;
@@ -33,6 +39,10 @@ pub const DEFAULT_L2_MEMBERS: usize = 1;
 /// a half (the whole training's until the shorter search; see
 /// [`DEFAULT_L2_SPLITS`]; a quarter chose worse on a small imbalanced set).
 pub const DEFAULT_BUDGET: f64 = 0.5;
+
+/// The default number of candidates successive halving keeps: all of them
+/// train half their validation steps, the best two the rest.
+pub const DEFAULT_KEEP: usize = 2;
 
 /// The default margin, in standard errors, by which a candidate must beat
 /// the first before a search leaves it.
@@ -97,6 +107,13 @@ pub struct Search {
     /// paired advantage over the splits exceeds `margin` standard errors of
     /// that advantage. 0 takes the best mean, as does a search of one split.
     pub margin: f64,
+    /// Successive halving: every candidate trains to half its validation
+    /// steps (the first rung), the `keep` best by mean accuracy over the
+    /// splits then train on from there to the full steps, and only they are
+    /// scored there (a kept candidate's final score is the one it gets
+    /// without halving). 0, or at least the number of candidates: no
+    /// halving, every candidate trains the full steps.
+    pub keep: usize,
 }
 
 impl Search {
@@ -142,11 +159,13 @@ impl Search {
     /// assert!(c.l2 == 0.01 || c.l2 == 0.1);
     /// assert_eq!((c.report["splits"].as_u64(), c.output), (Some(5), None));
     /// // The default: the output chosen with λ, 2 × 2 candidates on 2 splits,
-    /// // each training half the steps.
+    /// // halved: all 8 trainings to a quarter of the steps, the best 2
+    /// // candidates' 4 on to half of them.
     /// let mut n = 0;
     /// let c = Search::default().run(&cfg, &ds, &|_, _, _| {}, &mut |_| n += 1, &never).unwrap();
-    /// assert_eq!((n, OUTPUT_CHOICES.contains(&c.output.unwrap())), (8, true));
+    /// assert_eq!((n, OUTPUT_CHOICES.contains(&c.output.unwrap())), (12, true));
     /// assert_eq!(c.report["validation_steps"].as_u64(), Some(10));
+    /// assert_eq!(c.report["halving"]["rung_steps"], serde_json::json!([5, 10]));
     /// // How decisive it was: the chosen candidate's lead over the next best.
     /// let next = &c.report["runner_up"];
     /// let lead = c.accuracy.unwrap() - next["accuracy"].as_f64().unwrap();
@@ -180,46 +199,64 @@ impl Search {
             let why = SingleCandidate { l2: search.grid[0] }.to_string();
             return Ok(skipped(search, members, candidates[0], search.grid[0], why));
         }
-        // Each output's (λ, mean accuracy) over the grid, and each
-        // candidate's accuracy on every split (row, λ index, split).
-        let mut rows: Vec<OutputScores> = Vec::new();
+        // Every (output, λ) candidate, output-major; trained on every split,
+        // halved when the search keeps fewer than all of them.
         let (k, g) = (search.splits.get(), search.grid.len());
-        let mut by_split = vec![0.0f64; candidates.len() * g * k];
-        for (row, &o) in candidates.iter().enumerate() {
-            let scfg = search.validation_cfg(&with(o));
-            let scores = validation_scores(
-                &scfg,
-                data,
-                Knob::L2,
-                &search.grid,
-                search.splits,
-                progress,
-                &mut |split, l2, accuracy| {
-                    if let Some(j) = search.grid.iter().position(|&x| x == l2) {
-                        by_split[(row * g + j) * k + split] = accuracy;
-                    }
-                    each(&Scored {
-                        split,
-                        output: o,
-                        l2,
-                        accuracy,
-                    })
-                },
-                stop,
-            );
-            match scores {
-                Ok(scores) => rows.push((o, scores)),
-                Err(e @ SearchError::NoValidation { .. }) => {
-                    return fall_back(search, members, candidates[0], e);
-                }
-                Err(e) => return Err(e),
+        let cfgs: Vec<TrainConfig> = candidates
+            .iter()
+            .flat_map(|&o| {
+                let scfg = search.validation_cfg(&with(o));
+                search.grid.iter().map(move |&l2| Knob::L2.set(&scfg, l2))
+            })
+            .collect();
+        let workers = search_workers(&cfgs[0], data);
+        let rung_steps = search.rung_steps(cfg.steps);
+        let rungs = halving_scores(
+            &cfgs,
+            data,
+            k,
+            search.keep,
+            workers,
+            g,
+            progress,
+            &mut |rung, split, c, accuracy| {
+                each(&Scored {
+                    split,
+                    output: candidates[c / g],
+                    l2: search.grid[c % g],
+                    accuracy,
+                    steps: rung_steps[rung.min(rung_steps.len() - 1)],
+                })
+            },
+            stop,
+        );
+        let rungs = match rungs {
+            Ok(r) => r,
+            Err(e @ SearchError::NoValidation { .. }) => {
+                return fall_back(search, members, candidates[0], e);
             }
-        }
+            Err(e) => return Err(e),
+        };
+        // Each output's (λ, mean accuracy at the last rung) over the grid
+        // (NaN for a candidate the first rung dropped), and each candidate's
+        // accuracy on every split.
+        let last = rungs.last();
+        let rows: Vec<OutputScores> = candidates
+            .iter()
+            .enumerate()
+            .map(|(row, &o)| {
+                let scores = (0..g)
+                    .map(|j| (search.grid[j], mean(&last[row * g + j])))
+                    .collect();
+                (o, scores)
+            })
+            .collect();
         let (best_row, best_l2, best_acc) = best_pair(&rows).ok_or(SearchError::EmptyGrid)?;
         let best_j = search.grid.iter().position(|&x| x == best_l2).unwrap_or(0);
-        let split_scores =
-            |row: usize, j: usize| &by_split[(row * g + j) * k..(row * g + j + 1) * k];
-        let margin = paired_margin(split_scores(best_row, best_j), split_scores(0, 0));
+        let split_scores = |row: usize, j: usize| last[row * g + j].as_slice();
+        // The margin over the first candidate, when it reached the last rung.
+        let margin = paired_margin(split_scores(best_row, best_j), split_scores(0, 0))
+            .filter(|(adv, _)| adv.is_finite());
         // The first candidate stands unless the best beats it by more than
         // the margin.
         let keep_first = (best_row, best_j) != (0, 0)
@@ -235,6 +272,25 @@ impl Search {
         // `chosen` is what trains, which the margin may have kept first.
         report["chosen"] = serde_json::json!(l2);
         report["validation_steps"] = serde_json::json!(search.validation_steps(cfg.steps));
+        if rungs.steps.len() > 1 {
+            // Every candidate's accuracy on every split at the first rung:
+            // [output][λ][split], and which went on.
+            let first = &rungs.by_split[0];
+            report["halving"] = serde_json::json!({
+                "keep": search.keep,
+                "rung_steps": rungs.steps,
+                "first_rung_accuracy_by_split": (0..candidates.len())
+                    .map(|r| (0..g).map(|j| first[r * g + j].clone()).collect::<Vec<_>>())
+                    .collect::<Vec<_>>(),
+                "kept": (0..candidates.len() * g)
+                    .filter(|&c| last[c].iter().all(|a| a.is_finite()))
+                    .map(|c| serde_json::json!({
+                        "output": candidates[c / g].map(|o| o.name()),
+                        "l2": search.grid[c % g],
+                    }))
+                    .collect::<Vec<_>>(),
+            });
+        }
         report["best_mean"] = serde_json::json!({
             "l2": best_l2,
             "output": rows[best_row].0.map(|o| o.name()),
@@ -367,11 +423,48 @@ impl Search {
     /// use r4_train::train::TrainConfig;
     /// let cfg = TrainConfig { steps: 100, ..TrainConfig::recommended() };
     /// let data = r4_train::sim::arm::generate(60, 3, 0).0;
-    /// // 8 single-member trainings of half the 100 steps.
-    /// assert_eq!(Search::default().steps(&cfg, &data), 8 * 50);
+    /// // 8 single-member trainings of a quarter of the 100 steps, then the
+    /// // best 2 candidates' 4 on to half of them.
+    /// assert_eq!(Search::default().steps(&cfg, &data), 8 * 25 + 4 * 25);
+    /// // Without halving: 8 trainings of half the steps.
+    /// assert_eq!(Search { keep: 0, ..Search::default() }.steps(&cfg, &data), 8 * 50);
     /// ```
     pub fn steps(&self, cfg: &TrainConfig, data: &Dataset) -> usize {
-        self.trainings(data) * self.members_of(cfg) * self.validation_steps(cfg.steps)
+        let trainings = self.trainings(data);
+        let rungs = self.rung_steps(cfg.steps);
+        let per = self.members_of(cfg);
+        match rungs[..] {
+            [first, full] => {
+                let kept = trainings / self.candidates() * self.keep;
+                per * (trainings * first + kept * (full - first))
+            }
+            _ => trainings * per * rungs[0],
+        }
+    }
+
+    /// How many (output, λ) candidates the search scores.
+    pub fn candidates(&self) -> usize {
+        self.grid.len() * self.outputs.len().max(1)
+    }
+
+    /// The validation steps of each rung of the search before a training of
+    /// `steps` steps: half of [`Search::validation_steps`] then all of them
+    /// when it halves ([`Search::keep`] keeps fewer than all candidates and
+    /// a half step exists), else the validation steps alone.
+    ///
+    /// ```
+    /// use r4_train::train::Search;
+    /// assert_eq!(Search::default().rung_steps(1500), [375, 750]);
+    /// assert_eq!(Search { keep: 4, ..Search::default() }.rung_steps(1500), [750]);
+    /// assert_eq!(Search::default().rung_steps(2), [1]);
+    /// ```
+    pub fn rung_steps(&self, steps: usize) -> Vec<usize> {
+        let full = self.validation_steps(steps);
+        if self.keep > 0 && self.keep < self.candidates() && first_rung(full) < full {
+            vec![first_rung(full), full]
+        } else {
+            vec![full]
+        }
     }
 }
 
@@ -385,6 +478,7 @@ impl Default for Search {
             outputs: OUTPUT_CHOICES.to_vec(),
             budget: DEFAULT_BUDGET,
             margin: DEFAULT_MARGIN,
+            keep: DEFAULT_KEEP,
         }
     }
 }
@@ -401,167 +495,4 @@ impl Default for Search {
 /// ```
 pub fn valid_outputs(outputs: &[OutputActivation]) -> bool {
     (1..outputs.len()).all(|i| !outputs[..i].contains(&outputs[i]))
-}
-
-/// One validation score of a search, as [`Search::run`] reports it.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Scored {
-    /// The validation split (0-based).
-    pub split: usize,
-    /// The candidate output activation (`None` when the search does not
-    /// choose one).
-    pub output: Option<OutputActivation>,
-    /// The candidate λ.
-    pub l2: f64,
-    /// Its pairwise accuracy on the split's validation part.
-    pub accuracy: f64,
-}
-
-/// The line front ends show as a validation training of a search is scored
-/// (`each` of [`Search::run`]) when the search has `splits` splits: the split
-/// (left out when there is one), the candidate output when the search
-/// chooses one, λ and the accuracy.
-///
-/// ```
-/// use r4_infer::OutputActivation;
-/// use r4_train::train::{Scored, score_line};
-/// let s = Scored { split: 1, output: None, l2: 0.1, accuracy: 0.99504 };
-/// assert_eq!(score_line(&s, 5), "split 2/5, λ = 0.1: validation pairwise accuracy 0.9950");
-/// let s = Scored { split: 0, output: Some(OutputActivation::Softplus), l2: 0.01, accuracy: 1.0 };
-/// assert_eq!(score_line(&s, 1), "softplus output, λ = 0.01: validation pairwise accuracy 1.0000");
-/// ```
-pub fn score_line(s: &Scored, splits: usize) -> String {
-    let which = if splits == 1 {
-        String::new()
-    } else {
-        format!("split {}/{splits}, ", s.split + 1)
-    };
-    let output = match s.output {
-        Some(o) => format!("{} output, ", o.name()),
-        None => String::new(),
-    };
-    format!(
-        "{which}{output}λ = {}: validation pairwise accuracy {:.4}",
-        s.l2, s.accuracy
-    )
-}
-
-/// The outcome of an [`Search`]: the λ (and output activation) to train
-/// with and its record for the training report.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Choice {
-    /// The λ chosen, or the fallback.
-    pub l2: f64,
-    /// The output activation chosen (the first of the search's `outputs`
-    /// when it fell back); `None` when the search does not choose one.
-    pub output: Option<OutputActivation>,
-    /// Its mean validation accuracy (`None` when the search fell back).
-    pub accuracy: Option<f64>,
-    /// [`choice_json`]'s record; when the search fell back, `chosen` is the
-    /// fallback, the accuracies are empty and `skipped` says why. A search
-    /// over outputs adds `outputs` (their names), `chosen_output` and
-    /// `validation_accuracy_by_output` (each output's accuracies over
-    /// `grid`), and `validation_accuracy` is the chosen output's.
-    pub report: serde_json::Value,
-    /// Why nothing was scored, when it fell back (the data were too small
-    /// for a validation split) or had one candidate alone.
-    pub skipped: Option<String>,
-}
-
-impl Choice {
-    /// `cfg` with the chosen λ and, when the search chose one, output
-    /// activation: what trains on all of the data.
-    ///
-    /// ```
-    /// use r4_infer::OutputActivation;
-    /// use r4_train::train::Choice;
-    /// use r4_train::train::TrainConfig;
-    /// let c = Choice { l2: 0.1, output: Some(OutputActivation::Softplus), accuracy: None, report: serde_json::Value::Null, skipped: None };
-    /// let cfg = c.apply(&TrainConfig::recommended());
-    /// assert_eq!((cfg.l2, cfg.output_activation), (0.1, OutputActivation::Softplus));
-    /// ```
-    pub fn apply(&self, cfg: &TrainConfig) -> TrainConfig {
-        with_output(&Knob::L2.set(cfg, self.l2), self.output)
-    }
-}
-
-/// The report's `outputs` (the search's candidates) and `chosen_output`.
-fn output_json(report: &mut serde_json::Value, search: &Search, chosen: OutputActivation) {
-    report["outputs"] =
-        serde_json::json!(search.outputs.iter().map(|o| o.name()).collect::<Vec<_>>());
-    report["chosen_output"] = serde_json::json!(chosen.name());
-}
-
-/// The output activations a search over `outputs` scores, in order: each of
-/// them, or `None` alone (the training's own output) when `outputs` is empty.
-pub(crate) fn output_candidates(outputs: &[OutputActivation]) -> Vec<Option<OutputActivation>> {
-    if outputs.is_empty() {
-        vec![None]
-    } else {
-        outputs.iter().copied().map(Some).collect()
-    }
-}
-
-/// `cfg` with the candidate output activation `output` (unchanged for
-/// `None`).
-pub(crate) fn with_output(cfg: &TrainConfig, output: Option<OutputActivation>) -> TrainConfig {
-    let mut c = cfg.clone();
-    if let Some(o) = output {
-        c.output_activation = o;
-    }
-    c
-}
-
-/// The choice when the data are too small for a validation split: the
-/// search's fallback λ (and first output), or the refusal `e` without one.
-fn fall_back(
-    search: &Search,
-    members: usize,
-    output: Option<OutputActivation>,
-    e: SearchError,
-) -> Result<Choice, SearchError> {
-    let Some(l2) = search.fallback else {
-        return Err(e);
-    };
-    Ok(skipped(search, members, output, l2, e.to_string()))
-}
-
-/// Why a search with one candidate trains it without scoring it.
-struct SingleCandidate {
-    l2: f64,
-}
-
-impl std::fmt::Display for SingleCandidate {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(
-            f,
-            "one candidate (λ = {}): nothing to choose, so no validation training",
-            self.l2
-        )
-    }
-}
-
-/// The choice of a search that did not score: `l2` (and `output`), with
-/// `why` in the report's `skipped`.
-fn skipped(
-    search: &Search,
-    members: usize,
-    output: Option<OutputActivation>,
-    l2: f64,
-    why: String,
-) -> Choice {
-    let mut report = choice_json(&[], search.splits, members);
-    report["grid"] = serde_json::json!(search.grid);
-    report["chosen"] = serde_json::json!(l2);
-    report["skipped"] = serde_json::json!(why);
-    if let Some(o) = output {
-        output_json(&mut report, search, o);
-    }
-    Choice {
-        l2,
-        output,
-        accuracy: None,
-        report,
-        skipped: Some(why),
-    }
 }

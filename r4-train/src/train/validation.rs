@@ -140,17 +140,7 @@ pub fn validation_scores(
     // Each training checks its own memory; side by side they need their sum,
     // so no more run at once than the memory available holds (the scores do
     // not depend on how many run at once).
-    let one = TrainConfig {
-        threads: 1,
-        val_frac: 0.0,
-        ..cfg.clone()
-    }
-    .memory_estimate(train_ds);
-    let workers = side_by_side(
-        crate::par::threads_or_all(cfg.threads).max(1),
-        one,
-        crate::mem::available(),
-    );
+    let workers = search_workers(cfg, train_ds);
     // Whole splits at a time, as many as keep the workers busy.
     let per_wave = (workers / grid.len()).max(1);
     let mut sums: Vec<(f64, f64)> = grid.iter().map(|&v| (v, 0.0)).collect();
@@ -186,10 +176,27 @@ pub fn validation_scores(
     Ok(sums.into_iter().map(|(v, sum)| (v, sum / k)).collect())
 }
 
+/// How many single-thread validation trainings like `cfg` on `data` run at
+/// once: up to `cfg.threads` (0: all cores), as many as the memory
+/// available holds side by side.
+pub(crate) fn search_workers(cfg: &TrainConfig, data: &Dataset) -> usize {
+    let one = TrainConfig {
+        threads: 1,
+        val_frac: 0.0,
+        ..cfg.clone()
+    }
+    .memory_estimate(data);
+    side_by_side(
+        crate::par::threads_or_all(cfg.threads).max(1),
+        one,
+        crate::mem::available(),
+    )
+}
+
 /// How many trainings of `each` bytes may run at once on `workers` threads
 /// when `available` bytes are free (`None`: the system does not say): at
 /// least one, which then checks its own memory.
-fn side_by_side(workers: usize, each: u64, available: Option<u64>) -> usize {
+pub(crate) fn side_by_side(workers: usize, each: u64, available: Option<u64>) -> usize {
     match available {
         Some(free) => {
             let fit = usize::try_from(free / each.max(1)).unwrap_or(usize::MAX);
@@ -208,7 +215,7 @@ pub(crate) fn holds_two_classes(ds: &Dataset) -> bool {
 /// The fit and validation sets of the split `seed` makes of `train_ds`, or
 /// [`SearchError::NoValidation`] when the validation set holds fewer
 /// than two classes.
-fn split_sets(train_ds: &Dataset, seed: u64) -> Result<(Dataset, Dataset), SearchError> {
+pub(crate) fn split_sets(train_ds: &Dataset, seed: u64) -> Result<(Dataset, Dataset), SearchError> {
     let (fit, val) = stratified_split(train_ds, VALIDATION_FRAC, seed);
     let val_ds = train_ds.subset(&val);
     if !holds_two_classes(&val_ds) {
@@ -292,17 +299,19 @@ pub fn valid_l2_grid(grid: &[f64]) -> bool {
 }
 
 /// The (value, accuracy) with the highest accuracy, the first of equals;
-/// `None` for no scores.
+/// `None` for no scores. A NaN accuracy (a candidate not scored, such as
+/// one a halving search dropped) is never the best.
 ///
 /// ```
 /// use r4_train::train::best_of;
 /// assert_eq!(best_of(&[(0.0, 0.8), (0.1, 0.9), (1.0, 0.9)]), Some((0.1, 0.9)));
 /// assert_eq!(best_of(&[]), None);
+/// assert_eq!(best_of(&[(0.0, f64::NAN), (0.1, 0.5)]), Some((0.1, 0.5)));
 /// ```
 pub fn best_of(scores: &[(f64, f64)]) -> Option<(f64, f64)> {
     let mut best: Option<(f64, f64)> = None;
     for &(v, acc) in scores {
-        if best.is_none_or(|(_, b)| acc > b) {
+        if !acc.is_nan() && best.is_none_or(|(_, b)| acc > b) {
             best = Some((v, acc));
         }
     }

@@ -161,8 +161,16 @@ impl Observer for CliObserver {
                 let names: Vec<&str> = search.outputs.iter().map(|o| o.name()).collect();
                 format!("the output from {names:?} and λ from {grid:?}")
             };
+            let halving = if search.keep > 0 && search.keep < search.candidates() {
+                format!(
+                    "; all to half their steps, the best {} on to the rest (--l2-keep)",
+                    search.keep
+                )
+            } else {
+                String::new()
+            };
             eprintln!(
-                "r4: choosing {what}: {trainings} trainings of {members} member(s) on {:.0}% of {} in {on}, scored on the rest (--l2 fixes λ instead)",
+                "r4: choosing {what}: {trainings} trainings of {members} member(s) on {:.0}% of {} in {on}, scored on the rest{halving} (--l2 fixes λ instead)",
                 100.0 * (1.0 - VALIDATION_FRAC),
                 self.data_name
             );

@@ -122,13 +122,14 @@ fn training(recipe: &Recipe, sets: &Sets, quiet: bool) -> Result<Fitted> {
     let search_seconds = fitted.search_seconds.unwrap_or(0.0);
     let chosen = match (&choice.skipped, choice.accuracy) {
         (None, Some(acc)) => format!(
-            "λ = {} and a {} output chosen from {:?} × {:?} on {} validation splits of the training data (mean pairwise accuracy {acc:.4}; {} single-member trainings, {search_seconds:.1} s)",
+            "λ = {} and a {} output chosen from {:?} × {:?} on {} validation splits of the training data (mean pairwise accuracy {acc:.4}; {} single-member trainings, the best {} candidates trained on from half their steps, {search_seconds:.1} s)",
             choice.l2,
             cfg.output_activation.name(),
             search.grid,
             search.outputs.iter().map(|o| o.name()).collect::<Vec<_>>(),
             search.splits,
-            search.trainings(&sets.train)
+            search.trainings(&sets.train),
+            search.keep
         ),
         (why, _) => format!(
             "λ = {} (not chosen: {})",

@@ -114,6 +114,12 @@ pub struct TrainArgs {
     /// small Reacher set in bench/results/search_cost].
     #[arg(long, conflicts_with = "l2")]
     l2_margin: Option<f64>,
+    /// Successive halving [default: 2]: every candidate trains half of its
+    /// validation steps, this many of the best go on to all of them, and
+    /// the choice is among those (0: no halving, every candidate trains
+    /// all its validation steps, as before).
+    #[arg(long, conflicts_with = "l2")]
+    l2_keep: Option<usize>,
     /// Soft-rank operator.
     #[arg(long, value_parser = named::<SoftRankKind>(), default_value_t = defaults().soft_rank)]
     soft_rank: SoftRankKind,
@@ -333,6 +339,7 @@ fn search_options(a: &TrainArgs) -> SearchOptions {
         l2_members: a.l2_members,
         l2_budget: a.l2_budget,
         l2_margin: a.l2_margin,
+        l2_keep: a.l2_keep,
         output_activation: a.output_activation,
         output_choose: a.output_choose.clone(),
     }

@@ -1,0 +1,201 @@
+//! Successive halving over a search's candidates: every candidate trains
+//! on every validation split to a first rung (half its validation steps),
+//! the best few by their mean over the splits go on from where they stand
+//! to the full validation steps, and only those are scored at the end.
+//! A kept candidate's final score is exactly the one a search without
+//! halving gives it (the schedule follows the full steps, and resuming is
+//! bit for bit), so halving changes a choice only when the candidate that
+//! would have won is dropped at the first rung.
+
+use std::sync::atomic::AtomicBool;
+
+use super::ensemble::Staged;
+use super::error::SearchError;
+use super::validation::{ensemble_returns, split_sets};
+use super::{Progress, TrainConfig};
+use crate::data::Dataset;
+use crate::metrics::pairwise_accuracy;
+
+/// A (split, candidate) training, while it is kept, and its score at the
+/// rung being trained.
+type Job<'a> = (Option<Staged<'a>>, Option<Result<f64, SearchError>>);
+
+/// Every candidate's validation accuracy on every split at each rung.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Rungs {
+    /// The validation steps of each rung (one rung without halving).
+    pub steps: Vec<usize>,
+    /// `[rung][candidate][split]`; NaN where a candidate did not reach the
+    /// rung.
+    pub by_split: Vec<Vec<Vec<f64>>>,
+}
+
+impl Rungs {
+    /// Each candidate's accuracy on every split at the last rung (NaN for
+    /// a candidate dropped before it).
+    pub fn last(&self) -> &[Vec<f64>] {
+        self.by_split.last().map_or(&[], Vec::as_slice)
+    }
+}
+
+/// The first rung's steps of validation trainings of `steps` steps: half,
+/// at least one.
+pub(crate) fn first_rung(steps: usize) -> usize {
+    (steps / 2).max(1)
+}
+
+/// The mean of `xs`, summed in order (NaN for none).
+pub(crate) fn mean(xs: &[f64]) -> f64 {
+    xs.iter().sum::<f64>() / xs.len() as f64
+}
+
+/// The indices of the `keep` best of `scores` (highest first; the earlier of
+/// equals first), in candidate order.
+pub(crate) fn kept(scores: &[f64], keep: usize) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..scores.len()).collect();
+    // A stable sort keeps the earlier of equals first.
+    order.sort_by(|&a, &b| scores[b].total_cmp(&scores[a]));
+    let mut k: Vec<usize> = order.into_iter().take(keep).collect();
+    k.sort_unstable();
+    k
+}
+
+/// Scores the candidate trainings `cfgs` (each a validation training's
+/// settings: the same seed, steps and members, one thread) on `splits`
+/// validation splits of `data`, split `i` made and trained by seed
+/// `cfgs[0].seed + i` as [`validation_scores`](super::validation_scores)
+/// makes them. With `keep` in `1..cfgs.len()` the search halves: all
+/// candidates train to [`first_rung`] of their steps, the `keep` best by
+/// mean accuracy over the splits go on to the full steps. Otherwise every
+/// candidate trains the full steps (one rung).
+///
+/// Up to `workers` trainings run at once. `each(rung, split, candidate,
+/// accuracy)` is called as each rung is scored, for the candidates in
+/// consecutive groups of `group` (a search's outputs, each over its λ
+/// grid): group by group, split by split within a group, candidate by
+/// candidate within a split. A set `stop` cancels.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn halving_scores(
+    cfgs: &[TrainConfig],
+    data: &Dataset,
+    splits: usize,
+    keep: usize,
+    workers: usize,
+    group: usize,
+    progress: Progress<'_>,
+    each: &mut dyn FnMut(usize, usize, usize, f64),
+    stop: &AtomicBool,
+) -> Result<Rungs, SearchError> {
+    let Some(first) = cfgs.first() else {
+        return Err(SearchError::EmptyGrid);
+    };
+    let n = cfgs.len();
+    let steps = first.steps;
+    let halves = keep > 0 && keep < n && first_rung(steps) < steps;
+    let rung_steps = if halves {
+        vec![first_rung(steps), steps]
+    } else {
+        vec![steps]
+    };
+    let parts = (0..splits)
+        .map(|split| {
+            let seed = first.seed.wrapping_add(split as u64);
+            split_sets(data, seed).map(|(fit, val)| (seed, fit, val))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let cfg_of = |job: usize| TrainConfig {
+        seed: parts[job / n].0,
+        threads: 1,
+        val_frac: 0.0,
+        ..cfgs[job % n].clone()
+    };
+    let job_cfgs: Vec<TrainConfig> = (0..splits * n).map(cfg_of).collect();
+    // Every (split, candidate) training, prepared; a dropped one is released.
+    let mut jobs: Vec<Option<Staged<'_>>> = Vec::with_capacity(splits * n);
+    for (job, c) in job_cfgs.iter().enumerate() {
+        jobs.push(Some(Staged::new(c, &parts[job / n].1, None, stop)?));
+    }
+    let mut by_split = Vec::new();
+    let mut alive: Vec<usize> = (0..n).collect();
+    for (rung, &to) in rung_steps.iter().enumerate() {
+        let mut results: Vec<Job<'_>> = jobs.into_iter().map(|j| (j, None)).collect();
+        crate::par::for_each_mut(&mut results, workers, |job, (staged, out)| {
+            if let Some(t) = staged.as_mut() {
+                *out = Some(score(t, to, &job_cfgs[job], &parts[job / n].2, progress));
+            }
+        });
+        let mut table = vec![vec![f64::NAN; splits]; n];
+        let mut next = Vec::with_capacity(results.len());
+        for (job, (staged, out)) in results.into_iter().enumerate() {
+            if let Some(acc) = out {
+                table[job % n][job / n] = acc?;
+            }
+            next.push(staged);
+        }
+        jobs = next;
+        let group = group.clamp(1, n);
+        let order = (0..n).step_by(group).flat_map(|first| {
+            (0..splits)
+                .flat_map(move |split| (first..(first + group).min(n)).map(move |c| (split, c)))
+        });
+        for (split, cand) in order {
+            let acc = table[cand][split];
+            if acc.is_finite() {
+                each(rung, split, cand, acc);
+            }
+        }
+        if rung + 1 < rung_steps.len() {
+            let means: Vec<f64> = table
+                .iter()
+                .enumerate()
+                .map(|(c, s)| {
+                    if alive.contains(&c) {
+                        mean(s)
+                    } else {
+                        f64::NEG_INFINITY
+                    }
+                })
+                .collect();
+            alive = kept(&means, keep);
+            for (job, staged) in jobs.iter_mut().enumerate() {
+                if !alive.contains(&(job % n)) {
+                    *staged = None;
+                }
+            }
+        }
+        by_split.push(table);
+    }
+    Ok(Rungs {
+        steps: rung_steps,
+        by_split,
+    })
+}
+
+/// Advances `t` to step `to` and scores it on `val`: the pairwise accuracy
+/// of its ensemble's returns (0 when undefined).
+fn score(
+    t: &mut Staged<'_>,
+    to: usize,
+    cfg: &TrainConfig,
+    val: &Dataset,
+    progress: Progress<'_>,
+) -> Result<f64, SearchError> {
+    t.advance(to, progress)?;
+    let trained = t.trained()?;
+    let pred = ensemble_returns(&trained, cfg, val);
+    Ok(pairwise_accuracy(&pred, &val.ratings).unwrap_or(0.0))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_best_are_kept_the_earlier_of_equals_first() {
+        assert_eq!(kept(&[0.8, 0.9, 0.7, 0.9], 2), vec![1, 3]);
+        assert_eq!(kept(&[0.9, 0.9, 0.9, 0.9], 2), vec![0, 1]);
+        assert_eq!(kept(&[0.5, f64::NEG_INFINITY, 0.6], 2), vec![0, 2]);
+        assert_eq!(kept(&[0.5], 3), vec![0]);
+        assert_eq!((first_rung(750), first_rung(1)), (375, 1));
+    }
+}
