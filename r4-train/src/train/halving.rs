@@ -16,9 +16,22 @@ use super::{Progress, TrainConfig};
 use crate::data::Dataset;
 use crate::metrics::pairwise_accuracy;
 
-/// A (split, candidate) training, while it is kept, and its score at the
-/// rung being trained.
-type Job<'a> = (Option<Staged<'a>>, Option<Result<f64, SearchError>>);
+/// A (split, candidate) training: prepared while it trains, whether it is
+/// still kept, and its score at the rung being trained.
+struct Job<'a> {
+    staged: Option<Staged<'a>>,
+    alive: bool,
+    score: Option<Result<f64, SearchError>>,
+}
+
+/// The bytes a prepared training `cfg` on `fit` holds between rungs: its
+/// inputs, and each member's parameters, Adam moments and best copy.
+fn held_bytes(cfg: &TrainConfig, fit: &Dataset) -> u64 {
+    let d = fit.obs_dim + if cfg.state_only { 0 } else { fit.act_dim };
+    let params = cfg.shape(d).map_or(0, |s| s.param_count()) as u64;
+    let inputs = (fit.total_steps() * d) as u64 * 4;
+    inputs + cfg.ensemble as u64 * params * 4 * 4
+}
 
 /// Every candidate's validation accuracy on every split at each rung.
 #[derive(Debug, Clone, PartialEq)]
@@ -110,29 +123,59 @@ pub(crate) fn halving_scores(
         ..cfgs[job % n].clone()
     };
     let job_cfgs: Vec<TrainConfig> = (0..splits * n).map(cfg_of).collect();
-    // Every (split, candidate) training, prepared; a dropped one is released.
-    let mut jobs: Vec<Option<Staged<'_>>> = Vec::with_capacity(splits * n);
-    for (job, c) in job_cfgs.iter().enumerate() {
-        jobs.push(Some(Staged::new(c, &parts[job / n].1, None, stop)?));
+    if halves {
+        // Every training is held between the rungs: its inputs and state.
+        let held: u64 = job_cfgs
+            .iter()
+            .enumerate()
+            .map(|(job, c)| held_bytes(c, &parts[job / n].1))
+            .sum();
+        crate::mem::check(
+            &format!(
+                "halving a search: {} validation trainings held between its rungs (--l2-keep 0 holds none)",
+                job_cfgs.len()
+            ),
+            held,
+        )
+        .map_err(super::TrainError::from)?;
     }
+    // Every (split, candidate) training, prepared when it first trains and
+    // released once it is scored at its last rung.
+    let mut jobs: Vec<Job<'_>> = (0..splits * n)
+        .map(|_| Job {
+            staged: None,
+            alive: true,
+            score: None,
+        })
+        .collect();
     let mut by_split = Vec::new();
-    let mut alive: Vec<usize> = (0..n).collect();
     for (rung, &to) in rung_steps.iter().enumerate() {
-        let mut results: Vec<Job<'_>> = jobs.into_iter().map(|j| (j, None)).collect();
-        crate::par::for_each_mut(&mut results, workers, |job, (staged, out)| {
-            if let Some(t) = staged.as_mut() {
-                *out = Some(score(t, to, &job_cfgs[job], &parts[job / n].2, progress));
+        let last = rung + 1 == rung_steps.len();
+        crate::par::for_each_mut(&mut jobs, workers, |job, j| {
+            if !j.alive {
+                return;
+            }
+            let (fit, val) = (&parts[job / n].1, &parts[job / n].2);
+            let scored = (|| {
+                if j.staged.is_none() {
+                    j.staged = Some(Staged::new(&job_cfgs[job], fit, None, stop)?);
+                }
+                match j.staged.as_mut() {
+                    Some(t) => score(t, to, &job_cfgs[job], val, progress),
+                    None => Ok(0.0),
+                }
+            })();
+            j.score = Some(scored);
+            if last {
+                j.staged = None;
             }
         });
         let mut table = vec![vec![f64::NAN; splits]; n];
-        let mut next = Vec::with_capacity(results.len());
-        for (job, (staged, out)) in results.into_iter().enumerate() {
-            if let Some(acc) = out {
+        for (job, j) in jobs.iter_mut().enumerate() {
+            if let Some(acc) = j.score.take() {
                 table[job % n][job / n] = acc?;
             }
-            next.push(staged);
         }
-        jobs = next;
         let group = group.clamp(1, n);
         let order = (0..n).step_by(group).flat_map(|first| {
             (0..splits)
@@ -144,22 +187,22 @@ pub(crate) fn halving_scores(
                 each(rung, split, cand, acc);
             }
         }
-        if rung + 1 < rung_steps.len() {
+        if !last {
             let means: Vec<f64> = table
                 .iter()
-                .enumerate()
-                .map(|(c, s)| {
-                    if alive.contains(&c) {
+                .map(|s| {
+                    if s.iter().all(|a| a.is_finite()) {
                         mean(s)
                     } else {
                         f64::NEG_INFINITY
                     }
                 })
                 .collect();
-            alive = kept(&means, keep);
-            for (job, staged) in jobs.iter_mut().enumerate() {
-                if !alive.contains(&(job % n)) {
-                    *staged = None;
+            let kept = kept(&means, keep);
+            for (job, j) in jobs.iter_mut().enumerate() {
+                if !kept.contains(&(job % n)) {
+                    j.alive = false;
+                    j.staged = None;
                 }
             }
         }
