@@ -20,7 +20,7 @@ fn check<const I: usize, const H: usize, const L: usize, const P: usize>(seed: u
     let mut tape = Tape::default();
     net::forward(&shape, &m.params, &x, rows, &mut y, &mut tape);
     let mut grad = vec![0.0f32; P];
-    net::backward(&shape, &m.params, &dy, &mut tape, &mut grad);
+    net::backward(&shape, &m.params, &x, &dy, &mut tape, &mut grad);
 
     // Reference: one row at a time, gradients summed.
     let mut want = [0.0f32; P];

@@ -232,9 +232,17 @@ impl<'a> StepEngine<'a> {
                 w.backward(i, &dy, std::mem::take(grad));
             }
         }
+        let xb: &[f32] = lent.as_ref().map_or(&self.step.xb, |s| &s.xb);
         let first = &mut self.grads[0];
         first.iter_mut().for_each(|v| *v = 0.0);
-        net::backward(&shape, params, &dy[r0..r1], &mut self.tape, first);
+        net::backward(
+            &shape,
+            params,
+            &xb[r0 * d..r1 * d],
+            &dy[r0..r1],
+            &mut self.tape,
+            first,
+        );
         if let Some(w) = self.workers.as_mut() {
             for (i, grad) in self.grads[1..].iter_mut().enumerate() {
                 *grad = w.finish(i);

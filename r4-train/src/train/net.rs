@@ -9,18 +9,10 @@ use r4_core::mlp::{HiddenAct, OutputAct};
 use rand::{Rng, RngExt};
 
 /// Activations of one batched forward pass, kept for the backward pass.
-///
-/// Every matrix here is column-major (`rows × width`, one contiguous column
-/// per unit), so each matrix product runs with the many rows as its long
-/// dimension: the products' micro-kernels then tile it exactly, where a
-/// row-major layout would put the 100 units there and leave a ragged 4 of
-/// them to a mostly empty kernel.
 #[derive(Debug, Default, Clone)]
 pub struct Tape {
     rows: usize,
-    /// The inputs, transposed to column-major.
-    xt: Vec<f32>,
-    /// Post-activation outputs per hidden layer, column-major.
+    /// Post-activation outputs per hidden layer, each `rows × width` row-major.
     hidden: Vec<Vec<f32>>,
     /// The outputs after the output activation (kept only when it is not
     /// linear: its derivative needs them).
@@ -48,46 +40,12 @@ fn view<'a>(data: &'a [f32], rows: usize, cols: usize) -> MatRef<'a, f32> {
     MatRef::from_row_major_slice(&data[..rows * cols], rows, cols)
 }
 
-fn col<'a>(data: &'a [f32], rows: usize, cols: usize) -> MatRef<'a, f32> {
-    MatRef::from_column_major_slice(&data[..rows * cols], rows, cols)
-}
-
-fn col_mut<'a>(data: &'a mut [f32], rows: usize, cols: usize) -> MatMut<'a, f32> {
-    MatMut::from_column_major_slice_mut(&mut data[..rows * cols], rows, cols)
-}
-
-/// `Σ a_i b_i` in eight lanes (so it vectorises), in f32.
-fn dot(a: &[f32], b: &[f32]) -> f32 {
-    let mut acc = [0.0f32; 8];
-    let (ac, bc) = (a.chunks_exact(8), b.chunks_exact(8));
-    let (ar, br) = (ac.remainder(), bc.remainder());
-    for (x, y) in ac.zip(bc) {
-        for k in 0..8 {
-            acc[k] += x[k] * y[k];
-        }
-    }
-    let mut tail = 0.0f32;
-    for (x, y) in ar.iter().zip(br) {
-        tail += x * y;
-    }
-    acc.iter().sum::<f32>() + tail
-}
-
-/// `Σ a_i` in eight lanes (so it vectorises), in f32.
-fn sum(a: &[f32]) -> f32 {
-    let mut acc = [0.0f32; 8];
-    let c = a.chunks_exact(8);
-    let tail: f32 = c.remainder().iter().sum();
-    for x in c {
-        for k in 0..8 {
-            acc[k] += x[k];
-        }
-    }
-    acc.iter().sum::<f32>() + tail
+fn view_mut<'a>(data: &'a mut [f32], rows: usize, cols: usize) -> MatMut<'a, f32> {
+    MatMut::from_row_major_slice_mut(&mut data[..rows * cols], rows, cols)
 }
 
 /// `out (rows) = x (rows × d) · params` for the network `shape`, recording
-/// activations in `tape`. `x` is already normalised, row-major.
+/// activations in `tape`. `x` is already normalised.
 pub fn forward(
     shape: &MlpShape,
     params: &[f32],
@@ -96,16 +54,8 @@ pub fn forward(
     out: &mut [f32],
     tape: &mut Tape,
 ) {
-    let d = shape.inputs();
     tape.rows = rows;
-    tape.xt.resize(rows * d, 0.0);
-    for (r, xr) in x[..rows * d].chunks_exact(d.max(1)).enumerate() {
-        for (j, &v) in xr.iter().enumerate() {
-            tape.xt[j * rows + r] = v;
-        }
-    }
     tape.hidden.resize(shape.depth(), Vec::new());
-    let act = shape.hidden_act();
     for l in 0..shape.depth() {
         let Some(s) = shape.layer(l) else { break };
         let (w, b) = (
@@ -113,23 +63,24 @@ pub fn forward(
             &params[s.bias_offset()..s.end()],
         );
         let (prev, cur) = tape.hidden.split_at_mut(l);
-        let input: &[f32] = if l == 0 { &tape.xt } else { &prev[l - 1] };
+        let input: &[f32] = if l == 0 { x } else { &prev[l - 1] };
         let h = &mut cur[0];
         h.resize(rows * s.fan_out, 0.0);
+        for r in 0..rows {
+            h[r * s.fan_out..(r + 1) * s.fan_out].copy_from_slice(b);
+        }
         matmul(
-            col_mut(h, rows, s.fan_out),
-            Accum::Replace,
-            col(input, rows, s.fan_in),
+            view_mut(h, rows, s.fan_out),
+            Accum::Add,
+            view(input, rows, s.fan_in),
             view(w, s.fan_in, s.fan_out),
             1.0f32,
             Par::Seq,
         );
-        // Bias and activation in one pass over each unit's column.
-        for (hc, &bj) in h.chunks_exact_mut(rows.max(1)).zip(b) {
-            match act {
-                HiddenAct::Relu => hc.iter_mut().for_each(|v| *v = (*v + bj).max(0.0)),
-                act => hc.iter_mut().for_each(|v| *v = act.apply(*v + bj)),
-            }
+        match shape.hidden_act() {
+            // Branch-free so it vectorises.
+            HiddenAct::Relu => h.iter_mut().for_each(|v| *v = v.max(0.0)),
+            act => h.iter_mut().for_each(|v| *v = act.apply(*v)),
         }
     }
     let Some(s) = shape.layer(shape.depth()) else {
@@ -137,44 +88,43 @@ pub fn forward(
     };
     let (w, b) = (&params[s.offset..s.bias_offset()], params[s.bias_offset()]);
     let last: &[f32] = if shape.depth() == 0 {
-        &tape.xt
+        x
     } else {
         &tape.hidden[shape.depth() - 1]
     };
-    let out = &mut out[..rows];
-    out.iter_mut().for_each(|o| *o = b);
-    for (hc, &wj) in last.chunks_exact(rows.max(1)).zip(w) {
-        for (o, &v) in out.iter_mut().zip(hc) {
-            *o += wj * v;
-        }
-    }
+    out[..rows].iter_mut().for_each(|o| *o = b);
+    matmul(
+        view_mut(out, rows, 1),
+        Accum::Add,
+        view(last, rows, s.fan_in),
+        view(w, s.fan_in, 1),
+        1.0f32,
+        Par::Seq,
+    );
     let act = shape.output_act();
     if act != OutputAct::Linear {
-        out.iter_mut().for_each(|o| *o = act.apply(*o));
+        out[..rows].iter_mut().for_each(|o| *o = act.apply(*o));
         tape.out.clear();
-        tape.out.extend_from_slice(out);
+        tape.out.extend_from_slice(&out[..rows]);
     }
 }
 
-/// Adds `Σ_r d_out[r] · ∂out[r]/∂θ` to `grad`, for the forward pass in `tape`
-/// (which holds that pass's inputs).
+/// Adds `Σ_r d_out[r] · ∂out[r]/∂θ` to `grad`, for the forward pass in `tape`.
 pub fn backward(
     shape: &MlpShape,
     params: &[f32],
+    x: &[f32],
     d_out: &[f32],
     tape: &mut Tape,
     grad: &mut [f32],
 ) {
     let rows = tape.rows;
-    if rows == 0 {
-        return;
-    }
     // Through the output activation: d_out ⊙ τ'(pre-activation).
     // The tape's outputs are used once, so they become the scaled gradient.
     let act = shape.output_act();
     let mut through = std::mem::take(&mut tape.out);
     let d_out: &[f32] = if act == OutputAct::Linear {
-        &d_out[..rows]
+        d_out
     } else {
         for (t, &d) in through.iter_mut().zip(&d_out[..rows]) {
             *t = d * act.derivative_from_output(*t);
@@ -183,109 +133,95 @@ pub fn backward(
     };
     let depth = shape.depth();
     let Some(s) = shape.layer(depth) else { return };
-    let xt = std::mem::take(&mut tape.xt);
     let last: &[f32] = if depth == 0 {
-        &xt
+        x
     } else {
         &tape.hidden[depth - 1]
     };
     // Output layer: g_w = lastᵀ d_out, g_b = Σ d_out.
     {
         let (gw, gb) = grad[s.offset..s.end()].split_at_mut(s.fan_in);
-        for (g, hc) in gw.iter_mut().zip(last.chunks_exact(rows)) {
-            *g += dot(hc, d_out);
-        }
-        gb[0] += sum(d_out);
+        matmul(
+            view_mut(gw, s.fan_in, 1),
+            Accum::Add,
+            view(last, rows, s.fan_in).transpose(),
+            view(d_out, rows, 1),
+            1.0f32,
+            Par::Seq,
+        );
+        gb[0] += d_out[..rows].iter().sum::<f32>();
     }
-    if depth > 0 {
-        // delta = (d_out w_outᵀ) ⊙ σ'(h), column by column.
-        let hidden_act = shape.hidden_act();
-        let w_out = &params[s.offset..s.bias_offset()];
-        let width = s.fan_in;
-        let mut delta = std::mem::take(&mut tape.delta);
-        delta.resize(rows * width, 0.0);
-        for ((dc, hc), &wj) in delta
-            .chunks_exact_mut(rows)
-            .zip(last.chunks_exact(rows))
-            .zip(w_out)
-        {
-            first_delta(hidden_act, dc, hc, d_out, wj);
+    if depth == 0 {
+        return;
+    }
+    // delta = (d_out w_outᵀ) ⊙ σ'(h)
+    let hidden_act = shape.hidden_act();
+    let w_out = &params[s.offset..s.bias_offset()];
+    let width = s.fan_in;
+    let mut delta = std::mem::take(&mut tape.delta);
+    delta.resize(rows * width, 0.0);
+    for r in 0..rows {
+        let h = &last[r * width..(r + 1) * width];
+        let d = &mut delta[r * width..(r + 1) * width];
+        let g = d_out[r];
+        for ((dv, &hv), &wv) in d.iter_mut().zip(h).zip(w_out) {
+            *dv = hidden_act.derivative_from_output(hv) * (g * wv);
         }
-        let mut prev = std::mem::take(&mut tape.delta_prev);
-        for l in (0..depth).rev() {
-            let Some(s) = shape.layer(l) else { break };
-            let input: &[f32] = if l == 0 { &xt } else { &tape.hidden[l - 1] };
-            {
-                let (gw, gb) = grad[s.offset..s.end()].split_at_mut(s.fan_in * s.fan_out);
-                matmul(
-                    MatMut::from_row_major_slice_mut(gw, s.fan_in, s.fan_out),
-                    Accum::Add,
-                    col(input, rows, s.fan_in).transpose(),
-                    col(&delta, rows, s.fan_out),
-                    1.0f32,
-                    Par::Seq,
-                );
-                for (g, dc) in gb.iter_mut().zip(delta.chunks_exact(rows)) {
-                    *g += sum(dc);
-                }
-            }
-            if l == 0 {
-                break;
-            }
-            // delta_prev = (delta Wᵀ) ⊙ σ'(input)
-            prev.resize(rows * s.fan_in, 0.0);
-            let w = &params[s.offset..s.bias_offset()];
+    }
+    let mut prev = std::mem::take(&mut tape.delta_prev);
+    for l in (0..depth).rev() {
+        let Some(s) = shape.layer(l) else { break };
+        let input: &[f32] = if l == 0 { x } else { &tape.hidden[l - 1] };
+        {
+            let (gw, gb) = grad[s.offset..s.end()].split_at_mut(s.fan_in * s.fan_out);
             matmul(
-                col_mut(&mut prev, rows, s.fan_in),
-                Accum::Replace,
-                col(&delta, rows, s.fan_out),
-                view(w, s.fan_in, s.fan_out).transpose(),
+                view_mut(gw, s.fan_in, s.fan_out),
+                Accum::Add,
+                view(input, rows, s.fan_in).transpose(),
+                view(&delta, rows, s.fan_out),
                 1.0f32,
                 Par::Seq,
             );
-            for (pc, hc) in prev.chunks_exact_mut(rows).zip(input.chunks_exact(rows)) {
-                mask(hidden_act, pc, hc);
+            for r in 0..rows {
+                for (g, &d) in gb
+                    .iter_mut()
+                    .zip(&delta[r * s.fan_out..(r + 1) * s.fan_out])
+                {
+                    *g += d;
+                }
             }
-            std::mem::swap(&mut delta, &mut prev);
         }
-        tape.delta = delta;
-        tape.delta_prev = prev;
+        if l == 0 {
+            break;
+        }
+        // delta_prev = (delta Wᵀ) ⊙ σ'(input)
+        prev.resize(rows * s.fan_in, 0.0);
+        let w = &params[s.offset..s.bias_offset()];
+        matmul(
+            view_mut(&mut prev, rows, s.fan_in),
+            Accum::Replace,
+            view(&delta, rows, s.fan_out),
+            view(w, s.fan_in, s.fan_out).transpose(),
+            1.0f32,
+            Par::Seq,
+        );
+        match hidden_act {
+            HiddenAct::Relu => {
+                for (p, &h) in prev.iter_mut().zip(&input[..rows * s.fan_in]) {
+                    *p = if h > 0.0 { *p } else { 0.0 };
+                }
+            }
+            act => {
+                for (p, &h) in prev.iter_mut().zip(&input[..rows * s.fan_in]) {
+                    *p *= act.derivative_from_output(h);
+                }
+            }
+        }
+        std::mem::swap(&mut delta, &mut prev);
     }
-    tape.xt = xt;
+    tape.delta = delta;
+    tape.delta_prev = prev;
     tape.out = through;
-}
-
-/// `d = (g · w) ⊙ σ'(h)`: the first deltas below the output, one column.
-fn first_delta(act: HiddenAct, d: &mut [f32], h: &[f32], g: &[f32], w: f32) {
-    // Branch-free so it vectorises.
-    match act {
-        HiddenAct::Relu => {
-            for ((dv, &hv), &gv) in d.iter_mut().zip(h).zip(g) {
-                *dv = if hv > 0.0 { gv * w } else { 0.0 };
-            }
-        }
-        act => {
-            for ((dv, &hv), &gv) in d.iter_mut().zip(h).zip(g) {
-                *dv = act.derivative_from_output(hv) * (gv * w);
-            }
-        }
-    }
-}
-
-/// `d ⊙= σ'(h)`, one column.
-fn mask(act: HiddenAct, d: &mut [f32], h: &[f32]) {
-    match act {
-        HiddenAct::Relu => {
-            for (dv, &hv) in d.iter_mut().zip(h) {
-                *dv = if hv > 0.0 { *dv } else { 0.0 };
-            }
-        }
-        act => {
-            for (dv, &hv) in d.iter_mut().zip(h) {
-                *dv *= act.derivative_from_output(hv);
-            }
-        }
-    }
 }
 
 /// Per-row outputs for many rows, in chunks (no tape kept), for evaluation.
@@ -344,7 +280,7 @@ mod tests {
             let mut out = vec![0.0; rows];
             forward(&shape, &params, &x, rows, &mut out, &mut tape);
             let mut grad = vec![0.0f32; params.len()];
-            backward(&shape, &params, &c, &mut tape, &mut grad);
+            backward(&shape, &params, &x, &c, &mut tape, &mut grad);
             let step = 1e-3f32;
             for i in 0..params.len() {
                 let (mut up, mut down) = (params.clone(), params.clone());

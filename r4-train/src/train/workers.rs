@@ -161,7 +161,14 @@ fn work(shape: MlpShape, inbox: &Receiver<Job>, outbox: &Sender<Vec<f32>>) {
             Job::Backward { dy, mut grad } => {
                 grad.iter_mut().for_each(|v| *v = 0.0);
                 if let Some((data, (r0, r1))) = last.take() {
-                    net::backward(&shape, &data.params, &dy[r0..r1], &mut tape, &mut grad);
+                    net::backward(
+                        &shape,
+                        &data.params,
+                        &data.xb[r0 * d..r1 * d],
+                        &dy[r0..r1],
+                        &mut tape,
+                        &mut grad,
+                    );
                 }
                 // Both `Arc`s of the step are dropped before the reply, so
                 // the engine gets its buffers back unshared.
