@@ -45,7 +45,7 @@ fn the_command_and_the_library_fit_the_same_recipe_to_the_same_bytes() {
         threads: 2,
         ..Recipe::default().train
     };
-    let cases: [(&[&str], SearchOptions); 3] = [
+    let cases: [(&[&str], SearchOptions); 5] = [
         // The default search: λ and the output chosen on two short splits.
         (&[], SearchOptions::default()),
         // A fixed λ: no search, a linear output.
@@ -70,6 +70,21 @@ fn the_command_and_the_library_fit_the_same_recipe_to_the_same_bytes() {
                 l2_choose: Some(vec![0.0, 0.1]),
                 l2_splits: Some(2),
                 l2_members: Some(2),
+                ..SearchOptions::default()
+            },
+        ),
+        // The default search, halved to the best one, or not halved.
+        (
+            &["--l2-keep", "1"],
+            SearchOptions {
+                l2_keep: Some(1),
+                ..SearchOptions::default()
+            },
+        ),
+        (
+            &["--l2-keep", "0"],
+            SearchOptions {
+                l2_keep: Some(0),
                 ..SearchOptions::default()
             },
         ),

@@ -67,7 +67,8 @@ pub const OUTPUT_CHOICES: [OutputActivation; 2] =
 ///
 /// `Default` is the search `r4 train` and `r4.train` run unless λ is given:
 /// {0.01, 0.1}, two splits, single-member validation trainings of half
-/// the training's steps, the best mean taken, λ = 0.01
+/// the training's steps, halved (every candidate to a quarter, the best two
+/// on to half, [`Search::keep`]), the best mean taken, λ = 0.01
 /// (the grid's first) when the data are too small for a validation split,
 /// and the output activation chosen from [`OUTPUT_CHOICES`] with it (the
 /// joint choice of `r4-bt-joint` in `docs/experiments.md`, "A positive
@@ -78,7 +79,7 @@ pub const OUTPUT_CHOICES: [OutputActivation; 2] =
 /// use r4_train::train::{Search, OUTPUT_CHOICES};
 /// let s = Search::default();
 /// assert_eq!((s.grid.as_slice(), s.splits.get(), s.members), (&[0.01, 0.1][..], 2, Some(1)));
-/// assert_eq!((s.budget, s.margin), (0.5, 0.0));
+/// assert_eq!((s.budget, s.margin, s.keep), (0.5, 0.0, 2));
 /// assert_eq!(s.fallback, Some(0.01));
 /// assert_eq!(s.outputs, OUTPUT_CHOICES);
 /// ```
