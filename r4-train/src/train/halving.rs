@@ -77,10 +77,10 @@ pub(crate) fn kept(scores: &[f64], keep: usize) -> Vec<usize> {
 /// settings: the same seed, steps and members, one thread) on `splits`
 /// validation splits of `data`, split `i` made and trained by seed
 /// `cfgs[0].seed + i` as [`validation_scores`](super::validation_scores)
-/// makes them. With `keep` in `1..cfgs.len()` the search halves: all
-/// candidates train to [`first_rung`] of their steps, the `keep` best by
-/// mean accuracy over the splits go on to the full steps. Otherwise every
-/// candidate trains the full steps (one rung).
+/// makes them. `rung_steps` is the schedule ([`Search::rung_steps`](super::Search::rung_steps)):
+/// with two rungs all candidates train to the first, the `keep` best by
+/// mean accuracy over the splits go on to the second; with one, every
+/// candidate trains to it.
 ///
 /// Up to `workers` trainings run at once. `each(rung, split, candidate,
 /// accuracy)` is called as each rung is scored, for the candidates in
@@ -92,6 +92,7 @@ pub(crate) fn halving_scores(
     cfgs: &[TrainConfig],
     data: &Dataset,
     splits: usize,
+    rung_steps: &[usize],
     keep: usize,
     workers: usize,
     group: usize,
@@ -103,13 +104,7 @@ pub(crate) fn halving_scores(
         return Err(SearchError::EmptyGrid);
     };
     let n = cfgs.len();
-    let steps = first.steps;
-    let halves = keep > 0 && keep < n && first_rung(steps) < steps;
-    let rung_steps = if halves {
-        vec![first_rung(steps), steps]
-    } else {
-        vec![steps]
-    };
+    let halves = rung_steps.len() > 1;
     let parts = (0..splits)
         .map(|split| {
             let seed = first.seed.wrapping_add(split as u64);
@@ -209,7 +204,7 @@ pub(crate) fn halving_scores(
         by_split.push(table);
     }
     Ok(Rungs {
-        steps: rung_steps,
+        steps: rung_steps.to_vec(),
         by_split,
     })
 }

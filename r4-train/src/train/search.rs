@@ -216,6 +216,7 @@ impl Search {
             &cfgs,
             data,
             k,
+            &rung_steps,
             search.keep,
             workers,
             g,
@@ -226,7 +227,7 @@ impl Search {
                     output: candidates[c / g],
                     l2: search.grid[c % g],
                     accuracy,
-                    steps: rung_steps[rung.min(rung_steps.len() - 1)],
+                    steps: rung_steps[rung],
                 })
             },
             stop,
