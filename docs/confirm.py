@@ -39,8 +39,13 @@ METHODS = {
 # The default with the same λ grid as the others, so that the comparison
 # is of losses, not of grids.
 METHODS["default-grid"] = ["--l2-choose", GRID]
+# The revised default on trajectories of one length (added 2026-12-25; the
+# protocol's Deviations): the frozen default's λ search with a linear output.
+# Trained only on tasks whose training trajectories all have one length.
+METHODS["default-linear"] = ["--output-activation", "linear"]
+ONE_LENGTH_ONLY = {"default-linear"}
 COMPARISONS = [("default", "bt"), ("default", "rmse"), ("default", "recipe"), ("default-grid", "bt"),
-               ("rmse", "bt")]
+               ("rmse", "bt"), ("default-linear", "default"), ("default-linear", "bt")]
 SEEDS = 10
 #: runs.csv: one row per training, with the learned reward's per-step
 #: statistics on the training data (the report's `reward_stats`).
@@ -69,8 +74,11 @@ def run(a) -> None:
     for task in tasks(a.data, a.tasks):
         train, test = a.data / f"{task}_train.npz", a.data / f"{task}_test.npz"
         lens = np.load(test)["len"]
+        one_length = len(set(np.load(train)["len"].tolist())) == 1
         for seed in range(a.seeds):
             for method, opts in METHODS.items():
+                if method in ONE_LENGTH_ONLY and not one_length:
+                    continue
                 out = a.out / "predictions" / task / f"{method}_seed{seed}.csv"
                 if out.exists():
                     continue
