@@ -47,11 +47,12 @@ def rollouts(policy_fn, env_name: str, episodes: int, noise: float, horizon: int
     return out
 
 
-def sac_pool(env_name: str, sac_steps: int, snapshots: int, noises, episodes: int, horizon, seed: int, rng):
+def sac_pool(env_name: str, sac_steps: int, snapshots: int, noises, episodes: int, horizon, seed: int, rng,
+             start_seed: int = 0):
     """Trains SAC on the task's reward for `sac_steps`, keeps `snapshots`
     evenly spaced policies (the first untrained) and rolls each out
-    `episodes` times at every action-noise level: a list of (obs, act,
-    return) from random to expert."""
+    `episodes` times at every action-noise level (episode starts seeded from
+    `start_seed` on): a list of (obs, act, return) from random to expert."""
     import gymnasium as gym
     from stable_baselines3 import SAC
 
@@ -69,7 +70,7 @@ def sac_pool(env_name: str, sac_steps: int, snapshots: int, noises, episodes: in
         agent.policy.load_state_dict(sd)
         fn = lambda o: agent.predict(o, deterministic=True)[0]
         for j, nz in enumerate(noises):
-            pool += rollouts(fn, env_name, episodes, nz, horizon, 10_000 * (i + 1) + 100 * j, rng)
+            pool += rollouts(fn, env_name, episodes, nz, horizon, start_seed + 10_000 * (i + 1) + 100 * j, rng)
     return pool
 
 
@@ -104,6 +105,8 @@ def main() -> None:
     ap.add_argument("--classes", type=int, default=4)
     ap.add_argument("--per-class", type=int, default=75)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--start-seed", type=int, default=0,
+                    help="added to every rollout's reset seed: a file with other starting states")
     a = ap.parse_args()
     if a.out.exists():
         print(f"{a.out} exists: kept")
@@ -112,7 +115,8 @@ def main() -> None:
     t0 = time.time()
     rng = np.random.default_rng(a.seed)
     noises = [float(x) for x in a.noise.split(",")]
-    pool = sac_pool(a.env, a.sac_steps, a.snapshots, noises, a.episodes, a.horizon, a.seed, rng)
+    pool = sac_pool(a.env, a.sac_steps, a.snapshots, noises, a.episodes, a.horizon, a.seed, rng,
+                    start_seed=a.start_seed)
     returns = np.array([g for _, _, g in pool])
     thresholds = np.quantile(returns, np.arange(1, a.classes) / a.classes)
     ratings = np.searchsorted(thresholds, returns, side="right")

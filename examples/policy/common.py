@@ -27,7 +27,14 @@ METHODS = {
     "default": {},
     "bt": {"loss": "bt"},
     "rbrl": {"loss": "rbrl"},
+    # Cell F: on trajectories of one length, what the revised default trains
+    # (docs/policy-protocol.md, Deviations, 2026-12-25).
+    "default-linear": {"output_activation": "linear"},
 }
+
+#: Learners whose run is another's where their rewards are the same (cell F):
+#: learner -> the learner whose run it shares.
+SHARES = {"default-linear": "default"}
 
 #: The online loop's learners (`r4.OnlineLearner` keywords besides the loop's
 #: own): the default has no data to search λ on, so it takes the default's

@@ -37,6 +37,8 @@ CELLS = [
      ["true", "r4", "default", "rbrl"], "welch"),
     ("E", "reacher_offline_standardized", "Reacher-v5, offline ratings, standardised reward", 50000, 5,
      ["r4", "default"], "paired"),
+    ("F", "reacher_offline_f", "Reacher-v5, fresh offline ratings: the revised default (linear output)",
+     50000, 10, ["true", "default", "default-linear"], "paired"),
 ]
 
 #: The protocol's comparisons per cell: (name, (folder, learner), (folder, learner)).
@@ -56,6 +58,9 @@ def comparisons(cell: str) -> List[Tuple[str, Tuple[str, str], Tuple[str, str]]]
     if cell == "E":
         a = own["A"]
         return [(f"{m}: standardised − raw", (f, m), (a, m)) for m in ("r4", "default")]
+    if cell == "F":
+        return [("default-linear − default", (f, "default-linear"), (f, "default")),
+                ("default-linear − true", (f, "default-linear"), (f, "true"))]
     raise ValueError(cell)
 
 
@@ -236,7 +241,7 @@ def report(grid: Path, out: Path) -> str:
         plot(grid / folder, f"Cell {cell}: {title}", runs, out / f"cell_{cell}.png")
         md += [f"![cell {cell}](cell_{cell}.png)", ""]
         stats_md = reward_stats_table(grid / folder)
-        if stats_md and cell in ("A", "C"):
+        if stats_md and cell in ("A", "C", "F"):
             md += ["Learned rewards on the rated data (per step):", "", *stats_md, ""]
     (out / "report.md").write_text("\n".join(md))
     (out / "report.json").write_text(json.dumps(summary, indent=1))

@@ -32,6 +32,7 @@ data and seed give the same model bit for bit). `--jobs 2` runs two at a time
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import time
 from pathlib import Path
@@ -39,7 +40,7 @@ from typing import Optional
 
 import numpy as np
 
-from common import METHODS, evaluate, one_thread, pending_jobs, run_csv, run_jobs, summarize, write_csv
+from common import METHODS, SHARES, evaluate, one_thread, pending_jobs, run_csv, run_jobs, summarize, write_csv
 
 
 def truncation_as_termination(env):
@@ -97,6 +98,36 @@ def reward_scale(model, data: Path) -> dict:
             "return_length_corr": corr_len}
 
 
+def step_rewards(model, data: Path) -> np.ndarray:
+    """The model's reward on every step of the rated data, in order."""
+    import r4
+
+    arrays = r4.Dataset.load(data).to_arrays()
+    lengths = np.asarray(arrays["lengths"])
+    keep = np.arange(arrays["obs"].shape[1])[None, :] < lengths[:, None]
+    return np.asarray(model.reward(arrays["obs"][keep], arrays["act"][keep]), np.float32)
+
+
+def shared_run(method: str, seed: int, model, data: Path, out: Path, models: Path):
+    """For a learner of `SHARES`: the finished run of the learner it shares
+    with, with this learner's name (rows, that learner), when both rewards
+    are bit for bit the same on every rated step; else None."""
+    import r4
+
+    other = SHARES.get(method)
+    if other is None:
+        return None
+    other_csv, other_model = run_csv(out, other, seed), models / f"{other}_seed{seed}.r4"
+    if not (other_csv.exists() and other_model.exists()):
+        return None
+    mine, theirs = step_rewards(model, data), step_rewards(r4.Model.load(other_model), data)
+    if mine.shape != theirs.shape or mine.tobytes() != theirs.tobytes():
+        return None
+    with open(other_csv) as f:
+        rows = [(method, *r[1:]) for r in csv.reader(f)][1:]
+    return rows, other
+
+
 def run_one(env_name: str, data: Path, method: str, seed: int, steps: int, eval_every: int,
             eval_episodes: int, out: Path, reward_steps: Optional[int] = None, arm: str = "sb3",
             standardize: bool = False, final_episodes: Optional[int] = None,
@@ -123,6 +154,14 @@ def run_one(env_name: str, data: Path, method: str, seed: int, steps: int, eval_
         model, info = reward_model(data, method, seed, models or out / "models", reward_steps)
         meta.update(info)
         meta["reward_scale"] = reward_scale(model, data)
+        shared = shared_run(method, seed, model, data, out, models or out / "models")
+        if shared is not None:
+            rows, other = shared
+            write_csv(path, ["method", "seed", "step", "true_return", "episodes", "seconds"], rows)
+            meta.update(shared_with=other, seconds=0.0)
+            path.with_suffix(".json").write_text(json.dumps(meta, indent=1))
+            print(f"{out.name} {method} seed {seed}: the same reward as {other}, its run shared", flush=True)
+            return path
         env = LearnedReward(env, model, standardize=r4.Dataset.load(data) if standardize else None)
     if arm == "authors":
         env = truncation_as_termination(env)

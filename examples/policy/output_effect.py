@@ -53,6 +53,21 @@ def runs_by_output(cell: Path, budget: int) -> Dict[str, List[dict]]:
     return out
 
 
+def midranks(x: np.ndarray) -> np.ndarray:
+    """Ranks 1..n of `x`, ties given the mean of the ranks they share."""
+    order = np.argsort(x, kind="stable")
+    ranks = np.empty(len(x))
+    xs = x[order]
+    i = 0
+    while i < len(x):
+        j = i
+        while j + 1 < len(x) and xs[j + 1] == xs[i]:
+            j += 1
+        ranks[order[i:j + 1]] = (i + j) / 2 + 1
+        i = j + 1
+    return ranks
+
+
 def stratified_permutation(rows: Dict[str, List[dict]], key: str, reps: int = 20000,
                            seed: int = 0) -> tuple:
     """A stratified rank test (van Elteren's statistic, by permutation): the
@@ -68,7 +83,7 @@ def stratified_permutation(rows: Dict[str, List[dict]], key: str, reps: int = 20
         lin = np.array([r["output"] == "linear" for r in rs])
         if lin.all() or not lin.any():
             continue
-        ranks = np.argsort(np.argsort(x, kind="stable"), kind="stable") + 1.0
+        ranks = midranks(x)
         groups.append((x, ranks, lin))
 
     def stat(labels):

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The policy grid of docs/policy-protocol.md, cell by cell (A, B, C, D, E),
+# The policy grid of docs/policy-protocol.md, cell by cell (A, F, B, C, D, E),
 # seed-major within a cell, JOBS runs at a time. Every finished run is a CSV
 # under results/grid/ that a re-run keeps, so this resumes where it stopped.
 #
@@ -19,9 +19,11 @@ if [ ! -f "$grid/BUILD" ]; then
 fi
 models="$grid/models"
 reacher="$here/results/data/reacher.npz"
+reacher_f="$here/results/data/reacher_f.npz"
 idp="$here/results/data/idp.npz"
 cells=("$@")
-[ ${#cells[@]} -gt 0 ] || cells=(A B C D E)
+# F runs after A (docs/policy-protocol.md, Deviations, 2026-12-25).
+[ ${#cells[@]} -gt 0 ] || cells=(A F B C D E)
 for cell in "${cells[@]}"; do
   echo "== cell $cell ($(date -u +%FT%TZ))"
   case "$cell" in
@@ -34,9 +36,17 @@ for cell in "${cells[@]}"; do
          --methods true,r4,default,bt,rbrl --models "$models/idp" --out "$grid/idp_offline" --jobs "$jobs" ;;
     D) "$py" "$here/online.py" --env Reacher-v5 --steps 20000 --seeds 0-9 --methods true,r4,default,rbrl \
          --out "$grid/reacher_online" --jobs "$jobs" ;;
+    F) # The revised default's confirmation (docs/policy-protocol.md, Deviations, 2026-12-25):
+       # its own rated file, then true and default on every seed before default-linear,
+       # whose run is default's where their rewards are the same.
+       [ -f "$reacher_f" ] || "$py" "$here/collect.py" --env Reacher-v5 --seed 1 --start-seed 500000 --out "$reacher_f"
+       for methods in true,default default-linear; do
+         "$py" "$here/offline.py" --env Reacher-v5 --data "$reacher_f" --steps 50000 --seeds 0-9 \
+           --methods "$methods" --models "$models/reacher_f" --out "$grid/reacher_offline_f" --jobs "$jobs"
+       done ;;
     E) "$py" "$here/offline.py" --env Reacher-v5 --data "$reacher" --steps 50000 --seeds 0-4 \
          --methods r4,default --standardize --models "$models/reacher" \
          --out "$grid/reacher_offline_standardized" --jobs "$jobs" ;;
-    *) echo "unknown cell $cell (cells: A B C D E)" >&2; exit 2 ;;
+    *) echo "unknown cell $cell (cells: A B C D E F)" >&2; exit 2 ;;
   esac
 done

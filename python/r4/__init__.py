@@ -146,7 +146,10 @@ def train(
     ``--output-choose``: the output activation is chosen jointly with λ,
     every output scored with every λ on the same splits, the earlier output
     and then the earlier λ winning ties; the report adds ``outputs``,
-    ``chosen_output`` and ``validation_accuracy_by_output``; not searched
+    ``chosen_output`` and ``validation_accuracy_by_output``; by default not
+    searched on data whose trajectories all have one length, where the
+    output stays linear (``report["l2_choice"]["outputs_dropped"]`` says
+    why; giving ``output_choose`` scores it on any data); not searched
     when ``output_activation`` is given, or for ``linear=True``, which stays
     linear),
     ``soft_rank`` ("pav-l2", "pav-kl", "sinkhorn",

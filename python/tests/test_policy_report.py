@@ -69,3 +69,44 @@ def test_report_from_csvs(grid_report, tmp_path):
     assert r["n"] == 4 and r["diff"] == pytest.approx(-2.0, abs=0.3) and r["p_holm"] < 0.05
     assert (tmp_path / "out" / "cell_A.png").exists()
     assert summary["A"]["final"]["default − r4"]["diff"] > 0
+
+
+def test_cell_f_and_the_output_split(grid_report, tmp_path, monkeypatch):
+    """Cell F's comparisons, and `output_effect.py`'s split of a cell's runs
+    by the output each learner's search chose (a stratified rank test)."""
+    grid = tmp_path / "grid"
+    rng = np.random.default_rng(1)
+    folder = grid / "reacher_offline_f"
+    for seed in range(5):
+        for m, shift in (("true", 0.0), ("default", -3.0), ("default-linear", -1.0)):
+            base = -6 + shift + rng.normal(0, 0.1)
+            _run(folder, m, seed, [(0, -40.0), (50000, base)])
+    grid_report.report(grid, tmp_path / "out")
+    f = json.loads((tmp_path / "out" / "report.json").read_text())["F"]["final"]
+    assert f["default-linear − default"]["diff"] == pytest.approx(2.0, abs=0.3)
+    assert f["default-linear − default"]["p_holm"] < 0.05
+    monkeypatch.syspath_prepend(str(POLICY))
+    import output_effect as oe
+
+    cell = grid / "reacher_offline"
+    for seed in range(8):
+        for m in ("default", "bt"):
+            output = "softplus" if seed % 2 else "linear"
+            g = (-9.0 if output == "softplus" else -6.0) + (0.5 if m == "bt" else 0.0) + 0.01 * seed
+            _run(cell, m, seed, [(0, -40.0), (50000, g)])
+            (cell / "runs" / f"{m}_seed{seed}.json").write_text(json.dumps(
+                {"search": {"chosen": 0.01, "chosen_output": output},
+                 "reward_scale": {"step_mean": 5.0 if output == "softplus" else -1.0}}))
+    rows = oe.runs_by_output(cell, 50000)
+    assert {r["output"] for r in rows["default"]} == {"linear", "softplus"}
+    share, p, n = oe.stratified_permutation(rows, "final", reps=2000)
+    assert (share, n) == (1.0, 2) and p < 0.01
+    # Labels that say nothing: no effect.
+    for rs in rows.values():
+        for r in rs:
+            r["final"] = 0.0
+    share, p, _ = oe.stratified_permutation(rows, "final", reps=2000)
+    assert share == 0.0 and p == 1.0
+    text = oe.report(cell, 50000)
+    assert "| default | softplus | 4 |" in text
+    sys.modules.pop("output_effect", None)

@@ -103,3 +103,28 @@ def test_policy_scripts_run(reacher_data, tmp_path, monkeypatch):
     assert strip(_rows(again)) == strip(rows)
     sys.modules.pop("offline", None)
     sys.modules.pop("online", None)
+
+
+def test_a_learner_shares_the_run_of_one_with_the_same_reward(reacher_data, tmp_path, monkeypatch):
+    """Cell F: `default-linear` takes `default`'s finished run of a seed when
+    their rewards are bit for bit the same on every rated step, else none."""
+    monkeypatch.syspath_prepend(str(POLICY))
+    import offline
+
+    ds = r4.Dataset.load(reacher_data)
+    models, out = tmp_path / "models", tmp_path / "cell"
+    models.mkdir()
+    a = r4.train(ds, steps=10, hidden=[8], ensemble=1, l2=0.01, seed=1, progress=False)
+    b = r4.train(ds, steps=10, hidden=[8], ensemble=1, l2=0.01, seed=2, progress=False)
+    a.save(models / "default_seed0.r4")
+    # No finished default run yet: nothing to share.
+    assert offline.shared_run("default-linear", 0, a.model, reacher_data, out, models) is None
+    offline.write_csv(offline.run_csv(out, "default", 0),
+                      ["method", "seed", "step", "true_return", "episodes", "seconds"],
+                      [("default", 0, 0, -40.0, 10, 1.0), ("default", 0, 200, -9.5, 50, 2.0)])
+    rows, other = offline.shared_run("default-linear", 0, a.model, reacher_data, out, models)
+    assert other == "default"
+    assert [r[0] for r in rows] == ["default-linear"] * 2 and [r[2] for r in rows] == ["0", "200"]
+    assert offline.shared_run("default-linear", 0, b.model, reacher_data, out, models) is None
+    assert offline.shared_run("r4", 0, a.model, reacher_data, out, models) is None
+    sys.modules.pop("offline", None)

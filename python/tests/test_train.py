@@ -331,10 +331,11 @@ def test_tqdm_bar(capsys):
 
 def test_default_chooses_l2_for_r4_plus_bt(arm_npz):
     """Without `l2`, `r4.train` trains R4 plus Bradley–Terry with λ chosen
-    from {0.01, 0.1} and the output from linear and softplus on two
-    single-member validation splits of half the steps: the search the
-    same keywords spell out,
-    and the model that pair trains by hand."""
+    from {0.01, 0.1} on two single-member validation splits of half the
+    steps, and the output from linear and softplus with it where the
+    trajectories differ in length (linear where they all have one, as the
+    arm's): the search the same keywords spell out, and the model that pair
+    trains by hand."""
     data = r4.Dataset.load(arm_npz)
     seen = []
     t = r4.train(data, steps=20, hidden=[8], ensemble=2,
@@ -343,16 +344,18 @@ def test_default_chooses_l2_for_r4_plus_bt(arm_npz):
     assert c["grid"] == [0.01, 0.1] and (c["splits"], c["members"]) == (2, 1)
     assert c["validation_steps"] == 10
     assert len(c["validation_accuracy"]) == 2 and "skipped" not in c
-    assert c["outputs"] == ["linear", "softplus"]
+    assert c["outputs"] == ["linear"] and c["chosen_output"] == "linear"
+    assert c["outputs_dropped"]["outputs"] == ["softplus"]
+    assert "per-step offset" in c["outputs_dropped"]["why"]
     assert t.report["train"]["config"]["loss"] == "rmse-bt"
     assert t.report["train"]["config"]["output_activation"] == c["chosen_output"]
-    # Eight single-member trainings of 5 steps, the best two candidates' four
-    # on to 10, then the two members.
-    assert seen[-1][0] == seen[-1][1] == 8 * 5 + 4 * 5 + 2 * 20
-    assert c["halving"]["rung_steps"] == [5, 10] and len(c["halving"]["kept"]) == 2
+    # Four single-member trainings of 10 steps (no halving with two
+    # candidates), then the two members.
+    assert seen[-1][0] == seen[-1][1] == 4 * 10 + 2 * 20
+    assert "halving" not in c
     spelled = r4.train(data, steps=20, hidden=[8], ensemble=2, loss="rmse-bt",
                        l2_choose=[0.01, 0.1], l2_splits=2, l2_members=1, l2_budget=0.5, l2_margin=0,
-                       l2_keep=2, output_choose=["linear", "softplus"], progress=False)
+                       l2_keep=2, output_choose=["linear"], progress=False)
     by_hand = r4.train(data, steps=20, hidden=[8], ensemble=2, loss="rmse-bt",
                        l2=c["chosen"], output_activation=c["chosen_output"], progress=False)
     assert t.to_bytes() == spelled.to_bytes() == by_hand.to_bytes()
@@ -365,6 +368,13 @@ def test_default_chooses_l2_for_r4_plus_bt(arm_npz):
     paper = r4.train(data, steps=20, hidden=[8], ensemble=2, loss="rmse", l2=0, progress=False)
     assert "l2_choice" not in paper.report
     assert paper.report["train"]["config"]["loss"] == "rmse"
+    # Trajectories of several lengths: the output is chosen with λ, halved.
+    obs, act, ratings, lengths, _ = synthetic(n=60, seed=4)
+    varied = r4.train(r4.Dataset(obs, act, ratings, lengths), steps=20, hidden=[8], ensemble=1,
+                      progress=False)
+    cv = varied.report["l2_choice"]
+    assert cv["outputs"] == ["linear", "softplus"] and "outputs_dropped" not in cv
+    assert cv["halving"]["rung_steps"] == [5, 10]
     # A given output, or a linear reward, leaves the output out of the search.
     for opts, output in [({"output_activation": "softplus"}, "softplus"), ({"linear": True}, "linear")]:
         fixed = r4.train(data, steps=20, ensemble=1, l2_splits=1, progress=False,

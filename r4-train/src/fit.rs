@@ -204,6 +204,8 @@ impl Recipe {
             budget: o.l2_budget.unwrap_or(d.budget),
             margin: o.l2_margin.unwrap_or(d.margin),
             keep: o.l2_keep.unwrap_or(d.keep),
+            // Outputs the caller listed are scored whatever the lengths.
+            outputs_on_equal_lengths: o.output_choose.is_some(),
         };
         Ok(Self {
             train,
@@ -273,9 +275,9 @@ impl Recipe {
     /// use r4_train::fit::Recipe;
     /// let data = r4_train::sim::arm::generate(60, 3, 0).0;
     /// let r = Recipe::default();
-    /// // 2 outputs × 2 λ × 2 splits of one member and 375 steps, the best 2
-    /// // candidates' 4 on to 750, then 4 members of 1500.
-    /// assert_eq!(r.total_steps(&data), 8 * 375 + 4 * 375 + 4 * 1500);
+    /// // The arm's rollouts all have one length: λ alone (a linear output),
+    /// // 2 λ × 2 splits of one member and 750 steps, then 4 members of 1500.
+    /// assert_eq!(r.total_steps(&data), 4 * 750 + 4 * 1500);
     /// ```
     pub fn total_steps(&self, data: &Dataset) -> usize {
         self.search_steps(data) + self.train.steps * self.train.ensemble
@@ -382,7 +384,11 @@ pub fn fit(
         None => (cfg.clone(), None, None),
         Some(search) => {
             let t0 = Instant::now();
-            observer.search_started(search, search.trainings(data), search.members_of(cfg));
+            observer.search_started(
+                &search.on_data(data),
+                search.trainings(data),
+                search.members_of(cfg),
+            );
             let k = search.splits.get();
             let choice = search.run(cfg, data, &progress, &mut |s| observer.scored(s, k), stop)?;
             observer.chosen(&choice);

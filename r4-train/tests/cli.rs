@@ -650,18 +650,23 @@ fn progress_off_a_terminal_is_plain_lines() {
         "{err}"
     );
     assert!(lines.iter().all(|l| l.contains("elapsed, ETA")), "{err}");
-    // The default search before it (λ and the output): one count of its 8
-    // single-member trainings' steps (a quarter of --steps each, then the
-    // best 2 candidates' 4 on to half), beside its scores (8, then 4).
+    // The default search before it (λ alone, with a linear output: the
+    // arm's rollouts all have one length, as a line says): one count of its
+    // 4 single-member trainings' steps (half of --steps each, no halving
+    // with two candidates), beside its 4 scores.
+    assert!(
+        err.contains("r4: output not chosen: every trajectory has 50 steps"),
+        "{err}"
+    );
     let search: Vec<&str> = err
         .lines()
         .filter(|l| l.starts_with("r4: choosing λ ") && l.contains("% ("))
         .collect();
     assert_eq!(search.len(), 20, "{err}");
-    assert!(search[19].contains("100% (120/120 steps)"), "{err}");
+    assert!(search[19].contains("100% (80/80 steps)"), "{err}");
     assert_eq!(
         err.matches("validation pairwise accuracy").count(),
-        12,
+        4,
         "{err}"
     );
     assert!(!err.contains('\r') && !err.contains('\x1b'), "{err:?}");
@@ -968,11 +973,15 @@ fn train_defaults_to_r4_plus_bt_with_a_chosen_l2() {
         (Some(2), Some(1))
     );
     assert_eq!(c["validation_accuracy"].as_array().unwrap().len(), 2);
+    // The arm's rollouts all have one length: the output stays linear, and
+    // the report and stderr say why.
+    assert_eq!(c["outputs"], serde_json::json!(["linear"]), "{c}");
     assert_eq!(
-        c["outputs"],
-        serde_json::json!(["linear", "softplus"]),
-        "{c}"
+        c["outputs_dropped"]["outputs"],
+        serde_json::json!(["softplus"])
     );
+    assert_eq!(c["outputs_dropped"]["trajectory_length"].as_u64(), Some(50));
+    assert!(!err.contains("output not chosen"), "--quiet: {err}");
     assert_eq!(report["train"]["config"]["loss"], "rmse-bt");
     let output = c["chosen_output"].as_str().unwrap();
     assert_eq!(report["train"]["config"]["output_activation"], output);
@@ -980,7 +989,7 @@ fn train_defaults_to_r4_plus_bt_with_a_chosen_l2() {
     let chosen = c["chosen"].as_f64().unwrap();
     for (extra, name) in [
         (
-            "--loss rmse-bt --l2-choose 0.01,0.1 --l2-splits 5 --l2-members 1 --output-choose linear,softplus".to_string(),
+            "--loss rmse-bt --l2-choose 0.01,0.1 --l2-splits 5 --l2-members 1 --output-choose linear".to_string(),
             "spelled.r4",
         ),
         (
@@ -1011,6 +1020,27 @@ fn train_defaults_to_r4_plus_bt_with_a_chosen_l2() {
         .and_then(|t| t.split(')').next())
         .unwrap_or_else(|| panic!("no flags in {out}"));
     assert_eq!(flags, format!("--l2 {chosen} --output-activation {output}"));
+    // Outputs listed with --output-choose are scored on any data.
+    let (ok, out, err) = r4_argv(
+        &format!("train --data {{}} --out {{}} {base} --output-choose linear,softplus"),
+        &[&s("data.npz"), &s("both.r4")],
+    );
+    assert!(ok, "{out}{err}");
+    let both: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(s("both.r4.report.json")).unwrap()).unwrap();
+    let cb = &both["l2_choice"];
+    assert_eq!(
+        cb["outputs"],
+        serde_json::json!(["linear", "softplus"]),
+        "{cb}"
+    );
+    assert!(cb["outputs_dropped"].is_null(), "{cb}");
+    assert_eq!(
+        cb["validation_accuracy_by_output"]
+            .as_object()
+            .map(|o| o.len()),
+        Some(2)
+    );
     // --l2-splits and --l2-members alone change the default search only.
     let (ok, out, err) = r4_argv(
         &format!("train --data {{}} --out {{}} {base} --l2-splits 1 --l2-members 2"),

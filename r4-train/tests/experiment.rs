@@ -474,6 +474,7 @@ fn joint_methods_choose_the_output_and_lambda_that_r4_train_would() {
         budget: 1.0,
         margin: 0.0,
         keep: 0,
+        outputs_on_equal_lengths: true,
     };
     // `r4 train`'s choice for `m` with `seed` under `search`.
     let train_choice = |m: &Method, seed: u64, search: &Search| {
@@ -577,7 +578,12 @@ fn l2_search_refuses_the_final_training_first() {
     let (ds, _) = r4_train::sim::arm::generate(60, 3, 0);
     let never = AtomicBool::new(false);
     let steps = AtomicUsize::new(0);
-    let search = Search::default();
+    // The default's output choice, scored although the arm's rollouts all
+    // have one length (`default_search_chooses_the_output_where_lengths_differ`).
+    let search = Search {
+        outputs_on_equal_lengths: true,
+        ..Search::default()
+    };
     // Groups too large for the final training: refused, no step taken.
     let bad = TrainConfig {
         per_class: 100,
@@ -656,6 +662,7 @@ fn output_search_is_each_outputs_own_search_then_the_best_pair() {
     // full budget (tests/halving.rs).
     let unhalved = Search {
         keep: 0,
+        outputs_on_equal_lengths: true,
         ..Search::default()
     };
     let joint = Search {
@@ -714,4 +721,72 @@ fn output_search_is_each_outputs_own_search_then_the_best_pair() {
     assert_eq!((f.output, f.l2), (Some(OutputActivation::Softplus), 0.01));
     assert_eq!(f.report["chosen_output"], "softplus");
     assert!(f.skipped.is_some());
+}
+
+/// The default search chooses the output with λ where trajectories differ in
+/// length, and keeps the first (linear) output alone where they all have one:
+/// ratings cannot see a per-step offset there. The report says which.
+#[test]
+fn default_search_chooses_the_output_where_lengths_differ() {
+    use r4_infer::OutputActivation;
+    use std::sync::atomic::AtomicBool;
+    let never = AtomicBool::new(false);
+    let cfg = tiny();
+    let search = Search::default();
+    // One length: λ alone, 2 candidates × 2 splits, no halving.
+    let (arm, _) = r4_train::sim::arm::generate(60, 3, 0);
+    let len = arm.traj_len(0);
+    assert_eq!(Search::one_length(&arm), Some(len));
+    assert_eq!(search.drops_outputs(&arm), Some(len));
+    assert_eq!(search.on_data(&arm).outputs, [OutputActivation::Linear]);
+    let mut n = 0;
+    let c = choose_l2(&cfg, &arm, &search, &|_, _, _| {}, &mut |_| n += 1, &never).unwrap();
+    assert_eq!((n, search.trainings(&arm)), (4, 4));
+    assert_eq!(
+        search.steps(&cfg, &arm),
+        4 * search.validation_steps(cfg.steps)
+    );
+    assert_eq!(c.output, Some(OutputActivation::Linear));
+    assert_eq!(c.report["outputs"], serde_json::json!(["linear"]));
+    assert_eq!(
+        c.report["outputs_dropped"]["outputs"],
+        serde_json::json!(["softplus"])
+    );
+    assert_eq!(
+        c.report["outputs_dropped"]["trajectory_length"].as_u64(),
+        Some(len as u64)
+    );
+    assert!(c.report["halving"].is_null());
+    // The same λ search with the output fixed to linear chooses alike.
+    let fixed = Search {
+        outputs: vec![],
+        ..Search::default()
+    };
+    let f = choose_l2(&cfg, &arm, &fixed, &|_, _, _| {}, &mut |_| {}, &never).unwrap();
+    assert_eq!(
+        (f.l2, f.report["validation_accuracy"].clone()),
+        (c.l2, c.report["validation_accuracy"].clone())
+    );
+    // Lengths that differ: both outputs, halved, and nothing dropped.
+    let varied = common::synthetic(80, 3, 5, true);
+    assert_eq!(
+        (Search::one_length(&varied), search.drops_outputs(&varied)),
+        (None, None)
+    );
+    let mut n = 0;
+    let c = choose_l2(
+        &cfg,
+        &varied,
+        &search,
+        &|_, _, _| {},
+        &mut |_| n += 1,
+        &never,
+    )
+    .unwrap();
+    assert_eq!((n, search.trainings(&varied)), (8 + 4, 8));
+    assert_eq!(
+        c.report["outputs"],
+        serde_json::json!(["linear", "softplus"])
+    );
+    assert!(c.report["outputs_dropped"].is_null() && !c.report["halving"].is_null());
 }

@@ -8,6 +8,15 @@ use std::sync::atomic::AtomicBool;
 
 use r4_train::train::{Search, TrainConfig};
 
+/// The default search, its output choice scored although the arm's
+/// rollouts all have one length (which the default drops): four candidates.
+fn joint() -> Search {
+    Search {
+        outputs_on_equal_lengths: true,
+        ..Search::default()
+    }
+}
+
 fn by_split(report: &serde_json::Value) -> Vec<Vec<Vec<Option<f64>>>> {
     serde_json::from_value(report["validation_accuracy_by_split"].clone()).unwrap()
 }
@@ -28,11 +37,8 @@ fn halving_keeps_the_unhalved_scores_of_the_candidates_it_keeps() {
             seed,
             ..cfg.clone()
         };
-        let halved = Search::default();
-        let full = Search {
-            keep: 0,
-            ..Search::default()
-        };
+        let halved = joint();
+        let full = Search { keep: 0, ..joint() };
         let steps = Mutex::new(0usize);
         let count = |_: usize, _: usize, _: &str| *steps.lock().unwrap() += 1;
         let mut lines = 0;
@@ -98,10 +104,7 @@ fn a_search_that_keeps_every_candidate_does_not_halve() {
     };
     let (data, _) = r4_train::sim::arm::generate(60, 3, 0);
     for keep in [0, 4, 9] {
-        let s = Search {
-            keep,
-            ..Search::default()
-        };
+        let s = Search { keep, ..joint() };
         assert_eq!(s.rung_steps(cfg.steps), [10]);
         let c = s
             .run(&cfg, &data, &|_, _, _| {}, &mut |_| {}, &never)
@@ -116,10 +119,7 @@ fn a_search_that_keeps_every_candidate_does_not_halve() {
         );
     }
     // Keeping one: the best of the first rung goes on alone.
-    let one = Search {
-        keep: 1,
-        ..Search::default()
-    };
+    let one = Search { keep: 1, ..joint() };
     let c = one
         .run(&cfg, &data, &|_, _, _| {}, &mut |_| {}, &never)
         .unwrap();

@@ -478,6 +478,9 @@ fn the_train_button_can_choose_the_output_with_l2() {
     cfg.recipe.search = Some(r4_train::train::Search {
         splits: std::num::NonZeroUsize::MIN,
         outputs: r4_train::train::OUTPUT_CHOICES.to_vec(),
+        // As `r4 studio --output-choose linear,softplus`: scored although
+        // the arm's rollouts all have one length.
+        outputs_on_equal_lengths: true,
         ..Default::default()
     });
     let (live, done) = rate_and_train(cfg, &ds);
@@ -578,10 +581,15 @@ fn training_agreement_and_export() {
     let r = &done["result"];
     assert_eq!(r["version"], 1);
     assert_eq!(r["model"], "models/model-0001.r4");
-    // λ and the output chosen first, as `r4 train` does by default: its 8
-    // single-member trainings of a quarter of the steps, and the best 2
-    // candidates' 4 on to half, count in the progress before the 2 members.
-    assert_eq!(done["total"], 8 * 10 + 4 * 10 + 2 * 40, "{done}");
+    // λ chosen first, as `r4 train` does by default (a linear output: the
+    // arm's rollouts all have one length): its 4 single-member trainings of
+    // half the steps count in the progress before the 2 members.
+    assert_eq!(done["total"], 4 * 20 + 2 * 40, "{done}");
+    assert_eq!(
+        r["l2_choice"]["outputs_dropped"]["outputs"],
+        json!(["softplus"]),
+        "{r}"
+    );
     assert_eq!(
         r["output_activation"], r["l2_choice"]["chosen_output"],
         "{r}"

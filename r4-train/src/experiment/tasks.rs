@@ -110,9 +110,12 @@ pub struct EpsSearch {
 }
 
 /// The λ search of an experiment method over `grid`: scored on each run's
-/// own split, with the training's members, no output choice, no halving.
+/// own split, with the training's members, no output choice, no halving;
+/// an output choice ([`Method::joint`]) is scored on any data, as the
+/// experiments of `docs/experiments.md` ran it.
 fn l2_search(grid: &[f64]) -> Search {
     Search {
+        outputs_on_equal_lengths: true,
         grid: grid.to_vec(),
         splits: std::num::NonZeroUsize::MIN,
         members: None,

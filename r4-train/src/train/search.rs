@@ -115,6 +115,15 @@ pub struct Search {
     /// without halving). 0, or at least the number of candidates: no
     /// halving, every candidate trains the full steps.
     pub keep: usize,
+    /// Whether `outputs` are scored also on data whose trajectories all have
+    /// one length. By default (`false`) they are not: there every output but
+    /// the first is dropped ([`Search::on_data`]), because ratings of
+    /// trajectories of one length cannot tell a per-step offset apart (it
+    /// moves every return alike), and softplus's positivity adds nothing but
+    /// one; in the policy grid such offsets trained worse policies
+    /// (`docs/experiments.md`, "Softplus on trajectories of one length").
+    /// `--output-choose` (Python's `output_choose`) sets it.
+    pub outputs_on_equal_lengths: bool,
 }
 
 impl Search {
@@ -140,6 +149,53 @@ impl Search {
         s
     }
 
+    /// The length every trajectory of `data` has, when they all have one
+    /// (`None` for none, or for several lengths).
+    ///
+    /// ```
+    /// use r4_train::train::Search;
+    /// let (arm, _) = r4_train::sim::arm::generate(10, 3, 0);
+    /// assert_eq!(Search::one_length(&arm), Some(arm.traj_len(0)));
+    /// ```
+    pub fn one_length(data: &Dataset) -> Option<usize> {
+        let first = (!data.is_empty()).then(|| data.traj_len(0))?;
+        (1..data.len())
+            .all(|i| data.traj_len(i) == first)
+            .then_some(first)
+    }
+
+    /// Whether this search, on `data`, drops its output choice: it has more
+    /// than one output, [`Search::outputs_on_equal_lengths`] is off and every
+    /// trajectory of `data` has one length (returned).
+    pub fn drops_outputs(&self, data: &Dataset) -> Option<usize> {
+        if self.outputs.len() > 1 && !self.outputs_on_equal_lengths {
+            Self::one_length(data)
+        } else {
+            None
+        }
+    }
+
+    /// The search this one runs on `data`: itself, or, where it drops its
+    /// output choice ([`Search::drops_outputs`]), itself with the first
+    /// output alone (linear, for the default).
+    ///
+    /// ```
+    /// use r4_infer::OutputActivation;
+    /// use r4_train::train::Search;
+    /// let (arm, _) = r4_train::sim::arm::generate(60, 3, 0); // 60 trajectories of one length
+    /// let s = Search::default().on_data(&arm);
+    /// assert_eq!(s.outputs, [OutputActivation::Linear]);
+    /// let asked = Search { outputs_on_equal_lengths: true, ..Search::default() };
+    /// assert_eq!(asked.on_data(&arm).outputs.len(), 2);
+    /// ```
+    pub fn on_data(&self, data: &Dataset) -> Search {
+        let mut s = self.clone();
+        if self.drops_outputs(data).is_some() {
+            s.outputs.truncate(1);
+        }
+        s
+    }
+
     /// Runs the search for the training `cfg` on `data`: every validation
     /// training reports its steps to `progress`, `each` is called with each
     /// [`Scored`] as it is scored, and a set `stop` cancels the search. What
@@ -159,11 +215,13 @@ impl Search {
     /// let c = l2_only.run(&cfg, &ds, &|_, _, _| {}, &mut |_| {}, &never).unwrap();
     /// assert!(c.l2 == 0.01 || c.l2 == 0.1);
     /// assert_eq!((c.report["splits"].as_u64(), c.output), (Some(5), None));
-    /// // The default: the output chosen with λ, 2 × 2 candidates on 2 splits,
-    /// // halved: all 8 trainings to a quarter of the steps, the best 2
-    /// // candidates' 4 on to half of them.
+    /// // The default's output choice (which it scores only where lengths
+    /// // differ; the arm's do not): 2 × 2 candidates on 2 splits, halved:
+    /// // all 8 trainings to a quarter of the steps, the best 2 candidates'
+    /// // 4 on to half of them.
+    /// let joint = Search { outputs_on_equal_lengths: true, ..Search::default() };
     /// let mut n = 0;
-    /// let c = Search::default().run(&cfg, &ds, &|_, _, _| {}, &mut |_| n += 1, &never).unwrap();
+    /// let c = joint.run(&cfg, &ds, &|_, _, _| {}, &mut |_| n += 1, &never).unwrap();
     /// assert_eq!((n, OUTPUT_CHOICES.contains(&c.output.unwrap())), (12, true));
     /// assert_eq!(c.report["validation_steps"].as_u64(), Some(10));
     /// assert_eq!(c.report["halving"]["rung_steps"], serde_json::json!([5, 10]));
@@ -180,6 +238,28 @@ impl Search {
     /// assert!(strict.run(&cfg, &tiny, &|_, _, _| {}, &mut |_| {}, &never).is_err());
     /// ```
     pub fn run(
+        &self,
+        cfg: &TrainConfig,
+        data: &Dataset,
+        progress: Progress<'_>,
+        each: &mut dyn FnMut(&Scored),
+        stop: &AtomicBool,
+    ) -> Result<Choice, SearchError> {
+        let mut choice = self.on_data(data).run_on(cfg, data, progress, each, stop)?;
+        if let Some(length) = self.drops_outputs(data) {
+            choice.report["outputs_dropped"] = serde_json::json!({
+                "outputs": self.outputs[1..].iter().map(|o| o.name()).collect::<Vec<_>>(),
+                "trajectory_length": length,
+                "why": format!(
+                    "every trajectory has {length} steps: ratings cannot tell a per-step offset apart, which is all a positive output adds (--output-choose scores it anyway)"
+                ),
+            });
+        }
+        Ok(choice)
+    }
+
+    /// [`Search::run`] with this search's outputs as they are.
+    fn run_on(
         &self,
         cfg: &TrainConfig,
         data: &Dataset,
@@ -398,18 +478,21 @@ impl Search {
     ///
     /// ```
     /// use r4_train::train::Search;
-    /// // 2 outputs × 2 λ × 2 splits.
-    /// let s = Search::default();
+    /// // 2 outputs × 2 λ × 2 splits (scored although the arm's rollouts
+    /// // all have one length).
+    /// let s = Search { outputs_on_equal_lengths: true, ..Search::default() };
     /// assert_eq!(s.trainings(&r4_train::sim::arm::generate(60, 3, 0).0), 8);
     /// assert_eq!(s.trainings(&r4_train::sim::arm::generate(6, 3, 0).0), 0);
-    /// // λ alone: half as many.
+    /// // λ alone: half as many, as the default on rollouts of one length.
     /// let l2_only = Search { outputs: vec![], ..Search::default() };
     /// assert_eq!(l2_only.trainings(&r4_train::sim::arm::generate(60, 3, 0).0), 4);
+    /// assert_eq!(Search::default().trainings(&r4_train::sim::arm::generate(60, 3, 0).0), 4);
     /// ```
     pub fn trainings(&self, data: &Dataset) -> usize {
+        let s = self.on_data(data);
         let (_, val) = stratified_split(data, VALIDATION_FRAC, 0);
-        if !self.single() && holds_two_classes(&data.subset(&val)) {
-            self.grid.len() * self.splits.get() * self.outputs.len().max(1)
+        if !s.single() && holds_two_classes(&data.subset(&val)) {
+            s.grid.len() * s.splits.get() * s.outputs.len().max(1)
         } else {
             0
         }
@@ -425,19 +508,23 @@ impl Search {
     /// use r4_train::train::TrainConfig;
     /// let cfg = TrainConfig { steps: 100, ..TrainConfig::recommended() };
     /// let data = r4_train::sim::arm::generate(60, 3, 0).0;
-    /// // 8 single-member trainings of a quarter of the 100 steps, then the
-    /// // best 2 candidates' 4 on to half of them.
-    /// assert_eq!(Search::default().steps(&cfg, &data), 8 * 25 + 4 * 25);
+    /// // Both outputs: 8 single-member trainings of a quarter of the 100
+    /// // steps, then the best 2 candidates' 4 on to half of them.
+    /// let joint = Search { outputs_on_equal_lengths: true, ..Search::default() };
+    /// assert_eq!(joint.steps(&cfg, &data), 8 * 25 + 4 * 25);
     /// // Without halving: 8 trainings of half the steps.
-    /// assert_eq!(Search { keep: 0, ..Search::default() }.steps(&cfg, &data), 8 * 50);
+    /// assert_eq!(Search { keep: 0, ..joint }.steps(&cfg, &data), 8 * 50);
+    /// // The default on rollouts of one length: λ alone, 4 of half.
+    /// assert_eq!(Search::default().steps(&cfg, &data), 4 * 50);
     /// ```
     pub fn steps(&self, cfg: &TrainConfig, data: &Dataset) -> usize {
-        let trainings = self.trainings(data);
-        let rungs = self.rung_steps(cfg.steps);
-        let per = self.members_of(cfg);
+        let s = self.on_data(data);
+        let trainings = s.trainings(data);
+        let rungs = s.rung_steps(cfg.steps);
+        let per = s.members_of(cfg);
         match rungs[..] {
             [first, full] => {
-                let kept = trainings / self.candidates() * self.keep;
+                let kept = trainings / s.candidates() * s.keep;
                 per * (trainings * first + kept * (full - first))
             }
             _ => trainings * per * rungs[0],
@@ -481,6 +568,7 @@ impl Default for Search {
             budget: DEFAULT_BUDGET,
             margin: DEFAULT_MARGIN,
             keep: DEFAULT_KEEP,
+            outputs_on_equal_lengths: false,
         }
     }
 }

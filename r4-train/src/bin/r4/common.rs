@@ -157,6 +157,8 @@ impl Observer for CliObserver {
             let grid = &search.grid;
             let what = if search.outputs.is_empty() {
                 format!("λ from {grid:?}")
+            } else if let [only] = search.outputs[..] {
+                format!("λ from {grid:?} with a {} output", only.name())
             } else {
                 let names: Vec<&str> = search.outputs.iter().map(|o| o.name()).collect();
                 format!("the output from {names:?} and λ from {grid:?}")
@@ -189,6 +191,9 @@ impl Observer for CliObserver {
     fn chosen(&self, choice: &Choice) {
         if let Some(c) = self.search.get() {
             c.finish();
+        }
+        if let (false, Some(why)) = (self.quiet, choice.report["outputs_dropped"]["why"].as_str()) {
+            eprintln!("r4: output not chosen: {why}");
         }
         // Said whether or not --quiet: the training is not what was asked.
         if let Some(why) = &choice.skipped {

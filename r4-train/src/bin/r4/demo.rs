@@ -105,8 +105,9 @@ fn data(dir: &Path, seed: u64) -> Result<Sets> {
     })
 }
 
-/// Step 2: λ and the output chosen on validation splits of the training
-/// data, as `r4 train` does by default, then the ensemble on all of it.
+/// Step 2: λ (and the output, where rollouts differ in length) chosen on
+/// validation splits of the training data, as `r4 train` does by default,
+/// then the ensemble on all of it.
 fn training(recipe: &Recipe, sets: &Sets, quiet: bool) -> Result<Fitted> {
     let fitted = run_fit(
         recipe,
@@ -120,7 +121,17 @@ fn training(recipe: &Recipe, sets: &Sets, quiet: bool) -> Result<Fitted> {
         bail!("the demo's recipe has a search");
     };
     let search_seconds = fitted.search_seconds.unwrap_or(0.0);
+    let on = search.on_data(&sets.train);
     let chosen = match (&choice.skipped, choice.accuracy) {
+        (None, Some(acc)) if on.outputs.len() < 2 => format!(
+            "λ = {} chosen from {:?} on {} validation splits of the training data, with a {} output (every rollout has the same length: {}) (mean pairwise accuracy {acc:.4}; {} single-member trainings, {search_seconds:.1} s)",
+            choice.l2,
+            search.grid,
+            search.splits,
+            cfg.output_activation.name(),
+            "a per-step offset is invisible to ratings",
+            search.trainings(&sets.train),
+        ),
         (None, Some(acc)) => format!(
             "λ = {} and a {} output chosen from {:?} × {:?} on {} validation splits of the training data (mean pairwise accuracy {acc:.4}; {} single-member trainings, the best {} candidates trained on from half their steps, {search_seconds:.1} s)",
             choice.l2,

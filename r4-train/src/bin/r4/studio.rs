@@ -69,16 +69,18 @@ pub struct StudioArgs {
     #[arg(long, value_delimiter = ',', default_values_t = Recipe::default().train.hidden)]
     hidden: Vec<usize>,
     /// A fixed L2 penalty λ for the Train button. Without it, each training
-    /// chooses λ from 0.01 and 0.1, and the output from linear and softplus,
-    /// on two validation splits of the trajectories it trains on, each
+    /// chooses λ from 0.01 and 0.1, and the output from linear and softplus
+    /// where the trajectories differ in length (linear where they all have
+    /// one), on two validation splits of the trajectories it trains on, each
     /// training half as long, as `r4 train` does by default (about twice
     /// the training's time); `--l2 0.01` trains at once, with a linear
     /// output.
     #[arg(long)]
     l2: Option<f64>,
     /// Choose the output activation jointly with λ from these [default:
-    /// linear,softplus], as `r4 train --output-choose` does: each output
-    /// multiplies the search's trainings.
+    /// linear,softplus where trajectory lengths differ], as `r4 train
+    /// --output-choose` does, on any data: each output multiplies the
+    /// search's trainings.
     #[arg(long, value_parser = crate::common::named::<r4_infer::OutputActivation>(), value_delimiter = ',', conflicts_with = "l2")]
     output_choose: Option<Vec<r4_infer::OutputActivation>>,
     /// Training threads (0: all cores).

@@ -76,7 +76,11 @@ pub struct TrainArgs {
     /// λ win. It multiplies the search's trainings by the number of outputs.
     /// Softplus makes every per-step reward positive (see docs/experiments.md,
     /// "A positive per-step reward"); `--output-activation linear` keeps the
-    /// output linear and halves the search.
+    /// output linear and halves the search. Without this flag the default
+    /// keeps a linear output on data whose trajectories all have one length
+    /// (ratings cannot see a per-step offset there; "Softplus on
+    /// trajectories of one length"); given, it scores its outputs on any
+    /// data.
     #[arg(long, value_parser = named::<OutputActivation>(), value_delimiter = ',', conflicts_with_all = ["output_activation", "l2"])]
     output_choose: Option<Vec<OutputActivation>>,
     /// L2 penalty λ on all parameters, fixed (`--l2 0`: none, the paper's
