@@ -82,7 +82,8 @@ def main():
     ap.add_argument("--timing-only", action="store_true", help="only the timing, on the first data set")
     ap.add_argument("--timing-threads", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--timing-variants", nargs="+", default=["default", "reference search"],
-                    choices=["default", "reference search", "default without halving"], help="the r4 trainings timed beside the recipe")
+                    choices=["default", "reference search", "default without halving",
+                             "default with the output choice"], help="the r4 trainings timed beside the recipe")
     ap.add_argument("--timing-file", default="timing.json", help="file name of the timing under --out")
     ap.add_argument("--small-only", action="store_true",
                     help="run on a --small subset of every data set instead of the sets themselves")
@@ -157,7 +158,10 @@ def main():
         pytorch = {"wall_seconds": round(time.time() - t0, 2), **json.loads(out.stdout.strip().splitlines()[-1])}
         timing[f"pytorch recipe, {threads} thread(s)"] = pytorch
         timed = {"default": [], "reference search": VARIANTS["reference"],
-                 "default without halving": ["--l2-keep", "0"]}
+                 "default without halving": ["--l2-keep", "0"],
+                 # The output scored on any data: the default before it kept a
+                 # linear output on trajectories of one length.
+                 "default with the output choice": ["--output-choose", "linear,softplus"]}
         for name in a.timing_variants:
             opts = timed[name]
             rep, secs = train(a.r4, d, tmp / "timing.r4", opts, threads=threads, ensemble="4")
