@@ -83,21 +83,6 @@ def reward_model(data: Path, method: str, seed: int, models: Path, reward_steps:
     return trained.model, info
 
 
-def reward_scale(model, data: Path) -> dict:
-    """The learned reward's per-step statistics on the rated data."""
-    import r4
-
-    arrays = r4.Dataset.load(data).to_arrays()
-    lengths = np.asarray(arrays["lengths"])
-    keep = np.arange(arrays["obs"].shape[1])[None, :] < lengths[:, None]
-    r = np.asarray(model.reward(arrays["obs"][keep], arrays["act"][keep]), np.float64)
-    per_traj = np.add.reduceat(r, np.concatenate([[0], np.cumsum(lengths)[:-1]]))
-    mean, std = float(r.mean()), float(r.std())  # as r4.gym.step_reward_stats
-    corr_len = float(np.corrcoef(per_traj, lengths)[0, 1]) if lengths.std() > 0 else None
-    return {"step_mean": mean, "step_std": std, "fraction_positive": float((r > 0).mean()),
-            "return_length_corr": corr_len}
-
-
 def step_rewards(model, data: Path) -> np.ndarray:
     """The model's reward on every step of the rated data, in order."""
     import r4
@@ -106,6 +91,19 @@ def step_rewards(model, data: Path) -> np.ndarray:
     lengths = np.asarray(arrays["lengths"])
     keep = np.arange(arrays["obs"].shape[1])[None, :] < lengths[:, None]
     return np.asarray(model.reward(arrays["obs"][keep], arrays["act"][keep]), np.float32)
+
+
+def reward_scale(model, data: Path) -> dict:
+    """The learned reward's per-step statistics on the rated data."""
+    import r4
+
+    lengths = np.asarray(r4.Dataset.load(data).to_arrays()["lengths"])
+    r = step_rewards(model, data).astype(np.float64)
+    per_traj = np.add.reduceat(r, np.concatenate([[0], np.cumsum(lengths)[:-1]]))
+    mean, std = float(r.mean()), float(r.std())  # as r4.gym.step_reward_stats
+    corr_len = float(np.corrcoef(per_traj, lengths)[0, 1]) if lengths.std() > 0 else None
+    return {"step_mean": mean, "step_std": std, "fraction_positive": float((r > 0).mean()),
+            "return_length_corr": corr_len}
 
 
 def shared_run(method: str, seed: int, model, data: Path, out: Path, models: Path):
