@@ -98,6 +98,34 @@ fn post(addr: SocketAddr, path: &str, body: Value) -> (u16, Value) {
 }
 
 #[test]
+fn without_a_token_each_studio_draws_its_own_and_serves_only_it() {
+    // What `r4 studio` does unless `--token` is given: 24 random bytes, hex,
+    // in the URL it prints; a second studio draws another.
+    let dir = tempfile::tempdir().unwrap();
+    let (p, _) = data(dir.path(), 12);
+    let mut tokens = Vec::new();
+    for k in 0..2 {
+        let mut cfg = config(&p, &dir.path().join(format!("proj{k}")));
+        cfg.port = 0;
+        assert!(cfg.token.is_none());
+        let server = Studio::open(cfg).unwrap().bind().unwrap();
+        let (addr, token, url) = (server.addr(), server.token().to_string(), server.url());
+        assert_eq!(token.len(), 48, "{token}");
+        assert!(token.bytes().all(|b| b.is_ascii_hexdigit()), "{token}");
+        assert!(url.ends_with(&format!("/?token={token}")), "{url}");
+        let running = server.spawn().unwrap();
+        let (s, _) = request(addr, "GET", "/api/state", None, &[("X-R4-Token", &token)], b"");
+        assert_eq!(s, 200);
+        // The fixed test token is not a back door.
+        let (s, _) = request(addr, "GET", "/api/state", None, &[("X-R4-Token", TOKEN)], b"");
+        assert_eq!(s, 401);
+        running.stop().unwrap();
+        tokens.push(token);
+    }
+    assert_ne!(tokens[0], tokens[1]);
+}
+
+#[test]
 fn every_request_needs_the_token_and_the_right_host() {
     let dir = tempfile::tempdir().unwrap();
     let (p, _) = data(dir.path(), 12);
