@@ -30,6 +30,10 @@ METHODS = {
     # Cell F: on trajectories of one length, what the revised default trains
     # (docs/policy-protocol.md, Deviations, 2026-12-25).
     "default-linear": {"output_activation": "linear"},
+    # Cell G: the paper's rMSE with the confirmation's search and a linear
+    # output (docs/policy-protocol.md, Deviations, 2026-12-25).
+    "rmse-linear": {"loss": "rmse", "l2_choose": [0.0, 0.001, 0.01, 0.1],
+                    "output_activation": "linear"},
 }
 
 #: Learners whose run is another's where their rewards are the same (cell F):

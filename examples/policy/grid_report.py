@@ -39,6 +39,8 @@ CELLS = [
      ["r4", "default"], "paired"),
     ("F", "reacher_offline_f", "Reacher-v5, fresh offline ratings: the revised default (linear output)",
      50000, 10, ["true", "default", "default-linear"], "paired"),
+    ("G", "reacher_offline_f", "Reacher-v5, F's fresh offline ratings: rMSE with the search (linear output)",
+     50000, 10, ["true", "default-linear", "rmse-linear"], "paired"),
 ]
 
 #: The protocol's comparisons per cell: (name, (folder, learner), (folder, learner)).
@@ -61,6 +63,9 @@ def comparisons(cell: str) -> List[Tuple[str, Tuple[str, str], Tuple[str, str]]]
     if cell == "F":
         return [("default-linear − default", (f, "default-linear"), (f, "default")),
                 ("default-linear − true", (f, "default-linear"), (f, "true"))]
+    if cell == "G":
+        return [("rmse-linear − default-linear", (f, "rmse-linear"), (f, "default-linear")),
+                ("rmse-linear − true", (f, "rmse-linear"), (f, "true"))]
     raise ValueError(cell)
 
 
@@ -172,10 +177,12 @@ def plot(folder: Path, title: str, runs: Dict[str, Dict[int, Dict[int, float]]],
     plt.close(fig)
 
 
-def reward_stats_table(folder: Path) -> List[str]:
+def reward_stats_table(folder: Path, learners: Sequence[str]) -> List[str]:
     rows = []
     for p in sorted((folder / "runs").glob("*.json")):
         meta = json.loads(p.read_text())
+        if meta.get("method") not in learners:
+            continue
         sc = meta.get("reward_scale")
         if not sc:
             continue
@@ -238,10 +245,11 @@ def report(grid: Path, out: Path) -> str:
                           f"{r['p']:.4f} | {pa:.4f} |")
                 summary.setdefault(cell, {}).setdefault(key, {})[name] = {**r, "p_holm": pa}
             md.append("")
-        plot(grid / folder, f"Cell {cell}: {title}", runs, out / f"cell_{cell}.png")
+        plot(grid / folder, f"Cell {cell}: {title}", {m: runs[m] for m in learners if m in runs},
+             out / f"cell_{cell}.png")
         md += [f"![cell {cell}](cell_{cell}.png)", ""]
-        stats_md = reward_stats_table(grid / folder)
-        if stats_md and cell in ("A", "C", "F"):
+        stats_md = reward_stats_table(grid / folder, learners)
+        if stats_md and cell in ("A", "C", "F", "G"):
             md += ["Learned rewards on the rated data (per step):", "", *stats_md, ""]
     (out / "report.md").write_text("\n".join(md))
     (out / "report.json").write_text(json.dumps(summary, indent=1))

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The policy grid of docs/policy-protocol.md, cell by cell (A, F, B, C, D, E),
+# The policy grid of docs/policy-protocol.md, cell by cell (A, F, G, B, C, D, E),
 # seed-major within a cell, JOBS runs at a time. Every finished run is a CSV
 # under results/grid/ that a re-run keeps, so this resumes where it stopped.
 #
@@ -22,8 +22,8 @@ reacher="$here/results/data/reacher.npz"
 reacher_f="$here/results/data/reacher_f.npz"
 idp="$here/results/data/idp.npz"
 cells=("$@")
-# F runs after A (docs/policy-protocol.md, Deviations, 2026-12-25).
-[ ${#cells[@]} -gt 0 ] || cells=(A F B C D E)
+# F and G run after A (docs/policy-protocol.md, Deviations, 2026-12-25).
+[ ${#cells[@]} -gt 0 ] || cells=(A F G B C D E)
 for cell in "${cells[@]}"; do
   echo "== cell $cell ($(date -u +%FT%TZ))"
   case "$cell" in
@@ -44,9 +44,14 @@ for cell in "${cells[@]}"; do
          "$py" "$here/offline.py" --env Reacher-v5 --data "$reacher_f" --steps 50000 --seeds 0-9 \
            --methods "$methods" --models "$models/reacher_f" --out "$grid/reacher_offline_f" --jobs "$jobs"
        done ;;
+    G) # rMSE with the confirmation's search, linear output, on F's file (Deviations, 2026-12-25);
+       # its true and default-linear runs are F's.
+       [ -f "$reacher_f" ] || "$py" "$here/collect.py" --env Reacher-v5 --seed 1 --start-seed 500000 --out "$reacher_f"
+       "$py" "$here/offline.py" --env Reacher-v5 --data "$reacher_f" --steps 50000 --seeds 0-9 \
+         --methods rmse-linear --models "$models/reacher_f" --out "$grid/reacher_offline_f" --jobs "$jobs" ;;
     E) "$py" "$here/offline.py" --env Reacher-v5 --data "$reacher" --steps 50000 --seeds 0-4 \
          --methods r4,default --standardize --models "$models/reacher" \
          --out "$grid/reacher_offline_standardized" --jobs "$jobs" ;;
-    *) echo "unknown cell $cell (cells: A B C D E F)" >&2; exit 2 ;;
+    *) echo "unknown cell $cell (cells: A B C D E F G)" >&2; exit 2 ;;
   esac
 done

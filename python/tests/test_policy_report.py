@@ -72,19 +72,30 @@ def test_report_from_csvs(grid_report, tmp_path):
 
 
 def test_cell_f_and_the_output_split(grid_report, tmp_path, monkeypatch):
-    """Cell F's comparisons, and `output_effect.py`'s split of a cell's runs
-    by the output each learner's search chose (a stratified rank test)."""
+    """Cells F and G (one folder, two families of comparisons), and
+    `output_effect.py`'s split of a cell's runs by the output each learner's
+    search chose (a stratified rank test)."""
     grid = tmp_path / "grid"
     rng = np.random.default_rng(1)
     folder = grid / "reacher_offline_f"
     for seed in range(5):
-        for m, shift in (("true", 0.0), ("default", -3.0), ("default-linear", -1.0)):
+        for m, shift in (("true", 0.0), ("default", -3.0), ("default-linear", -1.0),
+                         ("rmse-linear", -0.5)):
             base = -6 + shift + rng.normal(0, 0.1)
             _run(folder, m, seed, [(0, -40.0), (50000, base)])
-    grid_report.report(grid, tmp_path / "out")
-    f = json.loads((tmp_path / "out" / "report.json").read_text())["F"]["final"]
+    md = grid_report.report(grid, tmp_path / "out")
+    summary = json.loads((tmp_path / "out" / "report.json").read_text())
+    f = summary["F"]["final"]
     assert f["default-linear − default"]["diff"] == pytest.approx(2.0, abs=0.3)
     assert f["default-linear − default"]["p_holm"] < 0.05
+    # G pairs its own learner with F's runs, in its own Holm family of 2.
+    g = summary["G"]["final"]
+    assert set(g) == {"rmse-linear − default-linear", "rmse-linear − true"}
+    assert g["rmse-linear − default-linear"]["diff"] == pytest.approx(0.5, abs=0.3)
+    assert g["rmse-linear − default-linear"]["n"] == 5
+    assert "runs done 15 of 30 (true 5/10, default 5/10, default-linear 5/10)" in md
+    assert "runs done 15 of 30 (true 5/10, default-linear 5/10, rmse-linear 5/10)" in md
+    assert (tmp_path / "out" / "cell_G.png").exists()
     monkeypatch.syspath_prepend(str(POLICY))
     import output_effect as oe
 
