@@ -41,6 +41,8 @@ CELLS = [
      50000, 10, ["true", "default", "default-linear"], "paired"),
     ("G", "reacher_offline_f", "Reacher-v5, F's fresh offline ratings: rMSE with the search (linear output)",
      50000, 10, ["true", "default-linear", "rmse-linear"], "paired"),
+    ("H", "idp_offline_unit_rms", "InvertedDoublePendulum-v5, offline ratings, reward divided by its RMS",
+     30000, 5, ["default"], "paired"),
 ]
 
 #: The protocol's comparisons per cell: (name, (folder, learner), (folder, learner)).
@@ -63,6 +65,10 @@ def comparisons(cell: str) -> List[Tuple[str, Tuple[str, str], Tuple[str, str]]]
     if cell == "F":
         return [("default-linear − default", (f, "default-linear"), (f, "default")),
                 ("default-linear − true", (f, "default-linear"), (f, "true"))]
+    if cell == "H":
+        c = own["C"]
+        return [("default: unit RMS − unit std", (f, "default"), (c, "default")),
+                ("default (unit RMS) − true", (f, "default"), (c, "true"))]
     if cell == "G":
         return [("rmse-linear − default-linear", (f, "rmse-linear"), (f, "default-linear")),
                 ("rmse-linear − true", (f, "rmse-linear"), (f, "true"))]
@@ -249,7 +255,7 @@ def report(grid: Path, out: Path) -> str:
              out / f"cell_{cell}.png")
         md += [f"![cell {cell}](cell_{cell}.png)", ""]
         stats_md = reward_stats_table(grid / folder, learners)
-        if stats_md and cell in ("A", "C", "F", "G"):
+        if stats_md and cell in ("A", "C", "F", "G", "H"):
             md += ["Learned rewards on the rated data (per step):", "", *stats_md, ""]
     (out / "report.md").write_text("\n".join(md))
     (out / "report.json").write_text(json.dumps(summary, indent=1))

@@ -16,7 +16,8 @@ through) or `--arm authors` (truncation is termination, as the R4 authors'
 SAC loop stores it: IRLL/R4 src/algos/sac.py, `done = terminated or
 truncated` added to the buffer with no `TimeLimit.truncated`). `--standardize`
 gives SAC `(r - mean) / std` with the learned reward's mean and std over the
-rated data's steps.
+rated data's steps; `--unit-rms` gives it `r / sqrt(mean(r²))` over the same
+steps (sign and offset kept, root mean square 1).
 
 Each (method, seed) is one CSV in OUT/runs and a JSON beside it (the reward
 model's per-step statistics on the data, its search's choice, timings); a
@@ -106,6 +107,16 @@ def reward_scale(model, data: Path) -> dict:
             "return_length_corr": corr_len}
 
 
+def unit_rms_divisor(model, data: Path) -> float:
+    """`sqrt(mean(r²))` of the model's reward over the rated data's steps (f64),
+    the divisor `--unit-rms` gives SAC's reward."""
+    r = step_rewards(model, data).astype(np.float64)
+    rms = float(np.sqrt(np.mean(r * r))) if r.size else 0.0
+    if not (np.isfinite(rms) and rms > 0):
+        raise SystemExit(f"--unit-rms: the reward's RMS on the rated steps is {rms}, not a positive number")
+    return rms
+
+
 def shared_run(method: str, seed: int, model, data: Path, out: Path, models: Path):
     """For a learner of `SHARES`: the finished run of the learner it shares
     with, with this learner's name (rows, that learner), when both rewards
@@ -129,13 +140,15 @@ def shared_run(method: str, seed: int, model, data: Path, out: Path, models: Pat
 def run_one(env_name: str, data: Path, method: str, seed: int, steps: int, eval_every: int,
             eval_episodes: int, out: Path, reward_steps: Optional[int] = None, arm: str = "sb3",
             standardize: bool = False, final_episodes: Optional[int] = None,
-            models: Optional[Path] = None) -> Path:
+            models: Optional[Path] = None, unit_rms: bool = False) -> Path:
     """One run; returns its CSV."""
     path = run_csv(out, method, seed)
     if path.exists():
         return path
     if arm not in ("sb3", "authors"):
         raise SystemExit(f"unknown arm {arm}; arms: sb3, authors")
+    if standardize and unit_rms:
+        raise SystemExit("--standardize and --unit-rms are two scalings: give one")
     one_thread()
     import gymnasium as gym
     from stable_baselines3 import SAC
@@ -148,6 +161,8 @@ def run_one(env_name: str, data: Path, method: str, seed: int, steps: int, eval_
     env = gym.make(env_name)
     meta = {"method": method, "seed": seed, "env": env_name, "data": str(data), "arm": arm,
             "standardize": standardize, "steps": steps, "r4_version": r4.__version__}
+    if unit_rms:
+        meta["unit_rms"] = True
     if METHODS[method] is not None:
         model, info = reward_model(data, method, seed, models or out / "models", reward_steps)
         meta.update(info)
@@ -160,7 +175,11 @@ def run_one(env_name: str, data: Path, method: str, seed: int, steps: int, eval_
             path.with_suffix(".json").write_text(json.dumps(meta, indent=1))
             print(f"{out.name} {method} seed {seed}: the same reward as {other}, its run shared", flush=True)
             return path
-        env = LearnedReward(env, model, standardize=r4.Dataset.load(data) if standardize else None)
+        if unit_rms:
+            meta["reward_divisor"] = unit_rms_divisor(model, data)
+            env = LearnedReward(env, model, standardize=(0.0, meta["reward_divisor"]))
+        else:
+            env = LearnedReward(env, model, standardize=r4.Dataset.load(data) if standardize else None)
     if arm == "authors":
         env = truncation_as_termination(env)
     final_episodes = final_episodes or eval_episodes
@@ -200,6 +219,8 @@ def main() -> None:
                     help="r4.train's steps (default: r4.train's own)")
     ap.add_argument("--arm", choices=["sb3", "authors"], default="sb3")
     ap.add_argument("--standardize", action="store_true")
+    ap.add_argument("--unit-rms", action="store_true",
+                    help="divide the learned reward by its RMS on the rated steps")
     ap.add_argument("--models", type=Path, default=None, help="reward models (default OUT/models)")
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--jobs", type=int, default=1)
@@ -207,7 +228,7 @@ def main() -> None:
     a = ap.parse_args()
     if a.run:
         run_one(a.env, a.data, a.run[0], int(a.run[1]), a.steps, a.eval_every, a.eval_episodes, a.out,
-                a.reward_steps, a.arm, a.standardize, a.final_episodes, a.models)
+                a.reward_steps, a.arm, a.standardize, a.final_episodes, a.models, a.unit_rms)
         return
     common = ["--env", a.env, "--data", str(a.data), "--steps", str(a.steps), "--eval-every",
               str(a.eval_every), "--eval-episodes", str(a.eval_episodes), "--final-episodes",
@@ -216,6 +237,8 @@ def main() -> None:
         common += ["--reward-steps", str(a.reward_steps)]
     if a.standardize:
         common.append("--standardize")
+    if a.unit_rms:
+        common.append("--unit-rms")
     if a.models is not None:
         common += ["--models", str(a.models)]
     jobs = pending_jobs(a.out, a.methods, a.seeds, common)

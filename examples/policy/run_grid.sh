@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The policy grid of docs/policy-protocol.md, cell by cell (A, F, G, B, C, D, E),
+# The policy grid of docs/policy-protocol.md, cell by cell (A, F, G, B, C, H, D, E),
 # seed-major within a cell, JOBS runs at a time. Every finished run is a CSV
 # under results/grid/ that a re-run keeps, so this resumes where it stopped.
 #
@@ -22,8 +22,8 @@ reacher="$here/results/data/reacher.npz"
 reacher_f="$here/results/data/reacher_f.npz"
 idp="$here/results/data/idp.npz"
 cells=("$@")
-# F and G run after A (docs/policy-protocol.md, Deviations, 2026-12-25).
-[ ${#cells[@]} -gt 0 ] || cells=(A F G B C D E)
+# F and G run after A, H after C (docs/policy-protocol.md, Deviations, 2026-12-25).
+[ ${#cells[@]} -gt 0 ] || cells=(A F G B C H D E)
 for cell in "${cells[@]}"; do
   echo "== cell $cell ($(date -u +%FT%TZ))"
   case "$cell" in
@@ -34,6 +34,9 @@ for cell in "${cells[@]}"; do
          --out "$grid/reacher_offline_authors_loop" --jobs "$jobs" ;;
     C) "$py" "$here/offline.py" --env InvertedDoublePendulum-v5 --data "$idp" --steps 30000 --seeds 0-4 \
          --methods true,r4,default,bt,rbrl --models "$models/idp" --out "$grid/idp_offline" --jobs "$jobs" ;;
+    H) # C's reward models, divided by their RMS on the rated steps (Deviations, 2026-12-25).
+       "$py" "$here/offline.py" --env InvertedDoublePendulum-v5 --data "$idp" --steps 30000 --seeds 0-4 \
+         --methods default --unit-rms --models "$models/idp" --out "$grid/idp_offline_unit_rms" --jobs "$jobs" ;;
     D) "$py" "$here/online.py" --env Reacher-v5 --steps 20000 --seeds 0-9 --methods true,r4,default,rbrl \
          --out "$grid/reacher_online" --jobs "$jobs" ;;
     F) # The revised default's confirmation (docs/policy-protocol.md, Deviations, 2026-12-25):
@@ -52,6 +55,6 @@ for cell in "${cells[@]}"; do
     E) "$py" "$here/offline.py" --env Reacher-v5 --data "$reacher" --steps 50000 --seeds 0-4 \
          --methods r4,default --standardize --models "$models/reacher" \
          --out "$grid/reacher_offline_standardized" --jobs "$jobs" ;;
-    *) echo "unknown cell $cell (cells: A B C D E F G)" >&2; exit 2 ;;
+    *) echo "unknown cell $cell (cells: A B C D E F G H)" >&2; exit 2 ;;
   esac
 done

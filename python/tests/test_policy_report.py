@@ -96,6 +96,17 @@ def test_cell_f_and_the_output_split(grid_report, tmp_path, monkeypatch):
     assert "runs done 15 of 30 (true 5/10, default 5/10, default-linear 5/10)" in md
     assert "runs done 15 of 30 (true 5/10, default-linear 5/10, rmse-linear 5/10)" in md
     assert (tmp_path / "out" / "cell_G.png").exists()
+    # H pairs each seed's unit-RMS run with C's unit-std run and C's true run.
+    for seed in range(4):
+        for folder, m, g in (("idp_offline", "true", 9000.0), ("idp_offline", "default", 300.0),
+                             ("idp_offline_unit_rms", "default", 6000.0)):
+            _run(grid / folder, m, seed, [(0, 50.0), (30000, g + 10 * seed)])
+    summary = json.loads((grid_report.report(grid, tmp_path / "out"), tmp_path / "out" / "report.json")[1]
+                         .read_text())
+    h = summary["H"]["final"]
+    assert h["default: unit RMS − unit std"]["diff"] == pytest.approx(5700.0)
+    assert h["default (unit RMS) − true"]["diff"] == pytest.approx(-3000.0)
+    assert h["default: unit RMS − unit std"]["n"] == 4
     monkeypatch.syspath_prepend(str(POLICY))
     import output_effect as oe
 

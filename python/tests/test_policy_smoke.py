@@ -105,6 +105,33 @@ def test_policy_scripts_run(reacher_data, tmp_path, monkeypatch):
     sys.modules.pop("online", None)
 
 
+def test_unit_rms_divides_the_reward_by_its_rms_on_the_rated_steps(reacher_data, tmp_path, monkeypatch):
+    import json
+
+    monkeypatch.syspath_prepend(str(POLICY))
+    import offline
+    from r4.gym import LearnedReward
+
+    out = tmp_path / "rms"
+    with pytest.raises(SystemExit, match="give one"):
+        offline.run_one("Reacher-v5", reacher_data, "r4", 0, 200, 100, 1, out, 20,
+                        standardize=True, unit_rms=True)
+    p = offline.run_one("Reacher-v5", reacher_data, "r4", 0, 200, 100, 1, out, 20, unit_rms=True)
+    meta = json.loads(p.with_suffix(".json").read_text())
+    model = r4.Model.load(out / "models" / "r4_seed0.r4")
+    r = offline.step_rewards(model, reacher_data).astype(np.float64)
+    assert meta["unit_rms"] is True
+    assert meta["reward_divisor"] == pytest.approx(np.sqrt(np.mean(r * r)), rel=1e-12)
+    # What SAC is given: the model's reward over that divisor, sign kept.
+    env = LearnedReward(gym.make("Reacher-v5"), model, standardize=(0.0, meta["reward_divisor"]))
+    o, _ = env.reset(seed=0)
+    a = np.full(2, 0.3, np.float32)
+    _, got, *_ = env.step(a)
+    want = float(model.reward(o[None].astype(np.float32), a[None])[0]) / meta["reward_divisor"]
+    assert got == pytest.approx(want, rel=1e-6)
+    sys.modules.pop("offline", None)
+
+
 def test_a_learner_shares_the_run_of_one_with_the_same_reward(reacher_data, tmp_path, monkeypatch):
     """Cell F: `default-linear` takes `default`'s finished run of a seed when
     their rewards are bit for bit the same on every rated step, else none."""
