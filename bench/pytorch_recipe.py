@@ -11,7 +11,9 @@ forward and backward), rMSE loss, Adam 3e-4, 1500 steps.
         --test ../shared/data/reacher_test.npz --threads 1
 
 Prints seconds per step (evaluation excluded) and the test tau-b.
-Needs: torch, numpy (scipy optional).
+Needs: torch, numpy (scipy optional); torchsort is optional and has no wheel on
+PyPI: `pip install --no-build-isolation torchsort` builds it against the
+installed torch.
 """
 import argparse
 import json
