@@ -132,3 +132,30 @@ def test_cell_f_and_the_output_split(grid_report, tmp_path, monkeypatch):
     text = oe.report(cell, 50000)
     assert "| default | softplus | 4 |" in text
     sys.modules.pop("output_effect", None)
+
+
+def test_verdicts_follow_the_protocols_rules(grid_report, tmp_path):
+    """Each rule answers only for complete cells, with the protocol's words."""
+    grid = tmp_path / "grid"
+    rng = np.random.default_rng(2)
+    # Cell A complete: r4 ends 1 above true and learns faster; default ends level.
+    for seed in range(10):
+        for m, final, mid in (("true", -6.0, -20.0), ("r4", -5.0, -10.0), ("default", -6.0, -20.0),
+                              ("bt", -6.5, -20.0), ("rbrl", -7.0, -20.0)):
+            noise = rng.normal(0, 0.05) if m != "default" else rng.normal(0, 0.5)
+            _run(grid / "reacher_offline", m, seed, [(0, -40.0), (25000, mid), (50000, final + noise)])
+    # Cell D: r4 ends 5 below rbrl, far beyond the margin of 2.
+    for seed in range(10):
+        for m, final in (("true", -5.0), ("r4", -15.0), ("default", -10.0), ("rbrl", -10.0)):
+            _run(grid / "reacher_online", m, seed, [(0, -40.0), (20000, final + rng.normal(0, 0.2))])
+    grid_report.report(grid, tmp_path / "out")
+    rows = json.loads((tmp_path / "out" / "report.json").read_text())["verdicts"]
+    by = {(r["claim"][:7], r["comparison"]): r["verdict"] for r in rows}
+    assert by[("Offline", "r4 − true (final return)")] == "holds"
+    assert by[("Offline", "r4 − true (AUC)")] == "holds"
+    assert by[("Offline", "default − true (final return)")] == "undecided at this power"
+    assert by[("Offline", "r4 − true (authors' loop) (final return)")].startswith("pending (runs: B 0/30")
+    assert by[("Online ", "r4 − rbrl (final return)")] == "does not hold"
+    assert by[("Cell H:", "default: unit RMS − unit std (final return)")].startswith("pending")
+    md = (tmp_path / "out" / "report.md").read_text()
+    assert md.index("## Verdicts") < md.index("## Cell A")
