@@ -66,13 +66,13 @@ def comparisons(cell: str) -> List[Tuple[str, Tuple[str, str], Tuple[str, str]]]
     if cell == "F":
         return [("default-linear − default", (f, "default-linear"), (f, "default")),
                 ("default-linear − true", (f, "default-linear"), (f, "true"))]
+    if cell == "G":
+        return [("rmse-linear − default-linear", (f, "rmse-linear"), (f, "default-linear")),
+                ("rmse-linear − true", (f, "rmse-linear"), (f, "true"))]
     if cell == "H":
         c = own["C"]
         return [("default: unit RMS − unit std", (f, "default"), (c, "default")),
                 ("default (unit RMS) − true", (f, "default"), (c, "true"))]
-    if cell == "G":
-        return [("rmse-linear − default-linear", (f, "rmse-linear"), (f, "default-linear")),
-                ("rmse-linear − true", (f, "rmse-linear"), (f, "true"))]
     raise ValueError(cell)
 
 

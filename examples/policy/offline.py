@@ -107,11 +107,11 @@ def reward_scale(model, data: Path) -> dict:
             "return_length_corr": corr_len}
 
 
-def unit_rms_divisor(model, data: Path) -> float:
-    """`sqrt(mean(r²))` of the model's reward over the rated data's steps (f64),
-    the divisor `--unit-rms` gives SAC's reward."""
-    r = step_rewards(model, data).astype(np.float64)
-    rms = float(np.sqrt(np.mean(r * r))) if r.size else 0.0
+def unit_rms_divisor(scale: dict) -> float:
+    """`sqrt(mean(r²))` of the learned reward over the rated data's steps,
+    from its per-step mean and population std (`reward_scale`): the divisor
+    `--unit-rms` gives SAC's reward."""
+    rms = float(np.hypot(scale["step_mean"], scale["step_std"]))
     if not (np.isfinite(rms) and rms > 0):
         raise SystemExit(f"--unit-rms: the reward's RMS on the rated steps is {rms}, not a positive number")
     return rms
@@ -176,7 +176,7 @@ def run_one(env_name: str, data: Path, method: str, seed: int, steps: int, eval_
             print(f"{out.name} {method} seed {seed}: the same reward as {other}, its run shared", flush=True)
             return path
         if unit_rms:
-            meta["reward_divisor"] = unit_rms_divisor(model, data)
+            meta["reward_divisor"] = unit_rms_divisor(meta["reward_scale"])
             env = LearnedReward(env, model, standardize=(0.0, meta["reward_divisor"]))
         else:
             env = LearnedReward(env, model, standardize=r4.Dataset.load(data) if standardize else None)

@@ -21,6 +21,10 @@ models="$grid/models"
 reacher="$here/results/data/reacher.npz"
 reacher_f="$here/results/data/reacher_f.npz"
 idp="$here/results/data/idp.npz"
+# Cell F's own rating file (and G's), collected once.
+reacher_f_data() {
+  [ -f "$reacher_f" ] || "$py" "$here/collect.py" --env Reacher-v5 --seed 1 --start-seed 500000 --out "$reacher_f"
+}
 cells=("$@")
 # F and G run after A, H after C (docs/policy-protocol.md, Deviations, 2026-12-25).
 [ ${#cells[@]} -gt 0 ] || cells=(A F G B C H D E)
@@ -42,14 +46,14 @@ for cell in "${cells[@]}"; do
     F) # The revised default's confirmation (docs/policy-protocol.md, Deviations, 2026-12-25):
        # its own rated file, then true and default on every seed before default-linear,
        # whose run is default's where their rewards are the same.
-       [ -f "$reacher_f" ] || "$py" "$here/collect.py" --env Reacher-v5 --seed 1 --start-seed 500000 --out "$reacher_f"
+       reacher_f_data
        for methods in true,default default-linear; do
          "$py" "$here/offline.py" --env Reacher-v5 --data "$reacher_f" --steps 50000 --seeds 0-9 \
            --methods "$methods" --models "$models/reacher_f" --out "$grid/reacher_offline_f" --jobs "$jobs"
        done ;;
     G) # rMSE with the confirmation's search, linear output, on F's file (Deviations, 2026-12-25);
        # its true and default-linear runs are F's.
-       [ -f "$reacher_f" ] || "$py" "$here/collect.py" --env Reacher-v5 --seed 1 --start-seed 500000 --out "$reacher_f"
+       reacher_f_data
        "$py" "$here/offline.py" --env Reacher-v5 --data "$reacher_f" --steps 50000 --seeds 0-9 \
          --methods rmse-linear --models "$models/reacher_f" --out "$grid/reacher_offline_f" --jobs "$jobs" ;;
     E) "$py" "$here/offline.py" --env Reacher-v5 --data "$reacher" --steps 50000 --seeds 0-4 \

@@ -114,25 +114,10 @@ fn without_a_token_each_studio_draws_its_own_and_serves_only_it() {
         assert!(token.bytes().all(|b| b.is_ascii_hexdigit()), "{token}");
         assert!(url.ends_with(&format!("/?token={token}")), "{url}");
         let running = server.spawn().unwrap();
-        let (s, _) = request(
-            addr,
-            "GET",
-            "/api/state",
-            None,
-            &[("X-R4-Token", &token)],
-            b"",
-        );
-        assert_eq!(s, 200);
+        let state = |t: &str| request(addr, "GET", "/api/state", None, &[("X-R4-Token", t)], b"").0;
+        assert_eq!(state(&token), 200);
         // The fixed test token is not a back door.
-        let (s, _) = request(
-            addr,
-            "GET",
-            "/api/state",
-            None,
-            &[("X-R4-Token", TOKEN)],
-            b"",
-        );
-        assert_eq!(s, 401);
+        assert_eq!(state(TOKEN), 401);
         running.stop().unwrap();
         tokens.push(token);
     }
