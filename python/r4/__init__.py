@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import sys
 import warnings
-from typing import Any, Optional
+from typing import TYPE_CHECKING, Any, Callable, Optional
 
 from . import _r4
 from ._r4 import (
@@ -48,8 +48,15 @@ from ._r4 import (
     __version__,
     certify,
 )
+
 from . import metrics
 from .rollouts import Rollouts, collect
+
+if TYPE_CHECKING:  # for type checkers only: the keywords r4.train and r4.OnlineLearner take
+    from typing_extensions import Unpack
+
+    from ._r4 import OnlineOptions as OnlineOptions
+    from ._r4 import TrainOptions as TrainOptions
 
 __all__ = [
     "RewardWarning",
@@ -83,7 +90,7 @@ class RewardWarning(UserWarning):
     episode length (``report["reward_stats"]`` has the figures)."""
 
 
-def _plain_progress():
+def _plain_progress() -> Callable[[int, int, str], None]:
     """Progress as plain lines on stderr, one every 5% (as ``r4 train`` prints
     off a terminal), for when tqdm is not installed."""
     state = {"shown": -1}
@@ -99,12 +106,31 @@ def _plain_progress():
     return callback
 
 
+def _tqdm_progress(bars: list) -> Optional[Callable[[int, int, str], None]]:
+    """Progress as a tqdm bar, opened at the first call and appended to
+    `bars` (for the caller to close); None when tqdm is not installed."""
+    try:
+        from tqdm.auto import tqdm
+    except ImportError:
+        return None
+
+    def callback(done: int, total: int, message: str) -> None:
+        if not bars:
+            bars.append(tqdm(total=total, unit="step", desc="r4 train"))
+        b = bars[0]
+        b.update(done - b.n)
+        if message:
+            b.set_postfix_str(message, refresh=False)
+
+    return callback
+
+
 def train(
     dataset: Dataset,
     test: Optional[Dataset] = None,
     *,
     progress: Any = True,
-    **options: Any,
+    **options: Unpack[TrainOptions],
 ) -> TrainedModel:
     """Trains a reward model, as ``r4 train`` does, in this process.
 
@@ -179,34 +205,17 @@ def train(
     >>> trained.report["final"]["train"]["tau_b"]        # doctest: +SKIP
     0.91
     """
-    callback = None
-    bar = None
+    callback: Any = None
+    bars: list = []
     if callable(progress):
         callback = progress
     elif progress:
-        try:
-            from tqdm.auto import tqdm
-        except ImportError:
-            tqdm = None
-        if tqdm is None:
-            callback = _plain_progress()
-        else:
-            state = {"bar": None}
-
-            def callback(done: int, total: int, message: str) -> None:
-                if state["bar"] is None:
-                    state["bar"] = tqdm(total=total, unit="step", desc="r4 train")
-                b = state["bar"]
-                b.update(done - b.n)
-                if message:
-                    b.set_postfix_str(message, refresh=False)
-
-            bar = state
+        callback = _tqdm_progress(bars) or _plain_progress()
     try:
         trained = _r4.train(dataset, test, options, callback)
     finally:
-        if bar is not None and bar["bar"] is not None:
-            bar["bar"].close()
+        for b in bars:
+            b.close()
     for w in trained.report.get("reward_stats", {}).get("warnings", []):
         warnings.warn(f"r4.train: {w}", RewardWarning, stacklevel=2)
     return trained

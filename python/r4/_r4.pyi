@@ -1,7 +1,22 @@
 """Type stubs of the native module r4._r4 (re-exported by the r4 package)."""
 
 from os import PathLike
-from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
+from typing import (
+    Any,
+    Callable,
+    Dict,
+    List,
+    Mapping,
+    Optional,
+    Sequence,
+    Tuple,
+    TypedDict,
+    Union,
+    final,
+    type_check_only,
+)
+
+from typing_extensions import Unpack
 
 import numpy as np
 import numpy.typing as npt
@@ -11,6 +26,65 @@ _Floats = npt.ArrayLike
 _Ints = npt.ArrayLike
 
 __version__: str
+@type_check_only
+class _TrainKeys(TypedDict, total=False):
+    # The training keywords (python/src/options.rs TRAIN_KEYS; named settings
+    # are strings, as `r4 train` spells them, `_` read as `-`).
+    loss: str
+    pair_weight: float
+    steps: int
+    batch: int
+    lr: float
+    lr_decay: bool
+    hidden: Sequence[int]
+    linear: bool
+    activation: str
+    output_activation: str
+    l2: float
+    soft_rank: str
+    eps: Optional[float]
+    zscore: bool
+    per_class: int
+    within_class: str
+    gamma: float
+    state_only: bool
+    normalize: bool
+    ensemble: int
+    bootstrap: bool
+    seed: int
+    threads: int
+    val_frac: float
+    eval_every: int
+    patience: Optional[int]
+
+@type_check_only
+class TrainOptions(_TrainKeys, total=False):
+    """r4.train's keywords: the training ones and the search's."""
+
+    l2_choose: Sequence[float]
+    l2_splits: int
+    l2_members: int
+    l2_budget: float
+    l2_margin: float
+    l2_keep: int
+    output_choose: Sequence[str]
+
+@type_check_only
+class OnlineOptions(_TrainKeys, total=False):
+    """r4.OnlineLearner's keywords: the training ones and the online loop's."""
+
+    segment_len: int
+    recent: int
+    low_fraction: float
+    low_share: float
+    best_window: float
+    strategy: str
+
+__all__ = [
+    "__version__", "Error", "DataError", "ModelError", "ConfigError", "CertifyError", "TrainError",
+    "FileError", "MissingFileError", "FilePermissionError", "Model", "Dataset", "TrainedModel",
+    "OnlineLearner", "FeedbackSchedule", "train", "certify", "tau_b", "pairwise_accuracy", "_reward_loop",
+]
 
 class Error(Exception):
     """Base class of every error r4 raises."""
@@ -39,6 +113,7 @@ class MissingFileError(FileError, FileNotFoundError):
 class FilePermissionError(FileError, PermissionError):
     """A file r4 may not read or write (also a PermissionError)."""
 
+@final
 class Model:
     """A reward model (a .r4 file), immutable and safe to share between threads."""
 
@@ -91,18 +166,19 @@ class Model:
 def _reward_loop(model: Model, obs: _Floats, act: Optional[_Floats], n: int) -> float:
     """Benchmark helper: seconds for n single-step rewards in a Rust loop."""
 
+@final
 class Dataset:
     """Rated trajectories."""
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         obs: _Floats,
         act: Optional[_Floats],
         ratings: _Ints,
         lengths: Optional[_Ints] = None,
         true_return: Optional[_Floats] = None,
         rating_base: int = 0,
-    ) -> None:
+    ) -> Dataset:
         """obs [N, H, D], act [N, H, A] or None (floats, integers or booleans), ratings [N]
         (classes rating_base..rating_base+K-1, higher is
         better), lengths [N] (default H), true_return [N] (evaluation only)."""
@@ -143,6 +219,7 @@ class Dataset:
     def subset(self, indices: _Ints) -> Dataset:
         """The trajectories at indices, in that order."""
 
+@final
 class TrainedModel:
     """A trained model with its report."""
 
@@ -158,7 +235,7 @@ class TrainedModel:
 def train(
     dataset: Dataset,
     test: Optional[Dataset] = None,
-    options: Optional[Dict[str, Any]] = None,
+    options: Optional[Mapping[str, Any]] = None,
     progress: Optional[Callable[[int, int, str], None]] = None,
 ) -> TrainedModel:
     """The native trainer; use r4.train, which takes the options as keywords."""
@@ -181,10 +258,11 @@ def tau_b(pred: _Floats, true: _Floats) -> Optional[float]:
 def pairwise_accuracy(pred: _Floats, ratings: _Ints) -> Optional[float]:
     """Fraction of cross-class pairs ordered like their ratings (ties half)."""
 
+@final
 class OnlineLearner:
     """Learns a reward while ratings arrive."""
 
-    def __init__(self, obs_dim: int, act_dim: int, **options: Any) -> None:
+    def __new__(cls, obs_dim: int, act_dim: int, **options: Unpack[OnlineOptions]) -> OnlineLearner:
         """Keywords as r4.train (default: the paper's single-member recipe) plus
         segment_len, recent, low_fraction, low_share, best_window, strategy."""
     def add(self, obs: _Floats, act: Optional[_Floats], rating: int) -> None:
@@ -215,10 +293,11 @@ class OnlineLearner:
     def dataset(self) -> Optional[Dataset]: ...
     def to_model(self) -> Optional[Model]: ...
 
+@final
 class FeedbackSchedule:
     """When to ask for feedback: per_round queries after each gap, budget in all."""
 
-    def __init__(self, gaps: List[int], per_round: int, budget: int) -> None: ...
+    def __new__(cls, gaps: List[int], per_round: int, budget: int) -> FeedbackSchedule: ...
     def due(self, step: int) -> int: ...
     @property
     def used(self) -> int: ...

@@ -15,7 +15,7 @@ action values as the space has choices.
 
 from __future__ import annotations
 
-from typing import Any, Optional
+from typing import Any, Dict, Optional, Tuple
 
 import numpy as np
 
@@ -155,12 +155,12 @@ class LearnedReward(gymnasium.Wrapper):
         self._std = use_ensemble_std
         self._obs: Optional[np.ndarray] = None
 
-    def reset(self, **kwargs: Any):
+    def reset(self, **kwargs: Any) -> Tuple[Any, Dict[str, Any]]:
         obs, info = self.env.reset(**kwargs)
         self._obs = np.asarray(obs).reshape(-1)
         return obs, info
 
-    def step(self, action: Any):
+    def step(self, action: Any) -> Tuple[Any, Any, Any, Any, Dict[str, Any]]:
         if self._obs is None:
             raise RuntimeError("LearnedReward: call reset() before step()")
         obs, env_reward, terminated, truncated, info = self.env.step(action)
@@ -211,18 +211,18 @@ class LearnedRewardVec(gymnasium.vector.VectorWrapper):
         mode = env.metadata.get("autoreset_mode", None)
         self._next_step = mode is None or getattr(mode, "name", str(mode)).upper().endswith("NEXT_STEP")
 
-    def reset(self, **kwargs: Any):
+    def reset(self, **kwargs: Any) -> Tuple[Any, Dict[str, Any]]:
         obs, info = self.env.reset(**kwargs)
         self._obs = np.asarray(obs).reshape(self.num_envs, -1)
         self._resetting[:] = False
         return obs, info
 
-    def step(self, actions: Any):
+    def step(self, actions: Any) -> Tuple[Any, Any, Any, Any, Dict[str, Any]]:
         if self._obs is None:
             raise RuntimeError("LearnedRewardVec: call reset() before step()")
         obs, env_reward, terminated, truncated, info = self.env.step(actions)
         act = _act_values(self.env.single_action_space, actions, self._act_dim, self.num_envs)
-        reward = self.model.reward(self._obs, act).astype(np.float64)
+        reward: np.ndarray = np.asarray(self.model.reward(self._obs, act), dtype=np.float64)
         if self.standardization is not None:
             mean, std = self.standardization
             reward = (reward - mean) / std

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import csv
 from pathlib import Path
-from typing import Any, Mapping, Optional, Sequence, Union
+from typing import Any, Callable, Mapping, Optional, Sequence, Union
 
 import numpy as np
 
@@ -155,7 +155,7 @@ def from_imitation(trajectories: Sequence[Any], ratings: Sequence[int], rating_b
     return _episodes_to_dataset(obs, act, ratings, rets, rating_base)
 
 
-def reward_fn(model: "_r4.Model", normalize: Any = None):
+def reward_fn(model: "_r4.Model", normalize: Any = None) -> Callable[..., np.ndarray]:
     """``model``'s reward as imitation's ``RewardFn``:
     ``fn(obs [N, D], acts [N, A], next_obs, dones) -> rewards [N]`` (float32;
     ``next_obs`` and ``dones`` are not used: r4's reward is ``r(s_t, a_t)``).

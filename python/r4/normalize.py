@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Union
+from typing import Any, Union
 
 import numpy as np
 
@@ -63,7 +63,7 @@ class RunningNorm:
         """``sqrt(var + eps)``, what rewards are divided by."""
         return float(np.sqrt(self.var + self.eps))
 
-    def update(self, x) -> None:
+    def update(self, x: Any) -> None:
         """Adds the rewards ``x`` to the statistics."""
         x = np.asarray(x, dtype=np.float64).reshape(-1)
         if x.size == 0:
@@ -78,7 +78,7 @@ class RunningNorm:
         self._m2 += m2 + delta * delta * self.count * n / total
         self.count = total
 
-    def __call__(self, x):
+    def __call__(self, x: Any) -> Any:
         """``x`` scaled (updating the statistics first when ``update_stats``);
         a float for a scalar, an array otherwise."""
         if self.update_stats:
@@ -110,7 +110,7 @@ class RunningNorm:
         return f"RunningNorm(count={self.count}, mean={self.mean:.6g}, std={self.std:.6g})"
 
 
-def make(normalize, standardization) -> "RunningNorm | None":
+def make(normalize: Any, standardization: Any) -> "RunningNorm | None":
     """The wrappers' ``normalize`` argument as a RunningNorm (or None)."""
     if normalize is None or normalize is False:
         return None

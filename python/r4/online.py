@@ -23,7 +23,7 @@ from __future__ import annotations
 import collections
 import threading
 import time
-from typing import Optional, Sequence
+from typing import Any, Optional, Sequence
 
 import numpy as np
 
@@ -74,7 +74,7 @@ class ThresholdTeacher(Teacher):
         """The class of a true return ``g``."""
         return int(np.searchsorted(self.bins, g, side="right"))
 
-    def ask(self, windows, priority=None) -> list:
+    def ask(self, windows: Any, priority: Any = None) -> list:
         ids = []
         for w in windows:
             q = len(self.returns)
@@ -137,7 +137,7 @@ class StudioTeacher(Teacher):
         self._thread = threading.Thread(target=self._work, name="r4-studio-teacher", daemon=True)
         self._thread.start()
 
-    def ask(self, windows, priority=None) -> list:
+    def ask(self, windows: Any, priority: Any = None) -> list:
         windows = list(windows)
         if not windows:
             return []

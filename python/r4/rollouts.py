@@ -15,9 +15,12 @@ from __future__ import annotations
 
 import io
 from dataclasses import dataclass, field
-from typing import Any, Callable, Optional
+from typing import TYPE_CHECKING, Any, Callable, Optional
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from ._r4 import _Path
 
 __all__ = ["Rollouts", "collect", "act_with"]
 
@@ -48,7 +51,7 @@ class Rollouts:
             a["frames"] = self.frames
         return a
 
-    def save(self, path) -> None:
+    def save(self, path: _Path) -> None:
         """Writes ``path`` (``.npz``): what ``r4 studio --data`` shows and,
         with ratings, ``r4 train --data`` reads."""
         np.savez(path, **self.arrays())

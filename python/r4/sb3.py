@@ -14,7 +14,7 @@ No import of stable_baselines3 is needed: any object with SB3's
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Optional, Tuple
 
 import numpy as np
 
@@ -103,19 +103,19 @@ def _learned_reward_vec_env() -> type:
             self.norm = _normalize.make(normalize, self.standardization)
             info = model.info
             self._act_dim = 0 if info["state_only"] else int(info["act_dim"])
-            self._obs = None
-            self._actions = None
+            self._obs: Optional[np.ndarray] = None
+            self._actions: Any = None
 
-        def reset(self):
+        def reset(self) -> Any:
             obs = self.venv.reset()
             self._obs = np.asarray(obs).reshape(self.num_envs, -1)
             return obs
 
-        def step_async(self, actions) -> None:
+        def step_async(self, actions: Any) -> None:
             self._actions = actions
             self.venv.step_async(actions)
 
-        def step_wait(self):
+        def step_wait(self) -> Tuple[Any, Any, Any, Any]:
             if self._obs is None:
                 raise RuntimeError("LearnedRewardVecEnv: call reset() before step()")
             obs, env_reward, dones, infos = self.venv.step_wait()
@@ -158,7 +158,8 @@ def _reward_logger() -> type:
 
         def __init__(self, verbose: int = 0) -> None:
             super().__init__(verbose)
-            self._learned = self._true = None
+            self._learned: Optional[np.ndarray] = None
+            self._true: Optional[np.ndarray] = None
             self._done_learned: list = []
             self._done_true: list = []
             self._stds: list = []
@@ -167,19 +168,20 @@ def _reward_logger() -> type:
             rewards = np.asarray(self.locals.get("rewards"), dtype=np.float64).reshape(-1)
             infos = self.locals.get("infos") or []
             dones = np.asarray(self.locals.get("dones"), dtype=bool).reshape(-1)
-            if self._learned is None or len(self._learned) != len(rewards):
-                self._learned = np.zeros(len(rewards))
-                self._true = np.zeros(len(rewards))
-            self._learned += rewards
+            learned, true = self._learned, self._true
+            if learned is None or true is None or len(learned) != len(rewards):
+                learned = self._learned = np.zeros(len(rewards))
+                true = self._true = np.zeros(len(rewards))
+            learned += rewards
             for i, info in enumerate(infos):
                 if "env_reward" in info:
-                    self._true[i] += float(info["env_reward"])
+                    true[i] += float(info["env_reward"])
                 if "reward_std" in info:
                     self._stds.append(float(info["reward_std"]))
-            for i in np.flatnonzero(dones):
-                self._done_learned.append(self._learned[i])
-                self._done_true.append(self._true[i])
-                self._learned[i] = self._true[i] = 0.0
+            for j in np.flatnonzero(dones):
+                self._done_learned.append(learned[j])
+                self._done_true.append(true[j])
+                learned[j] = true[j] = 0.0
             return True
 
         def _on_rollout_end(self) -> None:

@@ -23,7 +23,10 @@ import urllib.error
 import urllib.parse
 import urllib.request
 from pathlib import Path
-from typing import Optional, Sequence
+from typing import TYPE_CHECKING, Any, Optional, Sequence
+
+if TYPE_CHECKING:
+    from ._r4 import _Path
 
 __all__ = ["StudioClient", "StudioError", "Launched", "launch"]
 
@@ -41,7 +44,7 @@ class StudioClient:
         self.timeout = timeout
 
     @staticmethod
-    def from_project(project) -> "StudioClient":
+    def from_project(project: _Path) -> "StudioClient":
         """The studio serving ``project`` (it writes ``server.json`` there when
         started with ``--live``)."""
         p = Path(project) / "server.json"
@@ -52,7 +55,7 @@ class StudioClient:
         return StudioClient(info["url"], info["token"])
 
     def _request(self, method: str, path: str, body: Optional[bytes] = None,
-                 kind: Optional[str] = None, timeout: Optional[float] = None):
+                 kind: Optional[str] = None, timeout: Optional[float] = None) -> Any:
         req = urllib.request.Request(self.url + path, data=body, method=method,
                                      headers={"X-R4-Token": self.token})
         if kind:
@@ -73,7 +76,7 @@ class StudioClient:
         """The studio's state (trajectories, classes, labels, counts, raters' pace)."""
         return self._request("GET", "/api/state")
 
-    def submit(self, name: str, rollouts, priority: Optional[Sequence[float]] = None) -> dict:
+    def submit(self, name: str, rollouts: Any, priority: Optional[Sequence[float]] = None) -> dict:
         """Adds ``rollouts`` (an :class:`r4.Rollouts`, or ``.npz`` bytes) as
         the batch ``name``: ``{"first", "count", "existed"}``. A name already
         taken adds nothing and answers with that batch, so sending again after
@@ -121,7 +124,7 @@ class Launched:
     def __enter__(self) -> "Launched":
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, *exc: Any) -> None:
         self.stop()
 
 
@@ -134,7 +137,7 @@ def r4_command() -> str:
     return exe
 
 
-def launch(project, port: int = 0, data=None, classes: Optional[int] = None,
+def launch(project: _Path, port: int = 0, data: Any = None, classes: Optional[int] = None,
            labels: Optional[Sequence[str]] = None, token: Optional[str] = None,
            extra: Sequence[str] = (), timeout: float = 60.0) -> Launched:
     """Starts ``r4 studio --live --project PROJECT`` (with ``--data`` when given)
@@ -152,6 +155,7 @@ def launch(project, port: int = 0, data=None, classes: Optional[int] = None,
         cmd += ["--token", token]
     cmd += list(extra)
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    assert proc.stdout is not None  # stdout=PIPE
     deadline, out = time.time() + timeout, []
     while time.time() < deadline:
         line = proc.stdout.readline()
@@ -172,8 +176,8 @@ def threading_drain(proc: subprocess.Popen) -> None:
     """Reads ``proc``'s output on a daemon thread, so it never blocks on a full pipe."""
     import threading
 
-    def drain():
-        for _ in proc.stdout:
+    def drain() -> None:
+        for _ in proc.stdout or ():
             pass
 
     threading.Thread(target=drain, daemon=True).start()

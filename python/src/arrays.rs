@@ -91,7 +91,7 @@ impl<'py> Input<'py> {
                 "`{what}` has dtype {}; expected {} (convert with .astype(numpy.float32))",
                 dtype_name(&a),
                 if ints {
-                    "numbers"
+                    "float32, float64, integers or booleans"
                 } else {
                     "float32 or float64"
                 }

@@ -129,6 +129,17 @@ def test_bad_arrays(case):
         assert "trajectory 3" in str(e.value)
 
 
+@pytest.mark.parametrize("dtype", [np.float16, np.complex64, np.str_])
+def test_unsupported_dtypes_are_named_with_what_is_accepted(dtype):
+    obs, act, ratings, lengths, _ = synthetic(seed=2)
+    bad = obs.astype(dtype)
+    with pytest.raises(r4.DataError) as e:
+        r4.Dataset(bad, act, ratings, lengths)
+    msg = str(e.value)
+    assert f"`obs` has dtype {bad.dtype};" in msg, msg
+    assert "expected float32, float64, integers or booleans" in msg and ".astype(numpy.float32)" in msg
+
+
 def test_padding_is_not_read():
     obs, act, ratings, lengths, _ = synthetic(seed=3)
     obs = obs.copy()
