@@ -31,8 +31,9 @@ if [ ! -f "$src/Cargo.toml" ]; then
   mkdir -p "$src"
   git -C "$repo" archive "$frozen" | tar -x -C "$src"
 fi
-CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$dir/target}" cargo build -q --release --manifest-path "$src/Cargo.toml" --bin r4
-ln -sf "${CARGO_TARGET_DIR:-$dir/target}/release/r4" "$dir/r4"
+target="${CARGO_TARGET_DIR:-$dir/target}"
+CARGO_TARGET_DIR="$target" cargo build -q --release --manifest-path "$src/Cargo.toml" --bin r4
+ln -sf "$target/release/r4" "$dir/r4"
 
 OMP_NUM_THREADS=1 "$py" "$repo/examples/policy/domains.py" --out "$dir/data" --seed 7 --own-tests \
   --episodes 120 --tasks "$tasks"

@@ -41,11 +41,11 @@ for cell in "${cells[@]}"; do
     H) # C's reward models, divided by their RMS on the rated steps (Deviations, 2026-12-25).
        "$py" "$here/offline.py" --env InvertedDoublePendulum-v5 --data "$idp" --steps 30000 --seeds 0-4 \
          --methods default --unit-rms --models "$models/idp" --out "$grid/idp_offline_unit_rms" --jobs "$jobs" ;;
-    D) # online.py's teachers are pure Python newer than the protocol's wheel: the grid's
-       # environment gets python/r4/{online,rollouts,studio}.py copied into its r4 package
-       # (docs/policy-protocol.md, Deviations, 2026-12-24); refuse before any run without them.
+    D) # online.py's teachers are pure Python newer than the protocol's wheel; grid_env.sh
+       # copies them into the environment (docs/policy-protocol.md, Deviations, 2026-12-24).
+       # Refuse before any run without them.
        if ! "$py" -c "import r4.online, r4.rollouts, r4.studio" 2>/dev/null; then
-         echo "cell D needs r4.online, r4.rollouts and r4.studio: copy python/r4/{online,rollouts,studio}.py into $py's r4 package" >&2
+         echo "cell D needs r4.online, r4.rollouts and r4.studio in $py: build its environment with examples/policy/grid_env.sh" >&2
          exit 2
        fi
        "$py" "$here/online.py" --env Reacher-v5 --steps 20000 --seeds 0-9 --methods true,r4,default,rbrl \

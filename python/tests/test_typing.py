@@ -12,6 +12,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 CONFIG = ROOT / "python" / "pyproject.toml"
+#: stubtest of the native module against the `r4` importable from its cwd.
+STUBTEST = ["mypy.stubtest", "r4._r4", "--mypy-config-file", str(CONFIG), "--ignore-disjoint-bases"]
 
 
 def mypy(args: list, cwd: Path) -> subprocess.CompletedProcess:
@@ -26,8 +28,7 @@ def test_the_package_type_checks(tmp_path):
 def test_the_stubs_match_the_compiled_module(tmp_path):
     # Run outside the source tree, so that `r4` is the installed wheel (its
     # compiled module and the stubs it ships).
-    r = mypy(["mypy.stubtest", "r4._r4", "--mypy-config-file", str(CONFIG), "--ignore-disjoint-bases"],
-             tmp_path)
+    r = mypy(STUBTEST, tmp_path)
     assert r.returncode == 0, r.stdout + r.stderr
 
 
@@ -45,8 +46,7 @@ def test_stubtest_would_catch_drift(tmp_path):
     broken = stub.replace("def tau_b(", "def tau_b_renamed(", 1)
     assert broken != stub
     (pkg / "_r4.pyi").write_text(broken)
-    r = mypy(["mypy.stubtest", "r4._r4", "--mypy-config-file", str(CONFIG), "--ignore-disjoint-bases"],
-             tmp_path)
+    r = mypy(STUBTEST, tmp_path)
     assert r.returncode != 0 and "tau_b" in r.stdout, r.stdout + r.stderr
 
 
