@@ -187,15 +187,16 @@ def report(a) -> None:
                             "tau_b_std": round(float(np.std(taus, ddof=1)), 4)})
         n = len(truth)
         boot = [rng.integers(0, n, n) for _ in range(a.bootstrap)]
+        # Each (method, seed)'s tau-b on each resample, computed once and shared
+        # by every comparison that reads the method.
+        resampled = {m: [[tau_b(p[s][idx], truth[idx]) for idx in boot] for s in range(a.seeds)]
+                     for m, p in preds.items() if any(m in c for c in COMPARISONS)}
         for x, y in COMPARISONS:
             if x not in preds or y not in preds:
                 continue
             diff = [tau_b(preds[x][s], truth) - tau_b(preds[y][s], truth) for s in range(a.seeds)]
-            bd = []
-            for idx in boot:
-                bd.append(np.mean([tau_b(preds[x][s][idx], truth[idx]) - tau_b(preds[y][s][idx], truth[idx])
-                                   for s in range(a.seeds)]))
-            bd = np.array(bd)
+            tx, ty = resampled[x], resampled[y]
+            bd = np.array([np.mean([tx[s][i] - ty[s][i] for s in range(a.seeds)]) for i in range(len(boot))])
             p = 2 * min((bd <= 0).mean(), (bd >= 0).mean())
             tests.append({"task": task, "comparison": f"{x} - {y}", "mean_paired_diff": round(float(np.mean(diff)), 4),
                           "ci_low": round(float(np.quantile(bd, 0.025)), 4),

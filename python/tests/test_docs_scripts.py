@@ -311,3 +311,45 @@ def test_confirmation_runs_and_reports_end_to_end(tmp_path, r4_bin):
     assert p.returncode == 0, p.stderr
     md = (out / "summary.md").read_text()
     assert "2 of the protocol's 8 so far" in md and "| b | default - bt |" in md
+
+
+def test_confirmation_report_pairs_seeds_and_bootstraps_test_trajectories(tmp_path):
+    import numpy as np
+
+    confirm = _load("confirm")
+    rng = np.random.default_rng(1)
+    data, out = tmp_path / "data", tmp_path / "out"
+    data.mkdir()
+    truth = rng.normal(size=40)
+    np.savez(data / "arm_test.npz", true_return=truth)
+    seeds = 3
+    for method, noise in [("default", 0.1), ("bt", 3.0)]:
+        d = out / "predictions" / "arm"
+        d.mkdir(parents=True, exist_ok=True)
+        for s in range(seeds):
+            pred = truth + noise * rng.normal(size=truth.size)
+            rows = "".join(f"{i},{float(v)!r}\n" for i, v in enumerate(pred))
+            (d / f"{method}_seed{s}.csv").write_text("trajectory,predicted_return\n" + rows)
+    # A method with a seed missing is not reported half.
+    (out / "predictions" / "arm" / "rmse_seed0.csv").write_text("trajectory,predicted_return\n0,1.0\n")
+    p = subprocess.run([sys.executable, str(DOCS / "confirm.py"), "report", "--data", str(data), "--out", str(out),
+                        "--seeds", str(seeds), "--bootstrap", "200"], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    with open(out / "confirm_tests.csv") as f:
+        tests = list(csv.DictReader(f))
+    assert [t["comparison"] for t in tests] == ["default - bt"]
+    # The paired difference is the mean over seeds of the per-seed tau-b gap.
+    gaps = []
+    for s in range(seeds):
+        taus = []
+        for method in ["default", "bt"]:
+            with open(out / "predictions" / "arm" / f"{method}_seed{s}.csv") as f:
+                taus.append(confirm.tau_b(np.array([float(r["predicted_return"]) for r in csv.DictReader(f)]), truth))
+        gaps.append(taus[0] - taus[1])
+    t = tests[0]
+    assert math.isclose(float(t["mean_paired_diff"]), round(float(np.mean(gaps)), 4))
+    # A near-exact ranking against a noisy one: the interval excludes 0.
+    assert 0 < float(t["ci_low"]) <= float(t["mean_paired_diff"]) <= float(t["ci_high"])
+    assert float(t["p"]) == 1 / 200 and float(t["p_holm"]) == 1 / 200
+    md = (out / "summary.md").read_text()
+    assert "| arm | default - bt |" in md and "| ahead |" in md and "| arm | rmse |" not in md
