@@ -180,8 +180,10 @@ def report(a) -> None:
                         runs.append([float(r["predicted_return"]) for r in csv.DictReader(fh)])
             if len(runs) == a.seeds:
                 preds[method] = np.array(runs)
+        # Each (method, seed)'s tau-b on the test set, shared by the summary and the comparisons.
+        full = {m: [tau_b(p[s], truth) for s in range(len(p))] for m, p in preds.items()}
         for method, p in preds.items():
-            taus = [tau_b(p[s], truth) for s in range(len(p))]
+            taus = full[method]
             summary.append({"task": task, "method": method, "seeds": len(p),
                             "tau_b_mean": round(float(np.mean(taus)), 4),
                             "tau_b_std": round(float(np.std(taus, ddof=1)), 4)})
@@ -194,7 +196,7 @@ def report(a) -> None:
         for x, y in COMPARISONS:
             if x not in preds or y not in preds:
                 continue
-            diff = [tau_b(preds[x][s], truth) - tau_b(preds[y][s], truth) for s in range(a.seeds)]
+            diff = [full[x][s] - full[y][s] for s in range(a.seeds)]
             tx, ty = resampled[x], resampled[y]
             bd = np.array([np.mean([tx[s][i] - ty[s][i] for s in range(a.seeds)]) for i in range(len(boot))])
             p = 2 * min((bd <= 0).mean(), (bd >= 0).mean())

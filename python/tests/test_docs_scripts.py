@@ -323,11 +323,12 @@ def test_confirmation_report_pairs_seeds_and_bootstraps_test_trajectories(tmp_pa
     truth = rng.normal(size=40)
     np.savez(data / "arm_test.npz", true_return=truth)
     seeds = 3
+    preds = {}
     for method, noise in [("default", 0.1), ("bt", 3.0)]:
         d = out / "predictions" / "arm"
         d.mkdir(parents=True, exist_ok=True)
         for s in range(seeds):
-            pred = truth + noise * rng.normal(size=truth.size)
+            pred = preds[method, s] = truth + noise * rng.normal(size=truth.size)
             rows = "".join(f"{i},{float(v)!r}\n" for i, v in enumerate(pred))
             (d / f"{method}_seed{s}.csv").write_text("trajectory,predicted_return\n" + rows)
     # A method with a seed missing is not reported half.
@@ -339,13 +340,7 @@ def test_confirmation_report_pairs_seeds_and_bootstraps_test_trajectories(tmp_pa
         tests = list(csv.DictReader(f))
     assert [t["comparison"] for t in tests] == ["default - bt"]
     # The paired difference is the mean over seeds of the per-seed tau-b gap.
-    gaps = []
-    for s in range(seeds):
-        taus = []
-        for method in ["default", "bt"]:
-            with open(out / "predictions" / "arm" / f"{method}_seed{s}.csv") as f:
-                taus.append(confirm.tau_b(np.array([float(r["predicted_return"]) for r in csv.DictReader(f)]), truth))
-        gaps.append(taus[0] - taus[1])
+    gaps = [confirm.tau_b(preds["default", s], truth) - confirm.tau_b(preds["bt", s], truth) for s in range(seeds)]
     t = tests[0]
     assert math.isclose(float(t["mean_paired_diff"]), round(float(np.mean(gaps)), 4))
     # A near-exact ranking against a noisy one: the interval excludes 0.
